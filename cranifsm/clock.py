@@ -1,0 +1,75 @@
+"""Loop clocks. Loop time is always ``tick × period``; the clock only decides how long a tick lasts in
+wall time.
+
+``SimClock`` runs as fast as the CPU allows; an injected overrun (extra compute) makes the tick last
+longer than its period, so whole periods pass with no new command, exactly as on a late real loop.
+``WallClock`` paces ticks to the wall clock with ``time.perf_counter`` and counts the overruns it sees.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from abc import ABC, abstractmethod
+
+SPIN_BEFORE_DEADLINE_S = 0.0005
+"""The wall clock sleeps until this close to a deadline and then spins, for sub-millisecond jitter."""
+
+
+class Clock(ABC):
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.overruns = 0
+        self.missed_periods = 0
+
+    @abstractmethod
+    def start(self) -> None:
+        """Call once before the first tick."""
+
+    @abstractmethod
+    def end_tick(self, extra_compute_s: float = 0.0) -> tuple[int, float]:
+        """Finish a tick; returns (periods that passed, ≥ 1, and how late the tick finished in s)."""
+
+
+class SimClock(Clock):
+    def start(self) -> None:
+        pass
+
+    def end_tick(self, extra_compute_s: float = 0.0) -> tuple[int, float]:
+        # Simulated compute takes no time of its own; only an injected overrun makes a tick late.
+        late_s = extra_compute_s - self.period_s
+        if late_s <= 0.0:
+            return 1, 0.0
+        self.overruns += 1
+        skipped = math.floor(late_s / self.period_s)
+        self.missed_periods += skipped
+        return 1 + skipped, late_s
+
+
+class WallClock(Clock):
+    def start(self) -> None:
+        self._deadline = time.perf_counter() + self.period_s
+
+    def end_tick(self, extra_compute_s: float = 0.0) -> tuple[int, float]:
+        if extra_compute_s > 0.0:
+            busy_until = time.perf_counter() + extra_compute_s
+            while time.perf_counter() < busy_until:  # a real overrun: burn the time
+                pass
+        now = time.perf_counter()
+        late_s = now - self._deadline
+        periods = 1
+        if late_s > 0.0:
+            # Deadlines already missed are skipped, not caught up, so the loop never runs in a burst.
+            self.overruns += 1
+            skipped = math.floor(late_s / self.period_s)
+            self.missed_periods += skipped
+            periods += skipped
+            self._deadline += periods * self.period_s
+            return periods, late_s
+        remaining = self._deadline - now
+        if remaining > SPIN_BEFORE_DEADLINE_S:
+            time.sleep(remaining - SPIN_BEFORE_DEADLINE_S)
+        while time.perf_counter() < self._deadline:
+            pass
+        self._deadline += self.period_s
+        return 1, 0.0

@@ -1,0 +1,1 @@
+"""Milling force controllers: the PID baseline and the paper's hybrid admittance controller."""

@@ -1,0 +1,42 @@
+"""The interface every milling force controller implements (the PID baseline, the hybrid).
+
+Pure: time and measured forces in, path-frame velocities out; no I/O, no clock reads. Forces use the
+sensor's signs (feed force negative against the feed); set-points are given as magnitudes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+
+@dataclass(frozen=True, slots=True)
+class ForceSetpoints:
+    vertical_n: float
+    """Desired vertical force (positive: the sheath pressed up against the lower surface)."""
+    feed_magnitude_n: float
+    """Desired |feed force|; the measured feed force is negative while cutting."""
+    vref_mm_s: float
+    """Reference feed velocity V_ref."""
+
+
+@dataclass(frozen=True, slots=True)
+class MillingOutput:
+    feed_velocity_mm_s: float
+    vertical_velocity_mm_s: float
+
+
+class MillingController(Protocol):
+    """Holds the vertical force during engagement and both forces while milling."""
+
+    name: str
+
+    def reset(self, t_s: float) -> None:
+        """Forget all state; the next call starts fresh at ``t_s``."""
+
+    def engage(self, t_s: float, vertical_n: float) -> float:
+        """Vertical velocity (mm/s, up positive) that brings the vertical force to its set-point while
+        the feed is stopped."""
+
+    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
+        """Feed and vertical velocities (mm/s) that hold both forces at their set-points."""

@@ -1,0 +1,50 @@
+"""The PID baseline (paper Table II): one PID on the vertical force, one on the feed force.
+
+Vertical: output = cutter velocity along its axis (mm/s, up positive), error relative to the 2 N
+set-point. Feed: output = a correction added to V_ref, on force magnitudes (too much feed force slows
+the feed), never below zero feed nor above the feed-velocity cap.
+"""
+
+from __future__ import annotations
+
+from cranifsm.control.base import ForceSetpoints, MillingOutput
+from cranifsm.control.pid import Pid, PidGains
+from cranifsm.profiles import PidSettings
+from safety.limits import FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
+
+
+class PidMillingController:
+    name = "pid"
+
+    def __init__(self, settings: PidSettings, setpoints: ForceSetpoints) -> None:
+        gains = PidGains(settings.kp, settings.ki, settings.kd)
+        self.setpoints = setpoints
+        self._vertical = Pid(
+            output_scale_mm_s=settings.vertical_output_scale_mm_s,
+            output_min_mm_s=-VERTICAL_VELOCITY_LIMIT_MM_S,
+            output_max_mm_s=VERTICAL_VELOCITY_LIMIT_MM_S,
+            gains=gains,
+            derivative_filter_time_constant_s=settings.derivative_filter_s,
+        )
+        vref = setpoints.vref_mm_s
+        self._feed = Pid(
+            output_scale_mm_s=settings.feed_output_scale_vref * vref,
+            output_min_mm_s=-vref,
+            output_max_mm_s=FEED_VELOCITY_LIMIT_MM_S - vref,
+            gains=gains,
+            derivative_filter_time_constant_s=settings.derivative_filter_s,
+        )
+
+    def reset(self, t_s: float) -> None:
+        self._vertical.reset()
+        self._feed.reset()
+
+    def engage(self, t_s: float, vertical_n: float) -> float:
+        return self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
+
+    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
+        vertical_mm_s = self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
+        # The feed force is negative while cutting: -feed_n is its magnitude without rectifying noise.
+        correction_mm_s = self._feed.update(t_s, self.setpoints.feed_magnitude_n, -feed_n)
+        feed_mm_s = min(max(self.setpoints.vref_mm_s + correction_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
+        return MillingOutput(feed_velocity_mm_s=feed_mm_s, vertical_velocity_mm_s=vertical_mm_s)

@@ -1,0 +1,253 @@
+"""Resolved-rate control of the arm: the paper's eq. (17), q̇ = J†(q) · (ṗ_d + K_p · p_offset).
+
+Conventions (all in the arm's base frame):
+
+* a *twist* is a 6-vector ``(vx, vy, vz, wx, wy, wz)``: the tool tip's linear velocity (m/s) first, its
+  angular velocity (rad/s) after;
+* a *pose error* is a 6-vector: position error (m) first, orientation error as a rotation vector (rad)
+  after, both "desired minus actual", so that feeding ``K_p · error`` back as a twist closes the loop;
+* the Jacobian is the geometric one of the tool tip, rows in the same order as a twist.
+
+J† is a damped least-squares inverse, J^T (J J^T + λ² I)^-1, computed from one SVD of J. The damping is
+zero away from singularities (so J · J† v = v exactly there) and raised smoothly inside a singular
+region, Chiaverini style: λ² = λ_max² (1 − (σ_min / ε)²) for σ_min < ε, else 0, where σ_min is J's
+smallest singular value. With ε = λ_max (the defaults), the inverse's gain along any singular direction is
+σ/λ_max² inside the region and 1/σ outside, so ‖J†‖ ≤ 1/ε in every configuration, singular or not, and
+it is continuous at the region's edge.
+
+Pure functions of their arguments: no I/O, no clock reads. Inputs are not validated per call (this runs
+in the control tick); the controller validates its gains once, at construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from drivers.dh import ArmModel, forward_kinematics
+from drivers.types import FloatArray
+
+TWIST_SIZE = 6
+"""Rows of the Jacobian, entries of a twist or a pose error: 3 linear then 3 angular."""
+
+SINGULAR_REGION_SIGMA = 0.05
+"""ε: below this smallest singular value of J the damping is switched on.
+
+J mixes units (linear rows in m/rad, angular rows in rad/rad), so σ is in "m or 1"; for an arm of about
+1 m reach the two are comparable. At the iiwa-like home pose σ_min ≈ 0.22; over uniformly random
+configurations of that arm about a fifth have σ_min < 0.05. The bound ‖J†‖ ≤ 1/ε = 20 means a 1 mm/s
+tool twist never asks for more than 0.02 rad/s, whatever the configuration."""
+
+MAX_DAMPING = SINGULAR_REGION_SIGMA
+"""λ_max: the damping factor at an exact singularity. Equal to ε so that ‖J†‖ ≤ 1/ε everywhere and the
+damped gain σ/(σ² + λ²) rises monotonically through the singular region (see the module docstring)."""
+
+_SMALL_ANGLE_RAD = 1e-6
+"""Below this rotation angle θ/(2 sin θ) is replaced by its series 1/2 + θ²/12 (error below 1e-24)."""
+
+_NEAR_PI_SIN = 0.1
+"""Past π − asin(this) (about 174°) the rotation axis is read from R's symmetric part: the antisymmetric
+part, 2 sin θ · axis, loses relative precision as sin θ → 0 (about 1e-13 at sin θ = 1e-3), while the
+symmetric part is accurate to rounding for any θ beyond 90°."""
+
+
+def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The tool tip's base-frame geometric Jacobian, shape (6, dof), and its pose, shape (4, 4).
+
+    Column i is the twist of the tool tip per rad/s of joint i: revolute joint i turns about the z axis
+    of frame i (``joint_frames(model, q)[i]``) through that frame's origin o_i, so the column is
+    (z_i × (p − o_i), z_i) with p the tool tip. One forward-kinematics pass gives both outputs.
+    """
+    chain = forward_kinematics(model, q_rad)
+    tool = chain.tool_pose
+    axes = chain.axes
+    lever_m = tool[:3, 3] - chain.origins_m
+    jacobian = np.empty((TWIST_SIZE, model.dof))
+    jacobian[:3] = np.cross(axes, lever_m).T
+    jacobian[3:] = axes.T
+    return jacobian, tool
+
+
+def damping_sq(
+    sigma_min: float, singular_region: float = SINGULAR_REGION_SIGMA, max_damping: float = MAX_DAMPING
+) -> float:
+    """λ² for a Jacobian whose smallest singular value is ``sigma_min``: 0 at or above ``singular_region``
+    (ε), rising smoothly to ``max_damping``² (λ_max²) at σ_min = 0 as λ_max² (1 − (σ_min/ε)²)."""
+    if sigma_min >= singular_region:
+        return 0.0
+    ratio = sigma_min / singular_region
+    return max_damping * max_damping * (1.0 - ratio * ratio)
+
+
+class DampedSolution(NamedTuple):
+    """The result of :func:`solve_damped_least_squares`."""
+
+    solution: FloatArray
+    """x = J^T (J J^T + λ² I)^-1 v, shape (columns of J,)."""
+    sigma_min: float
+    """J's smallest singular value (a manipulability measure; 0 at a singularity)."""
+    damping_sq: float
+    """The λ² that was used (0 away from singularities)."""
+
+
+def solve_damped_least_squares(
+    jacobian: FloatArray,
+    v: FloatArray,
+    singular_region: float = SINGULAR_REGION_SIGMA,
+    max_damping: float = MAX_DAMPING,
+) -> DampedSolution:
+    """x = J^T (J J^T + λ² I)^-1 v for a wide J (rows ≤ columns), λ² from :func:`damping_sq`.
+
+    Computed from one thin SVD J = U Σ V^T as x = V diag(σ / (σ² + λ²)) U^T v, which also yields σ_min and
+    never forms J J^T (whose condition number is the square of J's). Without damping and with J of full
+    row rank, J x = v exactly (to rounding); x is then the minimum-norm solution. ``singular_region``
+    must be positive (it keeps 1/σ finite); not checked here, the controller checks it once.
+    """
+    u, sigma, vt = np.linalg.svd(jacobian, full_matrices=False)
+    sigma_min = float(sigma[-1])
+    lam_sq = damping_sq(sigma_min, singular_region, max_damping)
+    gain = 1.0 / sigma if lam_sq == 0.0 else sigma / (sigma * sigma + lam_sq)
+    return DampedSolution(vt.T @ (gain * (u.T @ v)), sigma_min, lam_sq)
+
+
+def rotation_vector(rotation: FloatArray) -> FloatArray:
+    """The rotation vector θ · axis (rad, |θ| ≤ π) of a 3×3 rotation matrix: the inverse of Rodrigues'
+    formula. Accurate over the whole range, including θ → 0 and θ → π (where the sign of the axis is
+    arbitrary, both signs giving the same rotation)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation.tolist()
+    # 2 sin θ · axis, from the antisymmetric part.
+    wx, wy, wz = r21 - r12, r02 - r20, r10 - r01
+    cos_theta = 0.5 * (r00 + r11 + r22 - 1.0)
+    sin_theta = 0.5 * math.sqrt(wx * wx + wy * wy + wz * wz)
+    theta = math.atan2(sin_theta, cos_theta)
+    if theta < _SMALL_ANGLE_RAD:
+        k = 0.5 + theta * theta / 12.0
+        return np.array((k * wx, k * wy, k * wz))
+    if sin_theta > _NEAR_PI_SIN or cos_theta > 0.0:
+        k = 0.5 * theta / sin_theta
+        return np.array((k * wx, k * wy, k * wz))
+    # θ near π: R = cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ, so a aᵀ = (sym(R) − cos θ I) / (1 − cos θ).
+    one_minus_cos = 1.0 - cos_theta
+    diagonal = (r00, r11, r22)
+    i = max(range(3), key=diagonal.__getitem__)
+    sym = (
+        (r00, 0.5 * (r01 + r10), 0.5 * (r02 + r20)),
+        (0.5 * (r01 + r10), r11, 0.5 * (r12 + r21)),
+        (0.5 * (r02 + r20), 0.5 * (r12 + r21), r22),
+    )
+    a_i = math.sqrt(max(0.0, (diagonal[i] - cos_theta) / one_minus_cos))
+    axis = [sym[i][j] / (one_minus_cos * a_i) for j in range(3)]
+    axis[i] = a_i
+    if axis[0] * wx + axis[1] * wy + axis[2] * wz < 0.0:
+        theta = -theta
+    norm = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    k = theta / norm
+    return np.array((k * axis[0], k * axis[1], k * axis[2]))
+
+
+def pose_error(desired_pose: FloatArray, actual_pose: FloatArray) -> FloatArray:
+    """Desired minus actual, base frame: (p_d − p (m), rotation vector of R_d R^T (rad)), shape (6,).
+
+    The orientation part is the rotation that takes the actual orientation to the desired one, expressed
+    in the base frame, so an angular velocity along it (times a positive gain) shrinks it.
+    """
+    error = np.empty(TWIST_SIZE)
+    error[:3] = desired_pose[:3, 3] - actual_pose[:3, 3]
+    error[3:] = rotation_vector(desired_pose[:3, :3] @ actual_pose[:3, :3].T)
+    return error
+
+
+def diagonal_gain_1_s(position_gain_1_s: float, orientation_gain_1_s: float) -> FloatArray:
+    """The 6×6 diagonal K_p of eq. (17): ``position_gain_1_s`` on the three position rows,
+    ``orientation_gain_1_s`` on the three orientation rows (1/s: an error decays as exp(−K t))."""
+    return np.diag((position_gain_1_s,) * 3 + (orientation_gain_1_s,) * 3).astype(np.float64)
+
+
+@dataclass(frozen=True, slots=True)
+class ResolvedRateCommand:
+    """One resolved-rate step's output."""
+
+    joint_velocities_rad_s: FloatArray
+    """The joint velocities to command, already within the velocity limits."""
+    pose_error: FloatArray
+    """Desired minus actual tool pose (see :func:`pose_error`), before this step."""
+    velocity_scale: float
+    """The factor (0, 1] the joint velocities were scaled down by to respect the limits; 1 when none."""
+    sigma_min: float
+    """The Jacobian's smallest singular value at this configuration."""
+    damping_sq: float
+    """λ² used by the damped inverse (0 away from singularities)."""
+
+
+class ResolvedRateController:
+    """Eq. (17): q̇ = J†(q) (ṗ_d + K_p · (pose_d ⊖ pose(q))), then a uniform scale-down to the limits.
+
+    ``gain_1_s`` is K_p, a symmetric positive-definite 6×6 matrix in 1/s (see :func:`diagonal_gain_1_s`).
+    ``max_velocity_rad_s`` (per joint, default the model's) is the limit the output is scaled to: if any
+    joint would exceed its limit, every joint is scaled by the same factor so that the direction in
+    joint space, and so the direction of the tool's motion, is kept while its speed drops. Pass the
+    tighter of the model's and the safety layer's caps so that the safety gate never has to clip single
+    joints (which would bend the path).
+
+    Stateless between calls; holds only the model and its constant parameters.
+    """
+
+    def __init__(
+        self,
+        model: ArmModel,
+        gain_1_s: FloatArray,
+        *,
+        max_velocity_rad_s: FloatArray | None = None,
+        singular_region: float = SINGULAR_REGION_SIGMA,
+        max_damping: float = MAX_DAMPING,
+    ) -> None:
+        gain = np.array(gain_1_s, dtype=np.float64)
+        if gain.shape != (TWIST_SIZE, TWIST_SIZE):
+            raise ValueError(f"gain_1_s must be 6×6, got shape {gain.shape}")
+        if not np.all(np.isfinite(gain)) or not np.allclose(gain, gain.T):
+            raise ValueError("gain_1_s must be finite and symmetric")
+        if np.linalg.eigvalsh(gain)[0] <= 0.0:
+            raise ValueError("gain_1_s must be positive definite")
+        limit = (
+            model.max_velocity_rad_s if max_velocity_rad_s is None else np.array(max_velocity_rad_s, float)
+        )
+        if limit.shape != (model.dof,) or not np.all(limit > 0.0) or not np.all(np.isfinite(limit)):
+            raise ValueError(f"max_velocity_rad_s must be {model.dof} positive finite values")
+        if not singular_region > 0.0 or not max_damping >= 0.0:
+            raise ValueError("singular_region must be > 0 and max_damping >= 0")
+        self._model = model
+        self._gain_1_s = gain
+        self._inverse_limit_s_rad = 1.0 / limit
+        self._singular_region = singular_region
+        self._max_damping = max_damping
+
+    @property
+    def model(self) -> ArmModel:
+        return self._model
+
+    def update(
+        self, q_rad: FloatArray, desired_twist: FloatArray, desired_pose: FloatArray
+    ) -> ResolvedRateCommand:
+        """Joint velocities (rad/s) that move the tool at ``desired_twist`` (6, m/s and rad/s, base frame)
+        while pulling it onto ``desired_pose`` (4×4, base frame), from the joint positions ``q_rad``."""
+        jacobian, tool = geometric_jacobian(self._model, q_rad)
+        return self.update_from_jacobian(jacobian, tool, desired_twist, desired_pose)
+
+    def update_from_jacobian(
+        self, jacobian: FloatArray, tool_pose: FloatArray, desired_twist: FloatArray, desired_pose: FloatArray
+    ) -> ResolvedRateCommand:
+        """As :meth:`update`, from a Jacobian and tool pose already computed this tick (by
+        :func:`geometric_jacobian` at the measured q), saving the forward kinematics a second pass."""
+        error = pose_error(desired_pose, tool_pose)
+        twist = desired_twist + self._gain_1_s @ error
+        solved = solve_damped_least_squares(jacobian, twist, self._singular_region, self._max_damping)
+        q_dot = solved.solution
+        ratio = float(np.max(np.abs(q_dot) * self._inverse_limit_s_rad))
+        scale = 1.0
+        if ratio > 1.0:
+            scale = 1.0 / ratio
+            q_dot *= scale
+        return ResolvedRateCommand(q_dot, error, scale, solved.sigma_min, solved.damping_sq)

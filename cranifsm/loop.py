@@ -1,0 +1,251 @@
+"""The control loop: one fixed pipeline per tick (DESIGN.md section 2).
+
+    1 read → 2 safety monitor → 3 procedure step (controllers, resolved rate) → 4 safety gate
+    → 5 write → 6 record
+
+then the clock ends the tick and a simulated world advances by the periods that passed. Loop time is
+``tick × period`` on every clock, so a run on the simulated clock and one on the wall clock see the
+same times.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from cranifsm.clock import Clock
+from cranifsm.control.base import MillingController, MillingOutput
+from cranifsm.errors import CranifsmError, ProcedureError
+from cranifsm.procedure import FINAL_STATES, Procedure
+from cranifsm.record import STATE_INDEX, RunRecord
+from cranifsm.sensing import Sensing
+from cranifsm.tick import Command, TickInputs
+from drivers.errors import DriverError
+from drivers.registry import Hardware
+from drivers.types import ArmCommand, CutterCommand
+from drivers.world import NO_SOFTWARE_FAULTS, SoftwareFaults
+from safety.codes import FaultCode
+from safety.gate import CommandGate, GateResult
+from safety.monitor import MonitorInputs, SafetyMonitor, Verdict
+
+NAN = math.nan
+
+
+class RunTimeoutError(CranifsmError):
+    """The procedure neither finished nor faulted within the run's time limit."""
+
+
+class InjectedControllerError(RuntimeError):
+    """Raised by the controller when a scenario injects ``controller_error``."""
+
+
+class InjectableController:
+    """Wraps a milling controller so a simulated ``controller_error`` fault makes it raise."""
+
+    def __init__(self, inner: MillingController) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.fail = False
+
+    def reset(self, t_s: float) -> None:
+        self.inner.reset(t_s)
+
+    def engage(self, t_s: float, vertical_n: float) -> float:
+        if self.fail:
+            raise InjectedControllerError("injected controller_error")
+        return self.inner.engage(t_s, vertical_n)
+
+    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
+        if self.fail:
+            raise InjectedControllerError("injected controller_error")
+        return self.inner.mill(t_s, feed_n, vertical_n)
+
+
+@dataclass
+class LoopOptions:
+    auto_start: bool = True
+    """Start the procedure at the first tick (simulate); scripts start it on the operator's word."""
+    stop_after_fault_s: float | None = 1.0
+    """End the run this long after entering fault (simulate has no operator to acknowledge)."""
+    max_duration_s: float = 600.0
+
+
+class ControlLoop:
+    def __init__(
+        self,
+        hardware: Hardware,
+        sensing: Sensing,
+        monitor: SafetyMonitor,
+        procedure: Procedure,
+        controller: InjectableController,
+        gate: CommandGate,
+        record: RunRecord,
+        clock: Clock,
+        options: LoopOptions,
+        on_tick: Callable[[TickInputs, Procedure], None] | None = None,
+    ) -> None:
+        self.hw = hardware
+        self.sensing = sensing
+        self.monitor = monitor
+        self.procedure = procedure
+        self.controller = controller
+        self.gate = gate
+        self.record = record
+        self.clock = clock
+        self.options = options
+        self.on_tick = on_tick
+        self.period_s = clock.period_s
+        self.tick_index = 0
+        self._last_sample_t_s = 0.0
+        self._overrun_s = 0.0
+        self._write_errors: dict[str, str] = {}
+        self._fault_entered_s: float | None = None
+
+    @property
+    def t_s(self) -> float:
+        return self.tick_index * self.period_s
+
+    def run(self) -> None:
+        """Tick until the procedure ends (done, aborted, or fault held long enough)."""
+        self.clock.start()
+        while not self.finished():
+            if self.t_s > self.options.max_duration_s:
+                raise RunTimeoutError(
+                    f"procedure still in {self.procedure.state!r} after {self.options.max_duration_s:.0f} s"
+                )
+            self.tick()
+
+    def finished(self) -> bool:
+        state = self.procedure.state
+        if state in FINAL_STATES:
+            return True
+        if state == "fault" and self.options.stop_after_fault_s is not None:
+            if self._fault_entered_s is None:
+                self._fault_entered_s = self.t_s
+            return self.t_s - self._fault_entered_s >= self.options.stop_after_fault_s
+        self._fault_entered_s = None
+        return False
+
+    def tick(self) -> None:
+        t = self.t_s
+        world = self.hw.world
+        software: SoftwareFaults = world.software_faults() if world is not None else NO_SOFTWARE_FAULTS
+        proc = self.procedure
+
+        inputs = self.sensing.read(t)  # 1 read
+        inputs.read_errors.update(self._write_errors)
+        if inputs.new_sample:
+            self._last_sample_t_s = t
+        if proc.state == "idle" and self.options.auto_start and not proc.faults:
+            proc.begin(inputs)
+
+        verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
+        for trip in verdict.trips:
+            proc.trip(trip.code, trip.detail, t, trip.values)
+        if self.on_tick is not None:
+            self.on_tick(inputs, proc)
+
+        self.controller.fail = software.controller_raises
+        command = self._step(inputs)  # 3 procedure step
+        result = self.gate.apply(  # 4 safety gate
+            fault_latched=self.monitor.latched is not None,
+            retraction_allowed=False,
+            joint_velocities_rad_s=command.joint_velocities_rad_s,
+            feed_velocity_mm_s=command.feed_velocity_mm_s,
+            spindle_enabled=command.cutter.enabled,
+            spindle_speed_rpm=command.cutter.spindle_speed_rpm,
+        )
+        self._write(result)  # 5 write
+        self._record(inputs, command, verdict)  # 6 record
+
+        periods, late_s = self.clock.end_tick(software.extra_compute_s)
+        self._overrun_s = late_s
+        if world is not None:
+            for _ in range(periods):
+                world.step(self.period_s)
+        self.tick_index += periods
+
+    # ------------------------------------------------------------------ stages
+    def _step(self, inputs: TickInputs) -> Command:
+        proc = self.procedure
+        try:
+            return proc.step(inputs)
+        except ProcedureError as exc:
+            code, detail = exc.code, exc.detail
+        except Exception as exc:  # noqa: BLE001 - any controller failure must end in a safe stop
+            code, detail = FaultCode.CONTROLLER_ERROR.value, f"{type(exc).__name__}: {exc}"
+        self.monitor.latch(code)
+        proc.trip(code, detail, inputs.t_s)
+        return proc.step(inputs)
+
+    def _monitor_inputs(self, i: TickInputs) -> MonitorInputs:
+        w = i.wrench
+        c = i.cutter
+        state = self.procedure.state
+        finite = w is None or all(
+            math.isfinite(v) for v in (w.fx_n, w.fy_n, w.fz_n, w.tx_nm, w.ty_nm, w.tz_nm)
+        )
+        milling = state == "milling"
+        return MonitorInputs(
+            t_s=i.t_s,
+            forces_tared=self.sensing.tare.done,
+            feed_force_n=i.feed_force_n,
+            vertical_force_n=i.vertical_force_n,
+            sample_age_s=i.t_s - self._last_sample_t_s,
+            sample_finite=finite,
+            sample_overrange=w is not None and w.overrange,
+            arm_comm_ok="arm" not in i.read_errors,
+            arm_fault=i.joints is not None and i.joints.fault,
+            cutter_comm_ok="cutter" not in i.read_errors,
+            cutter_fault=c is not None and c.fault,
+            spindle_required=milling,
+            spindle_speed_rpm=c.spindle_speed_rpm if c is not None else NAN,
+            spindle_setpoint_rpm=c.spindle_setpoint_rpm if c is not None else NAN,
+            pedal_required=milling,
+            pedal_held=c is not None and c.pedal_held,
+            console_ok="console" not in i.read_errors,
+            estop_pressed=i.console is not None and i.console.estop_pressed,
+            abort_requested=i.console is not None and i.console.abort_requested,
+            overrun_s=self._overrun_s,
+        )
+
+    def _write(self, result: GateResult) -> None:
+        self._write_errors = {}
+        try:
+            if result.joint_velocities_rad_s is None:
+                self.hw.arm.hold()
+            else:
+                self.hw.arm.command_velocity(ArmCommand(result.joint_velocities_rad_s))
+        except DriverError as exc:
+            self._write_errors["arm"] = str(exc)
+        try:
+            if result.vetoed or self.monitor.latched is not None:
+                self.hw.cutter.stop()  # quick stop
+            else:
+                self.hw.cutter.command(CutterCommand(result.spindle_enabled, result.spindle_speed_rpm))
+        except DriverError as exc:
+            self._write_errors["cutter"] = str(exc)
+
+    def _record(self, i: TickInputs, command: Command, verdict: Verdict) -> None:
+        world = self.hw.world
+        truth = world.truth() if world is not None else None
+        path = i.path
+        self.record.add_row(
+            (
+                i.t_s,
+                STATE_INDEX[self.procedure.state],
+                i.feed_force_n,
+                i.vertical_force_n,
+                truth.feed_force_n if truth else NAN,
+                truth.vertical_force_n if truth else NAN,
+                path.s_mm if path else NAN,
+                path.height_mm if path else NAN,
+                truth.path_position_mm if truth else NAN,
+                truth.milled_mm if truth else NAN,
+                command.feed_velocity_mm_s,
+                command.vertical_velocity_mm_s,
+                i.cutter.spindle_speed_rpm if i.cutter else NAN,
+                1.0 if verdict.latched else 0.0,
+            )
+        )

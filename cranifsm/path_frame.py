@@ -1,0 +1,36 @@
+"""The path frame: origin at the entry point (the lower surface at the burr hole's edge), x along the
+straight milling path, z up. The core's own estimate of where the cutter is comes from the arm's
+forward kinematics through this frame; the controllers never see the world's ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cranifsm.tick import PathPosition
+from drivers.types import FloatArray
+
+MM_PER_M = 1000.0
+
+
+class PathFrame:
+    def __init__(self, entry_point_m: tuple[float, float, float], feed_direction: tuple[float, float, float]):
+        self.origin_m = np.asarray(entry_point_m, dtype=float)
+        x = np.asarray(feed_direction, dtype=float)
+        self.x = x / np.linalg.norm(x)
+        self.z = np.array([0.0, 0.0, 1.0])
+        self.y = np.cross(self.z, self.x)
+        # Rows are the path axes in the base frame: path = R @ (p - o).
+        self._rotation = np.vstack((self.x, self.y, self.z))
+
+    def to_path(self, position_m: FloatArray) -> PathPosition:
+        """The base-frame point ``position_m`` as a path position in mm."""
+        s, lateral, height = self._rotation @ (position_m - self.origin_m) * MM_PER_M
+        return PathPosition(float(s), float(lateral), float(height))
+
+    def to_base(self, s_mm: float, lateral_mm: float, height_mm: float) -> FloatArray:
+        """The path position (mm) as a base-frame point (m)."""
+        return self.origin_m + (self._rotation.T @ np.array((s_mm, lateral_mm, height_mm))) / MM_PER_M
+
+    def velocity_to_base(self, feed_mm_s: float, lateral_mm_s: float, vertical_mm_s: float) -> FloatArray:
+        """A path-frame velocity (mm/s) as a base-frame velocity (m/s)."""
+        return (self.x * feed_mm_s + self.y * lateral_mm_s + self.z * vertical_mm_s) / MM_PER_M

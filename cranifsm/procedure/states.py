@@ -1,0 +1,75 @@
+"""The procedure's states and transitions, as data. Every transition names its guards.
+
+    idle ─start→ positioning ─positioned→ insertion ─inserted→ engagement ─engaged→ milling
+      milling ─path_complete→ retraction ─retracted→ done        (path completed)
+                                          ─retracted→ aborted     (after a fault, path not completed)
+    any active state ─fault_detected→ fault ─acknowledge→ retraction
+
+``auto_transitions`` is off, so no ``to_<state>()`` can bypass a guard.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+STATES = ("idle", "positioning", "insertion", "engagement", "milling", "retraction", "done", "aborted", "fault")
+ACTIVE_STATES = ("idle", "positioning", "insertion", "engagement", "milling", "retraction")
+FINAL_STATES = frozenset({"done", "aborted"})
+
+TRANSITIONS: list[dict[str, Any]] = [
+    {"trigger": "start", "source": "idle", "dest": "positioning", "conditions": ["hardware_ready"]},
+    {
+        "trigger": "positioned",
+        "source": "positioning",
+        "dest": "insertion",
+        "conditions": ["at_approach_pose", "arm_at_rest", "sensor_tared"],
+    },
+    {"trigger": "inserted", "source": "insertion", "dest": "engagement", "conditions": ["at_insertion_depth"]},
+    {
+        "trigger": "engaged",
+        "source": "engagement",
+        "dest": "milling",
+        "conditions": ["spindle_at_speed", "pedal_held", "vertical_force_settled"],
+    },
+    {"trigger": "path_complete", "source": "milling", "dest": "retraction", "conditions": ["path_end_reached"]},
+    {
+        "trigger": "retracted",
+        "source": "retraction",
+        "dest": "done",
+        "conditions": ["at_clear_pose", "spindle_stopped", "path_was_completed"],
+    },
+    {
+        "trigger": "retracted",
+        "source": "retraction",
+        "dest": "aborted",
+        "conditions": ["at_clear_pose", "spindle_stopped"],
+        "unless": ["path_was_completed"],
+    },
+    {"trigger": "fault_detected", "source": list(ACTIVE_STATES), "dest": "fault", "before": "_latch_fault"},
+    # A further trip while in fault is recorded but changes nothing (internal transition).
+    {"trigger": "fault_detected", "source": "fault", "dest": None, "before": "_record_further_fault"},
+    {
+        "trigger": "acknowledge",
+        "source": "fault",
+        "dest": "retraction",
+        "conditions": ["fault_acknowledged", "arm_can_move"],
+    },
+]
+
+# The event each state's phase logic fires when its work is done (guards decide whether it may).
+COMPLETION_EVENT = {
+    "positioning": "positioned",
+    "insertion": "inserted",
+    "engagement": "engaged",
+    "milling": "path_complete",
+    "retraction": "retracted",
+}
+
+
+def guards_of(trigger: str, source: str) -> list[str]:
+    """The guard names of the first transition of ``trigger`` from ``source`` (for a cheap pre-check)."""
+    for t in TRANSITIONS:
+        sources = t["source"] if isinstance(t["source"], list) else [t["source"]]
+        if t["trigger"] == trigger and source in sources:
+            return list(t.get("conditions", []))
+    raise KeyError(f"no transition {trigger!r} from {source!r}")

@@ -1,0 +1,187 @@
+"""Build and run one procedure: validate every input first (nothing starts on bad input), then open
+the hardware, wire the tick pipeline and run it to its end."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cranifsm.clock import Clock, SimClock, WallClock
+from cranifsm.control.base import MillingController
+from cranifsm.control.baseline import PidMillingController
+from cranifsm.errors import InputError
+from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
+from cranifsm.logs import logger
+from cranifsm.loop import ControlLoop, InjectableController, LoopOptions
+from cranifsm.motion import Motion
+from cranifsm.path_frame import PathFrame
+from cranifsm.procedure import Procedure, ProcedureConfig
+from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
+from cranifsm.record import RunRecord
+from cranifsm.sensing import ForceTare, Sensing
+from cranifsm.summary import summarize
+from drivers.errors import DriverConfigError
+from drivers.registry import DriverSession, Role, open_hardware
+from drivers.world import Scenario, SkullSpec, WorldSetup, load_scenario
+from safety.gate import CommandGate
+from safety.monitor import MonitorConfig, SafetyMonitor
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
+CONTROLLERS = ("pid", "hybrid")
+AVAILABLE_CONTROLLERS = ("pid",)
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    profile_path: Path
+    vref_mm_s: float
+    controller: str = "pid"
+    scenario_path: Path | None = None
+    seed: int = 0
+    hardware_path: Path = DEFAULT_HARDWARE
+    realtime: bool = False
+
+
+@dataclass
+class PreparedRun:
+    request: RunRequest
+    profile: AnimalProfile
+    hardware: HardwareProfile
+    scenario: Scenario
+    skull: SkullSpec
+    config: ProcedureConfig
+
+
+@dataclass
+class RunResult:
+    summary: dict[str, Any]
+    record: RunRecord
+    procedure: Procedure
+    overruns: int = 0
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+def prepare(request: RunRequest) -> PreparedRun:
+    """Validate every input. Raises ``InputError`` (one line) and starts nothing."""
+    if request.controller not in CONTROLLERS:
+        raise InputError("--controller", request.controller, f"unknown controller; choose from {', '.join(CONTROLLERS)}")
+    if request.controller not in AVAILABLE_CONTROLLERS:
+        raise InputError("--controller", request.controller, "not implemented yet; use --controller pid")
+    if not math.isfinite(request.vref_mm_s) or request.vref_mm_s <= 0.0:
+        raise InputError("--vref", str(request.vref_mm_s), "must be a positive feed velocity in mm/s")
+    if request.seed < 0:
+        raise InputError("--seed", str(request.seed), "must be a non-negative integer")
+    profile = load_animal_profile(request.profile_path)
+    hardware = load_hardware_profile(request.hardware_path)
+    try:
+        profile.forces.feed_desired_for(request.vref_mm_s)
+    except ValueError as exc:
+        raise InputError(str(request.profile_path), "forces.feed_desired_n", str(exc)) from None
+    if request.vref_mm_s > profile.limits.feed_velocity_limit_mm_s:
+        raise InputError("--vref", str(request.vref_mm_s), f"exceeds the feed-velocity limit {profile.limits.feed_velocity_limit_mm_s} mm/s")
+    scenario = Scenario()
+    if request.scenario_path is not None:
+        try:
+            scenario = load_scenario(request.scenario_path)
+        except DriverConfigError as exc:
+            raise InputError(exc.source, exc.key, exc.reason) from None
+    if request.scenario_path is not None and not hardware.simulated:
+        raise InputError("--scenario", str(request.scenario_path), "scenarios apply to simulated hardware only")
+    try:
+        skull = profile.skull.world_skull().merged(scenario.skull)
+        skull = SkullSpec.model_validate(skull.model_dump())
+    except ValueError as exc:
+        raise InputError(str(request.scenario_path), "skull", str(exc).splitlines()[0]) from None
+    config = ProcedureConfig(profile=profile, vref_mm_s=request.vref_mm_s, path_mm=skull.path_mm)
+    return PreparedRun(request, profile, hardware, scenario, skull, config)
+
+
+def build_controller(name: str, prepared: PreparedRun, period_s: float) -> MillingController:
+    if name == "pid":
+        return PidMillingController(prepared.profile.controller.pid, prepared.config.setpoints)
+    raise InputError("--controller", name, "not implemented yet")  # pragma: no cover - prepare() refuses
+
+
+def execute(prepared: PreparedRun) -> RunResult:
+    """Open the hardware, run the procedure to its end, close the hardware, and summarize."""
+    req = prepared.request
+    hw_profile = prepared.hardware
+    model = hw_profile.arm.model()
+    rate_hz = hw_profile.loop.rate_hz
+    period_s = 1.0 / rate_hz
+    setup = hw_profile.setup
+    world_setup = None
+    if hw_profile.simulated:
+        world_setup = WorldSetup(
+            skull=prepared.skull,
+            scenario=prepared.scenario,
+            entry_point_m=setup.entry_point_m,
+            feed_direction=setup.feed_direction,
+            seed=req.seed,
+            loop_rate_hz=rate_hz,
+        )
+    session = DriverSession(arm_model=model, loop_rate_hz=rate_hz, world=world_setup, seed=req.seed)
+    roles: dict[Role, tuple[str, Any]] = {
+        role: (name, hw_profile.role_options(role)) for role, name in hw_profile.drivers.items()
+    }
+    hardware = open_hardware(roles, session)
+    log = logger("cranifsm.procedure")
+    record = RunRecord()
+    world = hardware.world
+
+    def emit(event: str, t_s: float, values: dict[str, Any]) -> None:
+        record.add_event(event, t_s, values)
+        log.info(event, t_s=round(t_s, 3), **values)
+        if event == "state_entered" and world is not None:
+            world.enter_phase(values["state"], t_s)
+
+    try:
+        frame = PathFrame(setup.entry_point_m, setup.feed_direction)
+        limits = prepared.profile.limits
+        rr_gains = prepared.profile.controller.resolved_rate
+        resolved_rate = ResolvedRateController(
+            model,
+            diagonal_gain_1_s(rr_gains.position_gain_per_s, rr_gains.orientation_gain_per_s),
+            max_velocity_rad_s=_tighter(model.max_velocity_rad_s, limits.joint_velocity_limit_rad_s),
+        )
+        tare = ForceTare()
+        controller = InjectableController(build_controller(req.controller, prepared, period_s))
+        procedure = Procedure(prepared.config, controller, Motion(frame, resolved_rate), tare, period_s, emit)
+        monitor = SafetyMonitor(
+            MonitorConfig(
+                feed_force_limit_n=limits.feed_force_limit_n,
+                vertical_force_limit_n=limits.vertical_force_limit_n,
+                sensor_period_s=1.0 / hardware.force_sensor.rate_hz,
+                loop_period_s=period_s,
+                spindle_at_speed_fraction=prepared.profile.engagement.at_speed_fraction,
+            )
+        )
+        gate = CommandGate(
+            joint_velocity_limit_rad_s=limits.joint_velocity_limit_rad_s,
+            feed_velocity_limit_mm_s=limits.feed_velocity_limit_mm_s,
+            vertical_velocity_limit_mm_s=limits.vertical_velocity_limit_mm_s,
+        )
+        clock: Clock = WallClock(period_s) if req.realtime else SimClock(period_s)
+        if world is not None:
+            world.enter_phase("idle", 0.0)
+        loop = ControlLoop(
+            hardware, Sensing(hardware, model, frame, tare), monitor, procedure, controller, gate, record, clock,
+            LoopOptions(),
+        )
+        loop.run()
+    finally:
+        hardware.arm.hold()
+        hardware.cutter.stop()
+        hardware.close()
+    summary = summarize(record, procedure, prepared.config.setpoints)
+    summary["overruns"] = clock.overruns
+    return RunResult(summary, record, procedure, overruns=clock.overruns)
+
+
+def _tighter(per_joint: Any, cap: float) -> Any:
+    import numpy as np
+
+    return np.minimum(per_joint, cap)

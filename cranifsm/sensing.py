@@ -1,0 +1,112 @@
+"""Stage 1 of the tick, read: every driver once, the sensor tared, the arm's kinematics evaluated once.
+
+A driver that raises is not fatal here: its error goes into ``TickInputs.read_errors`` and the safety
+monitor decides (a lost arm link is a fault, and so on). The forces handed on are tared path-frame
+values, NaN while there is no valid sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cranifsm.kinematics import geometric_jacobian
+from cranifsm.path_frame import PathFrame
+from cranifsm.tick import TickInputs
+from drivers.dh import ArmModel
+from drivers.errors import DriverError
+from drivers.registry import Hardware
+from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
+
+
+class ForceTare:
+    """Software tare: the mean of ``n`` new samples taken at rest, subtracted from every later sample.
+
+    Done in the core rather than by the sensor's own bias command so that every sensor is tared the
+    same way and the recording holds both raw and tared values.
+    """
+
+    def __init__(self) -> None:
+        self.offset_fx_n = 0.0
+        self.offset_fz_n = 0.0
+        self.done = False
+        self.active = False
+        self._needed = 0
+        self._sum_fx = 0.0
+        self._sum_fz = 0.0
+        self._count = 0
+
+    def begin(self, samples: int) -> None:
+        self.active, self.done = True, False
+        self._needed, self._count, self._sum_fx, self._sum_fz = samples, 0, 0.0, 0.0
+
+    def add(self, sample: WrenchSample) -> None:
+        """Use one new sample while a tare is under way; non-finite samples are skipped."""
+        if not (math.isfinite(sample.fx_n) and math.isfinite(sample.fz_n)):
+            return
+        self._sum_fx += sample.fx_n
+        self._sum_fz += sample.fz_n
+        self._count += 1
+        if self._count >= self._needed:
+            self.offset_fx_n = self._sum_fx / self._count
+            self.offset_fz_n = self._sum_fz / self._count
+            self.active, self.done = False, True
+
+
+class Sensing:
+    def __init__(self, hardware: Hardware, model: ArmModel, frame: PathFrame, tare: ForceTare) -> None:
+        self._hw = hardware
+        self._model = model
+        self._frame = frame
+        self.tare = tare
+        self._last_sequence = -1
+
+    def read(self, t_s: float) -> TickInputs:
+        errors: dict[str, str] = {}
+        wrench: WrenchSample | None = None
+        joints: JointState | None = None
+        cutter: CutterStatus | None = None
+        console: ConsoleState | None = None
+        try:
+            wrench = self._hw.force_sensor.read()
+        except DriverError as exc:
+            errors["force_sensor"] = str(exc)
+        try:
+            joints = self._hw.arm.read_state()
+        except DriverError as exc:
+            errors["arm"] = str(exc)
+        try:
+            cutter = self._hw.cutter.read_status()
+        except DriverError as exc:
+            errors["cutter"] = str(exc)
+        try:
+            console = self._hw.console.read()
+        except DriverError as exc:
+            errors["console"] = str(exc)
+
+        new_sample = wrench is not None and wrench.sequence != self._last_sequence
+        feed_n = vertical_n = math.nan
+        if wrench is not None:
+            if new_sample:
+                self._last_sequence = wrench.sequence
+                if self.tare.active:
+                    self.tare.add(wrench)
+            feed_n = wrench.fx_n - self.tare.offset_fx_n
+            vertical_n = wrench.fz_n - self.tare.offset_fz_n
+
+        inputs = TickInputs(
+            t_s=t_s,
+            wrench=wrench,
+            new_sample=new_sample,
+            feed_force_n=feed_n,
+            vertical_force_n=vertical_n,
+            joints=joints,
+            cutter=cutter,
+            console=console,
+            read_errors=errors,
+        )
+        if joints is not None:
+            jacobian, tool = geometric_jacobian(self._model, joints.positions_rad)
+            inputs.jacobian = jacobian
+            inputs.tool_pose = tool
+            inputs.path = self._frame.to_path(tool[:3, 3])
+        return inputs

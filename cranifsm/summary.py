@@ -1,0 +1,90 @@
+"""The run summary of DESIGN.md section 5 (JSON contract), computed from the tick table.
+
+``rmse_*`` use the measured (tared) force the controller saw, as the paper reports; ``true_*`` the
+simulated ground truth; both over the milling phase after its first ``METRIC_SKIP_S``. ``settle_s`` is
+the time from the start of milling after which the measured error stays within ``SETTLE_BAND`` of the
+set-point (None if it never does).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cranifsm.control.base import ForceSetpoints
+from cranifsm.procedure import Procedure
+from cranifsm.record import STATE_INDEX, RunRecord
+from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
+
+METRIC_SKIP_S = 3.0
+SETTLE_BAND = 0.05
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else round(float(x), 6)
+
+
+def axis_metrics(
+    t_s: np.ndarray, measured: np.ndarray, true: np.ndarray, desired: float, milling_start_s: float | None
+) -> dict[str, Any]:
+    """Metrics of one force axis over the milling rows given (``t_s`` etc. restricted to milling)."""
+    out: dict[str, Any] = {"desired_n": desired}
+    empty = {"rmse_n": None, "rmse_pct": None, "true_rmse_n": None, "true_rmse_pct": None,
+             "settle_s": None, "min_n": None, "max_n": None}
+    if milling_start_s is None or t_s.size == 0:
+        return out | empty
+    window = t_s >= milling_start_s + METRIC_SKIP_S
+    settle = settle_time(t_s, measured, desired, milling_start_s)
+    if not window.any():
+        return out | empty | {"settle_s": _num(settle) if settle is not None else None}
+    m, tr = measured[window], true[window]
+    rmse = float(np.sqrt(np.mean((m - desired) ** 2)))
+    true_rmse = float(np.sqrt(np.mean((tr - desired) ** 2))) if np.isfinite(tr).all() else math.nan
+    scale = 100.0 / abs(desired)
+    return out | {
+        "rmse_n": _num(rmse),
+        "rmse_pct": _num(rmse * scale),
+        "true_rmse_n": _num(true_rmse),
+        "true_rmse_pct": _num(true_rmse * scale),
+        "settle_s": _num(settle) if settle is not None else None,
+        "min_n": _num(float(np.min(m))),
+        "max_n": _num(float(np.max(m))),
+    }
+
+
+def settle_time(t_s: np.ndarray, measured: np.ndarray, desired: float, start_s: float) -> float | None:
+    """Seconds from ``start_s`` after which |measured − desired| ≤ SETTLE_BAND·|desired| for good."""
+    outside = np.flatnonzero(~(np.abs(measured - desired) <= SETTLE_BAND * abs(desired)))
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    if last + 1 >= t_s.size:
+        return None
+    return float(t_s[last + 1] - start_s)
+
+
+def summarize(record: RunRecord, procedure: Procedure, setpoints: ForceSetpoints) -> dict[str, Any]:
+    a = record.arrays()
+    t = a["t_s"]
+    milling = a["state"] == STATE_INDEX["milling"]
+    start = procedure.milling_started_s
+    true_v, true_f = a["true_vertical_n"], a["true_feed_n"]
+    has_truth = bool(np.isfinite(true_v).any())
+    true_min_v = float(np.nanmin(true_v)) if has_truth else math.nan
+    true_max_f = float(np.nanmax(np.abs(true_f))) if has_truth else math.nan
+    return {
+        "final_state": procedure.state,
+        "states_visited": list(procedure.states_visited),
+        "faults": [{"code": f.code, "state": f.state, "t_s": round(f.t_s, 6), "detail": f.detail} for f in procedure.faults],
+        "duration_s": _num(float(t[-1] - t[0]) if t.size else 0.0),
+        "ticks": int(t.size),
+        "milled_mm": _num(float(np.nanmax(a["milled_mm"]))) if np.isfinite(a["milled_mm"]).any() else None,
+        "vertical": axis_metrics(t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start),
+        "feed": axis_metrics(t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start),
+        "true_min_vertical_n": _num(true_min_v),
+        "true_max_abs_feed_n": _num(true_max_f),
+        "dura_breach": bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
+        "feed_breach": bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
+    }

@@ -1,0 +1,166 @@
+"""Arm kinematic description (standard Denavit–Hartenberg) and forward kinematics.
+
+Shared by the arm drivers (a simulated arm needs to know where its tool is, as a real arm controller
+does) and the core's resolved-rate control. Pure numpy, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from drivers.types import FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class DHJoint:
+    """One revolute joint, standard DH: T = Rz(theta + theta_offset) · Tz(d) · Tx(a) · Rx(alpha)."""
+
+    a_m: float
+    alpha_rad: float
+    d_m: float
+    theta_offset_rad: float
+    lower_rad: float
+    upper_rad: float
+    max_velocity_rad_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ArmModel:
+    """A serial arm of revolute joints with a tool; ``tool_offset_m`` is the cutter's sheath tip in the
+    flange frame, ``home_rad`` the configuration the arm starts in."""
+
+    joints: tuple[DHJoint, ...]
+    tool_offset_m: tuple[float, float, float]
+    home_rad: tuple[float, ...]
+
+    @property
+    def dof(self) -> int:
+        return len(self.joints)
+
+    @property
+    def lower_rad(self) -> FloatArray:
+        return np.array([j.lower_rad for j in self.joints])
+
+    @property
+    def upper_rad(self) -> FloatArray:
+        return np.array([j.upper_rad for j in self.joints])
+
+    @property
+    def max_velocity_rad_s(self) -> FloatArray:
+        return np.array([j.max_velocity_rad_s for j in self.joints])
+
+
+@lru_cache(maxsize=16)
+def _link_constants(model: ArmModel) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Per-joint constants of the DH table, computed once per model: cos α, sin α, a, d, θ offset, tool."""
+    joints = model.joints
+    alpha = np.array([j.alpha_rad for j in joints])
+    return (
+        np.cos(alpha),
+        np.sin(alpha),
+        np.array([j.a_m for j in joints]),
+        np.array([j.d_m for j in joints]),
+        np.array([j.theta_offset_rad for j in joints]),
+        np.asarray(model.tool_offset_m, dtype=float),
+    )
+
+
+def joint_frames(model: ArmModel, q_rad: FloatArray) -> FloatArray:
+    """Homogeneous transforms of every frame, shape (dof + 2, 4, 4): base, each link, then the tool tip.
+
+    Frame i+1 is the frame after joint i; the last is the flange moved by ``tool_offset_m``. All link
+    transforms are built at once (vectorised) and then chained, which is what makes this cheap enough
+    to run twice per control tick (the world's truth and the controller's estimate).
+    """
+    cos_alpha, sin_alpha, a_m, d_m, offset_rad, tool_offset = _link_constants(model)
+    n = model.dof
+    theta = np.asarray(q_rad, dtype=float) + offset_rad
+    ct, st = np.cos(theta), np.sin(theta)
+    links = np.zeros((n, 4, 4))
+    links[:, 0, 0] = ct
+    links[:, 0, 1] = -st * cos_alpha
+    links[:, 0, 2] = st * sin_alpha
+    links[:, 0, 3] = a_m * ct
+    links[:, 1, 0] = st
+    links[:, 1, 1] = ct * cos_alpha
+    links[:, 1, 2] = -ct * sin_alpha
+    links[:, 1, 3] = a_m * st
+    links[:, 2, 1] = sin_alpha
+    links[:, 2, 2] = cos_alpha
+    links[:, 2, 3] = d_m
+    links[:, 3, 3] = 1.0
+    frames = np.empty((n + 2, 4, 4))
+    frames[0] = _IDENTITY
+    for i in range(n):
+        np.matmul(frames[i], links[i], out=frames[i + 1])
+    frames[n + 1] = frames[n]
+    frames[n + 1, :3, 3] += frames[n, :3, :3] @ tool_offset
+    return frames
+
+
+_IDENTITY = np.eye(4)
+
+
+@dataclass(frozen=True, slots=True)
+class Chain:
+    """What the Jacobian needs from one forward-kinematics pass: the z axis and origin of the frame each
+    joint turns in (shape (dof, 3), base frame) and the tool tip's pose (4, 4)."""
+
+    axes: FloatArray
+    origins_m: FloatArray
+    tool_pose: FloatArray
+
+
+def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
+    """The same transforms as :func:`joint_frames`, chained on Python floats.
+
+    For a 7-joint arm this is about three times faster than the numpy version (small-array numpy calls
+    cost more than the arithmetic); ``joint_frames`` stays as the plain reference the tests check it
+    against.
+    """
+    cos_alpha, sin_alpha, a_m, d_m, offset_rad, tool = _link_constants(model)
+    r00 = r11 = r22 = 1.0
+    r01 = r02 = r10 = r12 = r20 = r21 = 0.0
+    px = py = pz = 0.0
+    axes: list[tuple[float, float, float]] = []
+    origins: list[tuple[float, float, float]] = []
+    cos, sin = math.cos, math.sin
+    for ca, sa, a, d, off, q in zip(
+        cos_alpha.tolist(), sin_alpha.tolist(), a_m.tolist(), d_m.tolist(), offset_rad.tolist(),
+        np.asarray(q_rad, dtype=float).tolist(), strict=True,
+    ):
+        axes.append((r02, r12, r22))
+        origins.append((px, py, pz))
+        ct, st = cos(q + off), sin(q + off)
+        # Link rotation columns: (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca); translation (a·ct, a·st, d).
+        b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
+        lx, ly = a * ct, a * st
+        px, py, pz = (
+            px + r00 * lx + r01 * ly + r02 * d,
+            py + r10 * lx + r11 * ly + r12 * d,
+            pz + r20 * lx + r21 * ly + r22 * d,
+        )
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+            r00 * ct + r01 * st, r00 * b01 + r01 * b11 + r02 * sa, r00 * b02 + r01 * b12 + r02 * ca,
+            r10 * ct + r11 * st, r10 * b01 + r11 * b11 + r12 * sa, r10 * b02 + r11 * b12 + r12 * ca,
+            r20 * ct + r21 * st, r20 * b01 + r21 * b11 + r22 * sa, r20 * b02 + r21 * b12 + r22 * ca,
+        )
+    tx, ty, tz = tool.tolist()
+    pose = np.array(
+        (
+            (r00, r01, r02, px + r00 * tx + r01 * ty + r02 * tz),
+            (r10, r11, r12, py + r10 * tx + r11 * ty + r12 * tz),
+            (r20, r21, r22, pz + r20 * tx + r21 * ty + r22 * tz),
+            (0.0, 0.0, 0.0, 1.0),
+        )
+    )
+    return Chain(np.array(axes), np.array(origins), pose)
+
+
+def tool_pose(model: ArmModel, q_rad: FloatArray) -> FloatArray:
+    """The tool tip's homogeneous transform in the base frame, shape (4, 4)."""
+    return forward_kinematics(model, q_rad).tool_pose

@@ -1,0 +1,158 @@
+"""Driver families by name, through the entry-point group ``cranifsm.drivers``.
+
+A hardware profile names, for each role, the family that provides it. A family's module is imported
+only when a profile names it (as python-can imports an interface only when a bus asks for it), so a
+missing vendor package breaks only the profiles that use it. One family instance serves every role it
+provides in one run, so drivers that share a connection or a world can share it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any, ClassVar, Literal
+
+from drivers.dh import ArmModel
+from drivers.errors import DriverError, DriverNotFoundError, DriverRoleError
+from drivers.interfaces import Arm, Console, CutterBox, Driver, ForceSensor
+from drivers.world import SimulatedWorld, WorldSetup
+
+ENTRY_POINT_GROUP = "cranifsm.drivers"
+
+Role = Literal["arm", "force_sensor", "cutter", "console", "world"]
+DEVICE_ROLES: tuple[Role, ...] = ("arm", "force_sensor", "cutter", "console")
+
+
+@dataclass
+class DriverSession:
+    """What every family may need to open its drivers for one run.
+
+    ``world`` is set when the run is simulated (or hardware-in-the-loop against an emulator).
+    """
+
+    arm_model: ArmModel
+    loop_rate_hz: float
+    world: WorldSetup | None = None
+    seed: int = 0
+
+
+class DriverFamily(ABC):
+    """A family of drivers (one vendor stack, or the simulator). Subclasses set ``roles``."""
+
+    roles: ClassVar[frozenset[str]]
+
+    def __init__(self, session: DriverSession) -> None:
+        self.session = session
+
+    @abstractmethod
+    def open(self, role: Role, options: Mapping[str, Any]) -> Driver | SimulatedWorld:
+        """Open the driver for ``role`` with the profile's options for it. Raises ``DriverConfigError``
+        on bad options and ``DriverError`` subclasses when the device cannot be reached."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release what the family shares between its drivers."""
+
+
+def available_families() -> list[str]:
+    """Names registered under the entry-point group."""
+    return sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
+
+
+def load_family(name: str) -> type[DriverFamily]:
+    """Import and return the family registered as ``name``."""
+    matches = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    if not matches:
+        known = ", ".join(available_families()) or "none"
+        raise DriverNotFoundError(f"no driver family {name!r} (registered: {known})")
+    family = matches[0].load()
+    if not (isinstance(family, type) and issubclass(family, DriverFamily)):
+        raise DriverNotFoundError(f"entry point {name!r} does not name a DriverFamily subclass")
+    return family
+
+
+@dataclass
+class Hardware:
+    """The opened drivers of one run; ``world`` only for simulated hardware."""
+
+    arm: Arm
+    force_sensor: ForceSensor
+    cutter: CutterBox
+    console: Console
+    world: SimulatedWorld | None = None
+    families: list[DriverFamily] = field(default_factory=list)
+
+    def close(self) -> None:
+        """Close every driver and family; the first error is raised after all were tried."""
+        errors: list[Exception] = []
+        for driver in (self.arm, self.force_sensor, self.cutter, self.console):
+            try:
+                driver.close()
+            except Exception as exc:  # noqa: BLE001 - close everything before reporting
+                errors.append(exc)
+        for family in self.families:
+            try:
+                family.close()
+            except Exception as exc:  # noqa: BLE001
+                errors.append(exc)
+        if errors:
+            raise errors[0]
+
+
+_EXPECTED: dict[str, type] = {
+    "arm": Arm,
+    "force_sensor": ForceSensor,
+    "cutter": CutterBox,
+    "console": Console,
+    "world": SimulatedWorld,
+}
+
+
+def open_hardware(
+    roles: Mapping[Role, tuple[str, Mapping[str, Any]]], session: DriverSession
+) -> Hardware:
+    """Open every role of a hardware profile: ``roles[role] = (family name, options)``.
+
+    The world (if named) opens first so the device drivers of its family can attach to it. On any
+    failure everything already opened is closed before the error propagates.
+    """
+    families: dict[str, DriverFamily] = {}
+    opened: dict[str, Any] = {}
+    try:
+        for role in ("world", *DEVICE_ROLES):
+            if role not in roles:
+                if role == "world":
+                    continue
+                raise DriverRoleError(f"the hardware profile names no driver for the {role!r} role")
+            name, options = roles[role]
+            if name not in families:
+                families[name] = load_family(name)(session)
+            family = families[name]
+            if role not in family.roles:
+                raise DriverRoleError(f"driver family {name!r} cannot provide the {role!r} role")
+            driver = family.open(role, options)
+            if not isinstance(driver, _EXPECTED[role]):
+                raise DriverRoleError(f"driver family {name!r} returned a {type(driver).__name__} for {role!r}")
+            opened[role] = driver
+    except BaseException:
+        for driver in opened.values():
+            if isinstance(driver, Driver):
+                try:
+                    driver.close()
+                except DriverError:
+                    pass
+        for family in families.values():
+            try:
+                family.close()
+            except DriverError:
+                pass
+        raise
+    return Hardware(
+        arm=opened["arm"],
+        force_sensor=opened["force_sensor"],
+        cutter=opened["cutter"],
+        console=opened["console"],
+        world=opened.get("world"),
+        families=list(families.values()),
+    )

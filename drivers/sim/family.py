@@ -1,0 +1,92 @@
+"""``SimFamily``: the simulated hardware as a driver family (entry point ``sim``).
+
+One family instance builds one ``SimWorld`` from the session's ``WorldSetup`` and arm model, on the
+first ``open`` of any role, and attaches every device it opens to that same world.
+
+Options per role (from the hardware profile): ``cutter`` takes ``max_speed_rpm`` (default 80000);
+``arm`` accepts the profile's ``dh``, ``tool_offset_m`` and ``home_deg`` and ignores them (the
+session's ``ArmModel`` is built from them); other keys are a ``DriverConfigError``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from drivers.errors import DriverConfigError
+from drivers.interfaces import Driver
+from drivers.registry import DriverFamily, DriverSession, Role
+from drivers.sim.devices import SimArm, SimConsole, SimCutterBox, SimForceSensor
+from drivers.sim.spindle import DEFAULT_MAX_SPEED_RPM
+from drivers.sim.world import SimWorld
+from drivers.world import SimulatedWorld
+
+OPTIONS_SOURCE = "hardware profile"
+"""``DriverConfigError.source`` for bad driver options (the family is not told the file's name)."""
+
+KNOWN_OPTIONS: dict[str, frozenset[str]] = {
+    "world": frozenset(),
+    "arm": frozenset({"dh", "tool_offset_m", "home_deg"}),
+    "force_sensor": frozenset(),
+    "cutter": frozenset({"max_speed_rpm"}),
+    "console": frozenset(),
+}
+
+
+class SimFamily(DriverFamily):
+    """Every role of the simulated hardware, sharing one world."""
+
+    roles: ClassVar[frozenset[str]] = frozenset({"world", "arm", "force_sensor", "cutter", "console"})
+
+    def __init__(self, session: DriverSession) -> None:
+        super().__init__(session)
+        self._world: SimWorld | None = None
+
+    @property
+    def world(self) -> SimWorld:
+        """The family's world, built on first need. Raises ``DriverConfigError`` without a world setup."""
+        if self._world is None:
+            setup = self.session.world
+            if setup is None:
+                raise DriverConfigError(
+                    OPTIONS_SOURCE,
+                    "world",
+                    "the simulated hardware needs a world setup (DriverSession.world)",
+                )
+            self._world = SimWorld(setup, self.session.arm_model)
+        return self._world
+
+    def open(self, role: Role, options: Mapping[str, Any]) -> Driver | SimulatedWorld:
+        known = KNOWN_OPTIONS.get(role)
+        if known is None:
+            raise DriverConfigError(OPTIONS_SOURCE, role, "the simulated hardware has no such role")
+        for key in options:
+            if key not in known:
+                raise DriverConfigError(OPTIONS_SOURCE, f"{role}.{key}", "unknown key")
+        world = self.world
+        if role == "world":
+            return world
+        if role == "arm":
+            return SimArm(world)
+        if role == "force_sensor":
+            return SimForceSensor(world)
+        if role == "cutter":
+            return SimCutterBox(world, _max_speed_rpm(options))
+        return SimConsole(world)
+
+    def close(self) -> None:
+        self._world = None
+
+
+def _max_speed_rpm(options: Mapping[str, Any]) -> float:
+    value = options.get("max_speed_rpm", DEFAULT_MAX_SPEED_RPM)
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise DriverConfigError(
+            OPTIONS_SOURCE, "cutter.max_speed_rpm", f"must be a positive number (got {value!r})"
+        )
+    return float(value)

@@ -1,0 +1,323 @@
+"""``SimWorld``: the simulated world's state and its time step (DESIGN.md section 4).
+
+Per control tick the loop reads every device (the state at world time t), computes, writes the arm
+and cutter commands, and calls ``step(dt)``, which moves the world to t + dt:
+
+1. the injected faults active at t set up the step (skull changes, stops, pedal, spindle conditions);
+2. the spindle ramps and the arm's joints follow their commands (both as of t);
+3. the tool tip's new position gives the path-frame coordinates, the feed velocity and the contact
+   with the skull, from which the feed and vertical forces follow (``drivers.sim.physics``);
+4. the sensor takes the samples due by t + dt.
+
+Path frame: origin ``entry_point_m`` (the lower surface at the burr hole's edge), x the feed direction,
+z world up, y = z × x. The tip at p (m) is at path position s = 1000·(p − o)·x mm, lateral offset
+1000·(p − o)·y mm and height 1000·(p − o)·z mm; its deformation is z = height − surface(s).
+
+Cutting. While the sheath is engaged over bone (0 ≤ s ≤ path_mm) the cutting force follows
+F* = −k·h(s)·hard(s)·(max(v, 0)/1 mm/s)^a through a first-order lag, with band-limited noise on top.
+It cuts only while the spindle is at cutting speed; the cut front is the furthest position milled at
+speed, and a cutter pushed beyond it meets the stall spring. Off the bone (not engaged, or outside the
+path) there is no feed force at all: the lagged force and its noise drop to 0 at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drivers.dh import ArmModel
+from drivers.errors import DriverConfigError
+from drivers.sim.arm import ArmDynamics, ToolKinematics
+from drivers.sim.faults import FaultSchedule
+from drivers.sim.noise import NormalStream, OrnsteinUhlenbeck
+from drivers.sim.physics import (
+    BURR_HOLE_EDGE_TOLERANCE_MM,
+    cutting_force_target_n,
+    cutting_noise_std_n,
+    lag_fraction,
+    next_engagement,
+    stall_force_n,
+    vertical_force_n,
+)
+from drivers.sim.records import make_ground_truth
+from drivers.sim.sensor import SensorModel
+from drivers.sim.skull import Skull
+from drivers.sim.spindle import SpindleDrive
+from drivers.sim.supervisor import Supervisor
+from drivers.sim.tables import PiecewiseLinear
+from drivers.world import NO_SOFTWARE_FAULTS, GroundTruth, SimulatedWorld, SoftwareFaults, WorldSetup
+
+MM_PER_M = 1000.0
+MS_PER_S = 1000.0
+WORLD_UP = (0.0, 0.0, 1.0)
+FEED_DIRECTION_VERTICAL_TOLERANCE = 1e-6
+"""The feed direction must be horizontal: its unit vector's vertical component at most this."""
+
+SETUP_SOURCE = "simulated world"
+"""``DriverConfigError.source`` for errors in the world setup (it does not come from one file)."""
+
+
+def _path_axes(
+    feed_direction: tuple[float, float, float],
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Unit x (the feed direction) and y = z × x of the path frame. Raises ``DriverConfigError`` if the
+    feed direction is zero, not finite or not horizontal."""
+    fx, fy, fz = (float(c) for c in feed_direction)
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise DriverConfigError(
+            SETUP_SOURCE, "feed_direction", f"must be a non-zero vector (got {feed_direction})"
+        )
+    x = (fx / norm, fy / norm, fz / norm)
+    if abs(x[2]) > FEED_DIRECTION_VERTICAL_TOLERANCE:
+        raise DriverConfigError(SETUP_SOURCE, "feed_direction", f"must be horizontal (got {feed_direction})")
+    # y = z × x with z = (0, 0, 1).
+    y = (-x[1], x[0], 0.0)
+    return x, y
+
+
+class SimWorld(SimulatedWorld):
+    """The simulated world: skull, arm, spindle, sensor, supervisor and the injected faults.
+
+    The device drivers in ``drivers.sim.devices`` read from and write to it; ``step`` is only called by
+    the loop's thread. Ground truth (``truth()``) is never shown to the controllers.
+    """
+
+    def __init__(self, setup: WorldSetup, arm_model: ArmModel) -> None:
+        scenario = setup.scenario
+        self.setup = setup
+        self.arm_model = arm_model
+        self.skull = Skull(setup.skull)
+        self.faults = FaultSchedule(scenario.faults)
+        self.supervisor = Supervisor()
+
+        cutting = scenario.cutting
+        self._k_n_per_mm = cutting.k_n_per_mm
+        self._velocity_exponent = cutting.velocity_exponent
+        self._cut_time_constant_s = cutting.time_constant_s
+        self._noise_fraction = cutting.noise_fraction
+        self._stall_stiffness_n_per_mm = cutting.stall_stiffness_n_per_mm
+        self._sheath_stiffness = PiecewiseLinear(scenario.sheath.stiffness_n_per_mm)
+        self._dura_stiffness_n_per_mm = scenario.sheath.dura_stiffness_n_per_mm
+
+        # One seed; independent child streams so that, say, a different loop rate (more cutting-noise
+        # draws) leaves the sensor's noise and bias unchanged.
+        sensor_setup_rng, sensor_noise_rng, cutting_rng = np.random.default_rng(setup.seed).spawn(3)
+        self.arm = ArmDynamics(arm_model, scenario.arm.time_constant_s)
+        self.kinematics = ToolKinematics(arm_model)
+        self.spindle = SpindleDrive(scenario.spindle.spin_up_s, scenario.spindle.spin_down_s)
+        self.sensor = SensorModel(scenario.sensor, sensor_setup_rng, sensor_noise_rng)
+        self._cutting_noise = OrnsteinUhlenbeck(cutting.noise_correlation_s, NormalStream(cutting_rng))
+
+        self._origin_m = tuple(float(c) for c in setup.entry_point_m)
+        self._x_axis, self._y_axis = _path_axes(setup.feed_direction)
+
+        self._t_s = 0.0
+        self._step_index = 0
+        self._cut_dt_s = -1.0
+        self._cut_alpha = 0.0
+        # Contact state (mm, mm/s, N).
+        self._s_mm = 0.0
+        self._lateral_mm = 0.0
+        self._height_mm = 0.0
+        self._deformation_mm = 0.0
+        self._feed_velocity_mm_s = 0.0
+        self._engaged = False
+        self._cut_front_mm = 0.0
+        self._cutting_force_n = 0.0
+        self._feed_force_n = 0.0
+        self._vertical_force_n = 0.0
+        # Fault bookkeeping: step index at which each loop_overrun fired, s at each surface step's onset.
+        self._overrun_fired_at: dict[int, int] = {}
+        self._surface_step_from_mm: dict[int, float] = {}
+        self._truth: GroundTruth | None = None
+        self._tool_m = (0.0, 0.0, 0.0)
+
+        self._tool_m = self.kinematics.position_m(self.arm.positions_rad)
+        self._s_mm = self._locate()[0]  # so the first step's feed velocity starts from rest
+        self._update_contact(dt_s=0.0)
+        self.sensor.advance(0.0, self._feed_force_n, self._vertical_force_n, self.faults)
+
+    # ----------------------------------------------------------------------------------------------
+    # SimulatedWorld
+
+    @property
+    def t_s(self) -> float:
+        return self._t_s
+
+    def step(self, dt_s: float) -> None:
+        """Advance the world by ``dt_s`` (> 0) with the newest commands. Raises ``ValueError`` otherwise."""
+        if not (dt_s > 0.0 and math.isfinite(dt_s)):
+            raise ValueError(f"a world step must be positive and finite, got {dt_s!r}")
+        t0 = self._t_s
+        faults = self.faults
+        if faults.armed:
+            self._apply_skull_faults(t0)
+            estop = faults.is_active("estop", t0)
+            self.spindle.step(
+                dt_s,
+                pedal_held=self.pedal_held(t0),
+                drive_fault=faults.is_active("spindle_fault", t0),
+                estop=estop,
+                no_start=faults.is_active("spindle_no_start", t0),
+                stalled=faults.is_active("spindle_stall", t0),
+            )
+            follow = not (estop or faults.is_active("arm_fault", t0) or faults.is_active("arm_tracking", t0))
+        else:
+            self.spindle.step(
+                dt_s,
+                pedal_held=self.supervisor.pedal_held(t0),
+                drive_fault=False,
+                estop=False,
+                no_start=False,
+                stalled=False,
+            )
+            follow = True
+        if self.arm.step(dt_s, t0, follow=follow):
+            self._tool_m = self.kinematics.position_m(self.arm.positions_rad)
+        self._t_s = t0 + dt_s
+        self._step_index += 1
+        self._update_contact(dt_s)
+        self.sensor.advance(self._t_s, self._feed_force_n, self._vertical_force_n, faults)
+        self._truth = None
+
+    def enter_phase(self, phase: str, t_s: float) -> None:
+        self.faults.enter_phase(phase, t_s)
+        self.supervisor.on_phase(phase, t_s)
+
+    def software_faults(self) -> SoftwareFaults:
+        """``loop_overrun`` adds its magnitude (ms) of compute to the one tick at its onset (the first
+        tick whose time reaches it); ``controller_error`` makes the controller raise while active."""
+        faults = self.faults
+        if not faults.armed:
+            return NO_SOFTWARE_FAULTS
+        t_s = self._t_s
+        extra_s = 0.0
+        for w in faults.windows("loop_overrun"):
+            if w.started(t_s):
+                fired_at = self._overrun_fired_at.setdefault(w.index, self._step_index)
+                if fired_at == self._step_index:
+                    extra_s += max(0.0, w.magnitude) / MS_PER_S
+        raises = faults.is_active("controller_error", t_s)
+        if extra_s == 0.0 and not raises:
+            return NO_SOFTWARE_FAULTS
+        return SoftwareFaults(extra_compute_s=extra_s, controller_raises=raises)
+
+    def truth(self) -> GroundTruth:
+        if self._truth is None:
+            self._truth = make_ground_truth(
+                t_s=self._t_s,
+                feed_force_n=self._feed_force_n,
+                vertical_force_n=self._vertical_force_n,
+                path_position_mm=self._s_mm,
+                lateral_offset_mm=self._lateral_mm,
+                deformation_mm=self._deformation_mm,
+                feed_velocity_mm_s=self._feed_velocity_mm_s,
+                milled_mm=min(max(self._cut_front_mm, 0.0), self.skull.path_mm),
+                spindle_speed_rpm=self.spindle.speed_rpm,
+                sheath_engaged=self._engaged,
+                dura_contact=self._deformation_mm < 0.0,
+            )
+        return self._truth
+
+    # ----------------------------------------------------------------------------------------------
+    # What the device drivers ask
+
+    def fault_active(self, kind: str) -> bool:
+        """Whether an injected fault of ``kind`` acts now."""
+        return self.faults.is_active(kind, self._t_s)
+
+    def pedal_held(self, t_s: float | None = None) -> bool:
+        """Whether the pedal is down at ``t_s`` (default now): the supervisor holds it and no
+        ``pedal_release`` is active."""
+        t = self._t_s if t_s is None else t_s
+        return self.supervisor.pedal_held(t) and not self.faults.is_active("pedal_release", t)
+
+    def tool_position_m(self) -> tuple[float, float, float]:
+        """The tool tip in the arm's base frame (m)."""
+        return self._tool_m
+
+    # ----------------------------------------------------------------------------------------------
+    # The step's parts
+
+    def _locate(self) -> tuple[float, float, float]:
+        """The tip's (s, lateral, height) in mm in the path frame."""
+        px, py, pz = self._tool_m
+        ox, oy, oz = self._origin_m
+        dx, dy, dz = px - ox, py - oy, pz - oz
+        x, y = self._x_axis, self._y_axis
+        return (
+            MM_PER_M * (dx * x[0] + dy * x[1] + dz * x[2]),
+            MM_PER_M * (dx * y[0] + dy * y[1]),
+            MM_PER_M * dz,
+        )
+
+    def _apply_skull_faults(self, t_s: float) -> None:
+        steps: list[tuple[float, float]] = []
+        for w in self.faults.windows("surface_step"):
+            if w.active(t_s):
+                # The step begins where the cutter is at the fault's onset.
+                from_mm = self._surface_step_from_mm.setdefault(w.index, self._s_mm)
+                steps.append((from_mm, w.magnitude))
+        factor = 1.0
+        for w in self.faults.active("hard_bone", t_s):
+            factor *= w.magnitude
+        self.skull.set_injections(steps, factor)
+
+    def _update_contact(self, dt_s: float) -> None:
+        """Contact and forces at the tip's new position, ``dt_s`` after the previous one (0: at rest)."""
+        s_mm, self._lateral_mm, height_mm = self._locate()
+        velocity_mm_s = (s_mm - self._s_mm) / dt_s if dt_s > 0.0 else 0.0
+        skull = self.skull
+        path_mm = skull.path_mm
+        surface_mm = skull.surface_mm(s_mm)
+        thickness_mm = skull.thickness_mm(s_mm)
+        deformation_mm = height_mm - surface_mm
+        engaged = next_engagement(self._engaged, s_mm, deformation_mm, path_mm)
+        noise = self._cutting_noise.step(dt_s) if dt_s > 0.0 else self._cutting_noise.value
+
+        if engaged and 0.0 <= s_mm <= path_mm:
+            if self.spindle.at_cutting_speed():
+                if s_mm > self._cut_front_mm:
+                    self._cut_front_mm = s_mm
+                target_n = cutting_force_target_n(
+                    self._k_n_per_mm,
+                    thickness_mm,
+                    skull.hardness(s_mm),
+                    velocity_mm_s,
+                    self._velocity_exponent,
+                )
+            else:
+                target_n = 0.0
+            if dt_s != self._cut_dt_s:
+                self._cut_dt_s = dt_s
+                self._cut_alpha = lag_fraction(dt_s, self._cut_time_constant_s)
+            cutting_n = self._cutting_force_n + (target_n - self._cutting_force_n) * self._cut_alpha
+            sigma_n = cutting_noise_std_n(self._noise_fraction, cutting_n, velocity_mm_s)
+            # The burr hole's edge zone counts as open: nothing there to stall against.
+            front_mm = max(self._cut_front_mm, BURR_HOLE_EDGE_TOLERANCE_MM)
+            stall_n = stall_force_n(s_mm, front_mm, self._stall_stiffness_n_per_mm)
+            feed_n = cutting_n + sigma_n * noise + stall_n
+        else:
+            cutting_n = 0.0
+            feed_n = 0.0
+
+        self._vertical_force_n = vertical_force_n(
+            engaged=engaged,
+            s_mm=s_mm,
+            height_mm=height_mm,
+            surface_mm=surface_mm,
+            top_mm=surface_mm + thickness_mm,
+            cut_front_mm=self._cut_front_mm,
+            path_mm=path_mm,
+            stiffness_n_per_mm=self._sheath_stiffness,
+            dura_stiffness_n_per_mm=self._dura_stiffness_n_per_mm,
+        )
+        self._s_mm = s_mm
+        self._height_mm = height_mm
+        self._deformation_mm = deformation_mm
+        self._feed_velocity_mm_s = velocity_mm_s
+        self._engaged = engaged
+        self._cutting_force_n = cutting_n
+        self._feed_force_n = feed_n

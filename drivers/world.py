@@ -1,0 +1,337 @@
+"""The optional interface of simulated hardware, and the scenario-file contract (DESIGN.md section 4).
+
+Only simulated hardware implements ``SimulatedWorld``. The core uses it to step the world at the loop
+rate, to tell it which procedure phase has begun (injected faults count from a phase's entry), to learn
+which software faults to inject, and to read the ground truth that the summary and recording report.
+The controllers never see ground truth.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from drivers.errors import DriverConfigError
+
+# --------------------------------------------------------------------------------------------------
+# Runtime interface
+
+
+@dataclass(frozen=True, slots=True)
+class GroundTruth:
+    """What really happens in the simulated world at ``t_s`` (never shown to the controllers).
+
+    Forces use the sensor's path-frame signs: ``feed_force_n`` negative while the bone resists the feed,
+    ``vertical_force_n`` positive while the sheath presses up on the lower surface and negative while it
+    presses on the dura. ``deformation_mm`` = cutter height − lower-surface height at the cutter.
+    """
+
+    t_s: float
+    feed_force_n: float
+    vertical_force_n: float
+    path_position_mm: float
+    lateral_offset_mm: float
+    deformation_mm: float
+    feed_velocity_mm_s: float
+    milled_mm: float
+    spindle_speed_rpm: float
+    sheath_engaged: bool
+    dura_contact: bool
+
+
+@dataclass(frozen=True, slots=True)
+class SoftwareFaults:
+    """Faults the world injects into the controller host rather than into a device: extra compute time
+    in this tick (``loop_overrun``) and a controller that raises (``controller_error``)."""
+
+    extra_compute_s: float = 0.0
+    controller_raises: bool = False
+
+
+NO_SOFTWARE_FAULTS = SoftwareFaults()
+
+
+class SimulatedWorld(ABC):
+    """Ground truth and time stepping of simulated hardware."""
+
+    @property
+    @abstractmethod
+    def t_s(self) -> float:
+        """The world's time."""
+
+    @abstractmethod
+    def step(self, dt_s: float) -> None:
+        """Advance the world by ``dt_s`` using the newest commands the drivers received."""
+
+    @abstractmethod
+    def enter_phase(self, phase: str, t_s: float) -> None:
+        """The procedure entered ``phase`` at ``t_s``; faults with that phase are timed from here, and the
+        simulated supervisor acts on it (holds the pedal from engagement on, lets go after milling)."""
+
+    @abstractmethod
+    def software_faults(self) -> SoftwareFaults:
+        """Software faults active at the world's current time."""
+
+    @abstractmethod
+    def truth(self) -> GroundTruth:
+        """Ground truth at the world's current time."""
+
+
+# --------------------------------------------------------------------------------------------------
+# Scenario contract
+
+PHASES = ("idle", "positioning", "insertion", "engagement", "milling", "retraction")
+
+FaultKind = Literal[
+    "sensor_dropout",
+    "sensor_freeze",
+    "sensor_nan",
+    "sensor_spike",
+    "sensor_drift",
+    "sensor_overrange",
+    "arm_comm_loss",
+    "arm_fault",
+    "arm_tracking",
+    "spindle_stall",
+    "spindle_no_start",
+    "spindle_fault",
+    "pedal_release",
+    "estop",
+    "loop_overrun",
+    "controller_error",
+    "hard_bone",
+    "surface_step",
+]
+FAULT_KINDS: tuple[str, ...] = FaultKind.__args__  # type: ignore[attr-defined]
+
+# Default magnitudes where the scenario leaves them out (unit depends on the kind).
+DEFAULT_FAULT_MAGNITUDE = {
+    "sensor_spike": -40.0,  # N on the feed axis
+    "sensor_drift": 2.0,  # N/s on the feed and vertical axes
+    "loop_overrun": 50.0,  # ms of extra compute in one tick
+    "hard_bone": 3.0,  # cutting-force factor
+    "surface_step": -0.5,  # mm (negative: the lower surface drops away from the sheath)
+}
+
+MAX_THICKNESS_MM = 40.0
+MAX_PATH_MM = 300.0
+MAX_SURFACE_OFFSET_MM = 20.0
+MAX_LATENCY_TICKS = 100
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Point = tuple[Finite, Finite]
+
+
+class StrictModel(BaseModel):
+    """Unknown keys are errors, values are finite, and models are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def _check_table(points: list[tuple[float, float]], what: str) -> list[tuple[float, float]]:
+    if not points:
+        raise ValueError(f"{what} needs at least one (position, value) point")
+    positions = [p[0] for p in points]
+    if any(b <= a for a, b in zip(positions, positions[1:], strict=False)):
+        raise ValueError(f"{what} positions must be strictly increasing, got {positions}")
+    return points
+
+
+def _check_thickness(points: list[Point]) -> list[Point]:
+    _check_table(points, "thickness_mm")
+    for s, h in points:
+        if not 0.0 < h <= MAX_THICKNESS_MM:
+            raise ValueError(f"thickness {h} mm at {s} mm is outside (0, {MAX_THICKNESS_MM}] mm")
+    return points
+
+
+def _check_surface(points: list[Point]) -> list[Point]:
+    _check_table(points, "surface_mm")
+    for s, z in points:
+        if abs(z) > MAX_SURFACE_OFFSET_MM:
+            raise ValueError(f"surface height {z} mm at {s} mm is beyond ±{MAX_SURFACE_OFFSET_MM} mm")
+    return points
+
+
+def _check_hard_spots(spots: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    for start, end, factor in spots:
+        if not end > start:
+            raise ValueError(f"hard spot [{start}, {end}] mm must end after it starts")
+        if not factor > 0.0:
+            raise ValueError(f"hard spot factor {factor} must be positive")
+    return spots
+
+
+class SkullSpec(StrictModel):
+    """A complete skull: path length and the piecewise-linear tables along it (positions in mm)."""
+
+    path_mm: Annotated[float, Field(gt=0.0, le=MAX_PATH_MM)]
+    thickness_mm: list[Point]
+    surface_mm: list[Point]
+    hard_spots: list[tuple[Finite, Finite, Annotated[float, Field(gt=0.0, allow_inf_nan=False)]]] = []
+
+    _thickness = field_validator("thickness_mm")(_check_thickness)
+    _surface = field_validator("surface_mm")(_check_surface)
+    _hard = field_validator("hard_spots")(_check_hard_spots)
+
+    def merged(self, override: SkullOverride) -> SkullSpec:
+        """This skull with every key the override sets replaced."""
+        return self.model_copy(update=override.model_dump(exclude_none=True))
+
+
+class SkullOverride(StrictModel):
+    """The scenario's ``[skull]``: every key optional, each replaces the profile's default."""
+
+    path_mm: Annotated[float, Field(gt=0.0, le=MAX_PATH_MM)] | None = None
+    thickness_mm: list[Point] | None = None
+    surface_mm: list[Point] | None = None
+    hard_spots: list[tuple[Finite, Finite, Finite]] | None = None
+
+    @field_validator("thickness_mm")
+    @classmethod
+    def _thickness(cls, v: list[Point] | None) -> list[Point] | None:
+        return None if v is None else _check_thickness(v)
+
+    @field_validator("surface_mm")
+    @classmethod
+    def _surface(cls, v: list[Point] | None) -> list[Point] | None:
+        return None if v is None else _check_surface(v)
+
+    @field_validator("hard_spots")
+    @classmethod
+    def _hard(cls, v: list[tuple[float, float, float]] | None) -> list[tuple[float, float, float]] | None:
+        return None if v is None else _check_hard_spots(v)
+
+
+class CuttingParams(StrictModel):
+    """F_feed = -k · h(s) · hard(s) · (v_feed / 1 mm/s)^a through a first-order lag, plus noise."""
+
+    k_n_per_mm: Annotated[float, Field(gt=0.0)] = 5.75
+    velocity_exponent: Annotated[float, Field(gt=0.0, le=2.0)] = 0.8
+    time_constant_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.15
+    noise_fraction: Annotated[float, Field(ge=0.0, le=0.5)] = 0.01
+    noise_correlation_s: Annotated[float, Field(gt=0.0, le=10.0)] = 0.3
+    stall_stiffness_n_per_mm: Annotated[float, Field(gt=0.0)] = 200.0
+
+
+class SheathParams(StrictModel):
+    """k_c(z) as a piecewise-linear table over the deformation z (mm), and the dura's stiffness."""
+
+    stiffness_n_per_mm: list[Point] = [(0.0, 2.0), (1.5, 5.0)]
+    dura_stiffness_n_per_mm: Annotated[float, Field(gt=0.0)] = 2.0
+
+    @field_validator("stiffness_n_per_mm")
+    @classmethod
+    def _stiffness(cls, v: list[Point]) -> list[Point]:
+        _check_table(v, "stiffness_n_per_mm")
+        for z, k in v:
+            if z < 0.0 or k <= 0.0:
+                raise ValueError(f"point ({z}, {k}): deformation must be ≥ 0 mm and stiffness > 0 N/mm")
+        return v
+
+
+class SensorParams(StrictModel):
+    noise_n: Annotated[float, Field(ge=0.0, le=10.0)] = 0.02
+    resolution_n: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0625
+    drift_n_per_min: Annotated[float, Field(ge=-60.0, le=60.0)] = 0.03
+    latency_ticks: Annotated[int, Field(ge=0, le=MAX_LATENCY_TICKS)] = 1
+    rate_hz: Annotated[float, Field(gt=0.0, le=10_000.0)] = 200.0
+
+
+class ArmParams(StrictModel):
+    time_constant_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.02
+
+
+class SpindleParams(StrictModel):
+    spin_up_s: Annotated[float, Field(ge=0.0, le=60.0)] = 1.0
+    spin_down_s: Annotated[float, Field(ge=0.0, le=60.0)] = 1.0
+
+
+class FaultSpec(StrictModel):
+    """One injected fault; ``at_s`` counts from the entry into ``phase``. ``duration_s`` None means until
+    the end of the run; ``magnitude`` None takes the kind's default (``DEFAULT_FAULT_MAGNITUDE``)."""
+
+    kind: FaultKind
+    phase: Literal["idle", "positioning", "insertion", "engagement", "milling", "retraction"] = "milling"
+    at_s: Annotated[float, Field(ge=0.0)] = 0.0
+    duration_s: Annotated[float, Field(ge=0.0)] | None = None
+    magnitude: Finite | None = None
+
+    @property
+    def effective_magnitude(self) -> float:
+        if self.magnitude is not None:
+            return self.magnitude
+        return DEFAULT_FAULT_MAGNITUDE.get(self.kind, 0.0)
+
+    @property
+    def end_s(self) -> float:
+        return math.inf if self.duration_s is None else self.at_s + self.duration_s
+
+
+class Scenario(StrictModel):
+    """A scenario file: overrides of the world and injected faults. Every key is optional."""
+
+    skull: SkullOverride = SkullOverride()
+    cutting: CuttingParams = CuttingParams()
+    sheath: SheathParams = SheathParams()
+    sensor: SensorParams = SensorParams()
+    arm: ArmParams = ArmParams()
+    spindle: SpindleParams = SpindleParams()
+    faults: list[FaultSpec] = []
+
+
+def first_error(error: ValidationError) -> tuple[str, str]:
+    """The first pydantic error as (dotted key, reason), worded for an operator."""
+    err = error.errors()[0]
+    key = ".".join(str(part) for part in err["loc"]) or "(top level)"
+    if err["type"] == "extra_forbidden":
+        return key, "unknown key"
+    if err["type"] == "missing":
+        return key, "required key is missing"
+    reason = err["msg"].removeprefix("Value error, ")
+    if isinstance(err.get("input"), str | int | float | bool):
+        reason = f"{reason} (got {err['input']!r})"
+    return key, reason
+
+
+def read_toml(path: Path) -> dict[str, object]:
+    """Parse a TOML file; errors become ``DriverConfigError`` naming the file."""
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise DriverConfigError(str(path), "(file)", "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DriverConfigError(str(path), "(syntax)", f"not valid TOML: {exc}") from None
+
+
+def load_scenario(path: Path) -> Scenario:
+    """Read and validate a scenario file. Raises ``DriverConfigError`` (one line: file, key, reason)."""
+    data = read_toml(path)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        key, reason = first_error(exc)
+        raise DriverConfigError(str(path), key, reason) from None
+
+
+@dataclass(frozen=True)
+class WorldSetup:
+    """Everything simulated hardware needs to build its world for one run.
+
+    ``entry_point_m`` is the skull's lower surface at the start of the path (the burr hole's edge) in
+    the arm's base frame; ``feed_direction`` the unit vector of the straight milling path (horizontal).
+    """
+
+    skull: SkullSpec
+    scenario: Scenario
+    entry_point_m: tuple[float, float, float]
+    feed_direction: tuple[float, float, float]
+    seed: int
+    loop_rate_hz: float

@@ -1,0 +1,31 @@
+"""Fault codes (DESIGN.md section 5 contract, plus ``engagement_failed``) ordered by severity.
+
+When several faults show in the same tick the most severe is latched first (PX4's failsafe framework
+does the same with its actions); the others are recorded after it.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+
+class FaultCode(StrEnum):
+    ESTOP = "estop"
+    VERTICAL_FORCE_LIMIT = "vertical_force_limit"
+    FEED_FORCE_LIMIT = "feed_force_limit"
+    SENSOR_INVALID = "sensor_invalid"
+    SENSOR_STALE = "sensor_stale"
+    ARM_COMM_LOST = "arm_comm_lost"
+    ARM_FAULT = "arm_fault"
+    ARM_TRACKING = "arm_tracking"
+    SPINDLE_FAULT = "spindle_fault"
+    PEDAL_RELEASED = "pedal_released"
+    CONTROLLER_ERROR = "controller_error"
+    LOOP_OVERRUN = "loop_overrun"
+    OPERATOR_ABORT = "operator_abort"
+    INSERTION_CONTACT = "insertion_contact"
+    ENGAGEMENT_FAILED = "engagement_failed"
+
+
+SEVERITY: dict[str, int] = {code.value: rank for rank, code in enumerate(reversed(list(FaultCode)))}
+"""Higher is more severe."""

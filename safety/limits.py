@@ -1,0 +1,27 @@
+"""Hard limits, as named constants. A profile may tighten any of them and never loosen one."""
+
+from __future__ import annotations
+
+# Forces in the path frame (see drivers.types): feed force negative against the feed, vertical force
+# negative while the sheath presses on the dura mater.
+FEED_FORCE_LIMIT_N = 30.0
+"""|feed force| above this trips ``feed_force_limit`` (the paper's F_feed,th: bone and cutter damage)."""
+
+VERTICAL_FORCE_LIMIT_N = -6.0
+"""Vertical force below this trips ``vertical_force_limit`` (the paper's F_vertical,th; the dura is
+estimated to be damaged below −6.24 N)."""
+
+DURA_DAMAGE_FORCE_N = -6.24
+"""The paper's estimate of the force the dura mater withstands; the report counts true forces below it."""
+
+FEED_VELOCITY_LIMIT_MM_S = 0.5
+"""The cutter's feed velocity along the path never exceeds this (the paper's V_ref is at most 0.2)."""
+
+VERTICAL_VELOCITY_LIMIT_MM_S = 2.0
+"""Speed of the cutter along its axis while it is inside the bone (insertion, engagement, milling)."""
+
+VERTICAL_TRAVEL_LIMIT_MM = 3.0
+"""While milling, the cutter stays within this distance of its height at the start of milling."""
+
+JOINT_VELOCITY_LIMIT_RAD_S = 1.0
+"""No joint is commanded faster than this, whatever the arm itself allows."""

@@ -1,0 +1,378 @@
+"""The procedure state machine: every transition, and every guard both letting it through and refusing.
+
+Each test builds one tick's inputs by hand (time passed in, no hardware), offers an event and checks
+where the machine went, in the style of PX4's failsafe tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cranifsm.control.base import MillingOutput
+from cranifsm.errors import ProcedureError
+from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian
+from cranifsm.motion import Motion
+from cranifsm.path_frame import PathFrame
+from cranifsm.procedure import Procedure, ProcedureConfig
+from cranifsm.profiles import load_animal_profile, load_hardware_profile
+from cranifsm.sensing import ForceTare
+from cranifsm.tick import PathPosition, TickInputs
+from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
+
+REPO = Path(__file__).resolve().parents[2]
+PROFILE = load_animal_profile(REPO / "profiles" / "dog.toml")
+HARDWARE = load_hardware_profile(REPO / "profiles" / "hardware" / "sim.toml")
+MODEL = HARDWARE.arm.model()
+HOME = np.array(MODEL.home_rad)
+JACOBIAN, TOOL = geometric_jacobian(MODEL, HOME)
+APPROACH_MM = PROFILE.positioning.approach_height_mm
+DEPTH_MM = -PROFILE.insertion_below_surface_mm
+RPM = PROFILE.engagement.spindle_speed_rpm
+
+
+class FakeController:
+    name = "fake"
+
+    def __init__(self) -> None:
+        self.resets = 0
+
+    def reset(self, t_s: float) -> None:
+        self.resets += 1
+
+    def engage(self, t_s: float, vertical_n: float) -> float:
+        return 0.0
+
+    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
+        return MillingOutput(0.1, 0.0)
+
+
+def inputs(
+    t_s: float = 0.0,
+    *,
+    path: PathPosition | None = None,
+    feed_n: float = 0.0,
+    vertical_n: float = 0.0,
+    joint_speed_rad_s: float = 0.0,
+    arm_fault: bool = False,
+    spindle_rpm: float = 0.0,
+    enabled: bool = False,
+    pedal: bool = False,
+    cutter_fault: bool = False,
+    estop: bool = False,
+    wrench: bool = True,
+    errors: dict[str, str] | None = None,
+) -> TickInputs:
+    sample = WrenchSample(t_s, 1, feed_n, 0.0, vertical_n, 0.0, 0.0, 0.0) if wrench else None
+    return TickInputs(
+        t_s=t_s,
+        wrench=sample,
+        new_sample=True,
+        feed_force_n=feed_n,
+        vertical_force_n=vertical_n,
+        joints=JointState(t_s, HOME.copy(), np.full(7, joint_speed_rad_s), fault=arm_fault),
+        cutter=CutterStatus(t_s, spindle_rpm, RPM if enabled else 0.0, enabled, pedal, fault=cutter_fault),
+        console=ConsoleState(t_s, estop_pressed=estop),
+        tool_pose=TOOL,
+        jacobian=JACOBIAN,
+        path=path or PathPosition(0.0, 0.0, 100.0),
+        read_errors=errors or {},
+    )
+
+
+@pytest.fixture
+def events() -> list[tuple[str, float, dict[str, Any]]]:
+    return []
+
+
+@pytest.fixture
+def proc(events: list[tuple[str, float, dict[str, Any]]]) -> Procedure:
+    frame = PathFrame(HARDWARE.setup.entry_point_m, HARDWARE.setup.feed_direction)
+    rr = ResolvedRateController(MODEL, diagonal_gain_1_s(20.0, 20.0))
+    return Procedure(
+        ProcedureConfig(PROFILE, 0.1, PROFILE.skull.path_mm),
+        FakeController(),
+        Motion(frame, rr),
+        ForceTare(),
+        0.005,
+        lambda e, t, v: events.append((e, t, v)),
+    )
+
+
+AT_APPROACH = PathPosition(0.0, 0.0, APPROACH_MM)
+AT_DEPTH = PathPosition(0.0, 0.0, DEPTH_MM)
+
+
+def to_positioning(p: Procedure) -> None:
+    assert p.begin(inputs(0.0))
+    assert p.state == "positioning"
+
+
+def to_insertion(p: Procedure) -> None:
+    to_positioning(p)
+    p.tare.done = True
+    assert p.fire("positioned", inputs(6.0, path=AT_APPROACH))
+    assert p.state == "insertion"
+
+
+def to_engagement(p: Procedure) -> None:
+    to_insertion(p)
+    assert p.fire("inserted", inputs(12.0, path=AT_DEPTH))
+    assert p.state == "engagement"
+
+
+def engaged_inputs(t_s: float, **kw: Any) -> TickInputs:
+    base: dict[str, Any] = {"path": AT_DEPTH, "vertical_n": 2.0, "spindle_rpm": RPM, "enabled": True, "pedal": True}
+    base.update(kw)
+    return inputs(t_s, **base)
+
+
+def to_milling(p: Procedure) -> None:
+    to_engagement(p)
+    p.step(engaged_inputs(12.005))  # spin_up → raising (pedal held, at speed)
+    p.step(engaged_inputs(12.010))  # raising → settling (force above the contact fraction)
+    p.step(engaged_inputs(12.015))  # settling: in band from here
+    p.step(engaged_inputs(12.015 + PROFILE.engagement.settle_s))
+    assert p.state == "milling"
+
+
+def to_retraction(p: Procedure) -> None:
+    to_milling(p)
+    assert p.fire("path_complete", engaged_inputs(80.0, path=PathPosition(PROFILE.skull.path_mm, 0.0, 0.6)))
+    assert p.state == "retraction"
+
+
+# ---------------------------------------------------------------- structure
+
+
+def test_no_auto_transitions_bypass_guards(proc: Procedure) -> None:
+    assert not hasattr(proc, "to_milling") and not hasattr(proc, "to_done")
+    assert not proc.fire("path_complete", inputs())  # not an event of idle
+    assert not proc.request_acknowledge(0.0)  # nothing to acknowledge
+    assert proc.state == "idle"
+
+
+def test_entries_and_exits_are_emitted(proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]) -> None:
+    to_positioning(proc)
+    names = [(e, v.get("state")) for e, _, v in events if e in ("state_entered", "state_exited")]
+    assert names == [("state_exited", "idle"), ("state_entered", "positioning")]
+    assert proc.states_visited == ["idle", "positioning"]
+
+
+# ---------------------------------------------------------------- start
+
+
+def test_start_passes_with_healthy_hardware(proc: Procedure) -> None:
+    to_positioning(proc)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"arm_fault": True},
+        {"cutter_fault": True},
+        {"estop": True},
+        {"wrench": False},
+        {"errors": {"arm": "link down"}},
+    ],
+    ids=["arm_fault", "cutter_fault", "estop", "no_sample", "read_error"],
+)
+def test_start_refused_when_hardware_not_ready(proc: Procedure, bad: dict[str, Any]) -> None:
+    assert not proc.begin(inputs(0.0, **bad))
+    assert proc.state == "idle"
+
+
+# ---------------------------------------------------------------- positioned
+
+
+def test_positioned_needs_pose_rest_and_tare(proc: Procedure) -> None:
+    to_positioning(proc)
+    off_pose = PathPosition(0.0, 0.0, APPROACH_MM + 1.0)
+    assert not proc.fire("positioned", inputs(6.0, path=off_pose)) or proc.state != "insertion"
+    proc.tare.done = True
+    assert not proc.fire("positioned", inputs(6.0, path=off_pose))  # at_approach_pose refuses
+    assert not proc.fire("positioned", inputs(6.0, path=AT_APPROACH, joint_speed_rad_s=0.1))  # arm_at_rest refuses
+    assert proc.state == "positioning"
+    assert proc.fire("positioned", inputs(6.0, path=AT_APPROACH))
+    assert proc.state == "insertion"
+
+
+def test_positioned_refused_until_tared(proc: Procedure) -> None:
+    to_positioning(proc)
+    assert not proc.fire("positioned", inputs(6.0, path=AT_APPROACH))
+    assert proc.state == "positioning"
+
+
+def test_positioning_tares_at_rest_after_arrival(proc: Procedure) -> None:
+    to_positioning(proc)
+    t = 0.0
+    while not proc.tare.active and t < 30.0:
+        t += 0.005
+        proc.step(inputs(t, path=AT_APPROACH))
+    assert proc.tare.active, "the tare never began at rest on the approach pose"
+    assert t >= PROFILE.positioning.settle_s
+
+
+# ---------------------------------------------------------------- insertion
+
+
+def test_inserted_needs_depth(proc: Procedure) -> None:
+    to_insertion(proc)
+    assert not proc.fire("inserted", inputs(8.0, path=PathPosition(0.0, 0.0, DEPTH_MM + 0.5)))
+    assert proc.state == "insertion"
+    assert proc.fire("inserted", inputs(12.0, path=AT_DEPTH))
+
+
+def test_insertion_descends(proc: Procedure) -> None:
+    to_insertion(proc)
+    command = proc.step(inputs(6.005, path=AT_APPROACH))
+    assert command.vertical_velocity_mm_s == pytest.approx(-PROFILE.insertion.speed_mm_s)
+
+
+def test_unexpected_contact_during_insertion_raises(proc: Procedure) -> None:
+    to_insertion(proc)
+    with pytest.raises(ProcedureError) as info:
+        proc.step(inputs(7.0, path=PathPosition(0.0, 0.0, 5.0), vertical_n=PROFILE.insertion.contact_limit_n + 0.1))
+    assert info.value.code == "insertion_contact"
+
+
+# ---------------------------------------------------------------- engagement
+
+
+def test_engagement_starts_the_spindle(proc: Procedure) -> None:
+    to_engagement(proc)
+    command = proc.step(inputs(12.005, path=AT_DEPTH))
+    assert command.cutter.enabled and command.cutter.spindle_speed_rpm == RPM
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [{"spindle_rpm": 0.5 * RPM}, {"pedal": False}, {"vertical_n": 1.0}],
+    ids=["spindle_at_speed", "pedal_held", "vertical_force_settled"],
+)
+def test_engaged_refused(proc: Procedure, bad: dict[str, Any]) -> None:
+    to_engagement(proc)
+    t = 12.0
+    for _ in range(400):  # 2 s, far beyond settle_s
+        t += 0.005
+        proc.step(engaged_inputs(t, **bad))
+    assert proc.state == "engagement"
+
+
+def test_engagement_settles_then_mills(proc: Procedure) -> None:
+    to_milling(proc)
+    assert proc.milling_started_s == pytest.approx(12.015 + PROFILE.engagement.settle_s)
+
+
+def test_engagement_spindle_timeout_is_a_fault(proc: Procedure) -> None:
+    to_engagement(proc)
+    t = 12.0
+    with pytest.raises(ProcedureError) as info:
+        while t < 12.0 + PROFILE.engagement.spindle_timeout_s + 1.0:
+            t += 0.005
+            proc.step(engaged_inputs(t, spindle_rpm=0.0))
+    assert info.value.code == "spindle_fault"
+
+
+def test_engagement_without_contact_fails(proc: Procedure) -> None:
+    to_engagement(proc)
+    proc.step(engaged_inputs(12.005, vertical_n=0.0))  # spin-up done → raising
+    with pytest.raises(ProcedureError) as info:
+        raised = PathPosition(0.0, 0.0, DEPTH_MM + PROFILE.engagement.max_raise_mm + 0.1)
+        proc.step(engaged_inputs(12.5, vertical_n=0.0, path=raised))
+    assert info.value.code == "engagement_failed"
+
+
+# ---------------------------------------------------------------- milling
+
+
+def test_path_complete_needs_path_end(proc: Procedure) -> None:
+    to_milling(proc)
+    assert not proc.fire("path_complete", engaged_inputs(50.0, path=PathPosition(PROFILE.skull.path_mm - 0.1, 0.0, 0.6)))
+    assert proc.state == "milling"
+    command = proc.step(engaged_inputs(50.005, path=PathPosition(3.0, 0.0, 0.6)))
+    assert command.feed_velocity_mm_s == pytest.approx(0.1)
+
+
+# ---------------------------------------------------------------- retraction
+
+
+def test_retraction_stops_spindle_and_ends_done(proc: Procedure) -> None:
+    to_retraction(proc)
+    command = proc.step(engaged_inputs(80.005, path=PathPosition(6.0, 0.0, 0.6)))
+    assert not command.cutter.enabled
+    clear = PathPosition(6.0, 0.0, APPROACH_MM)
+    assert not proc.fire("retracted", engaged_inputs(90.0, path=clear, spindle_rpm=RPM))  # spindle_stopped refuses
+    assert not proc.fire("retracted", inputs(90.0, path=PathPosition(6.0, 0.0, 2.0)))  # at_clear_pose refuses
+    assert proc.state == "retraction"
+    assert proc.fire("retracted", inputs(90.0, path=clear))
+    assert proc.state == "done"
+
+
+def test_retraction_after_fault_ends_aborted(proc: Procedure) -> None:
+    to_milling(proc)
+    proc.trip("estop", "pressed", 30.0)
+    assert not proc.fire("acknowledge", inputs(31.0, path=PathPosition(3.0, 0.0, 0.6)))
+    assert proc.state == "fault", "acknowledge needs the operator's request (guard fault_acknowledged)"
+    assert proc.request_acknowledge(31.0)
+    assert proc.state == "retraction"
+    assert proc.fire("retracted", inputs(60.0, path=PathPosition(-1.0, 0.0, APPROACH_MM)))
+    assert proc.state == "aborted"
+
+
+# ---------------------------------------------------------------- fault
+
+
+@pytest.mark.parametrize("driver", [to_positioning, to_insertion, to_engagement, to_milling, to_retraction])
+def test_trip_from_every_active_state_latches_code(proc: Procedure, driver: Any) -> None:
+    driver(proc)
+    before = proc.state
+    proc.trip("feed_force_limit", "31 N", 99.0, {"feed_force_n": -31.0})
+    assert proc.state == "fault"
+    assert proc.latched_fault is not None
+    assert (proc.latched_fault.code, proc.latched_fault.state, proc.latched_fault.t_s) == ("feed_force_limit", before, 99.0)
+    command = proc.step(replace(inputs(99.005), path=PathPosition(3.0, 0.0, 0.6)))
+    assert command.joint_velocities_rad_s is None and not command.cutter.enabled
+
+
+def test_trip_from_idle(proc: Procedure) -> None:
+    proc.trip("estop", "pressed", 0.0)
+    assert proc.state == "fault"
+
+
+def test_further_trips_are_recorded_not_relatched(proc: Procedure) -> None:
+    to_milling(proc)
+    proc.trip("pedal_released", "let go", 30.0)
+    proc.trip("spindle_fault", "slow", 30.1)
+    assert proc.latched_fault is not None and proc.latched_fault.code == "pedal_released"
+    assert [f.code for f in proc.faults] == ["pedal_released", "spindle_fault"]
+
+
+def test_acknowledge_refused_while_arm_faulted(proc: Procedure) -> None:
+    to_milling(proc)
+    proc.trip("arm_fault", "protective stop", 30.0)
+    proc.step(inputs(31.0, arm_fault=True))  # the tick's inputs: the arm still faulted
+    assert not proc.request_acknowledge(31.0)
+    assert proc.state == "fault"
+
+
+def test_fault_stays_latched_without_acknowledgement(proc: Procedure) -> None:
+    to_milling(proc)
+    proc.trip("estop", "pressed", 30.0)
+    t = 30.0
+    for _ in range(1000):
+        t += 0.005
+        proc.step(inputs(t))
+    assert proc.state == "fault"
+
+
+def test_trip_after_done_is_not_latched(proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]) -> None:
+    to_retraction(proc)
+    assert proc.fire("retracted", inputs(90.0, path=PathPosition(6.0, 0.0, APPROACH_MM)))
+    proc.trip("estop", "pressed", 91.0)
+    assert proc.state == "done" and not proc.faults
+    assert events[-1][0] == "fault_after_end"
