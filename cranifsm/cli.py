@@ -40,7 +40,9 @@ def _parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="run a whole procedure on the simulated hardware")
     sim.add_argument("--profile", required=True, type=Path, help="animal profile (TOML)")
-    sim.add_argument("--vref", required=True, type=float, metavar="MM_S", help="reference feed velocity, mm/s")
+    sim.add_argument(
+        "--vref", required=True, type=float, metavar="MM_S", help="reference feed velocity, mm/s"
+    )
     sim.add_argument("--controller", default="pid", help="hybrid or pid (default: pid)")
     sim.add_argument("--scenario", type=Path, help="scenario file (TOML) overriding the world")
     sim.add_argument("--seed", type=int, default=0, help="random seed of the world (default 0)")
@@ -61,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"cranifsm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except Exception as exc:  # noqa: BLE001 - the contract's exit 1, with the reason
+    except Exception as exc:
         print(f"cranifsm: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_ERROR
     return EXIT_ERROR  # pragma: no cover

@@ -63,11 +63,24 @@ def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, 
     """
     chain = forward_kinematics(model, q_rad)
     tool = chain.tool_pose
+    px, py, pz = tool[0, 3], tool[1, 3], tool[2, 3]
+    linear_x, linear_y, linear_z = [], [], []
+    for (zx, zy, zz), (ox, oy, oz) in zip(chain.axes, chain.origins_m, strict=True):
+        lx, ly, lz = px - ox, py - oy, pz - oz
+        linear_x.append(zy * lz - zz * ly)
+        linear_y.append(zz * lx - zx * lz)
+        linear_z.append(zx * ly - zy * lx)
     axes = chain.axes
-    lever_m = tool[:3, 3] - chain.origins_m
-    jacobian = np.empty((TWIST_SIZE, model.dof))
-    jacobian[:3] = np.cross(axes, lever_m).T
-    jacobian[3:] = axes.T
+    jacobian = np.array(
+        (
+            linear_x,
+            linear_y,
+            linear_z,
+            [a[0] for a in axes],
+            [a[1] for a in axes],
+            [a[2] for a in axes],
+        )
+    )
     return jacobian, tool
 
 

@@ -173,7 +173,7 @@ class ControlLoop:
             return proc.step(inputs)
         except ProcedureError as exc:
             code, detail = exc.code, exc.detail
-        except Exception as exc:  # noqa: BLE001 - any controller failure must end in a safe stop
+        except Exception as exc:
             code, detail = FaultCode.CONTROLLER_ERROR.value, f"{type(exc).__name__}: {exc}"
         self.monitor.latch(code)
         proc.trip(code, detail, inputs.t_s)

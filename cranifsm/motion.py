@@ -42,7 +42,9 @@ class Motion:
         reference advances by the same velocity so that the tracking term corrects any lag."""
         linear_m_s = self.frame.velocity_to_base(feed_mm_s, lateral_mm_s, vertical_mm_s)
         self._twist[:3] = linear_m_s
-        q_dot = self.resolved_rate.update_from_jacobian(jacobian, tool_pose, self._twist, self._reference).joint_velocities_rad_s
+        q_dot = self.resolved_rate.update_from_jacobian(
+            jacobian, tool_pose, self._twist, self._reference
+        ).joint_velocities_rad_s
         self._reference[:3, 3] += linear_m_s * period_s
         return q_dot
 
@@ -52,4 +54,6 @@ class Motion:
         """Joint velocities that follow a trajectory sample (base-frame position and velocity)."""
         self._reference[:3, 3] = position_m
         self._twist[:3] = velocity_m_s
-        return self.resolved_rate.update_from_jacobian(jacobian, tool_pose, self._twist, self._reference).joint_velocities_rad_s
+        return self.resolved_rate.update_from_jacobian(
+            jacobian, tool_pose, self._twist, self._reference
+        ).joint_velocities_rad_s

@@ -7,6 +7,7 @@ limits but never loosen them. Every validation failure is an ``InputError`` whos
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -61,15 +62,18 @@ class Forces(Strict):
         if not v:
             raise ValueError("needs at least one (V_ref mm/s, force N) row")
         speeds = [row[0] for row in v]
-        if any(b <= a for a, b in zip(speeds, speeds[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(speeds)):
             raise ValueError(f"reference velocities must be strictly increasing, got {speeds}")
         for vref, force in v:
             if vref > limits.FEED_VELOCITY_LIMIT_MM_S:
                 raise ValueError(
-                    f"V_ref {vref} mm/s exceeds the feed-velocity limit {limits.FEED_VELOCITY_LIMIT_MM_S} mm/s"
+                    f"V_ref {vref} mm/s exceeds the feed-velocity limit "
+                    f"{limits.FEED_VELOCITY_LIMIT_MM_S} mm/s"
                 )
             if force >= limits.FEED_FORCE_LIMIT_N:
-                raise ValueError(f"desired feed force {force} N is not below the {limits.FEED_FORCE_LIMIT_N} N limit")
+                raise ValueError(
+                    f"desired feed force {force} N is not below the {limits.FEED_FORCE_LIMIT_N} N limit"
+                )
         return v
 
     def feed_desired_for(self, vref_mm_s: float) -> float:
@@ -78,8 +82,10 @@ class Forces(Strict):
         rows = self.feed_desired_n
         low, high = rows[0][0], rows[-1][0]
         if not low - 1e-9 <= vref_mm_s <= high + 1e-9:
-            raise ValueError(f"{vref_mm_s} mm/s is outside the profile's reference velocities {low}–{high} mm/s")
-        for (v0, f0), (v1, f1) in zip(rows, rows[1:], strict=False):
+            raise ValueError(
+                f"{vref_mm_s} mm/s is outside the profile's reference velocities {low}–{high} mm/s"
+            )
+        for (v0, f0), (v1, f1) in itertools.pairwise(rows):
             if v0 <= vref_mm_s <= v1:
                 return f0 + (f1 - f0) * (vref_mm_s - v0) / (v1 - v0)
         return rows[0][1] if vref_mm_s <= low + 1e-9 else rows[-1][1]
@@ -89,7 +95,9 @@ class Limits(Strict):
     """Optional tightening of the hard limits in ``safety.limits``; a looser value is rejected."""
 
     feed_force_limit_n: Positive = limits.FEED_FORCE_LIMIT_N
-    vertical_force_limit_n: Annotated[float, Field(lt=0.0, allow_inf_nan=False)] = limits.VERTICAL_FORCE_LIMIT_N
+    vertical_force_limit_n: Annotated[float, Field(lt=0.0, allow_inf_nan=False)] = (
+        limits.VERTICAL_FORCE_LIMIT_N
+    )
     feed_velocity_limit_mm_s: Positive = limits.FEED_VELOCITY_LIMIT_MM_S
     vertical_velocity_limit_mm_s: Positive = limits.VERTICAL_VELOCITY_LIMIT_MM_S
     vertical_travel_limit_mm: Positive = limits.VERTICAL_TRAVEL_LIMIT_MM
@@ -130,7 +138,10 @@ def _not_looser(value: float, hard: float, unit: str, *, upper: bool) -> float:
     """``upper``: the limit is a maximum (a larger value loosens it); else a minimum (negative forces)."""
     looser = value > hard if upper else value < hard
     if looser:
-        raise ValueError(f"{value} {unit} loosens the safety layer's hard limit of {hard} {unit}; profiles may only tighten")
+        raise ValueError(
+            f"{value} {unit} loosens the safety layer's hard limit of {hard} {unit}; "
+            "profiles may only tighten"
+        )
     return value
 
 
@@ -220,15 +231,22 @@ class AnimalProfile(Strict):
         """The first cross-section inconsistency as (dotted key, reason), or None."""
         low, high = self.skull.thickness_range_mm
         if not low < high:
-            return "skull.thickness_range_mm", f"{list(self.skull.thickness_range_mm)} must be (low, high) with low < high"
+            return (
+                "skull.thickness_range_mm",
+                f"{list(self.skull.thickness_range_mm)} must be (low, high) with low < high",
+            )
         for s_mm, h in self.skull.thickness_mm:
             if not low <= h <= high:
-                return "skull.thickness_mm", f"default thickness {h} mm at {s_mm} mm is outside thickness_range_mm"
+                return (
+                    "skull.thickness_mm",
+                    f"default thickness {h} mm at {s_mm} mm is outside thickness_range_mm",
+                )
         thickest = max(h for _, h in self.skull.thickness_mm)
         if self.positioning.approach_height_mm <= thickest:
             return (
                 "positioning.approach_height_mm",
-                f"{self.positioning.approach_height_mm} mm does not clear the default skull ({thickest} mm thick)",
+                f"{self.positioning.approach_height_mm} mm does not clear the default skull "
+                f"({thickest} mm thick)",
             )
         below = self.insertion.depth_mm - self.positioning.approach_height_mm
         if not 0.0 < below <= MAX_INSERTION_BELOW_SURFACE_MM:
@@ -240,7 +258,10 @@ class AnimalProfile(Strict):
             )
         for _, force in self.forces.feed_desired_n:
             if force >= self.limits.feed_force_limit_n:
-                return "forces.feed_desired_n", f"desired feed force {force} N is not below limits.feed_force_limit_n"
+                return (
+                    "forces.feed_desired_n",
+                    f"desired feed force {force} N is not below limits.feed_force_limit_n",
+                )
         return None
 
     @property

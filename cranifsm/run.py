@@ -67,7 +67,9 @@ class RunResult:
 def prepare(request: RunRequest) -> PreparedRun:
     """Validate every input. Raises ``InputError`` (one line) and starts nothing."""
     if request.controller not in CONTROLLERS:
-        raise InputError("--controller", request.controller, f"unknown controller; choose from {', '.join(CONTROLLERS)}")
+        raise InputError(
+            "--controller", request.controller, f"unknown controller; choose from {', '.join(CONTROLLERS)}"
+        )
     if request.controller not in AVAILABLE_CONTROLLERS:
         raise InputError("--controller", request.controller, "not implemented yet; use --controller pid")
     if not math.isfinite(request.vref_mm_s) or request.vref_mm_s <= 0.0:
@@ -81,7 +83,11 @@ def prepare(request: RunRequest) -> PreparedRun:
     except ValueError as exc:
         raise InputError(str(request.profile_path), "forces.feed_desired_n", str(exc)) from None
     if request.vref_mm_s > profile.limits.feed_velocity_limit_mm_s:
-        raise InputError("--vref", str(request.vref_mm_s), f"exceeds the feed-velocity limit {profile.limits.feed_velocity_limit_mm_s} mm/s")
+        raise InputError(
+            "--vref",
+            str(request.vref_mm_s),
+            f"exceeds the feed-velocity limit {profile.limits.feed_velocity_limit_mm_s} mm/s",
+        )
     scenario = Scenario()
     if request.scenario_path is not None:
         try:
@@ -89,7 +95,9 @@ def prepare(request: RunRequest) -> PreparedRun:
         except DriverConfigError as exc:
             raise InputError(exc.source, exc.key, exc.reason) from None
     if request.scenario_path is not None and not hardware.simulated:
-        raise InputError("--scenario", str(request.scenario_path), "scenarios apply to simulated hardware only")
+        raise InputError(
+            "--scenario", str(request.scenario_path), "scenarios apply to simulated hardware only"
+        )
     try:
         skull = profile.skull.world_skull().merged(scenario.skull)
         skull = SkullSpec.model_validate(skull.model_dump())
@@ -168,7 +176,14 @@ def execute(prepared: PreparedRun) -> RunResult:
         if world is not None:
             world.enter_phase("idle", 0.0)
         loop = ControlLoop(
-            hardware, Sensing(hardware, model, frame, tare), monitor, procedure, controller, gate, record, clock,
+            hardware,
+            Sensing(hardware, model, frame, tare),
+            monitor,
+            procedure,
+            controller,
+            gate,
+            record,
+            clock,
             LoopOptions(),
         )
         loop.run()

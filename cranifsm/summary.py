@@ -31,8 +31,15 @@ def axis_metrics(
 ) -> dict[str, Any]:
     """Metrics of one force axis over the milling rows given (``t_s`` etc. restricted to milling)."""
     out: dict[str, Any] = {"desired_n": desired}
-    empty = {"rmse_n": None, "rmse_pct": None, "true_rmse_n": None, "true_rmse_pct": None,
-             "settle_s": None, "min_n": None, "max_n": None}
+    empty = {
+        "rmse_n": None,
+        "rmse_pct": None,
+        "true_rmse_n": None,
+        "true_rmse_pct": None,
+        "settle_s": None,
+        "min_n": None,
+        "max_n": None,
+    }
     if milling_start_s is None or t_s.size == 0:
         return out | empty
     window = t_s >= milling_start_s + METRIC_SKIP_S
@@ -77,12 +84,19 @@ def summarize(record: RunRecord, procedure: Procedure, setpoints: ForceSetpoints
     return {
         "final_state": procedure.state,
         "states_visited": list(procedure.states_visited),
-        "faults": [{"code": f.code, "state": f.state, "t_s": round(f.t_s, 6), "detail": f.detail} for f in procedure.faults],
+        "faults": [
+            {"code": f.code, "state": f.state, "t_s": round(f.t_s, 6), "detail": f.detail}
+            for f in procedure.faults
+        ],
         "duration_s": _num(float(t[-1] - t[0]) if t.size else 0.0),
         "ticks": int(t.size),
         "milled_mm": _num(float(np.nanmax(a["milled_mm"]))) if np.isfinite(a["milled_mm"]).any() else None,
-        "vertical": axis_metrics(t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start),
-        "feed": axis_metrics(t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start),
+        "vertical": axis_metrics(
+            t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start
+        ),
+        "feed": axis_metrics(
+            t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start
+        ),
         "true_min_vertical_n": _num(true_min_v),
         "true_max_abs_feed_n": _num(true_max_f),
         "dura_breach": bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),

@@ -29,6 +29,10 @@ from drivers.types import FloatArray
 
 POSITION_SIZE = 3
 
+MIN_MOVE_LENGTH_M = 1e-12
+"""A move shorter than this (a picometre) is no move: it stays at the start and ends at once, which also
+keeps subnormal lengths out of the square roots."""
+
 
 def _vector3(name: str, value: FloatArray | Sequence[float]) -> FloatArray:
     vector = np.array(value, dtype=np.float64)
@@ -80,7 +84,10 @@ class LinearMove:
         length_m = math.hypot(*delta_m.tolist())  # no underflow for tiny moves, unlike squaring
         self._length_m = length_m
         self._acceleration_m_s2 = a_max
-        if length_m == 0.0:
+        if length_m < MIN_MOVE_LENGTH_M:
+            length_m = 0.0
+            self._length_m = 0.0
+            self._goal_m = self._start_m  # read-only, shared
             self._direction = np.zeros(POSITION_SIZE)
             peak = 0.0
         else:

@@ -55,7 +55,9 @@ class ArmModel:
 
 
 @lru_cache(maxsize=16)
-def _link_constants(model: ArmModel) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+def _link_constants(
+    model: ArmModel,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Per-joint constants of the DH table, computed once per model: cos α, sin α, a, d, θ offset, tool."""
     joints = model.joints
     alpha = np.array([j.alpha_rad for j in joints])
@@ -108,10 +110,11 @@ _IDENTITY = np.eye(4)
 @dataclass(frozen=True, slots=True)
 class Chain:
     """What the Jacobian needs from one forward-kinematics pass: the z axis and origin of the frame each
-    joint turns in (shape (dof, 3), base frame) and the tool tip's pose (4, 4)."""
+    joint turns in (one (x, y, z) tuple per joint, base frame; Python floats, since the Jacobian is
+    assembled from them faster than numpy could) and the tool tip's pose (4, 4)."""
 
-    axes: FloatArray
-    origins_m: FloatArray
+    axes: list[tuple[float, float, float]]
+    origins_m: list[tuple[float, float, float]]
     tool_pose: FloatArray
 
 
@@ -130,13 +133,19 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
     origins: list[tuple[float, float, float]] = []
     cos, sin = math.cos, math.sin
     for ca, sa, a, d, off, q in zip(
-        cos_alpha.tolist(), sin_alpha.tolist(), a_m.tolist(), d_m.tolist(), offset_rad.tolist(),
-        np.asarray(q_rad, dtype=float).tolist(), strict=True,
+        cos_alpha.tolist(),
+        sin_alpha.tolist(),
+        a_m.tolist(),
+        d_m.tolist(),
+        offset_rad.tolist(),
+        np.asarray(q_rad, dtype=float).tolist(),
+        strict=True,
     ):
         axes.append((r02, r12, r22))
         origins.append((px, py, pz))
         ct, st = cos(q + off), sin(q + off)
-        # Link rotation columns: (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca); translation (a·ct, a·st, d).
+        # Link rotation columns: (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca);
+        # translation (a·ct, a·st, d).
         b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
         lx, ly = a * ct, a * st
         px, py, pz = (
@@ -145,9 +154,15 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
             pz + r20 * lx + r21 * ly + r22 * d,
         )
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-            r00 * ct + r01 * st, r00 * b01 + r01 * b11 + r02 * sa, r00 * b02 + r01 * b12 + r02 * ca,
-            r10 * ct + r11 * st, r10 * b01 + r11 * b11 + r12 * sa, r10 * b02 + r11 * b12 + r12 * ca,
-            r20 * ct + r21 * st, r20 * b01 + r21 * b11 + r22 * sa, r20 * b02 + r21 * b12 + r22 * ca,
+            r00 * ct + r01 * st,
+            r00 * b01 + r01 * b11 + r02 * sa,
+            r00 * b02 + r01 * b12 + r02 * ca,
+            r10 * ct + r11 * st,
+            r10 * b01 + r11 * b11 + r12 * sa,
+            r10 * b02 + r11 * b12 + r12 * ca,
+            r20 * ct + r21 * st,
+            r20 * b01 + r21 * b11 + r22 * sa,
+            r20 * b02 + r21 * b12 + r22 * ca,
         )
     tx, ty, tz = tool.tolist()
     pose = np.array(
@@ -158,7 +173,7 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
             (0.0, 0.0, 0.0, 1.0),
         )
     )
-    return Chain(np.array(axes), np.array(origins), pose)
+    return Chain(axes, origins, pose)
 
 
 def tool_pose(model: ArmModel, q_rad: FloatArray) -> FloatArray:

@@ -14,14 +14,14 @@ from drivers.dh import ArmModel
 from drivers.types import ArmCommand, ConsoleState, CutterCommand, CutterStatus, JointState, WrenchSample
 
 
-class Driver(ABC):
+class Driver:
     """Common life cycle: drivers are opened by their family and closed once."""
 
-    def close(self) -> None:  # noqa: B027 - an optional hook, most drivers have nothing to release
+    def close(self) -> None:
         """Release the device; the default has nothing to release."""
 
 
-class Arm(Driver):
+class Arm(Driver, ABC):
     """A joint-velocity-controlled robot arm."""
 
     @property
@@ -42,7 +42,7 @@ class Arm(Driver):
         """Stop all joints and hold position. Thread-safe, never raises."""
 
 
-class ForceSensor(Driver):
+class ForceSensor(Driver, ABC):
     """A 6-axis force/torque sensor streaming at ``rate_hz``."""
 
     @property
@@ -56,7 +56,7 @@ class ForceSensor(Driver):
         Raises ``SensorCommunicationError`` when the link fails."""
 
 
-class CutterBox(Driver):
+class CutterBox(Driver, ABC):
     """The milling-cutter control box: spindle drive and the supervisor's pedal."""
 
     @abstractmethod
@@ -72,7 +72,7 @@ class CutterBox(Driver):
         """Stop the spindle now (quick stop). Thread-safe, never raises."""
 
 
-class Console(Driver):
+class Console(Driver, ABC):
     """The operator console: emergency stop, confirm and abort buttons."""
 
     @abstractmethod

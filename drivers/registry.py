@@ -8,6 +8,7 @@ provides in one run, so drivers that share a connection or a world can share it.
 
 from __future__ import annotations
 
+import contextlib
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -89,12 +90,12 @@ class Hardware:
         for driver in (self.arm, self.force_sensor, self.cutter, self.console):
             try:
                 driver.close()
-            except Exception as exc:  # noqa: BLE001 - close everything before reporting
+            except Exception as exc:
                 errors.append(exc)
         for family in self.families:
             try:
                 family.close()
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 errors.append(exc)
         if errors:
             raise errors[0]
@@ -109,9 +110,7 @@ _EXPECTED: dict[str, type] = {
 }
 
 
-def open_hardware(
-    roles: Mapping[Role, tuple[str, Mapping[str, Any]]], session: DriverSession
-) -> Hardware:
+def open_hardware(roles: Mapping[Role, tuple[str, Mapping[str, Any]]], session: DriverSession) -> Hardware:
     """Open every role of a hardware profile: ``roles[role] = (family name, options)``.
 
     The world (if named) opens first so the device drivers of its family can attach to it. On any
@@ -133,20 +132,18 @@ def open_hardware(
                 raise DriverRoleError(f"driver family {name!r} cannot provide the {role!r} role")
             driver = family.open(role, options)
             if not isinstance(driver, _EXPECTED[role]):
-                raise DriverRoleError(f"driver family {name!r} returned a {type(driver).__name__} for {role!r}")
+                raise DriverRoleError(
+                    f"driver family {name!r} returned a {type(driver).__name__} for {role!r}"
+                )
             opened[role] = driver
     except BaseException:
         for driver in opened.values():
             if isinstance(driver, Driver):
-                try:
+                with contextlib.suppress(DriverError):
                     driver.close()
-                except DriverError:
-                    pass
         for family in families.values():
-            try:
+            with contextlib.suppress(DriverError):
                 family.close()
-            except DriverError:
-                pass
         raise
     return Hardware(
         arm=opened["arm"],

@@ -8,6 +8,7 @@ The controllers never see ground truth.
 
 from __future__ import annotations
 
+import itertools
 import math
 import tomllib
 from abc import ABC, abstractmethod
@@ -116,7 +117,7 @@ DEFAULT_FAULT_MAGNITUDE = {
     "sensor_drift": 2.0,  # N/s on the feed and vertical axes
     "loop_overrun": 50.0,  # ms of extra compute in one tick
     "hard_bone": 3.0,  # cutting-force factor
-    "surface_step": -0.5,  # mm (negative: the lower surface drops away from the sheath)
+    "surface_step": -0.5,  # mm (negative: the lower surface steps down onto the sheath, compressing it)
 }
 
 MAX_THICKNESS_MM = 40.0
@@ -138,7 +139,7 @@ def _check_table(points: list[tuple[float, float]], what: str) -> list[tuple[flo
     if not points:
         raise ValueError(f"{what} needs at least one (position, value) point")
     positions = [p[0] for p in points]
-    if any(b <= a for a, b in zip(positions, positions[1:], strict=False)):
+    if any(b <= a for a, b in itertools.pairwise(positions)):
         raise ValueError(f"{what} positions must be strictly increasing, got {positions}")
     return points
 

@@ -54,16 +54,26 @@ class CommandGate:
         spindle_speed_rpm: float,
     ) -> GateResult:
         if fault_latched and not retraction_allowed:
-            return GateResult(None, False, 0.0, vetoed=joint_velocities_rad_s is not None or spindle_enabled,
-                              clamped=False, reason="fault latched")
+            return GateResult(
+                None,
+                False,
+                0.0,
+                vetoed=joint_velocities_rad_s is not None or spindle_enabled,
+                clamped=False,
+                reason="fault latched",
+            )
         if fault_latched:
             spindle_enabled, spindle_speed_rpm = False, 0.0  # retraction never runs the spindle
         if not math.isfinite(spindle_speed_rpm):
-            return GateResult(None, False, 0.0, vetoed=True, clamped=False, reason="non-finite spindle command")
+            return GateResult(
+                None, False, 0.0, vetoed=True, clamped=False, reason="non-finite spindle command"
+            )
         if joint_velocities_rad_s is None:
             return GateResult(None, spindle_enabled, spindle_speed_rpm, vetoed=False, clamped=False)
         if not math.isfinite(feed_velocity_mm_s) or not np.all(np.isfinite(joint_velocities_rad_s)):
-            return GateResult(None, False, 0.0, vetoed=True, clamped=False, reason="non-finite motion command")
+            return GateResult(
+                None, False, 0.0, vetoed=True, clamped=False, reason="non-finite motion command"
+            )
         scale = 1.0
         peak = float(np.max(np.abs(joint_velocities_rad_s)))
         if peak > self.joint_velocity_limit_rad_s:
@@ -71,6 +81,14 @@ class CommandGate:
         if abs(feed_velocity_mm_s) * scale > self.feed_velocity_limit_mm_s:
             scale = self.feed_velocity_limit_mm_s / abs(feed_velocity_mm_s)
         if scale < 1.0:
-            return GateResult(joint_velocities_rad_s * scale, spindle_enabled, spindle_speed_rpm, vetoed=False,
-                              clamped=True, reason="velocity cap")
-        return GateResult(joint_velocities_rad_s, spindle_enabled, spindle_speed_rpm, vetoed=False, clamped=False)
+            return GateResult(
+                joint_velocities_rad_s * scale,
+                spindle_enabled,
+                spindle_speed_rpm,
+                vetoed=False,
+                clamped=True,
+                reason="velocity cap",
+            )
+        return GateResult(
+            joint_velocities_rad_s, spindle_enabled, spindle_speed_rpm, vetoed=False, clamped=False
+        )

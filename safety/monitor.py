@@ -30,10 +30,13 @@ class MonitorConfig:
 
     def __post_init__(self) -> None:
         if self.feed_force_limit_n > limits.FEED_FORCE_LIMIT_N:
-            raise ValueError(f"feed force limit {self.feed_force_limit_n} N loosens {limits.FEED_FORCE_LIMIT_N} N")
+            raise ValueError(
+                f"feed force limit {self.feed_force_limit_n} N loosens {limits.FEED_FORCE_LIMIT_N} N"
+            )
         if self.vertical_force_limit_n < limits.VERTICAL_FORCE_LIMIT_N:
             raise ValueError(
-                f"vertical force limit {self.vertical_force_limit_n} N loosens {limits.VERTICAL_FORCE_LIMIT_N} N"
+                f"vertical force limit {self.vertical_force_limit_n} N loosens "
+                f"{limits.VERTICAL_FORCE_LIMIT_N} N"
             )
 
 
@@ -160,7 +163,9 @@ class SafetyMonitor:
             found.append(Trip(FaultCode.SPINDLE_FAULT, "cutter box does not answer"))
         elif i.cutter_fault:
             found.append(Trip(FaultCode.SPINDLE_FAULT, "cutter box reports a drive fault"))
-        elif i.spindle_required and i.spindle_speed_rpm < c.spindle_at_speed_fraction * i.spindle_setpoint_rpm:
+        elif (
+            i.spindle_required and i.spindle_speed_rpm < c.spindle_at_speed_fraction * i.spindle_setpoint_rpm
+        ):
             found.append(
                 Trip(
                     FaultCode.SPINDLE_FAULT,
@@ -175,7 +180,11 @@ class SafetyMonitor:
             found.append(Trip(FaultCode.CONTROLLER_ERROR, "the controller raised"))
         if i.overrun_s > OVERRUN_PERIODS * c.loop_period_s:
             found.append(
-                Trip(FaultCode.LOOP_OVERRUN, f"tick finished {i.overrun_s * 1000:.1f} ms late", {"overrun_s": i.overrun_s})
+                Trip(
+                    FaultCode.LOOP_OVERRUN,
+                    f"tick finished {i.overrun_s * 1000:.1f} ms late",
+                    {"overrun_s": i.overrun_s},
+                )
             )
         if not math.isfinite(i.t_s):
             found.append(Trip(FaultCode.CONTROLLER_ERROR, "non-finite time"))

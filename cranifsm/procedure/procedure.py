@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from transitions import Machine, State
@@ -70,6 +70,7 @@ class Procedure:
     """The model of the state machine. ``state`` is the current state's name."""
 
     state: str
+    trigger: Callable[..., bool]  # bound by transitions' Machine
 
     def __init__(
         self,
@@ -194,7 +195,11 @@ class Procedure:
 
     def arm_at_rest(self) -> bool:
         i = self._in
-        return i is not None and i.joints is not None and float(np.max(np.abs(i.joints.velocities_rad_s))) < ARM_AT_REST_RAD_S
+        return (
+            i is not None
+            and i.joints is not None
+            and float(np.max(np.abs(i.joints.velocities_rad_s))) < ARM_AT_REST_RAD_S
+        )
 
     def sensor_tared(self) -> bool:
         return self.tare.done
@@ -207,7 +212,11 @@ class Procedure:
     def spindle_at_speed(self) -> bool:
         c = self._in.cutter if self._in else None
         setpoint = self.profile.engagement.spindle_speed_rpm
-        return c is not None and c.enabled and c.spindle_speed_rpm >= self.profile.engagement.at_speed_fraction * setpoint
+        return (
+            c is not None
+            and c.enabled
+            and c.spindle_speed_rpm >= self.profile.engagement.at_speed_fraction * setpoint
+        )
 
     def pedal_held(self) -> bool:
         c = self._in.cutter if self._in else None
@@ -223,7 +232,10 @@ class Procedure:
 
     def at_clear_pose(self) -> bool:
         path = self._path()
-        return path is not None and path.height_mm >= self.profile.positioning.approach_height_mm - CLEAR_POSE_TOLERANCE_MM
+        return (
+            path is not None
+            and path.height_mm >= self.profile.positioning.approach_height_mm - CLEAR_POSE_TOLERANCE_MM
+        )
 
     def spindle_stopped(self) -> bool:
         c = self._in.cutter if self._in else None
@@ -254,7 +266,9 @@ class Procedure:
     def _latch_fault(self, code: str, detail: str, values: dict[str, Any]) -> None:
         record = FaultRecord(code=code, state=self.state, t_s=self._t_s, detail=detail)
         self.faults.append(record)
-        self._emit("fault_latched", self._t_s, {"code": code, "state": self.state, "detail": detail, **values})
+        self._emit(
+            "fault_latched", self._t_s, {"code": code, "state": self.state, "detail": detail, **values}
+        )
 
     def _record_further_fault(self, code: str, detail: str, values: dict[str, Any]) -> None:
         if any(f.code == code for f in self.faults):
@@ -288,7 +302,9 @@ class Procedure:
         i = self._in
         if i is None or i.tool_pose is None or i.jacobian is None:
             return Command.hold(self._spindle)
-        qd = self.motion.velocity(i.tool_pose, i.jacobian, feed_mm_s, lateral_mm_s, vertical_mm_s, self.period_s)
+        qd = self.motion.velocity(
+            i.tool_pose, i.jacobian, feed_mm_s, lateral_mm_s, vertical_mm_s, self.period_s
+        )
         return Command(qd, self._spindle, feed_velocity_mm_s=feed_mm_s, vertical_velocity_mm_s=vertical_mm_s)
 
     # ------------------------------------------------------------------ phases: entry actions
@@ -318,8 +334,8 @@ class Procedure:
         self._set_stage("spin_up")
 
     def _enter_milling(self) -> None:
+        # No controller reset here: the vertical loop carries on from engagement without a bump.
         self.milling_started_s = self._t_s
-        self.controller.reset(self._t_s)
 
     def _enter_retraction(self) -> None:
         self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
@@ -339,7 +355,7 @@ class Procedure:
     def _enter_final(self) -> None:
         self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
 
-    _ENTER: dict[str, Callable[[Procedure], None]] = {
+    _ENTER: ClassVar[dict[str, Callable[[Procedure], None]]] = {
         "positioning": _enter_positioning,
         "insertion": _enter_insertion,
         "engagement": _enter_engagement,
@@ -365,10 +381,12 @@ class Procedure:
         if elapsed >= self._move.duration_s and self.at_approach_pose() and self.arm_at_rest():
             if self._at_rest_since_s is None:
                 self._at_rest_since_s = self._t_s
-            if self._t_s - self._at_rest_since_s >= self.profile.positioning.settle_s and not self.tare.active:
-                if not self.tare.done:
-                    self.tare.begin(self.profile.positioning.tare_samples)
-                    self._set_stage("taring")
+            if (
+                self._t_s - self._at_rest_since_s >= self.profile.positioning.settle_s
+                and not self.tare.active
+            ) and not self.tare.done:
+                self.tare.begin(self.profile.positioning.tare_samples)
+                self._set_stage("taring")
         else:
             self._at_rest_since_s = None
         return Command(qd, self._spindle)
@@ -398,7 +416,9 @@ class Procedure:
         e = self.profile.engagement
         elapsed = self._t_s - self._state_entered_s
         if elapsed > e.timeout_s:
-            raise ProcedureError("engagement_failed", f"not engaged within {e.timeout_s} s (stage {self._stage})")
+            raise ProcedureError(
+                "engagement_failed", f"not engaged within {e.timeout_s} s (stage {self._stage})"
+            )
         if self._stage == "spin_up":
             if not self.pedal_held():
                 if elapsed > e.pedal_timeout_s:
@@ -419,7 +439,8 @@ class Procedure:
                 raised = (path.height_mm if path is not None else 0.0) - self._raise_start_height_mm
                 if raised > e.max_raise_mm:
                     raise ProcedureError(
-                        "engagement_failed", f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm)"
+                        "engagement_failed",
+                        f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm)",
                     )
                 return self._velocity(0.0, e.raise_speed_mm_s)
         # settling: the vertical force controller alone, feed stopped
@@ -469,7 +490,7 @@ class Procedure:
             return self._hold()
         return self._velocity(0.0, min(r.speed_mm_s, remaining / self.profile.insertion.slowdown_s))
 
-    _PHASES: dict[str, Callable[[Procedure], Command]] = {
+    _PHASES: ClassVar[dict[str, Callable[[Procedure], Command]]] = {
         "idle": _step_hold,
         "positioning": _step_positioning,
         "insertion": _step_insertion,

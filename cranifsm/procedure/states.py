@@ -12,7 +12,17 @@ from __future__ import annotations
 
 from typing import Any
 
-STATES = ("idle", "positioning", "insertion", "engagement", "milling", "retraction", "done", "aborted", "fault")
+STATES = (
+    "idle",
+    "positioning",
+    "insertion",
+    "engagement",
+    "milling",
+    "retraction",
+    "done",
+    "aborted",
+    "fault",
+)
 ACTIVE_STATES = ("idle", "positioning", "insertion", "engagement", "milling", "retraction")
 FINAL_STATES = frozenset({"done", "aborted"})
 
@@ -24,14 +34,24 @@ TRANSITIONS: list[dict[str, Any]] = [
         "dest": "insertion",
         "conditions": ["at_approach_pose", "arm_at_rest", "sensor_tared"],
     },
-    {"trigger": "inserted", "source": "insertion", "dest": "engagement", "conditions": ["at_insertion_depth"]},
+    {
+        "trigger": "inserted",
+        "source": "insertion",
+        "dest": "engagement",
+        "conditions": ["at_insertion_depth"],
+    },
     {
         "trigger": "engaged",
         "source": "engagement",
         "dest": "milling",
         "conditions": ["spindle_at_speed", "pedal_held", "vertical_force_settled"],
     },
-    {"trigger": "path_complete", "source": "milling", "dest": "retraction", "conditions": ["path_end_reached"]},
+    {
+        "trigger": "path_complete",
+        "source": "milling",
+        "dest": "retraction",
+        "conditions": ["path_end_reached"],
+    },
     {
         "trigger": "retracted",
         "source": "retraction",

@@ -4,8 +4,8 @@ One family instance builds one ``SimWorld`` from the session's ``WorldSetup`` an
 first ``open`` of any role, and attaches every device it opens to that same world.
 
 Options per role (from the hardware profile): ``cutter`` takes ``max_speed_rpm`` (default 80000);
-``arm`` accepts the profile's ``dh``, ``tool_offset_m`` and ``home_deg`` and ignores them (the
-session's ``ArmModel`` is built from them); other keys are a ``DriverConfigError``.
+the other roles take none (the arm's kinematics come from the session's ``ArmModel``, the world's
+from its ``WorldSetup``). An unknown key is a ``DriverConfigError``.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ OPTIONS_SOURCE = "hardware profile"
 
 KNOWN_OPTIONS: dict[str, frozenset[str]] = {
     "world": frozenset(),
-    "arm": frozenset({"dh", "tool_offset_m", "home_deg"}),
+    "arm": frozenset(),
     "force_sensor": frozenset(),
     "cutter": frozenset({"max_speed_rpm"}),
     "console": frozenset(),

@@ -49,7 +49,8 @@ TOOL_WEIGHT_TX_NM = -TOOL_WEIGHT_N * TOOL_CENTRE_OF_MASS_M[1]  # τ = r × F wit
 TOOL_WEIGHT_TY_NM = TOOL_WEIGHT_N * TOOL_CENTRE_OF_MASS_M[0]
 
 SENSOR_BIAS_MAX_N = 0.5
-"""The seeded initial bias is uniform within ± this, per force axis (a few counts of a warm sensor)."""
+"""The seeded initial bias is uniform within ± this, per force axis: an untared sensor's zero offset,
+which the tare at rest removes."""
 
 TORQUE_PER_FORCE_M = 0.002
 """Torque noise and resolution per N of force noise and resolution: about the ratio of a Mini45's
@@ -130,16 +131,6 @@ class SensorModel:
         self._last_good: WrenchSample | None = None
         self.latest: WrenchSample | None = None
 
-    @property
-    def bias_n(self) -> tuple[float, float, float]:
-        """The seeded initial bias per force axis."""
-        return self._bias_n[0], self._bias_n[1], self._bias_n[2]
-
-    @property
-    def drift_n_s(self) -> tuple[float, float, float]:
-        """The drift rate per force axis, with its seeded sign."""
-        return self._drift_n_s[0], self._drift_n_s[1], self._drift_n_s[2]
-
     def advance(self, t_s: float, fx_n: float, fz_n: float, faults: FaultSchedule) -> None:
         """The world reached ``t_s`` with true feed force ``fx_n`` and vertical force ``fz_n``: take every
         sample due at or before ``t_s``."""
@@ -155,7 +146,9 @@ class SensorModel:
         span_s = t_s - t_prev
         while self._next_t_s <= t_s + TIME_EPSILON_S:
             t_k = self._next_t_s
-            w = 1.0 if span_s <= 0.0 else min(1.0, max(0.0, (t_k - t_prev) / span_s))
+            # A sample at the step's end (the usual case: the loop runs at a multiple of the sensor's
+            # rate) takes the new forces; one inside the step (a slower loop) interpolates.
+            w = 1.0 if t_k >= t_s - TIME_EPSILON_S else (t_k - t_prev) / span_s
             self._history.append((fx_prev + (fx_n - fx_prev) * w, fz_prev + (fz_n - fz_prev) * w))
             self._take(self._next_index, t_k, faults)
             self._next_index += 1
@@ -163,15 +156,12 @@ class SensorModel:
             self._next_t_s = self._next_index * self.period_s
         self._prev_t_s, self._prev_fx_n, self._prev_fz_n = t_s, fx_n, fz_n
 
-    def _row(self, k: int) -> list[float]:
-        """The state-independent part of sample k: [fx add, fy, fz add, tx, ty, tz] (fy and torques
-        already quantised)."""
-        i = k - self._block_start
-        if not 0 <= i < len(self._block):
-            self._block_start = k
-            self._block = self._make_block(k)
-            i = 0
-        return self._block[i]
+    def _new_block(self, k0: int) -> list[list[float]]:
+        """Rows for samples k0, k0 + 1, …: the state-independent part of each sample,
+        [fx to add, fy, fz to add, tx, ty, tz] (fy and the torques already quantised)."""
+        self._block_start = k0
+        self._block = self._make_block(k0)
+        return self._block
 
     def _make_block(self, k0: int) -> list[list[float]]:
         t_s = (k0 + np.arange(SAMPLE_BLOCK_SIZE)) * self.period_s
@@ -194,7 +184,12 @@ class SensorModel:
         if armed and faults.is_active("sensor_dropout", t_k):
             return
         true_fx, true_fz = self._history[0]
-        row = self._row(k)
+        i = k - self._block_start
+        block = self._block
+        if not 0 <= i < len(block):
+            block = self._new_block(k)
+            i = 0
+        row = block[i]
         fx = true_fx + row[0]
         fz = true_fz + row[2]
         fy, tx, ty, tz = row[1], row[3], row[4], row[5]

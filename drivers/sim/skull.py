@@ -39,22 +39,15 @@ class Skull:
         self._steps = tuple(surface_steps)
         self._hard_bone_factor = hard_bone_factor
 
-    def thickness_mm(self, s_mm: float) -> float:
-        """Bone thickness h(s) from the table."""
-        return self._thickness(s_mm)
+    def at(self, s_mm: float) -> tuple[float, float, float]:
+        """(lower-surface height, thickness, cutting-force factor) at ``s_mm``, with the active injected
+        faults: the three lookups of a world step in one call."""
+        surface_mm = self._surface(s_mm)
+        for from_mm, step_mm in self._steps:
+            if s_mm >= from_mm:
+                surface_mm += step_mm
+        return surface_mm, self._thickness(s_mm), self._hard_spots(s_mm) * self._hard_bone_factor
 
     def surface_mm(self, s_mm: float) -> float:
         """Height of the lower surface at ``s_mm``, including active surface steps."""
-        z = self._surface(s_mm)
-        for from_mm, step_mm in self._steps:
-            if s_mm >= from_mm:
-                z += step_mm
-        return z
-
-    def hardness(self, s_mm: float) -> float:
-        """Cutting-force factor: the hard spots at ``s_mm`` times the active ``hard_bone`` factor."""
-        return self._hard_spots(s_mm) * self._hard_bone_factor
-
-    def has_bone(self, s_mm: float) -> bool:
-        """Whether the path has bone at ``s_mm`` (0 ≤ s ≤ path_mm)."""
-        return 0.0 <= s_mm <= self.path_mm
+        return self.at(s_mm)[0]

@@ -50,7 +50,6 @@ from drivers.world import NO_SOFTWARE_FAULTS, GroundTruth, SimulatedWorld, Softw
 
 MM_PER_M = 1000.0
 MS_PER_S = 1000.0
-WORLD_UP = (0.0, 0.0, 1.0)
 FEED_DIRECTION_VERTICAL_TOLERANCE = 1e-6
 """The feed direction must be horizontal: its unit vector's vertical component at most this."""
 
@@ -132,7 +131,6 @@ class SimWorld(SimulatedWorld):
         self._overrun_fired_at: dict[int, int] = {}
         self._surface_step_from_mm: dict[int, float] = {}
         self._truth: GroundTruth | None = None
-        self._tool_m = (0.0, 0.0, 0.0)
 
         self._tool_m = self.kinematics.position_m(self.arm.positions_rad)
         self._s_mm = self._locate()[0]  # so the first step's feed velocity starts from rest
@@ -234,10 +232,6 @@ class SimWorld(SimulatedWorld):
         t = self._t_s if t_s is None else t_s
         return self.supervisor.pedal_held(t) and not self.faults.is_active("pedal_release", t)
 
-    def tool_position_m(self) -> tuple[float, float, float]:
-        """The tool tip in the arm's base frame (m)."""
-        return self._tool_m
-
     # ----------------------------------------------------------------------------------------------
     # The step's parts
 
@@ -271,20 +265,22 @@ class SimWorld(SimulatedWorld):
         velocity_mm_s = (s_mm - self._s_mm) / dt_s if dt_s > 0.0 else 0.0
         skull = self.skull
         path_mm = skull.path_mm
-        surface_mm = skull.surface_mm(s_mm)
-        thickness_mm = skull.thickness_mm(s_mm)
+        surface_mm, thickness_mm, hardness = skull.at(s_mm)
         deformation_mm = height_mm - surface_mm
         engaged = next_engagement(self._engaged, s_mm, deformation_mm, path_mm)
         noise = self._cutting_noise.step(dt_s) if dt_s > 0.0 else self._cutting_noise.value
 
+        at_speed = self.spindle.at_cutting_speed()
+        if at_speed and self._engaged and s_mm > self._cut_front_mm:
+            # Milled up to here: a cutter at speed that was in the bone at the step's start cut its way
+            # (through the path's end too, so a finished path counts as milled in full).
+            self._cut_front_mm = s_mm
         if engaged and 0.0 <= s_mm <= path_mm:
-            if self.spindle.at_cutting_speed():
-                if s_mm > self._cut_front_mm:
-                    self._cut_front_mm = s_mm
+            if at_speed:
                 target_n = cutting_force_target_n(
                     self._k_n_per_mm,
                     thickness_mm,
-                    skull.hardness(s_mm),
+                    hardness,
                     velocity_mm_s,
                     self._velocity_exponent,
                 )

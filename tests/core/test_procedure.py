@@ -126,7 +126,13 @@ def to_engagement(p: Procedure) -> None:
 
 
 def engaged_inputs(t_s: float, **kw: Any) -> TickInputs:
-    base: dict[str, Any] = {"path": AT_DEPTH, "vertical_n": 2.0, "spindle_rpm": RPM, "enabled": True, "pedal": True}
+    base: dict[str, Any] = {
+        "path": AT_DEPTH,
+        "vertical_n": 2.0,
+        "spindle_rpm": RPM,
+        "enabled": True,
+        "pedal": True,
+    }
     base.update(kw)
     return inputs(t_s, **base)
 
@@ -156,7 +162,9 @@ def test_no_auto_transitions_bypass_guards(proc: Procedure) -> None:
     assert proc.state == "idle"
 
 
-def test_entries_and_exits_are_emitted(proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]) -> None:
+def test_entries_and_exits_are_emitted(
+    proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]
+) -> None:
     to_positioning(proc)
     names = [(e, v.get("state")) for e, _, v in events if e in ("state_entered", "state_exited")]
     assert names == [("state_exited", "idle"), ("state_entered", "positioning")]
@@ -195,7 +203,9 @@ def test_positioned_needs_pose_rest_and_tare(proc: Procedure) -> None:
     assert not proc.fire("positioned", inputs(6.0, path=off_pose)) or proc.state != "insertion"
     proc.tare.done = True
     assert not proc.fire("positioned", inputs(6.0, path=off_pose))  # at_approach_pose refuses
-    assert not proc.fire("positioned", inputs(6.0, path=AT_APPROACH, joint_speed_rad_s=0.1))  # arm_at_rest refuses
+    assert not proc.fire(
+        "positioned", inputs(6.0, path=AT_APPROACH, joint_speed_rad_s=0.1)
+    )  # arm_at_rest refuses
     assert proc.state == "positioning"
     assert proc.fire("positioned", inputs(6.0, path=AT_APPROACH))
     assert proc.state == "insertion"
@@ -236,7 +246,9 @@ def test_insertion_descends(proc: Procedure) -> None:
 def test_unexpected_contact_during_insertion_raises(proc: Procedure) -> None:
     to_insertion(proc)
     with pytest.raises(ProcedureError) as info:
-        proc.step(inputs(7.0, path=PathPosition(0.0, 0.0, 5.0), vertical_n=PROFILE.insertion.contact_limit_n + 0.1))
+        proc.step(
+            inputs(7.0, path=PathPosition(0.0, 0.0, 5.0), vertical_n=PROFILE.insertion.contact_limit_n + 0.1)
+        )
     assert info.value.code == "insertion_contact"
 
 
@@ -292,7 +304,9 @@ def test_engagement_without_contact_fails(proc: Procedure) -> None:
 
 def test_path_complete_needs_path_end(proc: Procedure) -> None:
     to_milling(proc)
-    assert not proc.fire("path_complete", engaged_inputs(50.0, path=PathPosition(PROFILE.skull.path_mm - 0.1, 0.0, 0.6)))
+    assert not proc.fire(
+        "path_complete", engaged_inputs(50.0, path=PathPosition(PROFILE.skull.path_mm - 0.1, 0.0, 0.6))
+    )
     assert proc.state == "milling"
     command = proc.step(engaged_inputs(50.005, path=PathPosition(3.0, 0.0, 0.6)))
     assert command.feed_velocity_mm_s == pytest.approx(0.1)
@@ -306,7 +320,9 @@ def test_retraction_stops_spindle_and_ends_done(proc: Procedure) -> None:
     command = proc.step(engaged_inputs(80.005, path=PathPosition(6.0, 0.0, 0.6)))
     assert not command.cutter.enabled
     clear = PathPosition(6.0, 0.0, APPROACH_MM)
-    assert not proc.fire("retracted", engaged_inputs(90.0, path=clear, spindle_rpm=RPM))  # spindle_stopped refuses
+    assert not proc.fire(
+        "retracted", engaged_inputs(90.0, path=clear, spindle_rpm=RPM)
+    )  # spindle_stopped refuses
     assert not proc.fire("retracted", inputs(90.0, path=PathPosition(6.0, 0.0, 2.0)))  # at_clear_pose refuses
     assert proc.state == "retraction"
     assert proc.fire("retracted", inputs(90.0, path=clear))
@@ -334,7 +350,11 @@ def test_trip_from_every_active_state_latches_code(proc: Procedure, driver: Any)
     proc.trip("feed_force_limit", "31 N", 99.0, {"feed_force_n": -31.0})
     assert proc.state == "fault"
     assert proc.latched_fault is not None
-    assert (proc.latched_fault.code, proc.latched_fault.state, proc.latched_fault.t_s) == ("feed_force_limit", before, 99.0)
+    assert (proc.latched_fault.code, proc.latched_fault.state, proc.latched_fault.t_s) == (
+        "feed_force_limit",
+        before,
+        99.0,
+    )
     command = proc.step(replace(inputs(99.005), path=PathPosition(3.0, 0.0, 0.6)))
     assert command.joint_velocities_rad_s is None and not command.cutter.enabled
 
@@ -370,7 +390,9 @@ def test_fault_stays_latched_without_acknowledgement(proc: Procedure) -> None:
     assert proc.state == "fault"
 
 
-def test_trip_after_done_is_not_latched(proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]) -> None:
+def test_trip_after_done_is_not_latched(
+    proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]
+) -> None:
     to_retraction(proc)
     assert proc.fire("retracted", inputs(90.0, path=PathPosition(6.0, 0.0, APPROACH_MM)))
     proc.trip("estop", "pressed", 91.0)

@@ -64,20 +64,27 @@ def test_non_numeric_force_is_rejected(tmp_path: Path, dog_profile: Path) -> Non
 
 
 def test_feed_limit_above_hard_limit_is_rejected(tmp_path: Path, dog_profile: Path) -> None:
-    path = _variant(tmp_path, dog_profile, "[positioning]", "[limits]\nfeed_force_limit_n = 35.0\n\n[positioning]")
+    path = _variant(
+        tmp_path, dog_profile, "[positioning]", "[limits]\nfeed_force_limit_n = 35.0\n\n[positioning]"
+    )
     err = _error(path)
     assert err.key == "limits.feed_force_limit_n"
     assert "loosens" in err.reason and str(limits.FEED_FORCE_LIMIT_N) in err.reason
 
 
 def test_vertical_limit_looser_than_hard_limit_is_rejected(tmp_path: Path, dog_profile: Path) -> None:
-    path = _variant(tmp_path, dog_profile, "[positioning]", "[limits]\nvertical_force_limit_n = -8.0\n\n[positioning]")
+    path = _variant(
+        tmp_path, dog_profile, "[positioning]", "[limits]\nvertical_force_limit_n = -8.0\n\n[positioning]"
+    )
     assert _error(path).key == "limits.vertical_force_limit_n"
 
 
 def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
     path = _variant(
-        tmp_path, dog_profile, "[positioning]", "[limits]\nfeed_force_limit_n = 20.0\nvertical_force_limit_n = -4.0\n\n[positioning]"
+        tmp_path,
+        dog_profile,
+        "[positioning]",
+        "[limits]\nfeed_force_limit_n = 20.0\nvertical_force_limit_n = -4.0\n\n[positioning]",
     )
     profile = load_animal_profile(path)
     assert profile.limits.feed_force_limit_n == 20.0 and profile.limits.vertical_force_limit_n == -4.0
@@ -91,11 +98,21 @@ def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
         ("path_mm = 6.0", "path_mm = 0.0", "skull.path_mm"),
         ("depth_mm = 12.3", "depth_mm = 14.0", "insertion.depth_mm"),
         ("approach_height_mm = 12.0", "approach_height_mm = 5.0", "positioning.approach_height_mm"),
-        ("feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]", "feed_desired_n = [[0.2, 5.0], [0.1, 10.0]]", "forces.feed_desired_n"),
-        ("feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]", "feed_desired_n = [[0.1, 31.0]]", "forces.feed_desired_n"),
+        (
+            "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
+            "feed_desired_n = [[0.2, 5.0], [0.1, 10.0]]",
+            "forces.feed_desired_n",
+        ),
+        (
+            "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
+            "feed_desired_n = [[0.1, 31.0]]",
+            "forces.feed_desired_n",
+        ),
     ],
 )
-def test_out_of_range_values_are_rejected(tmp_path: Path, dog_profile: Path, old: str, new: str, key: str) -> None:
+def test_out_of_range_values_are_rejected(
+    tmp_path: Path, dog_profile: Path, old: str, new: str, key: str
+) -> None:
     assert _error(_variant(tmp_path, dog_profile, old, new)).key == key
 
 
@@ -116,5 +133,5 @@ def test_hardware_profile_loads_7dof(sim_hardware: Path) -> None:
 
 def test_hardware_profile_home_outside_limits(tmp_path: Path, sim_hardware: Path) -> None:
     path = _variant(tmp_path, sim_hardware, "home_deg = [0.0, 30.0,", "home_deg = [0.0, 130.0,")
-    with pytest.raises(InputError, match="joint 2: home 130.0° is outside its limits"):
+    with pytest.raises(InputError, match=re.escape("joint 2: home 130.0° is outside its limits")):
         load_hardware_profile(path)

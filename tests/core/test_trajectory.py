@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian, pose_error
-from cranifsm.trajectory import LinearMove
+from cranifsm.trajectory import MIN_MOVE_LENGTH_M, LinearMove
 from drivers.dh import ArmModel, DHJoint, tool_pose
 from drivers.types import FloatArray
 
@@ -200,8 +200,10 @@ def test_random_moves(
     goal = tuple(s + d for s, d in zip(start, delta, strict=True))
     move = LinearMove(start, goal, v_max, a_max)
     # Time-optimality: T = L/v + v/a when v_max is reached, else 2√(L/a).
-    length = move.length_m
-    if length >= v_max * v_max / a_max:
+    length = math.hypot(*(g - s for g, s in zip(goal, start, strict=True)))
+    if length < MIN_MOVE_LENGTH_M:
+        assert move.duration_s == 0.0 and move.length_m == 0.0
+    elif length >= v_max * v_max / a_max:
         assert move.duration_s == pytest.approx(length / v_max + v_max / a_max, rel=1e-12, abs=1e-300)
     else:
         assert move.duration_s == pytest.approx(2.0 * math.sqrt(length / a_max), rel=1e-12, abs=1e-300)

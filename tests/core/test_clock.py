@@ -1,0 +1,50 @@
+"""Loop clocks: the simulated clock's overrun accounting and the wall clock's pacing and overrun count.
+
+These check behaviour (periods skipped, overruns counted, never early), not speed: the only wall-time
+bound asserted is a lower one (a paced loop cannot finish early), which a loaded machine cannot break.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from cranifsm.clock import SimClock, WallClock
+
+PERIOD_S = 0.005
+
+
+def test_sim_clock_tick_without_overrun() -> None:
+    clock = SimClock(PERIOD_S)
+    clock.start()
+    assert clock.end_tick() == (1, 0.0)
+    assert clock.end_tick(extra_compute_s=0.004) == (1, 0.0)  # within its period: on time
+    assert clock.overruns == 0
+
+
+def test_sim_clock_overrun_skips_whole_periods() -> None:
+    clock = SimClock(PERIOD_S)
+    periods, late_s = clock.end_tick(extra_compute_s=0.050)  # 50 ms of compute in a 5 ms period
+    assert late_s == pytest.approx(0.045)
+    assert periods == 1 + 9  # 45 ms late: nine more periods pass with no new command
+    assert clock.overruns == 1 and clock.missed_periods == 9
+
+
+def test_wall_clock_paces_ticks() -> None:
+    clock = WallClock(PERIOD_S)
+    start = time.perf_counter()
+    clock.start()
+    for _ in range(20):
+        clock.end_tick()
+    assert time.perf_counter() - start >= 20 * PERIOD_S * 0.999
+
+
+def test_wall_clock_counts_a_real_overrun() -> None:
+    clock = WallClock(PERIOD_S)
+    clock.start()
+    clock.end_tick()
+    periods, late_s = clock.end_tick(extra_compute_s=0.030)  # burns 30 ms of real time
+    assert late_s >= 0.030 - PERIOD_S
+    assert periods >= 1 + 4
+    assert clock.overruns >= 1
