@@ -21,11 +21,19 @@ class PathFrame:
         self.y = np.cross(self.z, self.x)
         # Rows are the path axes in the base frame: path = R @ (p - o).
         self._rotation = np.vstack((self.x, self.y, self.z))
+        self._rows = tuple(tuple(float(c) for c in row) for row in self._rotation)
+        self._origin = tuple(float(c) for c in self.origin_m)
 
     def to_path(self, position_m: FloatArray) -> PathPosition:
         """The base-frame point ``position_m`` as a path position in mm."""
-        s, lateral, height = self._rotation @ (position_m - self.origin_m) * MM_PER_M
-        return PathPosition(float(s), float(lateral), float(height))
+        # On Python floats: for one 3-vector this is several times cheaper than numpy.
+        px, py, pz = position_m.tolist()
+        ox, oy, oz = self._origin
+        dx, dy, dz = (px - ox) * MM_PER_M, (py - oy) * MM_PER_M, (pz - oz) * MM_PER_M
+        (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = self._rows
+        return PathPosition(
+            xx * dx + xy * dy + xz * dz, yx * dx + yy * dy + yz * dz, zx * dx + zy * dy + zz * dz
+        )
 
     def to_base(self, s_mm: float, lateral_mm: float, height_mm: float) -> FloatArray:
         """The path position (mm) as a base-frame point (m)."""

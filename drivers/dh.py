@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
-
 import numpy as np
 
 from drivers.types import FloatArray
@@ -54,11 +52,28 @@ class ArmModel:
         return np.array([j.max_velocity_rad_s for j in self.joints])
 
 
-@lru_cache(maxsize=16)
-def _link_constants(
-    model: ArmModel,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Per-joint constants of the DH table, computed once per model: cos α, sin α, a, d, θ offset, tool."""
+_Constants = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+_CONSTANTS: dict[int, tuple[ArmModel, _Constants]] = {}
+_CONSTANTS_MAX = 64
+
+
+def _link_constants(model: ArmModel) -> _Constants:
+    """Per-joint constants of the DH table, computed once per model: cos α, sin α, a, d, θ offset, tool.
+
+    Cached by identity (hashing the frozen model would hash every joint on every call); the model is
+    kept in the entry so that a reused id can never return another model's constants.
+    """
+    cached = _CONSTANTS.get(id(model))
+    if cached is not None and cached[0] is model:
+        return cached[1]
+    constants = _compute_constants(model)
+    if len(_CONSTANTS) >= _CONSTANTS_MAX:
+        _CONSTANTS.clear()
+    _CONSTANTS[id(model)] = (model, constants)
+    return constants
+
+
+def _compute_constants(model: ArmModel) -> _Constants:
     joints = model.joints
     alpha = np.array([j.alpha_rad for j in joints])
     return (

@@ -139,3 +139,33 @@ def test_fault_ends_with_exit_3(tmp_path: Path) -> None:
     assert s["final_state"] == "fault"
     assert s["faults"][0]["code"] == "estop" and s["faults"][0]["state"] == "milling"
     assert s["faults"][0]["t_s"] > 0.0
+
+
+def test_realtime_run_is_paced_by_the_wall_clock(tmp_path: Path) -> None:
+    """An e-stop 1 s into positioning ends the run 1 s later (fault hold): 2 s of loop time, which the
+    wall clock must not compress. Only a lower bound on wall time is asserted (a busy machine can only
+    make it longer)."""
+    scenario = tmp_path / "estop.toml"
+    scenario.write_text('[[faults]]\nkind = "estop"\nphase = "positioning"\nat_s = 1.0\n')
+    import time
+
+    start = time.perf_counter()
+    proc = cli(
+        "simulate",
+        "--profile",
+        "profiles/dog.toml",
+        "--vref",
+        "0.1",
+        "--scenario",
+        str(scenario),
+        "--realtime",
+        "--json",
+        "-",
+    )
+    wall_s = time.perf_counter() - start
+    assert proc.returncode == 3, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["faults"][0]["code"] == "estop" and s["faults"][0]["state"] == "positioning"
+    assert s["duration_s"] >= 2.0
+    assert wall_s >= s["duration_s"]
+    assert s["overruns"] >= 0
