@@ -43,7 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--vref", required=True, type=float, metavar="MM_S", help="reference feed velocity, mm/s"
     )
-    sim.add_argument("--controller", default="pid", help="hybrid or pid (default: pid)")
+    sim.add_argument("--controller", default=None, help="hybrid or pid (default: pid)")
     sim.add_argument("--scenario", type=Path, help="scenario file (TOML) overriding the world")
     sim.add_argument("--seed", type=int, default=0, help="random seed of the world (default 0)")
     sim.add_argument("--json", metavar="PATH", help="write the JSON summary to PATH, or - for stdout")
@@ -70,6 +70,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from cranifsm.control.registry import DEFAULT_CONTROLLER
     from cranifsm.run import DEFAULT_HARDWARE, RunRequest, execute, prepare
 
     for option in ("record", "plot"):
@@ -78,7 +79,7 @@ def _simulate(args: argparse.Namespace) -> int:
     request = RunRequest(
         profile_path=args.profile,
         vref_mm_s=args.vref,
-        controller=args.controller,
+        controller=args.controller or DEFAULT_CONTROLLER,
         scenario_path=args.scenario,
         seed=args.seed,
         hardware_path=args.hardware or DEFAULT_HARDWARE,

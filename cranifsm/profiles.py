@@ -193,26 +193,18 @@ class Retraction(Strict):
     arrival_tolerance_mm: Annotated[float, Field(gt=0.0, le=5.0)] = 0.1
 
 
-class PidSettings(Strict):
-    """The PID baseline (paper Table II); gains act on the relative force error (see control.pid)."""
-
-    kp: NonNegative = 0.8
-    ki: NonNegative = 0.3
-    kd: NonNegative = 0.2
-    vertical_output_scale_mm_s: Positive = 1.0
-    feed_output_scale_vref: Positive = 1.0
-    """The feed loop's output scale as a multiple of V_ref (its output is a feed-velocity correction)."""
-    derivative_filter_s: Positive = 0.05
-
-
 class ResolvedRate(Strict):
     position_gain_per_s: Annotated[float, Field(gt=0.0, le=200.0)] = 20.0
     orientation_gain_per_s: Annotated[float, Field(gt=0.0, le=200.0)] = 20.0
 
 
 class Controller(Strict):
-    pid: PidSettings = PidSettings()
+    """``[controller]``: the resolved-rate gains, and one raw section per milling controller, which that
+    controller validates itself (``cranifsm.control.registry``)."""
+
     resolved_rate: ResolvedRate = ResolvedRate()
+    pid: dict[str, Any] = {}
+    hybrid: dict[str, Any] = {}
 
 
 class AnimalProfile(Strict):

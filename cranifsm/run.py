@@ -9,8 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from cranifsm.clock import Clock, SimClock, WallClock
-from cranifsm.control.base import MillingController
-from cranifsm.control.baseline import PidMillingController
+from cranifsm.control import registry as controllers
 from cranifsm.errors import InputError
 from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
 from cranifsm.logs import logger
@@ -30,15 +29,13 @@ from safety.monitor import MonitorConfig, SafetyMonitor
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
-CONTROLLERS = ("pid", "hybrid")
-AVAILABLE_CONTROLLERS = ("pid",)
 
 
 @dataclass(frozen=True)
 class RunRequest:
     profile_path: Path
     vref_mm_s: float
-    controller: str = "pid"
+    controller: str = controllers.DEFAULT_CONTROLLER
     scenario_path: Path | None = None
     seed: int = 0
     hardware_path: Path = DEFAULT_HARDWARE
@@ -53,6 +50,7 @@ class PreparedRun:
     scenario: Scenario
     skull: SkullSpec
     config: ProcedureConfig
+    controller_settings: Any
 
 
 @dataclass
@@ -66,12 +64,9 @@ class RunResult:
 
 def prepare(request: RunRequest) -> PreparedRun:
     """Validate every input. Raises ``InputError`` (one line) and starts nothing."""
-    if request.controller not in CONTROLLERS:
-        raise InputError(
-            "--controller", request.controller, f"unknown controller; choose from {', '.join(CONTROLLERS)}"
-        )
-    if request.controller not in AVAILABLE_CONTROLLERS:
-        raise InputError("--controller", request.controller, "not implemented yet; use --controller pid")
+    if request.controller not in controllers.CONTROLLERS:
+        known = ", ".join(controllers.CONTROLLERS)
+        raise InputError("--controller", request.controller, f"unknown controller; choose from {known}")
     if not math.isfinite(request.vref_mm_s) or request.vref_mm_s <= 0.0:
         raise InputError("--vref", str(request.vref_mm_s), "must be a positive feed velocity in mm/s")
     if request.seed < 0:
@@ -104,13 +99,16 @@ def prepare(request: RunRequest) -> PreparedRun:
     except ValueError as exc:
         raise InputError(str(request.scenario_path), "skull", str(exc).splitlines()[0]) from None
     config = ProcedureConfig(profile=profile, vref_mm_s=request.vref_mm_s, path_mm=skull.path_mm)
-    return PreparedRun(request, profile, hardware, scenario, skull, config)
-
-
-def build_controller(name: str, prepared: PreparedRun, period_s: float) -> MillingController:
-    if name == "pid":
-        return PidMillingController(prepared.profile.controller.pid, prepared.config.setpoints)
-    raise InputError("--controller", name, "not implemented yet")  # pragma: no cover - prepare() refuses
+    section = getattr(profile.controller, request.controller)
+    try:
+        settings = controllers.validate_settings(request.controller, section)
+    except controllers.ControllerUnavailableError as exc:
+        raise InputError("--controller", request.controller, str(exc)) from None
+    except controllers.ControllerConfigError as exc:
+        raise InputError(
+            str(request.profile_path), f"controller.{request.controller}.{exc.key}", exc.reason
+        ) from None
+    return PreparedRun(request, profile, hardware, scenario, skull, config, settings)
 
 
 def execute(prepared: PreparedRun) -> RunResult:
@@ -156,7 +154,11 @@ def execute(prepared: PreparedRun) -> RunResult:
             max_velocity_rad_s=_tighter(model.max_velocity_rad_s, limits.joint_velocity_limit_rad_s),
         )
         tare = ForceTare()
-        controller = InjectableController(build_controller(req.controller, prepared, period_s))
+        controller = InjectableController(
+            controllers.build(
+                req.controller, prepared.controller_settings, prepared.config.setpoints, period_s
+            )
+        )
         procedure = Procedure(prepared.config, controller, Motion(frame, resolved_rate), tare, period_s, emit)
         monitor = SafetyMonitor(
             MonitorConfig(

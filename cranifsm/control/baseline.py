@@ -7,16 +7,36 @@ the feed), never below zero feed nor above the feed-velocity cap.
 
 from __future__ import annotations
 
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field
+
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.pid import Pid, PidGains
-from cranifsm.profiles import PidSettings
 from safety.limits import FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
+
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+
+
+class PidSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    """The PID baseline (paper Table II); gains act on the relative force error (see control.pid)."""
+
+    kp: NonNegative = 0.8
+    ki: NonNegative = 0.3
+    kd: NonNegative = 0.2
+    vertical_output_scale_mm_s: Positive = 1.0
+    feed_output_scale_vref: Positive = 1.0
+    """The feed loop's output scale as a multiple of V_ref (its output is a feed-velocity correction)."""
+    derivative_filter_s: Positive = 0.05
 
 
 class PidMillingController:
     name = "pid"
 
-    def __init__(self, settings: PidSettings, setpoints: ForceSetpoints) -> None:
+    def __init__(self, settings: PidSettings, setpoints: ForceSetpoints, period_s: float) -> None:
         gains = PidGains(settings.kp, settings.ki, settings.kd)
         self.setpoints = setpoints
         self._vertical = Pid(

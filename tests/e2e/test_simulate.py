@@ -169,3 +169,10 @@ def test_realtime_run_is_paced_by_the_wall_clock(tmp_path: Path) -> None:
     assert s["duration_s"] >= 2.0
     assert wall_s >= s["duration_s"]
     assert s["overruns"] >= 0
+
+
+def test_controller_section_is_validated_by_its_controller(tmp_path: Path) -> None:
+    profile = tmp_path / "dog.toml"
+    profile.write_text((REPO / "profiles" / "dog.toml").read_text().replace("kd = 0.2", "kd = 0.2\nkf = 1.0"))
+    proc = cli("simulate", "--profile", str(profile), "--vref", "0.1", "--controller", "pid")
+    _one_line_error(proc, str(profile), "controller.pid.kf", "unknown key")
