@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from cranifsm.clock import Clock
 from cranifsm.control.base import MillingController, MillingOutput
@@ -26,8 +27,9 @@ from drivers.registry import Hardware
 from drivers.types import ArmCommand, CutterCommand
 from drivers.world import NO_SOFTWARE_FAULTS, SoftwareFaults
 from safety.codes import FaultCode
-from safety.gate import CommandGate, GateResult
-from safety.monitor import MonitorInputs, SafetyMonitor, Verdict
+from safety.gate import CommandGate, GateMode, GateResult
+from safety.monitor import MonitorInputs, SafetyMonitor, Trip, Verdict
+from safety.watchdog import Watchdog
 
 NAN = math.nan
 
@@ -69,6 +71,9 @@ class LoopOptions:
     stop_after_fault_s: float | None = 1.0
     """End the run this long after entering fault (simulate has no operator to acknowledge)."""
     max_duration_s: float = 600.0
+    watchdog_timeout_s: float = 1.0
+    """Wall time without a tick after which the watchdog stops arm and spindle by itself. Simulated runs
+    use a generous 1 s (the loop runs on no deadline there); real-time runs 20 periods."""
 
 
 class ControlLoop:
@@ -83,7 +88,9 @@ class ControlLoop:
         record: RunRecord,
         clock: Clock,
         options: LoopOptions,
+        watchdog: Watchdog | None = None,
         on_tick: Callable[[TickInputs, Procedure], None] | None = None,
+        emit: Callable[[str, float, dict[str, Any]], None] | None = None,
     ) -> None:
         self.hw = hardware
         self.sensing = sensing
@@ -94,7 +101,9 @@ class ControlLoop:
         self.record = record
         self.clock = clock
         self.options = options
+        self.watchdog = watchdog
         self.on_tick = on_tick
+        self._emit = emit or (lambda event, t_s, values: None)
         self.period_s = clock.period_s
         self.tick_index = 0
         self._last_sample_t_s = 0.0
@@ -141,23 +150,40 @@ class ControlLoop:
             proc.begin(inputs)
 
         verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
+        if self.watchdog is not None and self.watchdog.tripped and self.monitor.latched is None:
+            self.monitor.latch(FaultCode.LOOP_OVERRUN)
+            silent_ms = self.watchdog.stalled_s * 1000
+            detail = f"watchdog: the loop was silent for {silent_ms:.0f} ms; it stopped arm and spindle"
+            verdict = Verdict((Trip(FaultCode.LOOP_OVERRUN, detail),), self.monitor.latched)
         for trip in verdict.trips:
             proc.trip(trip.code, trip.detail, t, trip.values)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
+        if proc.state == "fault" and inputs.console is not None and inputs.console.confirm_requested:
+            self._acknowledge(t, verdict)
 
         self.controller.fail = software.controller_raises
         command = self._step(inputs)  # 3 procedure step
+        if self.monitor.latched is not None:
+            mode = GateMode.LATCHED
+        elif proc.safe_retraction:
+            mode = GateMode.SAFE_RETRACTION
+        else:
+            mode = GateMode.NORMAL
         result = self.gate.apply(  # 4 safety gate
-            fault_latched=self.monitor.latched is not None,
-            retraction_allowed=False,
+            mode=mode,
             joint_velocities_rad_s=command.joint_velocities_rad_s,
             feed_velocity_mm_s=command.feed_velocity_mm_s,
             spindle_enabled=command.cutter.enabled,
             spindle_speed_rpm=command.cutter.spindle_speed_rpm,
+            feed_force_n=inputs.feed_force_n if self.sensing.tare.done else 0.0,
         )
+        q_dot = result.joint_velocities_rad_s
+        self.monitor.commanded(None if q_dot is None else q_dot.tolist())
         self._write(result)  # 5 write
         self._record(inputs, command, verdict)  # 6 record
+        if self.watchdog is not None:
+            self.watchdog.kick()
 
         periods, late_s = self.clock.end_tick(software.extra_compute_s)
         self._overrun_s = late_s
@@ -165,6 +191,18 @@ class ControlLoop:
             for _ in range(periods):
                 world.step(self.period_s)
         self.tick_index += periods
+
+    def _acknowledge(self, t_s: float, verdict: Verdict) -> None:
+        """The operator pressed confirm in fault: clear the latch if nothing trips any more."""
+        if verdict.trips:
+            self._emit("acknowledge_refused", t_s, {"active": [trip.code for trip in verdict.trips]})
+            return
+        code = self.monitor.latched
+        if self.procedure.request_acknowledge(t_s):
+            self.monitor.acknowledge()
+            if self.watchdog is not None:
+                self.watchdog.reset()
+            self._emit("fault_cleared", t_s, {"code": code, "state": self.procedure.state})
 
     # ------------------------------------------------------------------ stages
     def _step(self, inputs: TickInputs) -> Command:
@@ -183,30 +221,34 @@ class ControlLoop:
         w = i.wrench
         c = i.cutter
         state = self.procedure.state
-        finite = w is None or all(
-            math.isfinite(v) for v in (w.fx_n, w.fy_n, w.fz_n, w.tx_nm, w.ty_nm, w.tz_nm)
-        )
-        milling = state == "milling"
+        values = () if w is None else (w.fx_n, w.fy_n, w.fz_n, w.tx_nm, w.ty_nm, w.tz_nm)
+        j = i.joints
+        spindle_required = self.procedure.spindle_required
         return MonitorInputs(
             t_s=i.t_s,
             forces_tared=self.sensing.tare.done,
             feed_force_n=i.feed_force_n,
             vertical_force_n=i.vertical_force_n,
+            sample_new=i.new_sample,
+            sample_values=values,
             sample_age_s=i.t_s - self._last_sample_t_s,
-            sample_finite=finite,
             sample_overrange=w is not None and w.overrange,
             arm_comm_ok="arm" not in i.read_errors,
-            arm_fault=i.joints is not None and i.joints.fault,
+            arm_fault=j is not None and j.fault,
+            joint_positions_rad=j.positions_rad.tolist() if j is not None else None,
+            joint_velocities_rad_s=j.velocities_rad_s.tolist() if j is not None else None,
             cutter_comm_ok="cutter" not in i.read_errors,
             cutter_fault=c is not None and c.fault,
-            spindle_required=milling,
+            spindle_required=spindle_required,
             spindle_speed_rpm=c.spindle_speed_rpm if c is not None else NAN,
             spindle_setpoint_rpm=c.spindle_setpoint_rpm if c is not None else NAN,
-            pedal_required=milling,
+            pedal_required=spindle_required,
             pedal_held=c is not None and c.pedal_held,
             console_ok="console" not in i.read_errors,
             estop_pressed=i.console is not None and i.console.estop_pressed,
             abort_requested=i.console is not None and i.console.abort_requested,
+            cutter_height_mm=i.path.height_mm if i.path is not None else NAN,
+            travel_check_active=state == "milling",
             overrun_s=self._overrun_s,
         )
 

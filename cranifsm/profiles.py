@@ -282,6 +282,8 @@ class ArmSection(Strict):
     """Rows: [a_m, alpha_deg, d_m, theta_offset_deg, lower_deg, upper_deg, max_velocity_deg_s]."""
     tool_offset_m: tuple[float, float, float]
     home_deg: list[float]
+    time_constant_s: Annotated[float, Field(gt=0.0, le=1.0)] = 0.02
+    """The arm's nominal joint-velocity lag (the safety layer's tracking supervision expects it)."""
     options: dict[str, Any] = {}
 
     @model_validator(mode="after")

@@ -26,6 +26,10 @@ from drivers.registry import DriverSession, Role, open_hardware
 from drivers.world import Scenario, SkullSpec, WorldSetup, load_scenario
 from safety.gate import CommandGate
 from safety.monitor import MonitorConfig, SafetyMonitor
+from safety.watchdog import Watchdog
+
+REALTIME_WATCHDOG_PERIODS = 20
+"""Under the wall clock the watchdog fires after this many periods without a tick (100 ms at 200 Hz)."""
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
@@ -167,28 +171,41 @@ def execute(prepared: PreparedRun) -> RunResult:
                 sensor_period_s=1.0 / hardware.force_sensor.rate_hz,
                 loop_period_s=period_s,
                 spindle_at_speed_fraction=prepared.profile.engagement.at_speed_fraction,
+                vertical_travel_limit_mm=limits.vertical_travel_limit_mm,
+                arm_time_constant_s=hw_profile.arm.time_constant_s,
             )
         )
         gate = CommandGate(
             joint_velocity_limit_rad_s=limits.joint_velocity_limit_rad_s,
             feed_velocity_limit_mm_s=limits.feed_velocity_limit_mm_s,
-            vertical_velocity_limit_mm_s=limits.vertical_velocity_limit_mm_s,
+            feed_force_limit_n=limits.feed_force_limit_n,
         )
         clock: Clock = WallClock(period_s) if req.realtime else SimClock(period_s)
         if world is not None:
             world.enter_phase("idle", 0.0)
+        options = LoopOptions()
+        if req.realtime:
+            options.watchdog_timeout_s = REALTIME_WATCHDOG_PERIODS * period_s
+        watchdog = Watchdog(options.watchdog_timeout_s, (hardware.arm.hold, hardware.cutter.stop))
+        sensing = Sensing(hardware, model, frame, tare)
         loop = ControlLoop(
             hardware,
-            Sensing(hardware, model, frame, tare),
+            sensing,
             monitor,
             procedure,
             controller,
             gate,
             record,
             clock,
-            LoopOptions(),
+            options,
+            watchdog=watchdog,
+            emit=emit,
         )
-        loop.run()
+        watchdog.start()
+        try:
+            loop.run()
+        finally:
+            watchdog.stop()
     finally:
         hardware.arm.hold()
         hardware.cutter.stop()

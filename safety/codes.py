@@ -1,4 +1,5 @@
-"""Fault codes (DESIGN.md section 5 contract, plus ``engagement_failed``) ordered by severity.
+"""Fault codes (DESIGN.md section 5 contract, plus ``vertical_travel_limit`` and ``engagement_failed``)
+ordered by severity, most severe first.
 
 When several faults show in the same tick the most severe is latched first (PX4's failsafe framework
 does the same with its actions); the others are recorded after it.
@@ -17,6 +18,7 @@ class FaultCode(StrEnum):
     SENSOR_STALE = "sensor_stale"
     ARM_COMM_LOST = "arm_comm_lost"
     ARM_FAULT = "arm_fault"
+    VERTICAL_TRAVEL_LIMIT = "vertical_travel_limit"
     ARM_TRACKING = "arm_tracking"
     SPINDLE_FAULT = "spindle_fault"
     PEDAL_RELEASED = "pedal_released"

@@ -1,26 +1,41 @@
-"""The command gate between the controllers and the drivers: every command passes it.
+"""The command gate between the controllers and the drivers: every arm and cutter command passes it.
 
-It clamps joint velocities to the caps (uniformly, so the direction is kept), refuses non-finite values,
-and vetoes all motion and the spindle once a fault is latched, except the safe retraction after an
-acknowledgement.
+- ``NORMAL``: joint velocities are scaled uniformly (direction kept) to the joint-velocity cap and so
+  that the feed velocity stays within its cap; a feed force beyond the threshold stops the motion, as
+  eq. (16) stops the feed (the gate stops every axis: the monitor trips a fault in the same tick, and a
+  fault holds the arm).
+- ``LATCHED`` (a fault is latched): every motion is vetoed (hold) and the spindle stopped.
+- ``SAFE_RETRACTION`` (after an acknowledged fault): motion allowed but never forward along the path,
+  and the spindle stays off.
+
+Non-finite commands never pass: they are replaced by a hold.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 import numpy.typing as npt
 
 from safety import limits
 
+FloatArray = npt.NDArray[np.float64]
+
+
+class GateMode(Enum):
+    NORMAL = "normal"
+    LATCHED = "latched"
+    SAFE_RETRACTION = "safe_retraction"
+
 
 @dataclass(frozen=True, slots=True)
 class GateResult:
     """``joint_velocities_rad_s`` None: hold. ``vetoed``: the command was replaced by a stop."""
 
-    joint_velocities_rad_s: npt.NDArray[np.float64] | None
+    joint_velocities_rad_s: FloatArray | None
     spindle_enabled: bool
     spindle_speed_rpm: float
     vetoed: bool
@@ -28,52 +43,53 @@ class GateResult:
     reason: str = ""
 
 
+def _stop(reason: str) -> GateResult:
+    return GateResult(None, False, 0.0, vetoed=True, clamped=False, reason=reason)
+
+
 class CommandGate:
     def __init__(
         self,
         joint_velocity_limit_rad_s: float = limits.JOINT_VELOCITY_LIMIT_RAD_S,
         feed_velocity_limit_mm_s: float = limits.FEED_VELOCITY_LIMIT_MM_S,
-        vertical_velocity_limit_mm_s: float = limits.VERTICAL_VELOCITY_LIMIT_MM_S,
+        feed_force_limit_n: float = limits.FEED_FORCE_LIMIT_N,
     ) -> None:
-        if joint_velocity_limit_rad_s > limits.JOINT_VELOCITY_LIMIT_RAD_S:
-            raise ValueError("joint velocity cap loosens the hard limit")
-        if feed_velocity_limit_mm_s > limits.FEED_VELOCITY_LIMIT_MM_S:
-            raise ValueError("feed velocity cap loosens the hard limit")
+        if not 0.0 < joint_velocity_limit_rad_s <= limits.JOINT_VELOCITY_LIMIT_RAD_S:
+            raise ValueError("joint velocity cap must be positive and not looser than the hard limit")
+        if not 0.0 < feed_velocity_limit_mm_s <= limits.FEED_VELOCITY_LIMIT_MM_S:
+            raise ValueError("feed velocity cap must be positive and not looser than the hard limit")
+        if not 0.0 < feed_force_limit_n <= limits.FEED_FORCE_LIMIT_N:
+            raise ValueError("feed force threshold must be positive and not looser than the hard limit")
         self.joint_velocity_limit_rad_s = joint_velocity_limit_rad_s
         self.feed_velocity_limit_mm_s = feed_velocity_limit_mm_s
-        self.vertical_velocity_limit_mm_s = vertical_velocity_limit_mm_s
+        self.feed_force_limit_n = feed_force_limit_n
 
     def apply(
         self,
         *,
-        fault_latched: bool,
-        retraction_allowed: bool,
-        joint_velocities_rad_s: npt.NDArray[np.float64] | None,
+        mode: GateMode,
+        joint_velocities_rad_s: FloatArray | None,
         feed_velocity_mm_s: float,
         spindle_enabled: bool,
         spindle_speed_rpm: float,
+        feed_force_n: float,
     ) -> GateResult:
-        if fault_latched and not retraction_allowed:
-            return GateResult(
-                None,
-                False,
-                0.0,
-                vetoed=joint_velocities_rad_s is not None or spindle_enabled,
-                clamped=False,
-                reason="fault latched",
-            )
-        if fault_latched:
-            spindle_enabled, spindle_speed_rpm = False, 0.0  # retraction never runs the spindle
-        if not math.isfinite(spindle_speed_rpm):
-            return GateResult(
-                None, False, 0.0, vetoed=True, clamped=False, reason="non-finite spindle command"
-            )
+        if mode is GateMode.LATCHED:
+            return _stop("fault latched")
+        if not math.isfinite(spindle_speed_rpm) or spindle_speed_rpm < 0.0:
+            return _stop("invalid spindle command")
+        if mode is GateMode.SAFE_RETRACTION:
+            spindle_enabled, spindle_speed_rpm = False, 0.0
         if joint_velocities_rad_s is None:
             return GateResult(None, spindle_enabled, spindle_speed_rpm, vetoed=False, clamped=False)
-        if not math.isfinite(feed_velocity_mm_s) or not np.all(np.isfinite(joint_velocities_rad_s)):
+        if not math.isfinite(feed_velocity_mm_s) or not bool(np.all(np.isfinite(joint_velocities_rad_s))):
+            return _stop("non-finite motion command")
+        if abs(feed_force_n) > self.feed_force_limit_n:  # eq. (16): the feed stops beyond the threshold
             return GateResult(
-                None, False, 0.0, vetoed=True, clamped=False, reason="non-finite motion command"
+                None, spindle_enabled, spindle_speed_rpm, vetoed=True, clamped=False, reason="eq16"
             )
+        if mode is GateMode.SAFE_RETRACTION and feed_velocity_mm_s > 0.0:
+            return _stop("no forward feed during a safe retraction")
         scale = 1.0
         peak = float(np.max(np.abs(joint_velocities_rad_s)))
         if peak > self.joint_velocity_limit_rad_s:

@@ -1,32 +1,46 @@
-"""The safety monitor: pure logic, time and plain numbers in, a verdict out; no I/O.
+"""The safety monitor: pure logic, time and plain numbers in, a verdict out; no I/O, no clock reads.
 
 It checks every tick's inputs and latches the first (most severe) fault until ``acknowledge``. A force
-limit is acted on in the tick whose sample shows the breach: the caller trips the procedure and the
+limit is acted on in the tick whose sample shows the breach: the loop trips the procedure and the
 command gate stops the motion before anything is written.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from safety import limits
 from safety.codes import SEVERITY, FaultCode
+from safety.tracking import ARM_TRACKING_LIMIT_RAD, TrackingObserver
 
 STALE_SAMPLE_PERIODS = 3.0
-"""No new force sample for this many sensor periods is a stale sensor."""
+"""No new force sample for this many sensor periods is a stale sensor (15 ms at 200 Hz)."""
+
+FROZEN_SAMPLES = 10
+"""This many new samples in a row with all six channels identical is a frozen sensor (50 ms at 200 Hz).
+A live sensor's noise makes an exact six-channel repeat rare (about 0.1 per sample for the simulated
+sensor at 1/16 N resolution), so ten in a row happen about once in 10¹⁰ samples."""
 
 OVERRUN_PERIODS = 1.0
 """A tick that finishes later than this many periods after its deadline is a loop overrun."""
+
+DEFAULT_ARM_TIME_CONSTANT_S = 0.02
+"""The arm's nominal joint-velocity lag, for tracking supervision."""
 
 
 @dataclass(frozen=True, slots=True)
 class MonitorConfig:
     feed_force_limit_n: float = limits.FEED_FORCE_LIMIT_N
     vertical_force_limit_n: float = limits.VERTICAL_FORCE_LIMIT_N
+    vertical_travel_limit_mm: float = limits.VERTICAL_TRAVEL_LIMIT_MM
     sensor_period_s: float = 0.005
     loop_period_s: float = 0.005
     spindle_at_speed_fraction: float = 0.95
+    arm_time_constant_s: float = DEFAULT_ARM_TIME_CONSTANT_S
+    arm_tracking_limit_rad: float = ARM_TRACKING_LIMIT_RAD
+    frozen_samples: int = FROZEN_SAMPLES
 
     def __post_init__(self) -> None:
         if self.feed_force_limit_n > limits.FEED_FORCE_LIMIT_N:
@@ -38,22 +52,33 @@ class MonitorConfig:
                 f"vertical force limit {self.vertical_force_limit_n} N loosens "
                 f"{limits.VERTICAL_FORCE_LIMIT_N} N"
             )
+        if self.vertical_travel_limit_mm > limits.VERTICAL_TRAVEL_LIMIT_MM:
+            raise ValueError("vertical travel limit loosens the hard limit")
 
 
 @dataclass(frozen=True, slots=True)
 class MonitorInputs:
-    """One tick's inputs as plain values. ``forces_tared``: force limits apply only once the sensor is
-    tared (before that the cutter is in free air and the raw values carry the tool's weight)."""
+    """One tick's inputs as plain values.
+
+    ``forces_tared``: the force limits apply only once the sensor is tared (before that the cutter is in
+    free air and the raw values carry the tool's weight). ``sample_values``: the newest sample's six
+    channels (Fx Fy Fz Tx Ty Tz), empty when there is none; ``sample_new``: it arrived since the previous
+    tick. ``travel_check_active``: milling, where the cutter must stay within the vertical travel limit
+    of its height at the start of milling.
+    """
 
     t_s: float
     forces_tared: bool
     feed_force_n: float
     vertical_force_n: float
+    sample_new: bool
+    sample_values: tuple[float, ...]
     sample_age_s: float
-    sample_finite: bool
     sample_overrange: bool
     arm_comm_ok: bool
     arm_fault: bool
+    joint_positions_rad: Sequence[float] | None
+    joint_velocities_rad_s: Sequence[float] | None
     cutter_comm_ok: bool
     cutter_fault: bool
     spindle_required: bool
@@ -64,6 +89,8 @@ class MonitorInputs:
     console_ok: bool
     estop_pressed: bool
     abort_requested: bool
+    cutter_height_mm: float = math.nan
+    travel_check_active: bool = False
     controller_failed: bool = False
     overrun_s: float = 0.0
 
@@ -95,6 +122,10 @@ class SafetyMonitor:
     def __init__(self, config: MonitorConfig) -> None:
         self.config = config
         self._latched: str | None = None
+        self._last_values: tuple[float, ...] = ()
+        self._repeats = 0
+        self._travel_reference_mm: float | None = None
+        self._tracking = TrackingObserver(config.arm_time_constant_s, config.arm_tracking_limit_rad)
 
     @property
     def latched(self) -> str | None:
@@ -103,11 +134,16 @@ class SafetyMonitor:
     def acknowledge(self) -> None:
         """The operator acknowledged the latched fault; the next check starts clear."""
         self._latched = None
+        self._tracking.reset()
 
     def latch(self, code: str) -> None:
-        """Latch a fault found outside the monitor (the procedure's own checks)."""
+        """Latch a fault found outside the monitor (the procedure's own checks, the watchdog)."""
         if self._latched is None:
             self._latched = code
+
+    def commanded(self, joint_velocities_rad_s: Sequence[float] | None) -> None:
+        """The joint velocities the gate let through this tick (None: hold), for tracking supervision."""
+        self._tracking.commanded(joint_velocities_rad_s)
 
     def check(self, i: MonitorInputs) -> Verdict:
         trips = self._find(i)
@@ -118,19 +154,46 @@ class SafetyMonitor:
             self._latched = trips[0].code
         return Verdict(tuple(trips), self._latched)
 
+    # ------------------------------------------------------------------ checks
     def _find(self, i: MonitorInputs) -> list[Trip]:
-        c = self.config
         found: list[Trip] = []
+        self._operator(i, found)
+        self._sensor(i, found)
+        self._arm(i, found)
+        self._cutter(i, found)
+        self._travel(i, found)
+        if i.controller_failed:
+            found.append(Trip(FaultCode.CONTROLLER_ERROR, "the controller raised"))
+        if i.overrun_s > OVERRUN_PERIODS * self.config.loop_period_s or not math.isfinite(i.overrun_s):
+            found.append(
+                Trip(
+                    FaultCode.LOOP_OVERRUN,
+                    f"tick finished {i.overrun_s * 1000:.1f} ms late",
+                    {"overrun_s": i.overrun_s},
+                )
+            )
+        if not math.isfinite(i.t_s):
+            found.append(Trip(FaultCode.CONTROLLER_ERROR, "non-finite loop time"))
+        return found
+
+    def _operator(self, i: MonitorInputs, found: list[Trip]) -> None:
         if i.estop_pressed:
             found.append(Trip(FaultCode.ESTOP, "emergency stop pressed"))
-        if i.abort_requested:
-            found.append(Trip(FaultCode.OPERATOR_ABORT, "operator abort"))
         if not i.console_ok:
             found.append(Trip(FaultCode.ESTOP, "operator console lost: treated as an emergency stop"))
-        if not i.sample_finite or i.sample_overrange:
+        if i.abort_requested:
+            found.append(Trip(FaultCode.OPERATOR_ABORT, "operator abort"))
+
+    def _sensor(self, i: MonitorInputs, found: list[Trip]) -> None:
+        c = self.config
+        values = i.sample_values
+        finite = all(math.isfinite(v) for v in values)
+        if not finite or i.sample_overrange:
             what = "overrange" if i.sample_overrange else "non-finite"
             found.append(Trip(FaultCode.SENSOR_INVALID, f"force sample is {what}"))
         elif i.forces_tared:
+            if not (math.isfinite(i.feed_force_n) and math.isfinite(i.vertical_force_n)):
+                found.append(Trip(FaultCode.SENSOR_INVALID, "tared force is non-finite"))
             if abs(i.feed_force_n) > c.feed_force_limit_n:
                 found.append(
                     Trip(
@@ -147,7 +210,7 @@ class SafetyMonitor:
                         {"vertical_force_n": i.vertical_force_n},
                     )
                 )
-        if i.sample_age_s > STALE_SAMPLE_PERIODS * c.sensor_period_s:
+        if not values or i.sample_age_s > STALE_SAMPLE_PERIODS * c.sensor_period_s:
             found.append(
                 Trip(
                     FaultCode.SENSOR_STALE,
@@ -155,37 +218,71 @@ class SafetyMonitor:
                     {"sample_age_s": i.sample_age_s},
                 )
             )
+        if i.sample_new and values:
+            self._repeats = self._repeats + 1 if values == self._last_values else 0
+            self._last_values = values
+            if c.frozen_samples > 0 and self._repeats >= c.frozen_samples:
+                found.append(
+                    Trip(
+                        FaultCode.SENSOR_STALE,
+                        f"force sample frozen: {self._repeats + 1} identical samples in a row",
+                    )
+                )
+
+    def _arm(self, i: MonitorInputs, found: list[Trip]) -> None:
         if not i.arm_comm_ok:
             found.append(Trip(FaultCode.ARM_COMM_LOST, "arm does not answer"))
-        elif i.arm_fault:
+            self._tracking.reset()
+            return
+        if i.arm_fault:
             found.append(Trip(FaultCode.ARM_FAULT, "arm controller reports a fault"))
+        if i.joint_positions_rad is not None and i.joint_velocities_rad_s is not None:
+            error = self._tracking.error_rad(i.t_s, i.joint_positions_rad, i.joint_velocities_rad_s)
+            if error > self.config.arm_tracking_limit_rad:
+                found.append(
+                    Trip(
+                        FaultCode.ARM_TRACKING,
+                        f"arm off its commanded motion by {error:.5f} rad "
+                        f"(limit {self.config.arm_tracking_limit_rad} rad)",
+                        {"tracking_error_rad": error},
+                    )
+                )
+
+    def _cutter(self, i: MonitorInputs, found: list[Trip]) -> None:
+        c = self.config
         if not i.cutter_comm_ok:
             found.append(Trip(FaultCode.SPINDLE_FAULT, "cutter box does not answer"))
         elif i.cutter_fault:
             found.append(Trip(FaultCode.SPINDLE_FAULT, "cutter box reports a drive fault"))
         elif (
-            i.spindle_required and i.spindle_speed_rpm < c.spindle_at_speed_fraction * i.spindle_setpoint_rpm
+            i.spindle_required
+            and not i.spindle_speed_rpm >= c.spindle_at_speed_fraction * i.spindle_setpoint_rpm
         ):
             found.append(
                 Trip(
                     FaultCode.SPINDLE_FAULT,
                     f"spindle at {i.spindle_speed_rpm:.0f} rpm, below {c.spindle_at_speed_fraction:.0%} of "
-                    f"{i.spindle_setpoint_rpm:.0f} rpm while feeding",
+                    f"{i.spindle_setpoint_rpm:.0f} rpm while it must cut",
                     {"spindle_speed_rpm": i.spindle_speed_rpm},
                 )
             )
         if i.pedal_required and not i.pedal_held:
             found.append(Trip(FaultCode.PEDAL_RELEASED, "the supervisor released the pedal"))
-        if i.controller_failed:
-            found.append(Trip(FaultCode.CONTROLLER_ERROR, "the controller raised"))
-        if i.overrun_s > OVERRUN_PERIODS * c.loop_period_s:
+
+    def _travel(self, i: MonitorInputs, found: list[Trip]) -> None:
+        if not i.travel_check_active:
+            self._travel_reference_mm = None
+            return
+        if self._travel_reference_mm is None:
+            self._travel_reference_mm = i.cutter_height_mm
+            return
+        travel = i.cutter_height_mm - self._travel_reference_mm
+        if not abs(travel) <= self.config.vertical_travel_limit_mm:
             found.append(
                 Trip(
-                    FaultCode.LOOP_OVERRUN,
-                    f"tick finished {i.overrun_s * 1000:.1f} ms late",
-                    {"overrun_s": i.overrun_s},
+                    FaultCode.VERTICAL_TRAVEL_LIMIT,
+                    f"cutter moved {travel:+.2f} mm vertically since milling began "
+                    f"(limit ±{self.config.vertical_travel_limit_mm} mm)",
+                    {"vertical_travel_mm": travel},
                 )
             )
-        if not math.isfinite(i.t_s):
-            found.append(Trip(FaultCode.CONTROLLER_ERROR, "non-finite time"))
-        return found

@@ -104,6 +104,7 @@ class Procedure:
         self._unload_start_height_mm = 0.0
         self._path_completed = False
         self._ack_requested = False
+        self._retracting_after_fault = False
         self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
         self._guard_cache = {state: guards_of(event, state) for state, event in COMPLETION_EVENT.items()}
         self.machine = Machine(
@@ -168,6 +169,18 @@ class Procedure:
             return self._offer("acknowledge")
         finally:
             self._ack_requested = False
+
+    @property
+    def spindle_required(self) -> bool:
+        """The spindle must be at speed now: milling, or engagement once it has reached speed."""
+        return self.state == "milling" or (
+            self.state == "engagement" and self._stage in ("raising", "settling")
+        )
+
+    @property
+    def safe_retraction(self) -> bool:
+        """Retracting after an acknowledged fault (the gate then forbids forward feed and the spindle)."""
+        return self.state == "retraction" and self._retracting_after_fault
 
     @property
     def latched_fault(self) -> FaultRecord | None:
@@ -338,6 +351,7 @@ class Procedure:
         self.milling_started_s = self._t_s
 
     def _enter_retraction(self) -> None:
+        self._retracting_after_fault = bool(self.faults)
         self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
         path = self._path()
         self._path_completed = self._path_completed or (
