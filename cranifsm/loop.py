@@ -181,7 +181,7 @@ class ControlLoop:
         q_dot = result.joint_velocities_rad_s
         self.monitor.commanded(None if q_dot is None else q_dot.tolist())
         self._write(result)  # 5 write
-        self._record(inputs, command, verdict)  # 6 record
+        self._record(inputs, command, verdict, result)  # 6 record
         if self.watchdog is not None:
             self.watchdog.kick()
 
@@ -269,7 +269,7 @@ class ControlLoop:
         except DriverError as exc:
             self._write_errors["cutter"] = str(exc)
 
-    def _record(self, i: TickInputs, command: Command, verdict: Verdict) -> None:
+    def _record(self, i: TickInputs, command: Command, verdict: Verdict, result: GateResult) -> None:
         world = self.hw.world
         truth = world.truth() if world is not None else None
         path = i.path
@@ -289,5 +289,7 @@ class ControlLoop:
                 command.vertical_velocity_mm_s,
                 i.cutter.spindle_speed_rpm if i.cutter else NAN,
                 1.0 if verdict.latched else 0.0,
+                1.0 if result.joint_velocities_rad_s is None else 0.0,
+                1.0 if result.spindle_enabled and not (result.vetoed or self.monitor.latched) else 0.0,
             )
         )

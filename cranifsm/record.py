@@ -26,7 +26,12 @@ COLUMNS = (
     "vertical_velocity_mm_s",
     "spindle_rpm",
     "fault_latched",
+    "motion_held",
+    "spindle_enabled",
 )
+"""One row per tick. ``feed_velocity_mm_s`` and ``vertical_velocity_mm_s`` are the procedure's intent
+before the gate; ``motion_held`` (1: the gate sent a hold) and ``spindle_enabled`` (1: the spindle was
+commanded on) are what was written to the drivers."""
 
 
 @dataclass

@@ -273,6 +273,8 @@ class SafetyMonitor:
         if not i.travel_check_active:
             self._travel_reference_mm = None
             return
+        if not math.isfinite(i.cutter_height_mm):
+            return  # no joint state this tick: the arm's own check reports it
         if self._travel_reference_mm is None:
             self._travel_reference_mm = i.cutter_height_mm
             return
