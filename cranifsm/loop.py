@@ -180,8 +180,8 @@ class ControlLoop:
         )
         q_dot = result.joint_velocities_rad_s
         self.monitor.commanded(None if q_dot is None else q_dot.tolist())
-        self._write(result)  # 5 write
-        self._record(inputs, command, verdict, result)  # 6 record
+        spindle_on = self._write(result)  # 5 write
+        self._record(inputs, command, verdict, result, spindle_on)  # 6 record
         if self.watchdog is not None:
             self.watchdog.kick()
 
@@ -252,8 +252,10 @@ class ControlLoop:
             overrun_s=self._overrun_s,
         )
 
-    def _write(self, result: GateResult) -> None:
+    def _write(self, result: GateResult) -> bool:
+        """Send the gate's result; returns whether the spindle was commanded on."""
         self._write_errors = {}
+        spindle_on = result.spindle_enabled and not (result.vetoed or self.monitor.latched is not None)
         try:
             if result.joint_velocities_rad_s is None:
                 self.hw.arm.hold()
@@ -268,8 +270,11 @@ class ControlLoop:
                 self.hw.cutter.command(CutterCommand(result.spindle_enabled, result.spindle_speed_rpm))
         except DriverError as exc:
             self._write_errors["cutter"] = str(exc)
+        return spindle_on
 
-    def _record(self, i: TickInputs, command: Command, verdict: Verdict, result: GateResult) -> None:
+    def _record(
+        self, i: TickInputs, command: Command, verdict: Verdict, result: GateResult, spindle_on: bool
+    ) -> None:
         world = self.hw.world
         truth = world.truth() if world is not None else None
         path = i.path
@@ -290,6 +295,6 @@ class ControlLoop:
                 i.cutter.spindle_speed_rpm if i.cutter else NAN,
                 1.0 if verdict.latched else 0.0,
                 1.0 if result.joint_velocities_rad_s is None else 0.0,
-                1.0 if result.spindle_enabled and not (result.vetoed or self.monitor.latched) else 0.0,
+                1.0 if spindle_on else 0.0,
             )
         )
