@@ -4,6 +4,7 @@ the hardware, wire the tick pipeline and run it to its end."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,8 +22,9 @@ from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profil
 from cranifsm.record import RunRecord
 from cranifsm.sensing import ForceTare, Sensing
 from cranifsm.summary import summarize
+from cranifsm.tick import TickInputs
 from drivers.errors import DriverConfigError
-from drivers.registry import DriverSession, Role, open_hardware
+from drivers.registry import DriverSession, Hardware, Role, open_hardware
 from drivers.world import Scenario, SkullSpec, WorldSetup, load_scenario
 from safety.gate import CommandGate
 from safety.monitor import MonitorConfig, SafetyMonitor
@@ -115,8 +117,18 @@ def prepare(request: RunRequest) -> PreparedRun:
     return PreparedRun(request, profile, hardware, scenario, skull, config, settings)
 
 
-def execute(prepared: PreparedRun) -> RunResult:
-    """Open the hardware, run the procedure to its end, close the hardware, and summarize."""
+TickHook = Callable[[TickInputs, Procedure, Hardware], None]
+
+
+def execute(
+    prepared: PreparedRun, *, options: LoopOptions | None = None, on_tick: TickHook | None = None
+) -> RunResult:
+    """Open the hardware, run the procedure to its end, close the hardware, and summarize.
+
+    ``options`` default to an unattended run (start at once, end 1 s after a fault). ``on_tick`` is
+    called every tick after the safety monitor, with the tick's inputs, the procedure and the opened
+    hardware: an operator's hook (scripts press the console's buttons from it, tests too).
+    """
     req = prepared.request
     hw_profile = prepared.hardware
     model = hw_profile.arm.model()
@@ -183,7 +195,7 @@ def execute(prepared: PreparedRun) -> RunResult:
         clock: Clock = WallClock(period_s) if req.realtime else SimClock(period_s)
         if world is not None:
             world.enter_phase("idle", 0.0)
-        options = LoopOptions()
+        options = options or LoopOptions()
         if req.realtime:
             options.watchdog_timeout_s = REALTIME_WATCHDOG_PERIODS * period_s
         watchdog = Watchdog(options.watchdog_timeout_s, (hardware.arm.hold, hardware.cutter.stop))
@@ -199,6 +211,7 @@ def execute(prepared: PreparedRun) -> RunResult:
             clock,
             options,
             watchdog=watchdog,
+            on_tick=(lambda inputs, proc: on_tick(inputs, proc, hardware)) if on_tick is not None else None,
             emit=emit,
         )
         watchdog.start()

@@ -87,9 +87,14 @@ COMPLETION_EVENT = {
 
 
 def guards_of(trigger: str, source: str) -> list[str]:
-    """The guard names of the first transition of ``trigger`` from ``source`` (for a cheap pre-check)."""
+    """The guards every transition of ``trigger`` from ``source`` shares: a cheap pre-check that lets
+    the phase logic offer the event only when it can pass (the machine then picks the transition)."""
+    shared: list[str] | None = None
     for t in TRANSITIONS:
         sources = t["source"] if isinstance(t["source"], list) else [t["source"]]
         if t["trigger"] == trigger and source in sources:
-            return list(t.get("conditions", []))
-    raise KeyError(f"no transition {trigger!r} from {source!r}")
+            conditions = list(t.get("conditions", []))
+            shared = conditions if shared is None else [c for c in shared if c in conditions]
+    if shared is None:
+        raise KeyError(f"no transition {trigger!r} from {source!r}")
+    return shared

@@ -1,0 +1,64 @@
+"""Fault handling end to end: a trip stops everything, an acknowledgement starts a safe retraction."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cranifsm.loop import LoopOptions
+from cranifsm.procedure import Procedure
+from cranifsm.record import STATE_INDEX
+from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.tick import TickInputs
+from drivers.registry import Hardware
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_estop_then_acknowledge_retracts_safely_to_aborted(tmp_path: Path) -> None:
+    scenario = tmp_path / "estop.toml"
+    # The e-stop is held 0.5 s, 2 s into milling; the operator confirms 1 s after its release.
+    scenario.write_text('[[faults]]\nkind = "estop"\nphase = "milling"\nat_s = 2.0\nduration_s = 0.5\n')
+    pressed: list[float] = []
+
+    def operator(inputs: TickInputs, proc: Procedure, hw: Hardware) -> None:
+        fault = proc.latched_fault
+        if fault is not None and not pressed and inputs.t_s > fault.t_s + 1.5:
+            pressed.append(inputs.t_s)
+            hw.console.press_confirm()  # type: ignore[attr-defined]
+
+    request = RunRequest(REPO / "profiles" / "dog.toml", 0.2, scenario_path=scenario)
+    result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=None), on_tick=operator)
+    s = result.summary
+    assert s["final_state"] == "aborted"
+    assert s["states_visited"][-3:] == ["fault", "retraction", "aborted"]
+    assert [f["code"] for f in s["faults"]] == ["estop"]
+    assert not s["dura_breach"] and not s["feed_breach"]
+
+    events = [e.event for e in result.record.events]
+    assert "fault_latched" in events and "fault_cleared" in events
+    a = result.record.arrays()
+    fault_rows = a["state"] == STATE_INDEX["fault"]
+    assert np.all(a["motion_held"][fault_rows] == 1.0) and np.all(a["spindle_enabled"][fault_rows] == 0.0)
+    retraction = a["state"] == STATE_INDEX["retraction"]
+    after_fault = retraction & (a["t_s"] > s["faults"][0]["t_s"])
+    assert np.all(a["spindle_enabled"][after_fault] == 0.0), "the safe retraction never runs the spindle"
+    assert np.all(a["feed_velocity_mm_s"][after_fault] <= 0.0), "no forward feed after a fault"
+    # It went back along the kerf into the burr hole and lifted clear.
+    assert a["s_mm"][-1] < 0.0
+    assert a["height_mm"][-1] >= 12.0 - 0.3
+
+
+def test_acknowledge_refused_while_the_fault_persists(tmp_path: Path) -> None:
+    scenario = tmp_path / "estop.toml"
+    scenario.write_text('[[faults]]\nkind = "estop"\nphase = "milling"\nat_s = 1.0\n')  # held to the end
+
+    def operator(inputs: TickInputs, proc: Procedure, hw: Hardware) -> None:
+        if proc.state == "fault":
+            hw.console.press_confirm()  # type: ignore[attr-defined]
+
+    request = RunRequest(REPO / "profiles" / "dog.toml", 0.2, scenario_path=scenario)
+    result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=2.0), on_tick=operator)
+    assert result.summary["final_state"] == "fault"
+    assert any(e.event == "acknowledge_refused" for e in result.record.events)
