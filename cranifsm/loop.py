@@ -28,7 +28,7 @@ from drivers.types import ArmCommand, CutterCommand
 from drivers.world import NO_SOFTWARE_FAULTS, SoftwareFaults
 from safety.codes import FaultCode
 from safety.gate import CommandGate, GateMode, GateResult
-from safety.monitor import MonitorInputs, SafetyMonitor, Trip, Verdict
+from safety.monitor import MonitorInputs, SafetyMonitor, Verdict
 from safety.watchdog import Watchdog
 
 NAN = math.nan
@@ -106,7 +106,7 @@ class ControlLoop:
         self._emit = emit or (lambda event, t_s, values: None)
         self.period_s = clock.period_s
         self.tick_index = 0
-        self._last_sample_t_s = 0.0
+        self._last_sample_tick = 0
         self._overrun_s = 0.0
         self._write_errors: dict[str, str] = {}
         self._fault_entered_s: float | None = None
@@ -145,16 +145,12 @@ class ControlLoop:
         inputs = self.sensing.read(t)  # 1 read
         inputs.read_errors.update(self._write_errors)
         if inputs.new_sample:
-            self._last_sample_t_s = t
+            self._last_sample_tick = self.tick_index
         if proc.state == "idle" and self.options.auto_start and not proc.faults:
             proc.begin(inputs)
 
         verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
-        if self.watchdog is not None and self.watchdog.tripped and self.monitor.latched is None:
-            self.monitor.latch(FaultCode.LOOP_OVERRUN)
-            silent_ms = self.watchdog.stalled_s * 1000
-            detail = f"watchdog: the loop was silent for {silent_ms:.0f} ms; it stopped arm and spindle"
-            verdict = Verdict((Trip(FaultCode.LOOP_OVERRUN, detail),), self.monitor.latched)
+        self._watchdog_tripped(t)
         for trip in verdict.trips:
             proc.trip(trip.code, trip.detail, t, trip.values)
         if self.on_tick is not None:
@@ -164,6 +160,10 @@ class ControlLoop:
 
         self.controller.fail = software.controller_raises
         command = self._step(inputs)  # 3 procedure step
+        # The watchdog may have fired during this very tick (a hang inside the step): check it again
+        # here, right before the gate, so a command computed before the hang can never undo its stop.
+        if self._watchdog_tripped(t):
+            command = proc.step(inputs)
         if self.monitor.latched is not None:
             mode = GateMode.LATCHED
         elif proc.safe_retraction:
@@ -191,6 +191,18 @@ class ControlLoop:
             for _ in range(periods):
                 world.step(self.period_s)
         self.tick_index += periods
+
+    def _watchdog_tripped(self, t_s: float) -> bool:
+        """Latch ``loop_overrun`` and trip the procedure once the watchdog has fired; True if it has."""
+        if self.watchdog is None or not self.watchdog.tripped:
+            return False
+        if self.monitor.latched is None:
+            self.monitor.latch(FaultCode.LOOP_OVERRUN)
+        if self.procedure.state != "fault":
+            silent_ms = self.watchdog.stalled_s * 1000
+            detail = f"watchdog: the loop was silent for {silent_ms:.0f} ms; it stopped arm and spindle"
+            self.procedure.trip(FaultCode.LOOP_OVERRUN, detail, t_s)
+        return True
 
     def _acknowledge(self, t_s: float, verdict: Verdict) -> None:
         """The operator pressed confirm in fault: clear the latch if nothing trips any more."""
@@ -231,7 +243,8 @@ class ControlLoop:
             vertical_force_n=i.vertical_force_n,
             sample_new=i.new_sample,
             sample_values=values,
-            sample_age_s=i.t_s - self._last_sample_t_s,
+            # In whole periods, so exactly N periods compares equal to a limit of N periods.
+            sample_age_s=(self.tick_index - self._last_sample_tick) * self.period_s,
             sample_overrange=w is not None and w.overrange,
             arm_comm_ok="arm" not in i.read_errors,
             arm_fault=j is not None and j.fault,

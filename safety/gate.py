@@ -84,7 +84,7 @@ class CommandGate:
             return GateResult(None, spindle_enabled, spindle_speed_rpm, vetoed=False, clamped=False)
         if not math.isfinite(feed_velocity_mm_s) or not bool(np.all(np.isfinite(joint_velocities_rad_s))):
             return _stop("non-finite motion command")
-        if abs(feed_force_n) > self.feed_force_limit_n:  # eq. (16): the feed stops beyond the threshold
+        if not abs(feed_force_n) <= self.feed_force_limit_n:  # eq. (16): stop beyond the threshold, or NaN
             return GateResult(
                 None, spindle_enabled, spindle_speed_rpm, vetoed=True, clamped=False, reason="eq16"
             )
@@ -97,8 +97,10 @@ class CommandGate:
         if abs(feed_velocity_mm_s) * scale > self.feed_velocity_limit_mm_s:
             scale = self.feed_velocity_limit_mm_s / abs(feed_velocity_mm_s)
         if scale < 1.0:
+            # Clipped as well: the product can round one float step above the cap.
+            cap = self.joint_velocity_limit_rad_s
             return GateResult(
-                joint_velocities_rad_s * scale,
+                np.clip(joint_velocities_rad_s * scale, -cap, cap),
                 spindle_enabled,
                 spindle_speed_rpm,
                 vetoed=False,

@@ -19,7 +19,8 @@ STALE_SAMPLE_PERIODS = 3.0
 """No new force sample for this many sensor periods is a stale sensor (15 ms at 200 Hz)."""
 
 FROZEN_SAMPLES = 10
-"""This many new samples in a row with all six channels identical is a frozen sensor (50 ms at 200 Hz).
+"""A new sample repeating the previous one (all six channels identical) this many times in a row, i.e.
+FROZEN_SAMPLES + 1 identical samples, is a frozen sensor (55 ms at 200 Hz).
 A live sensor's noise makes an exact six-channel repeat rare (about 0.1 per sample for the simulated
 sensor at 1/16 N resolution), so ten in a row happen about once in 10¹⁰ samples."""
 
@@ -43,6 +44,7 @@ class MonitorConfig:
     frozen_samples: int = FROZEN_SAMPLES
 
     def __post_init__(self) -> None:
+        # Loosening first (an infinite limit loosens), then what comparisons cannot see (NaN).
         if self.feed_force_limit_n > limits.FEED_FORCE_LIMIT_N:
             raise ValueError(
                 f"feed force limit {self.feed_force_limit_n} N loosens {limits.FEED_FORCE_LIMIT_N} N"
@@ -54,6 +56,33 @@ class MonitorConfig:
             )
         if self.vertical_travel_limit_mm > limits.VERTICAL_TRAVEL_LIMIT_MM:
             raise ValueError("vertical travel limit loosens the hard limit")
+        for name in (
+            "feed_force_limit_n",
+            "vertical_force_limit_n",
+            "vertical_travel_limit_mm",
+            "sensor_period_s",
+            "loop_period_s",
+            "spindle_at_speed_fraction",
+            "arm_time_constant_s",
+            "arm_tracking_limit_rad",
+        ):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        for name in (
+            "feed_force_limit_n",
+            "vertical_travel_limit_mm",
+            "sensor_period_s",
+            "loop_period_s",
+            "arm_time_constant_s",
+            "arm_tracking_limit_rad",
+        ):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be positive")
+        if not 0.0 < self.spindle_at_speed_fraction <= 1.0:
+            raise ValueError("spindle_at_speed_fraction must be in (0, 1]")
+        if not self.vertical_force_limit_n < 0.0:
+            raise ValueError("vertical_force_limit_n must be negative")
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,7 +239,7 @@ class SafetyMonitor:
                         {"vertical_force_n": i.vertical_force_n},
                     )
                 )
-        if not values or i.sample_age_s > STALE_SAMPLE_PERIODS * c.sensor_period_s:
+        if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
             found.append(
                 Trip(
                     FaultCode.SENSOR_STALE,
@@ -236,8 +265,17 @@ class SafetyMonitor:
             return
         if i.arm_fault:
             found.append(Trip(FaultCode.ARM_FAULT, "arm controller reports a fault"))
-        if i.joint_positions_rad is not None and i.joint_velocities_rad_s is not None:
-            error = self._tracking.error_rad(i.t_s, i.joint_positions_rad, i.joint_velocities_rad_s)
+        positions, velocities = i.joint_positions_rad, i.joint_velocities_rad_s
+        if positions is not None and velocities is not None:
+            if not all(math.isfinite(v) for v in (*positions, *velocities)):
+                found.append(Trip(FaultCode.ARM_FAULT, "arm reports a non-finite joint state"))
+                self._tracking.reset()
+                return
+            if not self._tracking.accepts(positions, velocities):
+                found.append(Trip(FaultCode.ARM_FAULT, "joint state does not match the commanded joints"))
+                self._tracking.reset()
+                return
+            error = self._tracking.error_rad(i.t_s, positions, velocities)
             if error > self.config.arm_tracking_limit_rad:
                 found.append(
                     Trip(
@@ -254,9 +292,9 @@ class SafetyMonitor:
             found.append(Trip(FaultCode.SPINDLE_FAULT, "cutter box does not answer"))
         elif i.cutter_fault:
             found.append(Trip(FaultCode.SPINDLE_FAULT, "cutter box reports a drive fault"))
-        elif (
-            i.spindle_required
-            and not i.spindle_speed_rpm >= c.spindle_at_speed_fraction * i.spindle_setpoint_rpm
+        elif i.spindle_required and not (
+            i.spindle_setpoint_rpm > 0.0
+            and i.spindle_speed_rpm >= c.spindle_at_speed_fraction * i.spindle_setpoint_rpm
         ):
             found.append(
                 Trip(

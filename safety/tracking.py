@@ -34,6 +34,15 @@ class TrackingObserver:
         self._expected = self._velocity = self._command = None
         self._t_s = None
 
+    def accepts(self, positions_rad: Sequence[float], velocities_rad_s: Sequence[float]) -> bool:
+        """Whether a joint state has as many joints as the expectation and the last command."""
+        n = len(positions_rad)
+        if len(velocities_rad_s) != n:
+            return False
+        if self._expected is not None and len(self._expected) != n:
+            return False
+        return self._command is None or len(self._command) == n
+
     def commanded(self, joint_velocities_rad_s: Sequence[float] | None) -> None:
         """The command the gate let through this tick (None: hold)."""
         self._command = None if joint_velocities_rad_s is None else [float(v) for v in joint_velocities_rad_s]

@@ -22,7 +22,7 @@ def test_sim_family_is_registered() -> None:
 
 
 def test_unknown_family_names_the_registered_ones() -> None:
-    with pytest.raises(DriverNotFoundError, match="no driver family 'ati_netft_udp' .*registered: .*sim"):
+    with pytest.raises(DriverNotFoundError, match=r"no driver family 'ati_netft_udp' .*registered: .*sim"):
         load_family("ati_netft_udp")
 
 
@@ -37,6 +37,8 @@ def test_driver_module_is_imported_only_when_a_profile_names_it() -> None:
         print("before-open", "drivers.sim" in sys.modules)
         """
     )
-    done = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True, text=True, check=False)
+    done = subprocess.run(
+        [sys.executable, "-c", script], cwd=REPO, capture_output=True, text=True, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert "before-open False" in done.stdout

@@ -1,0 +1,704 @@
+"""The safety monitor, specified PX4-failsafe style: set a condition, check or advance time, expect an
+action. Pure logic with time passed in; these tests import only ``safety``.
+
+A "trip" is a fault that shows in a tick (``Verdict.trips``); the first, most severe trip latches
+(``Verdict.latched``) until ``acknowledge()``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+from safety_unit_rig import DOF, HOME_RAD, SETPOINT_RPM, MonitorRig, codes, healthy
+
+from safety import limits
+from safety.codes import SEVERITY, FaultCode
+from safety.monitor import (
+    CLEAR,
+    FROZEN_SAMPLES,
+    OVERRUN_PERIODS,
+    STALE_SAMPLE_PERIODS,
+    MonitorConfig,
+    SafetyMonitor,
+    Verdict,
+)
+from safety.tracking import ARM_TRACKING_LIMIT_RAD
+
+INF = math.inf
+NAN = math.nan
+PERIOD_S = MonitorConfig().loop_period_s
+
+
+def above(x: float) -> float:
+    """The next float above ``x``."""
+    return math.nextafter(x, INF)
+
+
+def below(x: float) -> float:
+    """The next float below ``x``."""
+    return math.nextafter(x, -INF)
+
+
+def expect_clear(verdict: Verdict) -> None:
+    assert verdict == CLEAR, verdict
+
+
+def expect_latched(verdict: Verdict, code: str, *, tripped_now: bool = True) -> None:
+    assert verdict.latched == code, verdict
+    assert verdict.stop
+    if tripped_now:
+        assert code in codes(verdict), verdict
+
+
+def check_once(config: MonitorConfig | None = None, **changes: Any) -> Verdict:
+    """A fresh monitor's verdict on one healthy tick with ``changes``."""
+    return SafetyMonitor(config if config is not None else MonitorConfig()).check(healthy(**changes))
+
+
+# ---------------------------------------------------------------------- healthy
+def test_healthy_inputs_never_trip_over_ten_seconds() -> None:
+    rig = MonitorRig()
+    expect_clear(rig.check())
+    rig.advance(10.0)
+    assert all(v == CLEAR for v in rig.verdicts)
+
+
+def test_healthy_helper_builds_a_clear_tick() -> None:
+    expect_clear(check_once())
+
+
+# ---------------------------------------------------------------------- force limits
+@pytest.mark.parametrize("feed_n", [limits.FEED_FORCE_LIMIT_N, -limits.FEED_FORCE_LIMIT_N, 0.0, -29.99])
+def test_feed_force_exactly_at_the_limit_does_not_trip(feed_n: float) -> None:
+    expect_clear(check_once(feed_force_n=feed_n))
+
+
+@pytest.mark.parametrize(
+    "feed_n", [above(limits.FEED_FORCE_LIMIT_N), below(-limits.FEED_FORCE_LIMIT_N), 31.0, -1e9, INF, -INF]
+)
+def test_feed_force_just_beyond_the_limit_latches_in_the_same_tick(feed_n: float) -> None:
+    verdict = check_once(feed_force_n=feed_n)
+    expect_latched(verdict, FaultCode.FEED_FORCE_LIMIT)
+    trip = next(t for t in verdict.trips if t.code == FaultCode.FEED_FORCE_LIMIT)
+    assert trip.values == {"feed_force_n": feed_n}
+
+
+@pytest.mark.parametrize("vertical_n", [limits.VERTICAL_FORCE_LIMIT_N, -5.99, 0.0, 25.0])
+def test_vertical_force_exactly_at_the_limit_does_not_trip(vertical_n: float) -> None:
+    expect_clear(check_once(vertical_force_n=vertical_n))
+
+
+@pytest.mark.parametrize("vertical_n", [below(limits.VERTICAL_FORCE_LIMIT_N), -6.24, -1e9, -INF])
+def test_vertical_force_just_below_the_limit_latches_in_the_same_tick(vertical_n: float) -> None:
+    verdict = check_once(vertical_force_n=vertical_n)
+    expect_latched(verdict, FaultCode.VERTICAL_FORCE_LIMIT)
+    trip = next(t for t in verdict.trips if t.code == FaultCode.VERTICAL_FORCE_LIMIT)
+    assert trip.values == {"vertical_force_n": vertical_n}
+
+
+TIGHT = MonitorConfig(feed_force_limit_n=20.0, vertical_force_limit_n=-3.0, vertical_travel_limit_mm=1.0)
+
+
+@pytest.mark.parametrize("feed_n", [20.0, -20.0])
+def test_tightened_feed_limit_at_the_limit_does_not_trip(feed_n: float) -> None:
+    expect_clear(check_once(TIGHT, feed_force_n=feed_n))
+
+
+@pytest.mark.parametrize("feed_n", [above(20.0), below(-20.0), 25.0])
+def test_tightened_feed_limit_trips_beyond_it_though_within_the_hard_limit(feed_n: float) -> None:
+    expect_latched(check_once(TIGHT, feed_force_n=feed_n), FaultCode.FEED_FORCE_LIMIT)
+
+
+def test_tightened_vertical_limit_at_and_beyond() -> None:
+    expect_clear(check_once(TIGHT, vertical_force_n=-3.0))
+    expect_latched(check_once(TIGHT, vertical_force_n=below(-3.0)), FaultCode.VERTICAL_FORCE_LIMIT)
+    expect_latched(check_once(TIGHT, vertical_force_n=-5.0), FaultCode.VERTICAL_FORCE_LIMIT)
+
+
+def test_force_limits_are_ignored_before_the_sensor_is_tared() -> None:
+    """Untared, the raw values carry the tool's weight: no force limit applies, the rest still does."""
+    rig = MonitorRig().set(forces_tared=False, feed_force_n=-100.0, vertical_force_n=-100.0)
+    expect_clear(rig.check())
+    expect_clear(rig.advance(0.1))
+    rig.set(forces_tared=True)
+    verdict = rig.advance(PERIOD_S)
+    expect_latched(verdict, FaultCode.VERTICAL_FORCE_LIMIT)
+    assert codes(verdict) == [FaultCode.VERTICAL_FORCE_LIMIT, FaultCode.FEED_FORCE_LIMIT]
+
+
+def test_untared_sample_checks_still_apply() -> None:
+    expect_latched(check_once(forces_tared=False, sample_overrange=True), FaultCode.SENSOR_INVALID)
+    expect_latched(check_once(forces_tared=False, sample_age_s=1.0), FaultCode.SENSOR_STALE)
+
+
+def test_breach_is_acted_on_in_the_tick_whose_sample_shows_it() -> None:
+    """Healthy for 1 s, then one sample at -30.5 N: that very tick stops the motion."""
+    rig = MonitorRig()
+    rig.check()
+    expect_clear(rig.advance(1.0))
+    rig.set(feed_force_n=-30.5)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.FEED_FORCE_LIMIT)
+
+
+# ---------------------------------------------------------------------- invalid samples
+@pytest.mark.parametrize("value", [NAN, INF, -INF])
+@pytest.mark.parametrize("channel", range(6))
+def test_non_finite_sample_channel_latches_sensor_invalid(channel: int, value: float) -> None:
+    values = list(healthy().sample_values)
+    values[channel] = value
+    for tared in (True, False):
+        verdict = check_once(sample_values=tuple(values), forces_tared=tared)
+        expect_latched(verdict, FaultCode.SENSOR_INVALID)
+        assert "non-finite" in verdict.trips[0].detail
+
+
+@pytest.mark.parametrize("field", ["feed_force_n", "vertical_force_n"])
+def test_non_finite_tared_force_latches_sensor_invalid(field: str) -> None:
+    verdict = check_once(**{field: NAN})
+    expect_latched(verdict, FaultCode.SENSOR_INVALID)
+
+
+def test_overrange_sample_latches_sensor_invalid() -> None:
+    verdict = check_once(sample_overrange=True)
+    expect_latched(verdict, FaultCode.SENSOR_INVALID)
+    assert "overrange" in verdict.trips[0].detail
+
+
+# ---------------------------------------------------------------------- staleness
+def test_sample_exactly_stale_periods_old_does_not_trip() -> None:
+    expect_clear(check_once(sample_age_s=STALE_SAMPLE_PERIODS * MonitorConfig().sensor_period_s))
+
+
+def test_sample_just_beyond_stale_periods_trips_sensor_stale() -> None:
+    age = above(STALE_SAMPLE_PERIODS * MonitorConfig().sensor_period_s)
+    verdict = check_once(sample_age_s=age)
+    expect_latched(verdict, FaultCode.SENSOR_STALE)
+    assert verdict.trips[0].values == {"sample_age_s": age}
+
+
+def test_staleness_follows_the_configured_sensor_period() -> None:
+    fast = MonitorConfig(sensor_period_s=0.001, loop_period_s=0.001)  # a 1 kHz sensor and loop
+    expect_clear(check_once(fast, sample_age_s=STALE_SAMPLE_PERIODS * 0.001))
+    expect_latched(check_once(fast, sample_age_s=0.004), FaultCode.SENSOR_STALE)
+    expect_clear(check_once(sample_age_s=0.004))  # fine at the default 200 Hz
+
+
+def test_sensor_dropout_spec() -> None:
+    """Samples stop: after 15 ms (3 periods) still fine; 5 ms later SENSOR_STALE, latched."""
+    rig = MonitorRig()
+    expect_clear(rig.check())
+    rig.sensor = "dropout"
+    expect_clear(rig.advance(STALE_SAMPLE_PERIODS * PERIOD_S))
+    expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
+    rig.sensor = "live"
+    expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE, tripped_now=False)
+
+
+def test_no_sample_at_all_is_stale() -> None:
+    expect_latched(check_once(sample_values=(), sample_new=False, sample_age_s=0.0), FaultCode.SENSOR_STALE)
+
+
+# ---------------------------------------------------------------------- frozen samples
+def test_frozen_sensor_trips_after_exactly_frozen_samples_repeats() -> None:
+    """One live sample, then the same sample again: FROZEN_SAMPLES - 1 repeats are fine, the
+    FROZEN_SAMPLES-th repeat trips SENSOR_STALE."""
+    rig = MonitorRig()
+    expect_clear(rig.check())
+    rig.sensor = "frozen"
+    expect_clear(rig.advance((FROZEN_SAMPLES - 1) * PERIOD_S))
+    verdict = rig.advance(PERIOD_S)
+    expect_latched(verdict, FaultCode.SENSOR_STALE)
+    assert "frozen" in verdict.trips[0].detail
+
+
+@pytest.mark.parametrize("channel", range(6))
+def test_one_changing_channel_resets_the_frozen_count(channel: int) -> None:
+    rig = MonitorRig()
+    rig.check()
+    rig.sensor = "frozen"
+    expect_clear(rig.advance((FROZEN_SAMPLES - 1) * PERIOD_S))
+    changed = list(rig.last_values)
+    changed[channel] += 1.0 / 16.0
+    rig.set(sample_values=tuple(changed))  # one new value on one channel, then frozen at it
+    expect_clear(rig.advance(PERIOD_S))
+    expect_clear(rig.advance((FROZEN_SAMPLES - 1) * PERIOD_S))
+    expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
+
+
+def test_only_new_samples_count_as_repeats() -> None:
+    """Ticks without a new sample (the newest one still shown) neither count nor reset."""
+    rig = MonitorRig()
+    rig.check()
+    rig.sensor = "frozen"
+    rig.advance(5 * PERIOD_S)
+    rig.sensor = "dropout"
+    expect_clear(rig.advance(2 * PERIOD_S))
+    rig.sensor = "frozen"
+    expect_clear(rig.advance((FROZEN_SAMPLES - 6) * PERIOD_S))
+    expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
+
+
+def test_frozen_count_is_configurable() -> None:
+    rig = MonitorRig(MonitorConfig(frozen_samples=3))
+    rig.check()
+    rig.sensor = "frozen"
+    expect_clear(rig.advance(2 * PERIOD_S))
+    expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
+
+
+# ---------------------------------------------------------------------- arm
+def test_arm_comm_loss_latches_arm_comm_lost() -> None:
+    expect_latched(check_once(arm_comm_ok=False), FaultCode.ARM_COMM_LOST)
+
+
+def test_arm_fault_latches_arm_fault() -> None:
+    expect_latched(check_once(arm_fault=True), FaultCode.ARM_FAULT)
+
+
+def test_arm_that_follows_its_commands_never_trips_tracking() -> None:
+    rig = MonitorRig()
+    rig.check()
+    for k in range(200):  # 1 s of a changing command on every joint, up to the joint cap
+        rig.command([math.sin(0.05 * k + j) * limits.JOINT_VELOCITY_LIMIT_RAD_S for j in range(DOF)])
+        expect_clear(rig.advance(PERIOD_S))
+    rig.command(None)
+    expect_clear(rig.advance(0.1))
+
+
+def test_stuck_arm_trips_tracking_spec() -> None:
+    """Command 0.5 rad/s on joint 3 and the arm does not move: after 5 ms the expected lag is only
+    0.29 mrad (fine); after 10 ms it is 1.07 mrad > 0.5 mrad: ARM_TRACKING."""
+    rig = MonitorRig()
+    rig.arm_follows = False
+    rig.command([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    expect_clear(rig.check())  # t = 0: the gate lets the command through
+    expect_clear(rig.advance(PERIOD_S))
+    verdict = rig.advance(PERIOD_S)
+    expect_latched(verdict, FaultCode.ARM_TRACKING)
+    error = verdict.trips[0].values["tracking_error_rad"]
+    assert error > ARM_TRACKING_LIMIT_RAD
+    assert error == pytest.approx(0.5 * (0.01 - 0.02 * (1.0 - math.exp(-0.5))), rel=1e-9)
+
+
+def test_tracking_detection_bound() -> None:
+    """A stuck arm commanded at ω trips within limit/ω + one time constant, and not before limit/ω."""
+    omega = 0.1
+    rig = MonitorRig()
+    rig.arm_follows = False
+    rig.command([omega] + [0.0] * (DOF - 1))
+    rig.check()
+    while rig.advance(PERIOD_S).latched is None:
+        assert rig.t_s < 1.0
+    assert ARM_TRACKING_LIMIT_RAD / omega < rig.t_s <= ARM_TRACKING_LIMIT_RAD / omega + 0.02 + PERIOD_S
+    assert rig.verdicts[-1].latched == FaultCode.ARM_TRACKING
+
+
+def test_arm_that_moves_by_itself_while_commanded_still_trips() -> None:
+    """Commanded zero velocity (not a hold) and a joint jumps 10 mrad: ARM_TRACKING."""
+    rig = MonitorRig().command([0.0] * DOF)
+    rig.check()
+    rig.set(joint_positions_rad=(HOME_RAD[0] + 0.01, *HOME_RAD[1:]))
+    expect_latched(rig.advance(PERIOD_S), FaultCode.ARM_TRACKING)
+
+
+def test_hold_resets_tracking() -> None:
+    """Commanded, stuck for 5 ms (error 0.29 mrad), then told to hold: the observer expects the arm
+    where it is, so a stopped arm is never blamed, however long it holds; commanded again and
+    following, it stays clear."""
+    rig = MonitorRig()
+    rig.arm_follows = False
+    rig.command([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    rig.check()  # t = 0: commanded
+    rig.command(None)
+    expect_clear(rig.advance(PERIOD_S))  # t = 5 ms: 0.29 mrad behind; the gate now holds
+    expect_clear(rig.advance(PERIOD_S))  # would be ARM_TRACKING had the command continued
+    expect_clear(rig.advance(1.0))
+    rig.arm_follows = True
+    rig.command([0.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0])
+    expect_clear(rig.advance(0.5))
+
+
+def test_tracking_is_not_checked_without_a_joint_state() -> None:
+    rig = MonitorRig()
+    rig.check()
+    rig.arm_follows = False
+    rig.command([0.5] * DOF)
+    rig.set(joint_positions_rad=None, joint_velocities_rad_s=None)
+    expect_clear(rig.advance(0.1))
+
+
+# ---------------------------------------------------------------------- cutter
+def test_cutter_comm_loss_latches_spindle_fault() -> None:
+    verdict = check_once(cutter_comm_ok=False)
+    expect_latched(verdict, FaultCode.SPINDLE_FAULT)
+    assert "does not answer" in verdict.trips[0].detail
+
+
+def test_cutter_fault_latches_spindle_fault() -> None:
+    verdict = check_once(cutter_fault=True)
+    expect_latched(verdict, FaultCode.SPINDLE_FAULT)
+    assert "drive fault" in verdict.trips[0].detail
+
+
+def test_spindle_exactly_at_the_at_speed_fraction_does_not_trip() -> None:
+    fraction = MonitorConfig().spindle_at_speed_fraction
+    expect_clear(check_once(spindle_speed_rpm=fraction * SETPOINT_RPM))
+
+
+@pytest.mark.parametrize("speed", [below(0.95 * SETPOINT_RPM), 0.0, NAN])
+def test_spindle_below_the_at_speed_fraction_trips_only_when_required(speed: float) -> None:
+    verdict = check_once(spindle_speed_rpm=speed)
+    expect_latched(verdict, FaultCode.SPINDLE_FAULT)
+    assert "spindle_speed_rpm" in verdict.trips[0].values
+    expect_clear(check_once(spindle_speed_rpm=speed, spindle_required=False, pedal_required=False))
+
+
+def test_spindle_at_speed_fraction_is_configurable() -> None:
+    config = MonitorConfig(spindle_at_speed_fraction=0.9)
+    expect_clear(check_once(config, spindle_speed_rpm=0.9 * SETPOINT_RPM))
+    expect_latched(check_once(config, spindle_speed_rpm=0.89 * SETPOINT_RPM), FaultCode.SPINDLE_FAULT)
+
+
+def test_stopped_spindle_with_a_zero_set_point_trips_when_required() -> None:
+    expect_latched(check_once(spindle_speed_rpm=0.0, spindle_setpoint_rpm=0.0), FaultCode.SPINDLE_FAULT)
+
+
+def test_pedal_release_trips_only_when_required() -> None:
+    expect_latched(check_once(pedal_held=False), FaultCode.PEDAL_RELEASED)
+    expect_clear(check_once(pedal_held=False, pedal_required=False))
+
+
+# ---------------------------------------------------------------------- operator, controller, loop
+def test_estop_spec() -> None:
+    """Set e-stop, check at t: ESTOP latched. Release it, advance 10 ms: still ESTOP (nothing tripping
+    now). Acknowledge: clear."""
+    rig = MonitorRig()
+    expect_clear(rig.check())
+    expect_clear(rig.advance(0.5))
+    rig.set(estop_pressed=True)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.ESTOP)
+    rig.set(estop_pressed=False)
+    verdict = rig.advance(0.010)
+    assert verdict == Verdict((), FaultCode.ESTOP)
+    rig.acknowledge()
+    expect_clear(rig.advance(PERIOD_S))
+
+
+def test_console_loss_is_an_estop() -> None:
+    verdict = check_once(console_ok=False)
+    expect_latched(verdict, FaultCode.ESTOP)
+    assert "console" in verdict.trips[0].detail
+
+
+def test_operator_abort() -> None:
+    expect_latched(check_once(abort_requested=True), FaultCode.OPERATOR_ABORT)
+
+
+def test_controller_failure() -> None:
+    expect_latched(check_once(controller_failed=True), FaultCode.CONTROLLER_ERROR)
+
+
+@pytest.mark.parametrize("t_s", [NAN, INF])
+def test_non_finite_loop_time_is_a_controller_error(t_s: float) -> None:
+    verdict = SafetyMonitor(MonitorConfig()).check(healthy(t_s))
+    assert FaultCode.CONTROLLER_ERROR in codes(verdict)
+    assert verdict.stop
+
+
+def test_overrun_of_exactly_one_period_does_not_trip() -> None:
+    expect_clear(check_once(overrun_s=OVERRUN_PERIODS * PERIOD_S))
+
+
+@pytest.mark.parametrize("overrun_s", [above(OVERRUN_PERIODS * PERIOD_S), 0.05, NAN, INF])
+def test_overrun_beyond_one_period_trips_loop_overrun(overrun_s: float) -> None:
+    expect_latched(check_once(overrun_s=overrun_s), FaultCode.LOOP_OVERRUN)
+
+
+def test_overrun_period_follows_the_loop_period() -> None:
+    fast = MonitorConfig(loop_period_s=0.001)
+    expect_clear(check_once(fast, overrun_s=0.001))
+    expect_latched(check_once(fast, overrun_s=0.002), FaultCode.LOOP_OVERRUN)
+
+
+# ---------------------------------------------------------------------- vertical travel
+def travel_rig(config: MonitorConfig | None = None) -> MonitorRig:
+    return MonitorRig(config).set(travel_check_active=False, cutter_height_mm=-20.0)
+
+
+def test_travel_reference_is_the_height_at_the_first_active_tick() -> None:
+    rig = travel_rig()
+    rig.check()
+    expect_clear(rig.advance(0.1))  # before milling, far from anything: not checked
+    rig.set(travel_check_active=True, cutter_height_mm=10.0)
+    expect_clear(rig.advance(PERIOD_S))  # reference: 10 mm
+    for height in (13.0, 7.0, 10.0):  # exactly ± the limit
+        rig.set(cutter_height_mm=height)
+        expect_clear(rig.advance(PERIOD_S))
+    rig.set(cutter_height_mm=above(13.0))
+    verdict = rig.advance(PERIOD_S)
+    expect_latched(verdict, FaultCode.VERTICAL_TRAVEL_LIMIT)
+    assert verdict.trips[0].values["vertical_travel_mm"] == pytest.approx(3.0)
+
+
+def test_travel_below_the_reference_trips() -> None:
+    rig = travel_rig().set(travel_check_active=True, cutter_height_mm=10.0)
+    rig.check()
+    rig.set(cutter_height_mm=below(7.0))
+    expect_latched(rig.advance(PERIOD_S), FaultCode.VERTICAL_TRAVEL_LIMIT)
+
+
+def test_nan_height_is_skipped_and_does_not_become_the_reference() -> None:
+    rig = travel_rig().set(travel_check_active=True, cutter_height_mm=NAN)
+    expect_clear(rig.check())
+    expect_clear(rig.advance(0.05))
+    rig.set(cutter_height_mm=5.0)  # the first finite height: the reference
+    expect_clear(rig.advance(PERIOD_S))
+    rig.set(cutter_height_mm=NAN)
+    expect_clear(rig.advance(PERIOD_S))
+    rig.set(cutter_height_mm=8.0)
+    expect_clear(rig.advance(PERIOD_S))
+    rig.set(cutter_height_mm=8.01)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.VERTICAL_TRAVEL_LIMIT)
+
+
+def test_leaving_milling_forgets_the_reference() -> None:
+    rig = travel_rig().set(travel_check_active=True, cutter_height_mm=0.0)
+    rig.check()
+    rig.set(travel_check_active=False, cutter_height_mm=10.0)
+    expect_clear(rig.advance(PERIOD_S))
+    rig.set(travel_check_active=True)
+    expect_clear(rig.advance(PERIOD_S))  # new reference 10 mm
+    rig.set(cutter_height_mm=12.5)
+    expect_clear(rig.advance(PERIOD_S))
+
+
+def test_tightened_travel_limit() -> None:
+    rig = travel_rig(TIGHT).set(travel_check_active=True, cutter_height_mm=0.0)
+    rig.check()
+    rig.set(cutter_height_mm=1.0)
+    expect_clear(rig.advance(PERIOD_S))
+    rig.set(cutter_height_mm=-1.5)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.VERTICAL_TRAVEL_LIMIT)
+
+
+# ---------------------------------------------------------------------- severity ordering
+PROVOKE: dict[str, dict[str, Any]] = {
+    FaultCode.ESTOP: {"estop_pressed": True},
+    FaultCode.VERTICAL_FORCE_LIMIT: {"vertical_force_n": -7.0},
+    FaultCode.FEED_FORCE_LIMIT: {"feed_force_n": -31.0},
+    FaultCode.SENSOR_INVALID: {"vertical_force_n": NAN},
+    FaultCode.SENSOR_STALE: {"sample_age_s": 1.0},
+    FaultCode.ARM_COMM_LOST: {"arm_comm_ok": False},
+    FaultCode.ARM_FAULT: {"arm_fault": True},
+    FaultCode.VERTICAL_TRAVEL_LIMIT: {"cutter_height_mm": 5.0},
+    FaultCode.ARM_TRACKING: {"joint_positions_rad": (HOME_RAD[0] + 0.01, *HOME_RAD[1:])},
+    FaultCode.SPINDLE_FAULT: {"cutter_fault": True},
+    FaultCode.PEDAL_RELEASED: {"pedal_held": False},
+    FaultCode.CONTROLLER_ERROR: {"controller_failed": True},
+    FaultCode.LOOP_OVERRUN: {"overrun_s": 0.05},
+    FaultCode.OPERATOR_ABORT: {"abort_requested": True},
+}
+"""One way to provoke each fault the monitor finds itself, in the second tick of a ``provoke_rig``."""
+
+MASKS = {FaultCode.ARM_COMM_LOST: {FaultCode.ARM_FAULT, FaultCode.ARM_TRACKING}}
+"""An arm that does not answer reports neither its faults nor its joints."""
+
+
+def provoke_rig() -> MonitorRig:
+    """One healthy tick (travel reference 0 mm; the gate commanded zero joint velocity)."""
+    rig = MonitorRig().command([0.0] * DOF)
+    expect_clear(rig.check())
+    return rig
+
+
+@pytest.mark.parametrize("code", list(PROVOKE))
+def test_each_provocation_trips_its_code_alone(code: str) -> None:
+    rig = provoke_rig().set(**PROVOKE[code])
+    verdict = rig.advance(PERIOD_S)
+    assert set(codes(verdict)) == {code}
+    assert verdict.latched == code
+
+
+PAIRS = [
+    (a, b)
+    for a, b in itertools.combinations(PROVOKE, 2)
+    if not PROVOKE[a].keys() & PROVOKE[b].keys() and b not in MASKS.get(a, ()) and a not in MASKS.get(b, ())
+]
+
+
+@pytest.mark.parametrize(("a", "b"), PAIRS)
+def test_two_faults_in_one_tick_latch_the_more_severe(a: str, b: str) -> None:
+    rig = provoke_rig().set(**PROVOKE[a], **PROVOKE[b])
+    verdict = rig.advance(PERIOD_S)
+    most_severe = max((a, b), key=lambda c: SEVERITY[c])
+    assert verdict.latched == most_severe
+    assert set(codes(verdict)) == {a, b}  # the other is still listed
+    assert codes(verdict)[0] == most_severe
+
+
+def test_many_faults_in_one_tick_are_listed_most_severe_first() -> None:
+    together = {
+        k: v for code, fields in PROVOKE.items() if code != FaultCode.ARM_COMM_LOST for k, v in fields.items()
+    }
+    together["vertical_force_n"] = -7.0  # rather than NaN: the force limits need finite forces
+    rig = provoke_rig().set(**together)
+    verdict = rig.advance(PERIOD_S)
+    expected = sorted(set(PROVOKE) - {FaultCode.ARM_COMM_LOST, FaultCode.SENSOR_INVALID}, key=SEVERITY.get)
+    assert set(codes(verdict)) == set(expected)
+    severities = [SEVERITY[c] for c in codes(verdict)]
+    assert severities == sorted(severities, reverse=True)
+    assert verdict.latched == FaultCode.ESTOP
+
+
+def test_severity_order_is_the_documented_one() -> None:
+    """codes.py: ordered by severity, most severe first; higher SEVERITY is more severe."""
+    order = sorted(SEVERITY, key=SEVERITY.__getitem__, reverse=True)
+    assert order == [code.value for code in FaultCode]
+    assert order[:3] == ["estop", "vertical_force_limit", "feed_force_limit"]
+
+
+def test_a_later_more_severe_fault_does_not_replace_the_latched_one() -> None:
+    rig = provoke_rig().set(pedal_held=False)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.PEDAL_RELEASED)
+    rig.set(estop_pressed=True)
+    verdict = rig.advance(PERIOD_S)
+    assert verdict.latched == FaultCode.PEDAL_RELEASED
+    assert codes(verdict) == [FaultCode.ESTOP, FaultCode.PEDAL_RELEASED]
+
+
+# ---------------------------------------------------------------------- latching
+def test_a_trip_that_clears_stays_latched_until_acknowledged() -> None:
+    """Feed force 31 N for one tick, then back to normal for 1 s: still latched, no trip listed.
+    Acknowledge: the next tick is clear."""
+    rig = provoke_rig().set(feed_force_n=-31.0)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.FEED_FORCE_LIMIT)
+    rig.unset("feed_force_n")
+    rig.advance(1.0)
+    assert all(v == Verdict((), FaultCode.FEED_FORCE_LIMIT) for v in rig.verdicts[2:])
+    assert rig.monitor.latched == FaultCode.FEED_FORCE_LIMIT
+    rig.acknowledge()
+    assert rig.monitor.latched is None
+    expect_clear(rig.advance(PERIOD_S))
+    expect_clear(rig.advance(0.5))
+
+
+def test_acknowledge_while_the_fault_persists_latches_it_again() -> None:
+    rig = provoke_rig().set(pedal_held=False)
+    expect_latched(rig.advance(PERIOD_S), FaultCode.PEDAL_RELEASED)
+    rig.acknowledge()
+    expect_latched(rig.advance(PERIOD_S), FaultCode.PEDAL_RELEASED)
+
+
+def test_latch_from_outside_holds_until_acknowledged() -> None:
+    rig = provoke_rig()
+    rig.monitor.latch(FaultCode.INSERTION_CONTACT)
+    assert rig.advance(PERIOD_S) == Verdict((), FaultCode.INSERTION_CONTACT)
+    rig.set(estop_pressed=True)
+    assert rig.advance(PERIOD_S).latched == FaultCode.INSERTION_CONTACT
+    rig.monitor.latch(FaultCode.LOOP_OVERRUN)  # a second outside latch does not replace it either
+    assert rig.monitor.latched == FaultCode.INSERTION_CONTACT
+    rig.unset("estop_pressed")
+    rig.acknowledge()
+    expect_clear(rig.advance(PERIOD_S))
+
+
+def test_acknowledge_restarts_tracking_supervision() -> None:
+    rig = provoke_rig()
+    rig.arm_follows = False
+    rig.command([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    rig.monitor.latch(FaultCode.OPERATOR_ABORT)
+    rig.advance(2 * PERIOD_S)  # commanded from t = 5 ms on: at 10 ms 0.29 mrad behind
+    rig.acknowledge()
+    # Without the restart the arm would be 2.2 mrad behind at 15 ms: ARM_TRACKING.
+    expect_clear(rig.advance(PERIOD_S))  # expectation restarted at the measured joints
+    expect_clear(rig.advance(PERIOD_S))  # 0.29 mrad
+    expect_latched(rig.advance(PERIOD_S), FaultCode.ARM_TRACKING)
+
+
+# ---------------------------------------------------------------------- configuration
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"feed_force_limit_n": above(limits.FEED_FORCE_LIMIT_N)},
+        {"feed_force_limit_n": 100.0},
+        {"feed_force_limit_n": INF},
+        {"vertical_force_limit_n": below(limits.VERTICAL_FORCE_LIMIT_N)},
+        {"vertical_force_limit_n": -6.24},
+        {"vertical_force_limit_n": -INF},
+        {"vertical_travel_limit_mm": above(limits.VERTICAL_TRAVEL_LIMIT_MM)},
+        {"vertical_travel_limit_mm": INF},
+    ],
+)
+def test_config_refuses_looser_limits(changes: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match="loosen"):
+        MonitorConfig(**changes)
+
+
+def test_config_accepts_the_hard_limits_and_tighter_ones() -> None:
+    assert MonitorConfig().feed_force_limit_n == limits.FEED_FORCE_LIMIT_N
+    assert MonitorConfig().vertical_force_limit_n == limits.VERTICAL_FORCE_LIMIT_N
+    assert MonitorConfig().vertical_travel_limit_mm == limits.VERTICAL_TRAVEL_LIMIT_MM
+    MonitorConfig(feed_force_limit_n=10.0, vertical_force_limit_n=-1.0, vertical_travel_limit_mm=0.5)
+
+
+@pytest.mark.parametrize("field", ["feed_force_limit_n", "vertical_force_limit_n"])
+def test_config_refuses_a_nan_force_limit(field: str) -> None:
+    with pytest.raises(ValueError):
+        MonitorConfig(**{field: NAN})
+
+
+# ---------------------------------------------------------------------- non-finite or malformed arm data
+def test_non_finite_joint_state_stops_motion() -> None:
+    rig = provoke_rig()
+    rig.set(joint_positions_rad=(NAN,) * DOF)
+    assert rig.advance(PERIOD_S).stop
+
+
+def test_one_nan_joint_reading_does_not_disable_tracking_supervision() -> None:
+    rig = MonitorRig()
+    rig.arm_follows = False  # the arm is stuck
+    rig.command([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    rig.set(joint_positions_rad=(NAN,) * DOF)
+    rig.check()  # first tick of the motion: a glitched reading
+    rig.unset("joint_positions_rad")
+    rig.advance(0.5)
+    assert any(v.stop for v in rig.verdicts)
+
+
+def test_joint_state_of_the_wrong_length_trips_instead_of_raising() -> None:
+    rig = provoke_rig()  # commanded seven joint velocities
+    rig.set(joint_positions_rad=HOME_RAD[:6], joint_velocities_rad_s=(0.0,) * 6)
+    assert rig.advance(PERIOD_S).stop
+
+
+def test_nan_sample_age_is_stale() -> None:
+    expect_latched(check_once(sample_age_s=NAN), FaultCode.SENSOR_STALE)
+
+
+def test_commanded_accepts_none_and_sequences() -> None:
+    monitor = SafetyMonitor(MonitorConfig())
+    monitor.commanded(None)
+    monitor.commanded([0.1] * DOF)
+    monitor.commanded(tuple([0.1] * DOF))
+    expect_clear(monitor.check(healthy()))
+
+
+def test_these_tests_import_only_the_safety_layer() -> None:
+    """The monitor, gate and property tests (and their rig) load nothing from cranifsm or drivers."""
+    here = Path(__file__).resolve().parent
+    probe = (
+        "import sys; sys.path.insert(0, sys.argv[1]);"
+        "import test_safety_monitor, test_safety_gate, test_safety_properties;"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('cranifsm', 'drivers'));"
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe, str(here)], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
