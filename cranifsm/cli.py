@@ -20,6 +20,9 @@ from cranifsm import __version__
 from cranifsm.errors import InputError
 from cranifsm.logs import configure
 
+EVALUATION_FIRST_SEED = 1000
+"""Campaign seeds from here on are evaluation seeds; tuning uses seeds below it."""
+
 EXIT_DONE = 0
 EXIT_ERROR = 1
 EXIT_BAD_INPUT = 2
@@ -51,6 +54,29 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", metavar="PATH", type=Path, help="draw the force plot as PNG")
     sim.add_argument("--realtime", action="store_true", help="pace the loop with the wall clock")
     sim.add_argument("--hardware", type=Path, help="hardware profile (default: the simulated world)")
+
+    camp = sub.add_parser("campaign", help="run the paper's experiment matrix and print Tables III and IV")
+    camp.add_argument(
+        "--procedures", type=int, default=42, help="procedures in all (default 42, the paper's)"
+    )
+    camp.add_argument(
+        "--first-seed",
+        type=int,
+        default=EVALUATION_FIRST_SEED,
+        help=f"first seed (default {EVALUATION_FIRST_SEED}: evaluation seeds, never used in tuning)",
+    )
+    camp.add_argument(
+        "--world",
+        choices=("random", "default"),
+        default="random",
+        help="random skulls within each profile's ranges (default) or each profile's default skull",
+    )
+    camp.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
+    camp.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")
+    camp.add_argument("--controllers", default="hybrid,pid", help="comma-separated (default hybrid,pid)")
+    camp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    camp.add_argument("--json", metavar="PATH", help="write every run and the tables as JSON (- for stdout)")
+    camp.add_argument("--plot", metavar="DIR", type=Path, help="draw Fig. 4 and Fig. 5 as PNG into DIR")
     return parser
 
 
@@ -60,6 +86,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "campaign":
+            return _campaign(args)
     except InputError as exc:
         print(f"cranifsm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -101,6 +129,90 @@ def _simulate(args: argparse.Namespace) -> int:
             Path(json_path).write_text(json.dumps(summary, indent=2) + "\n")
         print(format_summary(summary))
     return EXIT_DONE if summary["final_state"] == "done" else EXIT_FAULT
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from cranifsm.campaign.plots import figure4, figure5
+    from cranifsm.campaign.runner import aggregate, matrix, run_jobs
+    from cranifsm.campaign.tables import table
+    from cranifsm.control.registry import CONTROLLERS
+    from cranifsm.profiles import load_animal_profile
+    from cranifsm.run import REPO_ROOT
+
+    species = _csv(args.species, "--species")
+    profiles = {}
+    for name in species:
+        path = REPO_ROOT / "profiles" / f"{name}.toml"
+        if not path.is_file():
+            raise InputError("--species", name, f"no profile {path}")
+        load_animal_profile(path)  # validate before anything starts
+        profiles[name] = path
+    try:
+        vrefs = [float(v) for v in _csv(args.vrefs, "--vrefs")]
+    except ValueError:
+        raise InputError("--vrefs", args.vrefs, "must be comma-separated numbers in mm/s") from None
+    controllers = _csv(args.controllers, "--controllers")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise InputError("--controllers", c, f"unknown controller; choose from {', '.join(CONTROLLERS)}")
+    if args.procedures < 1:
+        raise InputError("--procedures", str(args.procedures), "must be at least 1")
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError("--jobs", str(args.jobs), "must be at least 1")
+    json_path = _check_output(args.json)
+    if args.plot is not None:
+        args.plot.mkdir(parents=True, exist_ok=True)
+    jobs = matrix(profiles, vrefs, controllers, args.procedures, args.first_seed, args.world)
+    started = time.perf_counter()
+
+    def progress(done: int, total: int, r: dict[str, Any]) -> None:
+        c = r["job"]["condition"]
+        what = f"{c['species']} {c['vref_mm_s']} mm/s {c['controller']:<6} seed {r['job']['seed']}"
+        if "error" in r:
+            outcome = f"ERROR {r['error']}"
+        else:
+            s = r["summary"]
+            outcome = (
+                f"{s['final_state']:<5} vertical {_fmt(s['vertical']['true_rmse_pct'], ' %', 2)} "
+                f"feed {_fmt(s['feed']['true_rmse_pct'], ' %', 2)} (true RMSE)"
+            )
+        elapsed = time.perf_counter() - started
+        print(f"[{done:>3}/{total}] {what}: {outcome}  {elapsed:6.1f} s", file=sys.stderr, flush=True)
+
+    results = run_jobs(jobs, args.jobs, progress)
+    rows = aggregate(results)
+    wall_s = time.perf_counter() - started
+    text = "\n\n".join((table(rows, "vertical"), table(rows, "feed")))
+    report = {
+        "procedures": len(jobs),
+        "world": args.world,
+        "first_seed": args.first_seed,
+        "wall_s": round(wall_s, 2),
+        "conditions": rows,
+        "runs": results,
+    }
+    plots = []
+    if args.plot is not None:
+        plots = [str(p) for p in (*figure4(results, args.plot), *figure5(results, args.plot))]
+        report["plots"] = plots
+    if json_path == "-":
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(json.dumps(report) + "\n")
+        print(text)
+        print(
+            f"\n{len(jobs)} procedures in {wall_s:.1f} s" + (f"; plots: {', '.join(plots)}" if plots else "")
+        )
+    return EXIT_ERROR if any("error" in r for r in results) else EXIT_DONE
+
+
+def _csv(value: str, option: str) -> list[str]:
+    items = [v.strip() for v in value.split(",") if v.strip()]
+    if not items:
+        raise InputError(option, value, "must name at least one item")
+    return items
 
 
 def _check_output(path: str | None) -> str | None:

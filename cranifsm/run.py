@@ -46,6 +46,8 @@ class RunRequest:
     seed: int = 0
     hardware_path: Path = DEFAULT_HARDWARE
     realtime: bool = False
+    scenario: Scenario | None = None
+    """An in-memory scenario (campaigns, tuning); it takes the place of ``scenario_path``."""
 
 
 @dataclass
@@ -89,8 +91,8 @@ def prepare(request: RunRequest) -> PreparedRun:
             str(request.vref_mm_s),
             f"exceeds the feed-velocity limit {profile.limits.feed_velocity_limit_mm_s} mm/s",
         )
-    scenario = Scenario()
-    if request.scenario_path is not None:
+    scenario = request.scenario or Scenario()
+    if request.scenario is None and request.scenario_path is not None:
         try:
             scenario = load_scenario(request.scenario_path)
         except DriverConfigError as exc:

@@ -1,0 +1,207 @@
+"""Run a matrix of simulated procedures, in parallel worker processes, with progress.
+
+Every procedure is ``prepare`` + ``execute`` of one ``RunRequest``: the same code path as
+``cranifsm simulate``. A worker returns the summary plus a thinned force trace (for Fig. 4) and thinned
+force samples after the first 3 s of milling (for Fig. 5).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from cranifsm.campaign.skulls import random_skull
+from cranifsm.profiles import load_animal_profile
+from cranifsm.record import STATE_INDEX
+from cranifsm.summary import METRIC_SKIP_S
+from drivers.world import Scenario
+
+World = Literal["default", "random"]
+
+TRACE_EVERY_TICKS = 4
+"""Fig. 4 traces keep one tick in four (50 Hz at 200 Hz)."""
+SAMPLE_EVERY_TICKS = 10
+"""Fig. 5 box plots keep one milling sample in ten."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    species: str
+    profile_path: str
+    vref_mm_s: float
+    controller: str
+
+    @property
+    def key(self) -> tuple[str, float, str]:
+        return (self.species, self.vref_mm_s, self.controller)
+
+
+@dataclass(frozen=True)
+class Job:
+    index: int
+    condition: Condition
+    seed: int
+    world: World
+    overrides: tuple[tuple[str, Any], ...] = ()
+    """Controller-section overrides (tuning): (key, value) pairs merged into ``[controller.<name>]``."""
+
+
+def matrix(
+    profiles: dict[str, Path],
+    vrefs: Sequence[float],
+    controllers: Sequence[str],
+    procedures: int,
+    first_seed: int,
+    world: World,
+) -> list[Job]:
+    """``procedures`` jobs spread round-robin over species × V_ref × controller; job i runs seed
+    ``first_seed + i // conditions`` so the same seed (the same skull and noise) is run by every
+    condition before the next seed starts."""
+    conditions = [
+        Condition(species, str(path), vref, controller)
+        for species, path in profiles.items()
+        for vref in vrefs
+        for controller in controllers
+    ]
+    return [
+        Job(i, conditions[i % len(conditions)], first_seed + i // len(conditions), world)
+        for i in range(procedures)
+    ]
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one procedure (in a worker process) and return its result record."""
+    from cranifsm.logs import configure
+    from cranifsm.run import RunRequest, execute, prepare
+
+    configure(level=logging.WARNING)
+    started = time.perf_counter()
+    c = job.condition
+    scenario = Scenario()
+    if job.world == "random":
+        profile = load_animal_profile(Path(c.profile_path))
+        scenario = Scenario(skull=random_skull(profile.skull, job.seed))
+    request = RunRequest(
+        Path(c.profile_path), c.vref_mm_s, controller=c.controller, seed=job.seed, scenario=scenario
+    )
+    try:
+        prepared = prepare(request)
+        if job.overrides:
+            prepared = _with_overrides(prepared, dict(job.overrides))
+        result = execute(prepared)
+    except Exception as exc:
+        return {
+            "job": _job_dict(job),
+            "error": f"{type(exc).__name__}: {exc}",
+            "wall_s": time.perf_counter() - started,
+        }
+    a = result.record.arrays()
+    milling = a["state"] == STATE_INDEX["milling"]
+    start = result.procedure.milling_started_s
+    trace: dict[str, list[float]] = {}
+    samples: dict[str, list[float]] = {}
+    if start is not None and milling.any():
+        t = a["t_s"][milling] - start
+        keep = slice(None, None, TRACE_EVERY_TICKS)
+        trace = {
+            "t_s": t[keep].round(4).tolist(),
+            "vertical_n": a["vertical_n"][milling][keep].round(4).tolist(),
+            "feed_n": a["feed_n"][milling][keep].round(4).tolist(),
+        }
+        late = t >= METRIC_SKIP_S
+        thin = slice(None, None, SAMPLE_EVERY_TICKS)
+        samples = {
+            "vertical_n": a["vertical_n"][milling][late][thin].round(4).tolist(),
+            "feed_n": a["feed_n"][milling][late][thin].round(4).tolist(),
+        }
+    return {
+        "job": _job_dict(job),
+        "summary": result.summary,
+        "trace": trace,
+        "samples": samples,
+        "wall_s": time.perf_counter() - started,
+    }
+
+
+def _with_overrides(prepared: Any, overrides: dict[str, Any]) -> Any:
+    from dataclasses import replace
+
+    from cranifsm.control import registry
+
+    name = prepared.request.controller
+    section = {**getattr(prepared.profile.controller, name), **overrides}
+    return replace(prepared, controller_settings=registry.validate_settings(name, section))
+
+
+def _job_dict(job: Job) -> dict[str, Any]:
+    d = asdict(job)
+    d["overrides"] = dict(job.overrides)
+    return d
+
+
+Progress = Callable[[int, int, dict[str, Any]], None]
+
+
+def run_jobs(
+    jobs: Sequence[Job], workers: int | None = None, progress: Progress | None = None
+) -> list[dict[str, Any]]:
+    """Run every job; results come back in job order. ``workers`` 1 runs in this process."""
+    workers = workers or os.cpu_count() or 1
+    results: dict[int, dict[str, Any]] = {}
+    if workers == 1:
+        for done, job in enumerate(jobs, start=1):
+            results[job.index] = run_job(job)
+            if progress:
+                progress(done, len(jobs), results[job.index])
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_job, job): job for job in jobs}
+            for done, future in enumerate(as_completed(futures), start=1):
+                job = futures[future]
+                results[job.index] = future.result()
+                if progress:
+                    progress(done, len(jobs), results[job.index])
+    return [results[job.index] for job in jobs]
+
+
+def aggregate(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per condition: mean and worst of each figure over its procedures, breach and fault counts."""
+    groups: dict[tuple[str, float, str], list[dict[str, Any]]] = {}
+    for r in results:
+        c = r["job"]["condition"]
+        groups.setdefault((c["species"], c["vref_mm_s"], c["controller"]), []).append(r)
+    rows = []
+    for (species, vref, controller), runs in groups.items():
+        ok = [r["summary"] for r in runs if "summary" in r]
+        row: dict[str, Any] = {
+            "species": species,
+            "vref_mm_s": vref,
+            "controller": controller,
+            "procedures": len(runs),
+            "errors": sum(1 for r in runs if "error" in r),
+            "done": sum(1 for s in ok if s["final_state"] == "done"),
+            "faults": sum(len(s["faults"]) for s in ok),
+            "dura_breaches": sum(1 for s in ok if s["dura_breach"]),
+            "feed_breaches": sum(1 for s in ok if s["feed_breach"]),
+        }
+        for axis in ("vertical", "feed"):
+            for key in ("rmse_n", "rmse_pct", "true_rmse_n", "true_rmse_pct", "settle_s"):
+                values = [s[axis][key] for s in ok]
+                finite = [v for v in values if v is not None]
+                missing = len(values) - len(finite)
+                row[f"{axis}_{key}_mean"] = float(np.mean(finite)) if finite else None
+                # A run that never settled (None) counts as the worst.
+                row[f"{axis}_{key}_max"] = (
+                    math.inf if missing else (float(np.max(finite)) if finite else None)
+                )
+        rows.append(row)
+    return rows
