@@ -46,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--vref", required=True, type=float, metavar="MM_S", help="reference feed velocity, mm/s"
     )
-    sim.add_argument("--controller", default=None, help="hybrid or pid (default: pid)")
+    sim.add_argument("--controller", default=None, help="hybrid or pid (default: hybrid)")
     sim.add_argument("--scenario", type=Path, help="scenario file (TOML) overriding the world")
     sim.add_argument("--seed", type=int, default=0, help="random seed of the world (default 0)")
     sim.add_argument("--json", metavar="PATH", help="write the JSON summary to PATH, or - for stdout")

@@ -116,6 +116,13 @@ def prepare(request: RunRequest) -> PreparedRun:
         raise InputError(
             str(request.profile_path), f"controller.{request.controller}.{exc.key}", exc.reason
         ) from None
+    threshold = getattr(settings, "feed_force_threshold_n", None)
+    if threshold is not None and threshold > profile.limits.feed_force_limit_n:
+        raise InputError(
+            str(request.profile_path),
+            f"controller.{request.controller}.feed_force_threshold_n",
+            f"{threshold} N is above limits.feed_force_limit_n ({profile.limits.feed_force_limit_n} N)",
+        )
     return PreparedRun(request, profile, hardware, scenario, skull, config, settings)
 
 

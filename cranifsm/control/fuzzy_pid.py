@@ -271,7 +271,11 @@ class FuzzyPid:
         increments = self.scaled_increments(total_error_n, change_n)
         gains = dynamic_gains(self._params.initial_gains, increments)
         self._pid.gains = gains
-        out = self._pid.update(t_s, desired_n, measured_n)
+        try:
+            out = self._pid.update(t_s, desired_n, measured_n)
+        except ValueError:
+            self._pid.gains = self._last_gains  # the PID left its state as it was; so do the gains
+            raise
         self._previous_error_n = total_error_n
         self._last_increments = increments
         self._last_gains = gains

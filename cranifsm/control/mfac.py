@@ -41,7 +41,6 @@ Pure: no I/O, no clock; a step is a few dozen float operations for small L.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
@@ -180,7 +179,9 @@ class Pfdl:
         """One step k: F_feed_e(k) = ``error_n``, ΔF_feed_e(k) = ``error_change_n``, and
         Δl_feed(k−1) = ``applied_change_mm`` (the change of u that was applied since the last step; 0 at
         the first step). Returns u(k) and the intermediate quantities."""
-        if not (math.isfinite(error_n) and math.isfinite(error_change_n) and math.isfinite(applied_change_mm)):
+        if not (
+            math.isfinite(error_n) and math.isfinite(error_change_n) and math.isfinite(applied_change_mm)
+        ):
             raise ValueError(
                 f"non-finite MFAC input: error_n={error_n!r}, error_change_n={error_change_n!r}, "
                 f"applied_change_mm={applied_change_mm!r}"

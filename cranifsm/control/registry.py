@@ -13,7 +13,7 @@ from cranifsm.control.base import ForceSetpoints, MillingController
 from drivers.world import first_error
 
 CONTROLLERS = ("hybrid", "pid")
-DEFAULT_CONTROLLER = "pid"
+DEFAULT_CONTROLLER = "hybrid"
 
 
 class ControllerConfigError(ValueError):

@@ -147,6 +147,12 @@ def test_realtime_run_is_paced_by_the_wall_clock(tmp_path: Path) -> None:
     make it longer)."""
     scenario = tmp_path / "estop.toml"
     scenario.write_text('[[faults]]\nkind = "estop"\nphase = "positioning"\nat_s = 1.0\n')
+    # A 50 Hz loop (20 ms periods) so that a busy test machine does not overrun a deadline (which would
+    # rightly end the run in loop_overrun instead).
+    hardware = tmp_path / "sim50.toml"
+    hardware.write_text(
+        (REPO / "profiles" / "hardware" / "sim.toml").read_text().replace("rate_hz = 200.0", "rate_hz = 50.0")
+    )
     import time
 
     start = time.perf_counter()
@@ -159,6 +165,8 @@ def test_realtime_run_is_paced_by_the_wall_clock(tmp_path: Path) -> None:
         "--scenario",
         str(scenario),
         "--realtime",
+        "--hardware",
+        str(hardware),
         "--json",
         "-",
     )
@@ -176,3 +184,15 @@ def test_controller_section_is_validated_by_its_controller(tmp_path: Path) -> No
     profile.write_text((REPO / "profiles" / "dog.toml").read_text().replace("kd = 0.2", "kd = 0.2\nkf = 1.0"))
     proc = cli("simulate", "--profile", str(profile), "--vref", "0.1", "--controller", "pid")
     _one_line_error(proc, str(profile), "controller.pid.kf", "unknown key")
+
+
+def test_hybrid_threshold_above_a_tightened_feed_limit_exits_2(tmp_path: Path) -> None:
+    profile = tmp_path / "dog.toml"
+    text = (
+        (REPO / "profiles" / "dog.toml")
+        .read_text()
+        .replace("[positioning]", "[limits]\nfeed_force_limit_n = 20.0\n\n[positioning]")
+    )
+    profile.write_text(text + "\n[controller.hybrid]\nfeed_force_threshold_n = 25.0\n")
+    proc = cli("simulate", "--profile", str(profile), "--vref", "0.1", "--controller", "hybrid")
+    _one_line_error(proc, "controller.hybrid.feed_force_threshold_n", "above limits.feed_force_limit_n")

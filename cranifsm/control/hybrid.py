@@ -1,0 +1,320 @@
+"""The paper's hybrid admittance controller (section III-B, Fig. 2): PFDL-MFAC and the admittance law on
+the feed, a fuzzy PID on the vertical force.
+
+Block diagram (one tick; T = the loop period, 0.005 s at 200 Hz)::
+
+  feed_n (N; sensor sign, < 0 while cutting)             vertical_n (N; > 0 = sheath pressed up)
+    │                                                    │
+    ├─► F_feed_e = −|F_feed,d| − feed_n (N, signed)      ├─► F_vertical_e = F_vertical,d − vertical_n (N)
+    │     │ and ΔF_feed_e (N per tick), both clamped     │     │
+    │     │ to ± mfac_error_limit_fraction·|F_feed,d|    │     ▼
+    │     ▼                                              │   F_total_e = F_feed_e + F_vertical_e (N),
+    │   ┌─────────────────────────┐                      │   ΔF_total_e (N per tick)
+    │   │ PFDL-MFAC, (5)–(7),     │◄─ Δl_feed: the       │     ▼
+    │   │ reset rule (6)          │   step change        │   ┌───────────────────────────────────┐
+    │   └───────────┬─────────────┘   applied (mm)       │   │ fuzzy rule base, Table I,         │
+    │               │ l_feed(k): feed displacement       │   │ (13)–(14) → Δk_p, Δk_i, Δk_d      │
+    │               │ per tick (mm), clamped ≥ 0         │   └─────────────────┬─────────────────┘
+    │               ▼ V̂_ref = l_feed / T (mm/s)          │                     ▼ k = k_initial + Δk (15)
+    │   ┌────────────────────────────────────────┐       │   ┌───────────────────────────────────┐
+    └──►│ admittance (16) on |F_t| = −feed_n     │       └──►│ PID on the vertical force         │
+        │ THRESHOLD: |feed_n| > F_th → 0         │           │ (relative error, control.pid)     │
+        │ else (V̂_ref + K_f·(|F_d| − |F_t|))     │           └─────────────────┬─────────────────┘
+        │      / (1 + K_d)                       │                             │
+        └───────────────────┬────────────────────┘                             ▼ v_vertical (mm/s)
+                            ▼ v_feed (mm/s)                        clamp ±VERTICAL_VELOCITY_LIMIT_MM_S
+              clamp [0, FEED_VELOCITY_LIMIT_MM_S]
+                            └──► feed_velocity_mm_s, vertical_velocity_mm_s ◄──┘
+                                 → eq. (17), resolved rate (cranifsm.motion)
+
+Why this composition (the paper leaves the joins open):
+
+* **MFAC → l_feed.** Section III-A says the MFAC's output is the feed displacement l_feed "for the next
+  time step", regulated from F_feed_e, ΔF_feed_e and Δl_feed. Here l_feed(k) is the displacement the
+  cutter is to advance over the next tick; divided by T it is a velocity. Because the bone's force
+  follows the feed *velocity* (DESIGN.md section 4), this makes the MFAC law (7), u(k) = u(k−1) + …,
+  an adaptive *integral* action on the feed force: it adapts the feed step until the force error is
+  zero, over thickness changes and hard spots, which the proportional law (16) alone cannot do.
+* **Admittance (16) around the adapted reference.** The admittance law turns the instantaneous force
+  error into a velocity around the reference: proportional action and the threshold stop. Its V_ref is
+  the MFAC-adapted one, V̂_ref = l_feed/T; the MFAC starts from l_feed = (1 + K_d)·V_ref·T, the step for
+  which (16) gives exactly V_ref at zero error. So before any adaptation the feed runs at the paper's
+  V_ref, and (16) stays the last block before the robot.
+* **The threshold acts last**, on the measured |F_t| of this tick, inside (16): when |feed_n| > F_th
+  the feed velocity is 0 whatever the MFAC says, and the MFAC holds (no step, so it neither winds up nor
+  learns from a plant that is not moving); it resumes from its held state when the force falls back.
+  F_th defaults to the paper's 30 N and is never above ``safety.limits.FEED_FORCE_LIMIT_N`` (the safety
+  layer trips at that limit independently).
+* **Fuzzy PID on velocity.** The fuzzy rule base schedules the gains from the total error (section
+  III-B: inputs F_total_e and ΔF_total_e); the inner PID acts on the vertical force (the only axis that
+  moves the sheath) and outputs the vertical velocity, whose integral over a tick is the vertical
+  displacement increment Δl_vertical. A velocity is what the controller protocol hands to eq. (17).
+* **Signs.** F_feed_e is signed like the sensor (F_feed,d = −|F_feed,d|), so too much feed force gives a
+  positive F_feed_e; the MFAC works on the signed force with φ̂_1(1) < 0 (feeding more makes the force
+  more negative). The admittance law works on magnitudes (see ``cranifsm.control.admittance``).
+  F_total_e = F_feed_e + F_vertical_e, as the paper sums them, in N.
+* ``engage()`` runs only the vertical part with the feed stopped: F_total_e = F_vertical_e there. The
+  first ``mill()`` tick restarts ΔF_total_e (the feed term enters the sum) and ΔF_feed_e.
+
+Pure: time and inputs in, velocities out; no I/O, no clock reads.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from cranifsm.control.admittance import AdmittanceGains, admittance_velocity, threshold_exceeded
+from cranifsm.control.base import ForceSetpoints, MillingOutput
+from cranifsm.control.fuzzy_pid import FuzzyPid, FuzzyPidParameters
+from cranifsm.control.mfac import Pfdl, PfdlParameters, PfdlStep
+from cranifsm.control.pid import PidGains
+from safety.limits import FEED_FORCE_LIMIT_N, FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
+
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+UnitStep = Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)]
+Range = tuple[float, float]
+
+MAX_LINEARISATION_LENGTH = 10
+"""L above this buys nothing at 200 Hz and costs per-tick work."""
+
+
+class HybridSettings(BaseModel):
+    """The hybrid controller's parameters (``[controller.hybrid]`` of an animal profile).
+
+    Units: the MFAC's u is the feed displacement per tick in mm, forces in N, so φ̂ is in N/mm, λ in
+    N²/mm², μ in mm² and ε in N/mm and mm (one ε for both norms, as the paper writes it).
+
+    The paper gives none of these values ("chosen by a trial and error method"); the defaults were tuned
+    by hand on the simulated world (dog and goat at 0.1 and 0.2 mm/s, and skulls of 4, 7, 6 and 20 mm)
+    for a feed loop that stays stable from the thinnest to the thickest skull. Orders of magnitude: the
+    feed force's sensitivity to the feed velocity, 0.8·|F|/v, is 40–80 N/(mm/s) at the paper's four
+    conditions and up to ~300 N/(mm/s) in a 1.6× hard spot of a 20 mm goat skull.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    # --- PFDL-MFAC, eqs. (5)–(7), feed axis
+    mfac_linearisation_length: Annotated[int, Field(ge=1, le=MAX_LINEARISATION_LENGTH)] = 2
+    """L, the control-input linearisation length: 2, the smallest that lets (7) weigh the previous
+    step change (ρ_2·φ̂_2·Δu(k−1)) as well."""
+    mfac_lambda_n2_per_mm2: Positive = 4.0e7
+    """λ of (7). λ ≫ φ̂_1², so (7) adds ≈ ρ_1·φ̂_1·F_feed_e/λ to the step each tick: with φ̂_1 = −300 N/mm
+    that is 7.5e−6 mm per N per tick, an integral gain of 0.3 (mm/s)/(N·s) on the feed velocity, which
+    settles the force in about a second at the nominal sensitivities and stays stable at ~300 N/(mm/s)."""
+    mfac_mu_mm2: Positive = 1.0e-6
+    """μ of (5). The step changes are ~1e−6 mm per tick, so μ ≫ ‖ΔU_L‖² and (5) moves φ̂ by
+    η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run, so the noise cannot drive the gain."""
+    mfac_eta: Annotated[float, Field(gt=0.0, le=2.0, allow_inf_nan=False)] = 0.5
+    """η ∈ (0, 2] of (5); mid-range."""
+    mfac_rho: tuple[UnitStep, ...] = (1.0, 1.0)
+    """ρ_1 … ρ_L ∈ (0, 1] of (7); 1 (the integral gain is set by λ instead)."""
+    mfac_epsilon: Positive = 1.0e-9
+    """ε of the reset rule (6), far below the smallest non-zero step change (~1e−7 mm): (6) resets when
+    the step has not changed for L ticks (the quantised force sat exactly on its set-point), never
+    because of the size of a real change; ‖φ̂‖ ≤ ε never happens at these magnitudes."""
+    mfac_error_limit_fraction: Positive = 0.15
+    """F_feed_e and ΔF_feed_e reach the MFAC clamped to ± this fraction of |F_feed,d|. Not in the paper:
+    at the start of milling the error is the whole set-point for the 0.5 s the force takes to build, and
+    the unclamped integral would overshoot (to 28 N in a 20 mm goat skull at 0.2 mm/s, near F_th)."""
+    mfac_initial_pseudo_gradient_n_per_mm: tuple[float, ...] = (-300.0, 0.0)
+    """φ̂_L(1); φ̂_1(1) < 0 because feeding further makes the (negative) feed force more negative. −300
+    N/mm is of the order of the one-tick response: 60 N/(mm/s) sensitivity over a 0.15 s lag is ~2 N per
+    mm/s per tick, i.e. ~400 N per mm of step; φ̂_2(1) = 0 (no prior on the older step)."""
+
+    # --- fuzzy PID, eqs. (13)–(15), vertical axis
+    kp_initial: NonNegative = 3.0
+    """k_p-initial (dimensionless, on the relative vertical force error). The paper does not give the
+    fuzzy PID's initial gains; 3 (against Table II's 0.8 for the plain PID) gives a vertical loop
+    crossover of 3–7.5 rad/s on the 2–5 N/mm sheath, well inside the arm's 0.02 s lag and the latency."""
+    ki_initial_per_s: NonNegative = 3.0
+    """k_i-initial (1/s): removes the error of the uneven lower surface (a slope of ~0.02 mm/s)."""
+    kd_initial_s: NonNegative = 0.2
+    """k_d-initial (s), Table II's; the derivative acts on the filtered measurement."""
+    total_error_range_n: Range = (-4.0, 4.0)
+    """[e_L, e_H] of F_total_e for eq. (14): ± 4 N, twice the vertical set-point (the feed error
+    dominates the sum; its hard-spot excursions are 1–3 N)."""
+    total_error_change_range_n: Range = (-0.5, 0.5)
+    """[e_L, e_H] of ΔF_total_e (N per tick) for eq. (14): ± 0.5 N, a few quantisation steps (1/16 N)."""
+    delta_kp_per_unit: NonNegative = 0.25
+    """Δk_p per universe unit: |Δk_p| ≤ 0.5, a sixth of k_p."""
+    delta_ki_per_s_per_unit: NonNegative = 0.25
+    """Δk_i (1/s) per universe unit: |Δk_i| ≤ 0.5 /s, a sixth of k_i."""
+    delta_kd_s_per_unit: NonNegative = 0.05
+    """Δk_d (s) per universe unit: |Δk_d| ≤ 0.1 s, half of k_d."""
+    vertical_output_scale_mm_s: Positive = 1.0
+    """The inner PID's output per unit of relative vertical error (mm/s), as the PID baseline's."""
+    derivative_filter_s: Positive = 0.05
+    """The inner PID's derivative low-pass (s)."""
+
+    # --- admittance, eq. (16), feed axis
+    admittance_kf_mm_s_per_n: NonNegative = 0.02
+    """K_f of (16), (mm/s)/N on force magnitudes: a proportional loop gain of 0.8–1.6 at the paper's
+    conditions and ~6 in the worst hard spot (where it is still stable with the lag and latency)."""
+    admittance_kd: NonNegative = 0.0
+    """K_d of (16), dimensionless. Solved explicitly, (16) divides by 1 + K_d, which only rescales K_f
+    and (through the MFAC's start) nothing else; 0 keeps K_f's value readable."""
+    feed_force_threshold_n: Annotated[float, Field(gt=0.0, le=FEED_FORCE_LIMIT_N, allow_inf_nan=False)] = (
+        FEED_FORCE_LIMIT_N
+    )
+    """|F_th| of (16): the feed stops while |F_t| exceeds it. Never above the safety limit."""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> HybridSettings:
+        big_l = self.mfac_linearisation_length
+        if len(self.mfac_rho) != big_l:
+            raise ValueError(f"mfac_rho needs mfac_linearisation_length = {big_l} values")
+        if len(self.mfac_initial_pseudo_gradient_n_per_mm) != big_l:
+            raise ValueError(f"mfac_initial_pseudo_gradient_n_per_mm needs {big_l} values")
+        if not self.mfac_initial_pseudo_gradient_n_per_mm[0] < 0.0:
+            raise ValueError(
+                "mfac_initial_pseudo_gradient_n_per_mm: phi_1(1) must be negative "
+                "(feeding further makes the feed force more negative)"
+            )
+        for name in ("total_error_range_n", "total_error_change_range_n"):
+            low, high = getattr(self, name)
+            if not low < high:
+                raise ValueError(f"{name} must be (low, high) with low < high")
+        return self
+
+    def pfdl_parameters(self) -> PfdlParameters:
+        return PfdlParameters(
+            linearisation_length=self.mfac_linearisation_length,
+            lambda_n2_per_mm2=self.mfac_lambda_n2_per_mm2,
+            mu_mm2=self.mfac_mu_mm2,
+            eta=self.mfac_eta,
+            rho=tuple(self.mfac_rho),
+            epsilon=self.mfac_epsilon,
+            initial_pseudo_gradient_n_per_mm=tuple(self.mfac_initial_pseudo_gradient_n_per_mm),
+        )
+
+    def fuzzy_parameters(self) -> FuzzyPidParameters:
+        return FuzzyPidParameters(
+            initial_gains=PidGains(self.kp_initial, self.ki_initial_per_s, self.kd_initial_s),
+            error_range_n=self.total_error_range_n,
+            error_change_range_n=self.total_error_change_range_n,
+            delta_kp_per_unit=self.delta_kp_per_unit,
+            delta_ki_per_s_per_unit=self.delta_ki_per_s_per_unit,
+            delta_kd_s_per_unit=self.delta_kd_s_per_unit,
+        )
+
+    def admittance_gains(self) -> AdmittanceGains:
+        return AdmittanceGains(
+            kf_mm_s_per_n=self.admittance_kf_mm_s_per_n,
+            kd=self.admittance_kd,
+            threshold_n=self.feed_force_threshold_n,
+        )
+
+
+class HybridController:
+    """The hybrid admittance controller (see the module docstring for the block diagram).
+
+    Implements ``cranifsm.control.base.MillingController``. ``period_s`` is the loop period T that turns
+    the MFAC's per-tick feed displacement into a velocity.
+    """
+
+    name = "hybrid"
+
+    def __init__(self, settings: HybridSettings, setpoints: ForceSetpoints, period_s: float) -> None:
+        if not period_s > 0.0:
+            raise ValueError(f"period_s must be positive, got {period_s!r}")
+        self.settings = settings
+        self.setpoints = setpoints
+        self.period_s = float(period_s)
+        self._admittance = settings.admittance_gains()
+        damping = 1.0 + settings.admittance_kd
+        self._initial_step_mm = damping * setpoints.vref_mm_s * self.period_s
+        self._max_step_mm = damping * FEED_VELOCITY_LIMIT_MM_S * self.period_s
+        self._mfac = Pfdl(settings.pfdl_parameters(), initial_u_mm=self._initial_step_mm)
+        self._vertical = FuzzyPid(
+            settings.fuzzy_parameters(),
+            output_scale_mm_s=settings.vertical_output_scale_mm_s,
+            output_min_mm_s=-VERTICAL_VELOCITY_LIMIT_MM_S,
+            output_max_mm_s=VERTICAL_VELOCITY_LIMIT_MM_S,
+            derivative_filter_time_constant_s=settings.derivative_filter_s,
+        )
+        self._milling = False
+        self._step_mm = self._initial_step_mm
+        self._applied_change_mm = 0.0
+        self._previous_feed_error_n: float | None = None
+        self._last_step: PfdlStep | None = None
+        self._stopped = False
+
+    # ------------------------------------------------------------------ introspection
+    @property
+    def feed_step_mm(self) -> float:
+        """l_feed: the feed displacement per tick the MFAC holds now (mm, after clamping)."""
+        return self._step_mm
+
+    @property
+    def last_mfac_step(self) -> PfdlStep | None:
+        """The last MFAC step (None before the first, or while the threshold held it)."""
+        return self._last_step
+
+    @property
+    def feed_stopped(self) -> bool:
+        """Whether the last ``mill()`` tick stopped the feed at the threshold of eq. (16)."""
+        return self._stopped
+
+    @property
+    def vertical_gains(self) -> PidGains:
+        """The fuzzy PID's dynamic gains of the last tick (eq. 15)."""
+        return self._vertical.gains
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self, t_s: float) -> None:
+        self._vertical.reset()
+        self._mfac.reset(self._initial_step_mm)
+        self._milling = False
+        self._step_mm = self._initial_step_mm
+        self._applied_change_mm = 0.0
+        self._previous_feed_error_n = None
+        self._last_step = None
+        self._stopped = False
+
+    def engage(self, t_s: float, vertical_n: float) -> float:
+        """Vertical velocity (mm/s) from the fuzzy PID alone, F_total_e = F_vertical_e; feed stopped."""
+        if self._milling:
+            self._vertical.restart_change()
+            self._milling = False
+        sp = self.setpoints
+        return self._vertical.update(t_s, sp.vertical_n, vertical_n, sp.vertical_n - vertical_n)
+
+    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
+        sp = self.setpoints
+        if not self._milling:
+            self._vertical.restart_change()
+            self._previous_feed_error_n = None
+            self._milling = True
+        feed_error_n = -sp.feed_magnitude_n - feed_n
+        vertical_error_n = sp.vertical_n - vertical_n
+        vertical_mm_s = self._vertical.update(t_s, sp.vertical_n, vertical_n, feed_error_n + vertical_error_n)
+
+        previous = self._previous_feed_error_n
+        feed_error_change_n = 0.0 if previous is None else feed_error_n - previous
+        force_magnitude_n = -feed_n
+        self._stopped = threshold_exceeded(force_magnitude_n, self._admittance.threshold_n)
+        if self._stopped:
+            # Threshold branch of (16): no feed. The MFAC holds its state, including the step change it
+            # last made, which reaches it as Δl_feed at its next step (see the module docstring).
+            self._last_step = None
+            feed_mm_s = 0.0
+        else:
+            limit_n = self.settings.mfac_error_limit_fraction * sp.feed_magnitude_n
+            step = self._mfac.step(
+                min(max(feed_error_n, -limit_n), limit_n),
+                min(max(feed_error_change_n, -limit_n), limit_n),
+                self._applied_change_mm,
+            )
+            self._last_step = step
+            new_step_mm = min(max(step.u_mm, 0.0), self._max_step_mm)
+            self._applied_change_mm = new_step_mm - step.previous_u_mm
+            self._step_mm = new_step_mm
+            out = admittance_velocity(
+                self._admittance, new_step_mm / self.period_s, sp.feed_magnitude_n, force_magnitude_n
+            )
+            feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
+        self._previous_feed_error_n = feed_error_n
+        return MillingOutput(feed_velocity_mm_s=feed_mm_s, vertical_velocity_mm_s=vertical_mm_s)
