@@ -77,6 +77,31 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     camp.add_argument("--json", metavar="PATH", help="write every run and the tables as JSON (- for stdout)")
     camp.add_argument("--plot", metavar="DIR", type=Path, help="draw Fig. 4 and Fig. 5 as PNG into DIR")
+
+    tune = sub.add_parser(
+        "tune", help="tune a controller's gains by a seeded random search on tuning seeds (< 1000)"
+    )
+    tune.add_argument("--controller", required=True, help="hybrid or pid")
+    tune.add_argument("--trials", type=int, default=24, help="trials in all, trial 0 the current values")
+    tune.add_argument("--seeds", type=int, default=2, help="tuning seeds per condition (default 2)")
+    tune.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help=f"first tuning seed (default 0); every seed must stay below {EVALUATION_FIRST_SEED}",
+    )
+    tune.add_argument(
+        "--world",
+        choices=("random", "default"),
+        default="random",
+        help="random skulls within each profile's ranges (default) or each profile's default skull",
+    )
+    tune.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
+    tune.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")
+    tune.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    tune.add_argument("--method", choices=("random",), default="random", help="search method (random)")
+    tune.add_argument("--search-seed", type=int, default=0, help="seed of the search (default 0)")
+    tune.add_argument("--json", metavar="PATH", help="write every trial as JSON (- for stdout)")
     return parser
 
 
@@ -88,6 +113,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _simulate(args)
         if args.command == "campaign":
             return _campaign(args)
+        if args.command == "tune":
+            return _tune(args)
     except InputError as exc:
         print(f"cranifsm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -206,6 +233,89 @@ def _campaign(args: argparse.Namespace) -> int:
             f"\n{len(jobs)} procedures in {wall_s:.1f} s" + (f"; plots: {', '.join(plots)}" if plots else "")
         )
     return EXIT_ERROR if any("error" in r for r in results) else EXIT_DONE
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from cranifsm.campaign import tune
+
+    tune.search_space(args.controller)  # unknown controller → InputError
+    if args.trials < 1:
+        raise InputError("--trials", str(args.trials), "must be at least 1")
+    tune.check_tuning_seeds(args.first_seed, args.seeds)
+    if args.search_seed < 0:
+        raise InputError("--search-seed", str(args.search_seed), "must be at least 0")
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError("--jobs", str(args.jobs), "must be at least 1")
+    species = _csv(args.species, "--species")
+    profiles = tune.tuning_profiles(species)
+    try:
+        vrefs = [float(v) for v in _csv(args.vrefs, "--vrefs")]
+    except ValueError:
+        raise InputError("--vrefs", args.vrefs, "must be comma-separated numbers in mm/s") from None
+    json_path = _check_output(args.json)
+    command = tune.command_line(
+        args.controller,
+        args.trials,
+        args.seeds,
+        args.first_seed,
+        args.world,
+        species,
+        vrefs,
+        args.search_seed,
+        args.method,
+    )
+    print(f"# {command}", file=sys.stderr, flush=True)
+
+    def progress(trial: tune.Trial, best: tune.Trial, total: int, elapsed_s: float) -> None:
+        unclean = f", {trial.unclean_runs} unclean" if trial.unclean_runs else ""
+        print(
+            f"[trial {trial.index:>3}/{total}] score {trial.score:.4f}{unclean} "
+            f"(best {best.score:.4f} trial {best.index})  {elapsed_s:7.1f} s  "
+            f"{tune.format_parameters(trial.parameters)}",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    result = tune.tune(
+        args.controller,
+        profiles,
+        vrefs,
+        trials=args.trials,
+        seeds=args.seeds,
+        first_seed=args.first_seed,
+        world=args.world,
+        search_seed=args.search_seed,
+        workers=args.jobs,
+        progress=progress,
+    )
+    best, first = result.best, result.trials[0]
+    verdict = "the current values win"
+    if best.index != 0:
+        verdict = f"trial {best.index} of {len(result.trials)}; trial 0 (current values) {first.score:.4f}"
+    block = tune.toml_block(
+        args.controller, best.parameters, command, profiles, [f"score {best.score:.4f}: {verdict}"]
+    )
+    print(tune.format_conditions(first), file=sys.stderr)
+    if best.index != 0:
+        print(tune.format_conditions(best), file=sys.stderr)
+    print(f"{len(result.trials)} trials in {result.wall_s:.1f} s", file=sys.stderr)
+    report = {
+        "command": command,
+        "controller": args.controller,
+        "space": {k: list(v) for k, v in tune.search_space(args.controller).items()},
+        "wall_s": round(result.wall_s, 2),
+        "best_trial": best.index,
+        "toml": block,
+        "trials": [t.to_json() for t in result.trials],
+    }
+    if json_path == "-":
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(json.dumps(report) + "\n")
+        sys.stdout.write(block)
+    return EXIT_ERROR if result.errors else EXIT_DONE
 
 
 def _csv(value: str, option: str) -> list[str]:

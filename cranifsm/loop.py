@@ -181,7 +181,7 @@ class ControlLoop:
         q_dot = result.joint_velocities_rad_s
         self.monitor.commanded(None if q_dot is None else q_dot.tolist())
         spindle_on = self._write(result)  # 5 write
-        self._record(inputs, command, verdict, result, spindle_on)  # 6 record
+        self._record(inputs, command, result, spindle_on)  # 6 record
         if self.watchdog is not None:
             self.watchdog.kick()
 
@@ -261,7 +261,7 @@ class ControlLoop:
             estop_pressed=i.console is not None and i.console.estop_pressed,
             abort_requested=i.console is not None and i.console.abort_requested,
             cutter_height_mm=i.path.height_mm if i.path is not None else NAN,
-            travel_check_active=state == "milling",
+            travel_check_active=state in ("engagement", "milling"),
             overrun_s=self._overrun_s,
         )
 
@@ -285,9 +285,7 @@ class ControlLoop:
             self._write_errors["cutter"] = str(exc)
         return spindle_on
 
-    def _record(
-        self, i: TickInputs, command: Command, verdict: Verdict, result: GateResult, spindle_on: bool
-    ) -> None:
+    def _record(self, i: TickInputs, command: Command, result: GateResult, spindle_on: bool) -> None:
         world = self.hw.world
         truth = world.truth() if world is not None else None
         path = i.path
@@ -306,7 +304,7 @@ class ControlLoop:
                 command.feed_velocity_mm_s,
                 command.vertical_velocity_mm_s,
                 i.cutter.spindle_speed_rpm if i.cutter else NAN,
-                1.0 if verdict.latched else 0.0,
+                1.0 if self.monitor.latched is not None else 0.0,  # after the step: its own trips too
                 1.0 if result.joint_velocities_rad_s is None else 0.0,
                 1.0 if spindle_on else 0.0,
             )

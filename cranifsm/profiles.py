@@ -101,6 +101,7 @@ class Limits(Strict):
     feed_velocity_limit_mm_s: Positive = limits.FEED_VELOCITY_LIMIT_MM_S
     vertical_velocity_limit_mm_s: Positive = limits.VERTICAL_VELOCITY_LIMIT_MM_S
     vertical_travel_limit_mm: Positive = limits.VERTICAL_TRAVEL_LIMIT_MM
+    vertical_descent_limit_mm: Positive = limits.VERTICAL_DESCENT_LIMIT_MM
     joint_velocity_limit_rad_s: Positive = limits.JOINT_VELOCITY_LIMIT_RAD_S
 
     @field_validator("feed_force_limit_n")
@@ -127,6 +128,11 @@ class Limits(Strict):
     @classmethod
     def _travel(cls, v: float) -> float:
         return _not_looser(v, limits.VERTICAL_TRAVEL_LIMIT_MM, "mm", upper=True)
+
+    @field_validator("vertical_descent_limit_mm")
+    @classmethod
+    def _descent(cls, v: float) -> float:
+        return _not_looser(v, limits.VERTICAL_DESCENT_LIMIT_MM, "mm", upper=True)
 
     @field_validator("joint_velocity_limit_rad_s")
     @classmethod

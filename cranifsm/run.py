@@ -193,6 +193,7 @@ def execute(
                 loop_period_s=period_s,
                 spindle_at_speed_fraction=prepared.profile.engagement.at_speed_fraction,
                 vertical_travel_limit_mm=limits.vertical_travel_limit_mm,
+                vertical_descent_limit_mm=limits.vertical_descent_limit_mm,
                 arm_time_constant_s=hw_profile.arm.time_constant_s,
             )
         )

@@ -23,5 +23,10 @@ VERTICAL_VELOCITY_LIMIT_MM_S = 2.0
 VERTICAL_TRAVEL_LIMIT_MM = 3.0
 """While milling, the cutter stays within this distance of its height at the start of milling."""
 
+VERTICAL_DESCENT_LIMIT_MM = 1.5
+"""From engagement on the cutter never goes more than this below its height at the start of engagement
+(the insertion depth, already just under the lower surface): with the dura's 2 N/mm and a lower surface
+uneven by up to 0.5 mm this keeps the dura force above about −4.6 N even when the force sensor lies."""
+
 JOINT_VELOCITY_LIMIT_RAD_S = 1.0
 """No joint is commanded faster than this, whatever the arm itself allows."""

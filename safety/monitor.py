@@ -36,6 +36,7 @@ class MonitorConfig:
     feed_force_limit_n: float = limits.FEED_FORCE_LIMIT_N
     vertical_force_limit_n: float = limits.VERTICAL_FORCE_LIMIT_N
     vertical_travel_limit_mm: float = limits.VERTICAL_TRAVEL_LIMIT_MM
+    vertical_descent_limit_mm: float = limits.VERTICAL_DESCENT_LIMIT_MM
     sensor_period_s: float = 0.005
     loop_period_s: float = 0.005
     spindle_at_speed_fraction: float = 0.95
@@ -56,10 +57,13 @@ class MonitorConfig:
             )
         if self.vertical_travel_limit_mm > limits.VERTICAL_TRAVEL_LIMIT_MM:
             raise ValueError("vertical travel limit loosens the hard limit")
+        if self.vertical_descent_limit_mm > limits.VERTICAL_DESCENT_LIMIT_MM:
+            raise ValueError("vertical descent limit loosens the hard limit")
         for name in (
             "feed_force_limit_n",
             "vertical_force_limit_n",
             "vertical_travel_limit_mm",
+            "vertical_descent_limit_mm",
             "sensor_period_s",
             "loop_period_s",
             "spindle_at_speed_fraction",
@@ -92,8 +96,9 @@ class MonitorInputs:
     ``forces_tared``: the force limits apply only once the sensor is tared (before that the cutter is in
     free air and the raw values carry the tool's weight). ``sample_values``: the newest sample's six
     channels (Fx Fy Fz Tx Ty Tz), empty when there is none; ``sample_new``: it arrived since the previous
-    tick. ``travel_check_active``: milling, where the cutter must stay within the vertical travel limit
-    of its height at the start of milling.
+    tick. ``travel_check_active``: engagement and milling, where the cutter must stay within the vertical
+    travel limit above, and the descent limit below, its height at the first active tick (the insertion
+    depth): a force controller that follows a drifting sensor moves the cutter, and this catches it.
     """
 
     t_s: float
@@ -186,6 +191,10 @@ class SafetyMonitor:
     # ------------------------------------------------------------------ checks
     def _find(self, i: MonitorInputs) -> list[Trip]:
         found: list[Trip] = []
+        if i.overrun_s > OVERRUN_PERIODS * self.config.loop_period_s:
+            # Across an overrun gap the arm got no command and held by itself (its own command timeout):
+            # no tracking verdict across it, or a healthy arm is blamed for the loop's lateness.
+            self._tracking.reset()
         self._operator(i, found)
         self._sensor(i, found)
         self._arm(i, found)
@@ -317,12 +326,14 @@ class SafetyMonitor:
             self._travel_reference_mm = i.cutter_height_mm
             return
         travel = i.cutter_height_mm - self._travel_reference_mm
-        if not abs(travel) <= self.config.vertical_travel_limit_mm:
+        up = self.config.vertical_travel_limit_mm
+        down = min(up, self.config.vertical_descent_limit_mm)
+        if not -down <= travel <= up:
             found.append(
                 Trip(
                     FaultCode.VERTICAL_TRAVEL_LIMIT,
-                    f"cutter moved {travel:+.2f} mm vertically since milling began "
-                    f"(limit ±{self.config.vertical_travel_limit_mm} mm)",
+                    f"cutter moved {travel:+.2f} mm vertically since engagement began "
+                    f"(limits +{up} / −{down} mm)",
                     {"vertical_travel_mm": travel},
                 )
             )

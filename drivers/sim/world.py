@@ -76,6 +76,10 @@ def _path_axes(
     return x, y
 
 
+SURFACE_STEP_BEHIND_MM = 0.5
+"""An injected surface step starts this far behind the cutter (half a burr's width): the cutter is on it."""
+
+
 class SimWorld(SimulatedWorld):
     """The simulated world: skull, arm, spindle, sensor, supervisor and the injected faults.
 
@@ -251,8 +255,9 @@ class SimWorld(SimulatedWorld):
         steps: list[tuple[float, float]] = []
         for w in self.faults.windows("surface_step"):
             if w.active(t_s):
-                # The step begins where the cutter is at the fault's onset.
-                from_mm = self._surface_step_from_mm.setdefault(w.index, self._s_mm)
+                # The step begins just behind where the cutter is at the fault's onset, so that a cutter
+                # standing still (nanometres of jitter) stays on the stepped side.
+                from_mm = self._surface_step_from_mm.setdefault(w.index, self._s_mm - SURFACE_STEP_BEHIND_MM)
                 steps.append((from_mm, w.magnitude))
         factor = 1.0
         for w in self.faults.active("hard_bone", t_s):

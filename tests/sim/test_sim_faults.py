@@ -387,7 +387,7 @@ def test_estop_stops_spindle_and_arm_by_itself() -> None:
     assert abs(rig.arm.read_state().velocities_rad_s[6]) < 1e-3
 
 
-def test_surface_step_starts_at_the_cutter() -> None:
+def test_surface_step_starts_just_behind_the_cutter() -> None:
     rig = rig_with([{"kind": "surface_step", "phase": "milling", "at_s": 0.0, "magnitude": -0.5}])
     rig.run(1.0, hold_tick(rig))
     rig.world.enter_phase("milling", rig.world.t_s)
@@ -397,8 +397,11 @@ def test_surface_step_starts_at_the_cutter() -> None:
     assert truth.deformation_mm == pytest.approx(1.0, abs=1e-3)
     assert truth.vertical_force_n == pytest.approx(4.0, abs=0.01)
     skull = rig.world.skull
-    assert skull.surface_mm(START_S_MM - 0.01) == 0.0
-    assert skull.surface_mm(START_S_MM + 0.01) == -0.5
+    # The step starts SURFACE_STEP_BEHIND_MM behind the cutter, so a standing cutter stays on it.
+    from drivers.sim.world import SURFACE_STEP_BEHIND_MM
+
+    assert skull.surface_mm(START_S_MM - SURFACE_STEP_BEHIND_MM - 0.01) == 0.0
+    assert skull.surface_mm(START_S_MM - SURFACE_STEP_BEHIND_MM + 0.01) == -0.5
 
 
 def test_faults_count_from_the_first_entry_of_their_phase() -> None:

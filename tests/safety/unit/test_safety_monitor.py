@@ -437,7 +437,8 @@ def test_travel_reference_is_the_height_at_the_first_active_tick() -> None:
     expect_clear(rig.advance(0.1))  # before milling, far from anything: not checked
     rig.set(travel_check_active=True, cutter_height_mm=10.0)
     expect_clear(rig.advance(PERIOD_S))  # reference: 10 mm
-    for height in (13.0, 7.0, 10.0):  # exactly ± the limit
+    descent = limits.VERTICAL_DESCENT_LIMIT_MM
+    for height in (13.0, 10.0 - descent, 10.0):  # exactly at the travel limit above, the descent limit below
         rig.set(cutter_height_mm=height)
         expect_clear(rig.advance(PERIOD_S))
     rig.set(cutter_height_mm=above(13.0))
@@ -449,7 +450,7 @@ def test_travel_reference_is_the_height_at_the_first_active_tick() -> None:
 def test_travel_below_the_reference_trips() -> None:
     rig = travel_rig().set(travel_check_active=True, cutter_height_mm=10.0)
     rig.check()
-    rig.set(cutter_height_mm=below(7.0))
+    rig.set(cutter_height_mm=below(10.0 - limits.VERTICAL_DESCENT_LIMIT_MM))
     expect_latched(rig.advance(PERIOD_S), FaultCode.VERTICAL_TRAVEL_LIMIT)
 
 
@@ -506,8 +507,12 @@ PROVOKE: dict[str, dict[str, Any]] = {
 }
 """One way to provoke each fault the monitor finds itself, in the second tick of a ``provoke_rig``."""
 
-MASKS = {FaultCode.ARM_COMM_LOST: {FaultCode.ARM_FAULT, FaultCode.ARM_TRACKING}}
-"""An arm that does not answer reports neither its faults nor its joints."""
+MASKS = {
+    FaultCode.ARM_COMM_LOST: {FaultCode.ARM_FAULT, FaultCode.ARM_TRACKING},
+    FaultCode.LOOP_OVERRUN: {FaultCode.ARM_TRACKING},
+}
+"""An arm that does not answer reports neither its faults nor its joints; across an overrun gap the
+arm held by itself, so tracking gives no verdict there."""
 
 
 def provoke_rig() -> MonitorRig:
@@ -549,7 +554,10 @@ def test_many_faults_in_one_tick_are_listed_most_severe_first() -> None:
     together["vertical_force_n"] = -7.0  # rather than NaN: the force limits need finite forces
     rig = provoke_rig().set(**together)
     verdict = rig.advance(PERIOD_S)
-    expected = sorted(set(PROVOKE) - {FaultCode.ARM_COMM_LOST, FaultCode.SENSOR_INVALID}, key=SEVERITY.get)
+    # Not expected: comm loss (left out), sensor_invalid (finite forces), arm_tracking (masked by the
+    # overrun in the same tick).
+    left_out = {FaultCode.ARM_COMM_LOST, FaultCode.SENSOR_INVALID, FaultCode.ARM_TRACKING}
+    expected = sorted(set(PROVOKE) - left_out, key=SEVERITY.get)
     assert set(codes(verdict)) == set(expected)
     severities = [SEVERITY[c] for c in codes(verdict)]
     assert severities == sorted(severities, reverse=True)

@@ -328,7 +328,9 @@ def test_a_force_breach_stops_motion_in_the_tick_whose_sample_shows_it(sequence:
             st.floats(min_value=-THRESHOLD, max_value=THRESHOLD),  # feed force
             st.floats(min_value=limits.VERTICAL_FORCE_LIMIT_N, max_value=25.0),  # vertical force
             st.floats(min_value=0.95, max_value=1.2),  # spindle speed / set-point
-            st.floats(min_value=-3.0, max_value=3.0),  # height from the first milling tick
+            st.floats(
+                min_value=-1.5, max_value=3.0
+            ),  # height from the first active tick (descent limit 1.5 mm)
             st.floats(min_value=0.0, max_value=0.005),  # overrun
             st.integers(0, 3),  # periods since the last sample
             seven(st.floats(min_value=-3.0, max_value=3.0)),  # joint positions (holding)
