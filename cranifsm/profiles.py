@@ -176,7 +176,8 @@ class Engagement(Strict):
     spindle_speed_rpm: Annotated[float, Field(gt=0.0, le=100_000.0)] = 80_000.0
     at_speed_fraction: Annotated[float, Field(gt=0.5, le=1.0)] = 0.95
     spindle_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 5.0
-    pedal_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 60.0
+    pedal_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 15.0
+    """Shorter than ``timeout_s`` so that a pedal never pressed ends as ``pedal_released``."""
     raise_speed_mm_s: Annotated[float, Field(gt=0.0, le=limits.VERTICAL_VELOCITY_LIMIT_MM_S)] = 0.5
     contact_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
     """Rising stops and force control takes over once the vertical force reaches this share of its
