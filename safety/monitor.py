@@ -18,11 +18,12 @@ from safety.tracking import ARM_TRACKING_LIMIT_RAD, TrackingObserver
 STALE_SAMPLE_PERIODS = 3.0
 """No new force sample for this many sensor periods is a stale sensor (15 ms at 200 Hz)."""
 
-FROZEN_SAMPLES = 10
+FROZEN_SAMPLES = 40
 """A new sample repeating the previous one (all six channels identical) this many times in a row, i.e.
-FROZEN_SAMPLES + 1 identical samples, is a frozen sensor (55 ms at 200 Hz).
-A live sensor's noise makes an exact six-channel repeat rare (about 0.1 per sample for the simulated
-sensor at 1/16 N resolution), so ten in a row happen about once in 10¹⁰ samples."""
+FROZEN_SAMPLES + 1 identical samples, is a frozen sensor (205 ms at 200 Hz). Quantisation makes exact
+repeats common on a live sensor: with 0.02 N noise on a 1/16 N grid a channel repeats with probability up
+to about 0.88, all six about 0.46 per sample, so 10 repeats would come once every ~12 s at rest (seen as
+false trips while the feed was nearly stopped); 40 repeats come about once in 10¹³ samples."""
 
 OVERRUN_PERIODS = 1.0
 """A tick that finishes later than this many periods after its deadline is a loop overrun."""
