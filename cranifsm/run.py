@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cranifsm.clock import Clock, SimClock, WallClock
 from cranifsm.control import registry as controllers
 from cranifsm.errors import InputError
@@ -176,7 +178,7 @@ def execute(
         resolved_rate = ResolvedRateController(
             model,
             diagonal_gain_1_s(rr_gains.position_gain_per_s, rr_gains.orientation_gain_per_s),
-            max_velocity_rad_s=_tighter(model.max_velocity_rad_s, limits.joint_velocity_limit_rad_s),
+            max_velocity_rad_s=np.minimum(model.max_velocity_rad_s, limits.joint_velocity_limit_rad_s),
         )
         tare = ForceTare()
         controller = InjectableController(
@@ -236,9 +238,3 @@ def execute(
     summary = summarize(record, procedure, prepared.config.setpoints)
     summary["overruns"] = clock.overruns
     return RunResult(summary, record, procedure, overruns=clock.overruns)
-
-
-def _tighter(per_joint: Any, cap: float) -> Any:
-    import numpy as np
-
-    return np.minimum(per_joint, cap)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from drivers.types import ConsoleState, CutterCommand, CutterStatus, FloatArray, JointState, WrenchSample
 
 
@@ -61,5 +59,3 @@ class Command:
 
 
 SPINDLE_OFF = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
-
-ZERO6 = np.zeros(6)

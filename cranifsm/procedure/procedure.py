@@ -22,7 +22,7 @@ from cranifsm.motion import Motion
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
 from cranifsm.profiles import AnimalProfile
 from cranifsm.sensing import ForceTare
-from cranifsm.tick import Command, TickInputs
+from cranifsm.tick import SPINDLE_OFF, Command, TickInputs
 from cranifsm.trajectory import LinearMove
 from drivers.types import CutterCommand
 
@@ -105,7 +105,7 @@ class Procedure:
         self._path_completed = False
         self._ack_requested = False
         self._retracting_after_fault = False
-        self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
+        self._spindle = SPINDLE_OFF
         self._guard_cache = {state: guards_of(event, state) for state, event in COMPLETION_EVENT.items()}
         self.machine = Machine(
             model=self,
@@ -352,7 +352,7 @@ class Procedure:
 
     def _enter_retraction(self) -> None:
         self._retracting_after_fault = bool(self.faults)
-        self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
+        self._spindle = SPINDLE_OFF
         path = self._path()
         self._path_completed = self._path_completed or (
             path is not None and path.s_mm >= self.config.path_mm + PATH_END_MARGIN_MM
@@ -363,11 +363,11 @@ class Procedure:
         self._set_stage("unload")
 
     def _enter_fault(self) -> None:
-        self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
+        self._spindle = SPINDLE_OFF
         self._set_stage("holding")
 
     def _enter_final(self) -> None:
-        self._spindle = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
+        self._spindle = SPINDLE_OFF
 
     _ENTER: ClassVar[dict[str, Callable[[Procedure], None]]] = {
         "positioning": _enter_positioning,
