@@ -102,6 +102,14 @@ def _parser() -> argparse.ArgumentParser:
     tune.add_argument("--method", choices=("random",), default="random", help="search method (random)")
     tune.add_argument("--search-seed", type=int, default=0, help="seed of the search (default 0)")
     tune.add_argument("--json", metavar="PATH", help="write every trial as JSON (- for stdout)")
+
+    bench = sub.add_parser(
+        "bench", help="measure the tick's cost, real-time pacing, simulation speed and safety reaction"
+    )
+    bench.add_argument("--json", metavar="PATH", help="write the figures as JSON (- for stdout)")
+    bench.add_argument(
+        "--quick", action="store_true", help="a short smoke run (few ticks; not the benchmark's figures)"
+    )
     return parser
 
 
@@ -115,6 +123,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _campaign(args)
         if args.command == "tune":
             return _tune(args)
+        if args.command == "bench":
+            return _bench(args)
     except InputError as exc:
         print(f"cranifsm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -316,6 +326,23 @@ def _tune(args: argparse.Namespace) -> int:
             Path(json_path).write_text(json.dumps(report) + "\n")
         sys.stdout.write(block)
     return EXIT_ERROR if result.errors else EXIT_DONE
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from cranifsm import bench
+
+    json_path = _check_output(args.json)
+    # The procedures' own event logs would bury the progress lines: warnings and errors only.
+    configure(json_lines=args.log_json, level=logging.WARNING)
+    report = bench.run_bench(quick=args.quick, progress=bench.DEFAULT_PROGRESS)
+    if json_path == "-":
+        json.dump(report, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(json.dumps(report, indent=2) + "\n")
+        print(bench.format_report(report))
+    return EXIT_DONE
 
 
 def _csv(value: str, option: str) -> list[str]:

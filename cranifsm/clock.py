@@ -47,8 +47,15 @@ class SimClock(Clock):
 
 
 class WallClock(Clock):
+    def __init__(self, period_s: float) -> None:
+        super().__init__(period_s)
+        self.tick_starts_s: list[float] | None = None
+        """Set to a list (the benchmark does) to collect the wall time (perf_counter, s) each tick starts."""
+
     def start(self) -> None:
         self._deadline = time.perf_counter() + self.period_s
+        if self.tick_starts_s is not None:
+            self.tick_starts_s.append(self._deadline - self.period_s)
 
     def end_tick(self, extra_compute_s: float = 0.0) -> tuple[int, float]:
         if extra_compute_s > 0.0:
@@ -65,11 +72,15 @@ class WallClock(Clock):
             self.missed_periods += skipped
             periods += skipped
             self._deadline += periods * self.period_s
+            if self.tick_starts_s is not None:
+                self.tick_starts_s.append(now)
             return periods, late_s
         remaining = self._deadline - now
         if remaining > SPIN_BEFORE_DEADLINE_S:
             time.sleep(remaining - SPIN_BEFORE_DEADLINE_S)
-        while time.perf_counter() < self._deadline:
+        while (woke := time.perf_counter()) < self._deadline:
             pass
+        if self.tick_starts_s is not None:
+            self.tick_starts_s.append(woke)
         self._deadline += self.period_s
         return 1, 0.0

@@ -21,6 +21,7 @@ from cranifsm.errors import CranifsmError, ProcedureError
 from cranifsm.procedure import FINAL_STATES, Procedure
 from cranifsm.record import STATE_INDEX, RunRecord
 from cranifsm.sensing import Sensing
+from cranifsm.stages import StageTimer
 from cranifsm.tick import Command, TickInputs
 from drivers.errors import DriverError
 from drivers.registry import Hardware
@@ -71,6 +72,8 @@ class LoopOptions:
     stop_after_fault_s: float | None = 1.0
     """End the run this long after entering fault (simulate has no operator to acknowledge)."""
     max_duration_s: float = 600.0
+    end_at_s: float | None = None
+    """End the run at this loop time whatever the state (the benchmark's fixed-length runs)."""
     watchdog_timeout_s: float = 1.0
     """Wall time without a tick after which the watchdog stops arm and spindle by itself. Simulated runs
     use a generous 1 s (the loop runs on no deadline there); real-time runs 20 periods."""
@@ -110,6 +113,8 @@ class ControlLoop:
         self._overrun_s = 0.0
         self._write_errors: dict[str, str] = {}
         self._fault_entered_s: float | None = None
+        self.stage_timer: StageTimer | None = None
+        """Set by the benchmark to time each stage of every tick."""
 
     @property
     def t_s(self) -> float:
@@ -126,6 +131,8 @@ class ControlLoop:
             self.tick()
 
     def finished(self) -> bool:
+        if self.options.end_at_s is not None and self.t_s >= self.options.end_at_s:
+            return True
         state = self.procedure.state
         if state in FINAL_STATES:
             return True
@@ -141,6 +148,9 @@ class ControlLoop:
         world = self.hw.world
         software: SoftwareFaults = world.software_faults() if world is not None else NO_SOFTWARE_FAULTS
         proc = self.procedure
+        timer = self.stage_timer
+        if timer is not None:
+            timer.start()
 
         inputs = self.sensing.read(t)  # 1 read
         inputs.read_errors.update(self._write_errors)
@@ -149,6 +159,8 @@ class ControlLoop:
         if proc.state == "idle" and self.options.auto_start and not proc.faults:
             proc.begin(inputs)
 
+        if timer is not None:
+            timer.mark()
         verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
         self._watchdog_tripped(t)
         for trip in verdict.trips:
@@ -159,11 +171,15 @@ class ControlLoop:
             self._acknowledge(t, verdict)
 
         self.controller.fail = software.controller_raises
+        if timer is not None:
+            timer.mark()
         command = self._step(inputs)  # 3 procedure step
         # The watchdog may have fired during this very tick (a hang inside the step): check it again
         # here, right before the gate, so a command computed before the hang can never undo its stop.
         if self._watchdog_tripped(t):
             command = proc.step(inputs)
+        if timer is not None:
+            timer.mark()
         if self.monitor.latched is not None:
             mode = GateMode.LATCHED
         elif proc.safe_retraction:
@@ -180,16 +196,27 @@ class ControlLoop:
         )
         q_dot = result.joint_velocities_rad_s
         self.monitor.commanded(None if q_dot is None else q_dot.tolist())
+        if timer is not None:
+            timer.mark()
         spindle_on = self._write(result)  # 5 write
+        if timer is not None:
+            timer.mark()
         self._record(inputs, command, result, spindle_on)  # 6 record
         if self.watchdog is not None:
             self.watchdog.kick()
+        if timer is not None:
+            timer.mark()
+            timer.finish(proc.state)
 
         periods, late_s = self.clock.end_tick(software.extra_compute_s)
         self._overrun_s = late_s
         if world is not None:
+            if timer is not None:
+                timer.begin_world()
             for _ in range(periods):
                 world.step(self.period_s)
+            if timer is not None:
+                timer.end_world()
         self.tick_index += periods
 
     def _watchdog_tripped(self, t_s: float) -> bool:

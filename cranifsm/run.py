@@ -23,6 +23,7 @@ from cranifsm.procedure import Procedure, ProcedureConfig
 from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
 from cranifsm.record import RunRecord
 from cranifsm.sensing import ForceTare, Sensing
+from cranifsm.stages import StageTimer
 from cranifsm.summary import summarize
 from cranifsm.tick import TickInputs
 from drivers.errors import DriverConfigError
@@ -132,13 +133,20 @@ TickHook = Callable[[TickInputs, Procedure, Hardware], None]
 
 
 def execute(
-    prepared: PreparedRun, *, options: LoopOptions | None = None, on_tick: TickHook | None = None
+    prepared: PreparedRun,
+    *,
+    options: LoopOptions | None = None,
+    on_tick: TickHook | None = None,
+    stage_timer: StageTimer | None = None,
+    tick_starts_s: list[float] | None = None,
 ) -> RunResult:
     """Open the hardware, run the procedure to its end, close the hardware, and summarize.
 
     ``options`` default to an unattended run (start at once, end 1 s after a fault). ``on_tick`` is
     called every tick after the safety monitor, with the tick's inputs, the procedure and the opened
     hardware: an operator's hook (scripts press the console's buttons from it, tests too).
+    ``stage_timer`` (the benchmark's) times every stage of every tick; ``tick_starts_s``, given a list,
+    collects the wall time each tick starts at under ``--realtime`` (the benchmark's jitter).
     """
     req = prepared.request
     hw_profile = prepared.hardware
@@ -204,7 +212,10 @@ def execute(
             feed_velocity_limit_mm_s=limits.feed_velocity_limit_mm_s,
             feed_force_limit_n=limits.feed_force_limit_n,
         )
-        clock: Clock = WallClock(period_s) if req.realtime else SimClock(period_s)
+        clock: Clock = SimClock(period_s)
+        if req.realtime:
+            clock = WallClock(period_s)
+            clock.tick_starts_s = tick_starts_s
         if world is not None:
             world.enter_phase("idle", 0.0)
         options = options or LoopOptions()
@@ -226,6 +237,7 @@ def execute(
             on_tick=(lambda inputs, proc: on_tick(inputs, proc, hardware)) if on_tick is not None else None,
             emit=emit,
         )
+        loop.stage_timer = stage_timer
         watchdog.start()
         try:
             loop.run()

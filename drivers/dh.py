@@ -54,24 +54,34 @@ class ArmModel:
 
 
 _Constants = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
-_CONSTANTS: dict[int, tuple[ArmModel, _Constants]] = {}
+_FloatLinks = tuple[tuple[tuple[float, float, float, float, float], ...], tuple[float, float, float]]
+"""The same constants on Python floats: per joint (cos α, sin α, a, d, θ offset), and the tool offset."""
+_CONSTANTS: dict[int, tuple[ArmModel, _Constants, _FloatLinks]] = {}
 _CONSTANTS_MAX = 64
 
 
-def _link_constants(model: ArmModel) -> _Constants:
-    """Per-joint constants of the DH table, computed once per model: cos α, sin α, a, d, θ offset, tool.
+def _cached(model: ArmModel) -> tuple[ArmModel, _Constants, _FloatLinks]:
+    """The model's constants, computed once per model.
 
     Cached by identity (hashing the frozen model would hash every joint on every call); the model is
     kept in the entry so that a reused id can never return another model's constants.
     """
     cached = _CONSTANTS.get(id(model))
     if cached is not None and cached[0] is model:
-        return cached[1]
+        return cached
     constants = _compute_constants(model)
+    links = tuple(zip(*(c.tolist() for c in constants[:5]), strict=True))
+    tx, ty, tz = constants[5].tolist()
+    entry = (model, constants, (links, (tx, ty, tz)))
     if len(_CONSTANTS) >= _CONSTANTS_MAX:
         _CONSTANTS.clear()
-    _CONSTANTS[id(model)] = (model, constants)
-    return constants
+    _CONSTANTS[id(model)] = entry
+    return entry
+
+
+def _link_constants(model: ArmModel) -> _Constants:
+    """Per-joint constants of the DH table as arrays: cos α, sin α, a, d, θ offset, and the tool offset."""
+    return _cached(model)[1]
 
 
 def _compute_constants(model: ArmModel) -> _Constants:
@@ -141,22 +151,15 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
     cost more than the arithmetic); ``joint_frames`` stays as the plain reference the tests check it
     against.
     """
-    cos_alpha, sin_alpha, a_m, d_m, offset_rad, tool = _link_constants(model)
+    links, (tx, ty, tz) = _cached(model)[2]
     r00 = r11 = r22 = 1.0
     r01 = r02 = r10 = r12 = r20 = r21 = 0.0
     px = py = pz = 0.0
     axes: list[tuple[float, float, float]] = []
     origins: list[tuple[float, float, float]] = []
     cos, sin = math.cos, math.sin
-    for ca, sa, a, d, off, q in zip(
-        cos_alpha.tolist(),
-        sin_alpha.tolist(),
-        a_m.tolist(),
-        d_m.tolist(),
-        offset_rad.tolist(),
-        np.asarray(q_rad, dtype=float).tolist(),
-        strict=True,
-    ):
+    q_list = q_rad.tolist() if isinstance(q_rad, np.ndarray) else [float(q) for q in q_rad]
+    for (ca, sa, a, d, off), q in zip(links, q_list, strict=True):
         axes.append((r02, r12, r22))
         origins.append((px, py, pz))
         ct, st = cos(q + off), sin(q + off)
@@ -180,7 +183,6 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
             r20 * b01 + r21 * b11 + r22 * sa,
             r20 * b02 + r21 * b12 + r22 * ca,
         )
-    tx, ty, tz = tool.tolist()
     pose = np.array(
         (
             (r00, r01, r02, px + r00 * tx + r01 * ty + r02 * tz),

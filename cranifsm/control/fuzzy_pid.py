@@ -131,22 +131,38 @@ class GainIncrements:
     kd: float
 
 
+_CENTRES: tuple[float, ...] = tuple(LABEL_CENTRES[label] for label in LABELS)
+_MEMBERSHIP_EXPONENT = -1.0 / (2.0 * MEMBERSHIP_SIGMA * MEMBERSHIP_SIGMA)
+_RULE_CENTRES: tuple[tuple[tuple[float, float, float], ...], ...] = tuple(
+    tuple((LABEL_CENTRES[kp], LABEL_CENTRES[ki], LABEL_CENTRES[kd]) for kp, ki, kd in row) for row in RULES
+)
+"""Table I with each output label replaced by its centre: ``_RULE_CENTRES[i][j]`` = (c_kp, c_ki, c_kd)."""
+
+
 def infer(error_universe: float, change_universe: float) -> GainIncrements:
     """Product inference over Table I and weighted-average defuzzification of the singleton outputs, for
-    universe inputs (clamped to [−2, 2] first). Returns the increments in universe units."""
+    universe inputs (clamped to [−2, 2] first). Returns the increments in universe units.
+
+    Σ_ij w_ij = (Σ_i μ_i(E))·(Σ_j μ_j(ΔE)) because the weights are products, so the denominator needs no
+    sum over the 25 rules; the numerators are Σ_i μ_i(E) · Σ_j μ_j(ΔE)·c_ij (the same sum, grouped by row).
+    """
     e = min(max(error_universe, UNIVERSE_MIN), UNIVERSE_MAX)
     de = min(max(change_universe, UNIVERSE_MIN), UNIVERSE_MAX)
-    mu_e = [membership(e, lab) for lab in LABELS]
-    mu_de = [membership(de, lab) for lab in LABELS]
-    total = 0.0
-    sums = [0.0, 0.0, 0.0]
-    for i, row in enumerate(RULES):
-        for j, cell in enumerate(row):
-            w = mu_e[i] * mu_de[j]
-            total += w
-            for n, label in enumerate(cell):
-                sums[n] += w * LABEL_CENTRES[label]
-    return GainIncrements(kp=sums[0] / total, ki=sums[1] / total, kd=sums[2] / total)
+    exp, k = math.exp, _MEMBERSHIP_EXPONENT
+    mu_e = [exp(k * (e - c) * (e - c)) for c in _CENTRES]
+    mu_de = [exp(k * (de - c) * (de - c)) for c in _CENTRES]
+    kp = ki = kd = 0.0
+    for w_e, row in zip(mu_e, _RULE_CENTRES, strict=True):
+        row_kp = row_ki = row_kd = 0.0
+        for w_de, (c_kp, c_ki, c_kd) in zip(mu_de, row, strict=True):
+            row_kp += w_de * c_kp
+            row_ki += w_de * c_ki
+            row_kd += w_de * c_kd
+        kp += w_e * row_kp
+        ki += w_e * row_ki
+        kd += w_e * row_kd
+    total = sum(mu_e) * sum(mu_de)
+    return GainIncrements(kp=kp / total, ki=ki / total, kd=kd / total)
 
 
 @dataclass(frozen=True, slots=True)
