@@ -41,4 +41,7 @@ class PathFrame:
 
     def velocity_to_base(self, feed_mm_s: float, lateral_mm_s: float, vertical_mm_s: float) -> FloatArray:
         """A path-frame velocity (mm/s) as a base-frame velocity (m/s)."""
-        return (self.x * feed_mm_s + self.y * lateral_mm_s + self.z * vertical_mm_s) / MM_PER_M
+        # R^T (feed, lateral, vertical) / 1000 on Python floats: one small array instead of five.
+        (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = self._rows
+        f, lat, v = feed_mm_s / MM_PER_M, lateral_mm_s / MM_PER_M, vertical_mm_s / MM_PER_M
+        return np.array((xx * f + yx * lat + zx * v, xy * f + yy * lat + zy * v, xz * f + yz * lat + zz * v))

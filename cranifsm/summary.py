@@ -4,22 +4,54 @@
 simulated ground truth; both over the milling phase after its first ``METRIC_SKIP_S``. ``settle_s`` is
 the time from the start of milling after which the measured error stays within ``SETTLE_BAND`` of the
 set-point (None if it never does).
+
+Beyond the contract, two figures describe *how* a run settles, because ``settle_s`` is decided by the
+last excursion of the whole run (a hard spot's edge near the end of the path sets it): ``settle_initial_s``
+is the time from the start of milling to the first moment after which the error stays inside the band
+for ``INITIAL_SETTLE_HOLD_S`` (the initial transient, which is what the paper's "below 5 % within 3 s"
+describes), and ``in_band_pct`` the share of the metric window's samples inside the band.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
-from cranifsm.procedure import Procedure
 from cranifsm.record import STATE_INDEX, RunRecord
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 
 METRIC_SKIP_S = 3.0
 SETTLE_BAND = 0.05
+INITIAL_SETTLE_HOLD_S = 1.0
+"""``settle_initial_s`` needs the error to stay inside the band for this long."""
+
+
+class Fault(Protocol):
+    @property
+    def code(self) -> str: ...
+    @property
+    def state(self) -> str: ...
+    @property
+    def t_s(self) -> float: ...
+    @property
+    def detail(self) -> str: ...
+
+
+class Outcome(Protocol):
+    """What the summary reads of a procedure: a live ``Procedure``, or one replayed from a recording."""
+
+    @property
+    def state(self) -> str: ...
+    @property
+    def states_visited(self) -> Sequence[str]: ...
+    @property
+    def faults(self) -> Sequence[Fault]: ...
+    @property
+    def milling_started_s(self) -> float | None: ...
 
 
 def _num(x: float) -> float | None:
@@ -39,14 +71,22 @@ def axis_metrics(
         "settle_s": None,
         "min_n": None,
         "max_n": None,
+        "settle_initial_s": None,
+        "in_band_pct": None,
     }
     if milling_start_s is None or t_s.size == 0:
         return out | empty
     window = t_s >= milling_start_s + METRIC_SKIP_S
     settle = settle_time(t_s, measured, desired, milling_start_s)
+    initial = initial_settle_time(t_s, measured, desired, milling_start_s)
+    settling = {
+        "settle_s": _num(settle) if settle is not None else None,
+        "settle_initial_s": _num(initial) if initial is not None else None,
+    }
     if not window.any():
-        return out | empty | {"settle_s": _num(settle) if settle is not None else None}
+        return out | empty | settling
     m, tr = measured[window], true[window]
+    in_band = np.abs(m - desired) <= SETTLE_BAND * abs(desired)
     rmse = float(np.sqrt(np.mean((m - desired) ** 2)))
     true_rmse = float(np.sqrt(np.mean((tr - desired) ** 2))) if np.isfinite(tr).all() else math.nan
     scale = 100.0 / abs(desired)
@@ -55,9 +95,11 @@ def axis_metrics(
         "rmse_pct": _num(rmse * scale),
         "true_rmse_n": _num(true_rmse),
         "true_rmse_pct": _num(true_rmse * scale),
-        "settle_s": _num(settle) if settle is not None else None,
+        "settle_s": settling["settle_s"],
         "min_n": _num(float(np.min(m))),
         "max_n": _num(float(np.max(m))),
+        "settle_initial_s": settling["settle_initial_s"],
+        "in_band_pct": _num(100.0 * float(np.mean(in_band))),
     }
 
 
@@ -72,7 +114,37 @@ def settle_time(t_s: np.ndarray, measured: np.ndarray, desired: float, start_s: 
     return float(t_s[last + 1] - start_s)
 
 
-def summarize(record: RunRecord, procedure: Procedure, setpoints: ForceSetpoints) -> dict[str, Any]:
+def initial_settle_time(
+    t_s: np.ndarray,
+    measured: np.ndarray,
+    desired: float,
+    start_s: float,
+    hold_s: float = INITIAL_SETTLE_HOLD_S,
+) -> float | None:
+    """Seconds from ``start_s`` to the first sample after which the error stays inside SETTLE_BAND for
+    ``hold_s`` (None if it never does)."""
+    inside = np.abs(measured - desired) <= SETTLE_BAND * abs(desired)
+    run_start: int | None = None
+    for i in range(t_s.size):
+        if not inside[i]:
+            run_start = None
+            continue
+        if run_start is None:
+            run_start = i
+        if t_s[i] - t_s[run_start] >= hold_s:
+            return float(t_s[run_start] - start_s)
+    return None
+
+
+def with_timing(summary: dict[str, Any], wall_s: float) -> dict[str, Any]:
+    """``summary`` with the command line's timing keys added: ``wall_s`` (the run's wall time, s, to the
+    ms) and ``speedup`` (simulated seconds per wall second)."""
+    summary["wall_s"] = round(wall_s, 3)
+    summary["speedup"] = round(summary["duration_s"] / wall_s, 1) if wall_s > 0 else None
+    return summary
+
+
+def summarize(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> dict[str, Any]:
     a = record.arrays()
     t = a["t_s"]
     milling = a["state"] == STATE_INDEX["milling"]

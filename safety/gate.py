@@ -82,7 +82,9 @@ class CommandGate:
             spindle_enabled, spindle_speed_rpm = False, 0.0
         if joint_velocities_rad_s is None:
             return GateResult(None, spindle_enabled, spindle_speed_rpm, vetoed=False, clamped=False)
-        if not math.isfinite(feed_velocity_mm_s) or not bool(np.all(np.isfinite(joint_velocities_rad_s))):
+        # On Python floats: for a handful of joints this is several times cheaper than numpy's calls.
+        velocities = joint_velocities_rad_s.tolist()
+        if not math.isfinite(feed_velocity_mm_s) or not all(map(math.isfinite, velocities)):
             return _stop("non-finite motion command")
         if not abs(feed_force_n) <= self.feed_force_limit_n:  # eq. (16): stop beyond the threshold, or NaN
             return GateResult(
@@ -91,7 +93,7 @@ class CommandGate:
         if mode is GateMode.SAFE_RETRACTION and feed_velocity_mm_s > 0.0:
             return _stop("no forward feed during a safe retraction")
         scale = 1.0
-        peak = float(np.max(np.abs(joint_velocities_rad_s)))
+        peak = max(map(abs, velocities))
         if peak > self.joint_velocity_limit_rad_s:
             scale = self.joint_velocity_limit_rad_s / peak
         if abs(feed_velocity_mm_s) * scale > self.feed_velocity_limit_mm_s:

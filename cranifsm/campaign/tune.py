@@ -6,13 +6,16 @@ through the campaign's matrix (species × V_ref, this controller) on K *tuning* 
 ``EVALUATION_FIRST_SEED`` (1000) on are the campaign's evaluation seeds and are refused here, so that a
 tuned controller is never scored on the seeds it was tuned on.
 
-Score of a trial (lower is better): the worst, over conditions and seeds, of
+Score of a trial (lower is better): the mean, over conditions and seeds, of
 
     max(vertical true_rmse_pct / 1.85, feed true_rmse_pct / 1.94)
 
 (the paper's worst RMSE figures of the proposed method, Tables III and IV, so 1.0 means "as good as the
 paper's worst condition"), plus ``PENALTY`` for every run that does not reach ``done``, breaches the
-dura or the feed force limit, latches a fault, or raises.
+dura or the feed force limit, latches a fault, or raises. The mean, not the worst: the worst run's true
+RMSE is often set by what no gain can change (the sensor's drift since the tare makes the true force
+differ from the measured one the controller holds), which flattened the search's landscape; the worst
+ratio is still reported beside it.
 
 Trial 0 is always the current values (the profiles' sections over the settings model's defaults), so
 the best trial is never worse than what ships. The candidates are drawn with
@@ -48,8 +51,9 @@ SEARCH_SPACES: dict[str, dict[str, Bound]] = {
     # Each range brackets the shipped default at (or near) its geometric middle, a factor 2–4 either
     # way: wide enough to find a better gain, narrow enough that 20–30 random trials sample it usefully.
     "hybrid": {
-        # Feed axis. K_f sets the proportional feed loop gain (0.8–1.6 at the paper's conditions).
-        "admittance_kf_mm_s_per_n": (0.005, 0.08, True),
+        # Feed axis. K_f sets the proportional feed loop gain (0.8–1.6 at the paper's conditions with the
+        # default 0.02; the loop rings from ~0.3 on, so the range stops below it).
+        "admittance_kf_mm_s_per_n": (0.01, 0.2, True),
         # The MFAC's integral gain on the feed force goes as 1/λ.
         "mfac_lambda_n2_per_mm2": (1.0e7, 1.6e8, True),
         # How hard the integral may push during the start of milling and in hard spots.
@@ -251,11 +255,12 @@ def run_problems(result: Mapping[str, Any]) -> list[str]:
 
 
 def score_runs(results: Sequence[Mapping[str, Any]]) -> tuple[float, float | None, int]:
-    """(score, worst ratio, runs that were not clean) of one trial's runs."""
+    """(score, worst ratio, runs that were not clean) of one trial's runs: the mean ratio plus penalties."""
     ratios = [r for r in (run_ratio(x) for x in results) if r is not None]
     worst = max(ratios) if ratios else None
+    mean = sum(ratios) / len(ratios) if ratios else 0.0
     bad = sum(1 for x in results if run_problems(x))
-    return (worst or 0.0) + PENALTY * bad, worst, bad
+    return mean + PENALTY * bad, worst, bad
 
 
 def condition_rows(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

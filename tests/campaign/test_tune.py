@@ -176,10 +176,10 @@ def _result(
     }
 
 
-def test_score_is_the_worst_normalised_rmse_plus_penalties() -> None:
+def test_score_is_the_mean_normalised_rmse_plus_penalties() -> None:
     clean = [_result(0.925, 0.97), _result(1.85, 0.97)]
     score, worst, bad = tune.score_runs(clean)
-    assert score == pytest.approx(1.0) and worst == pytest.approx(1.0) and bad == 0
+    assert score == pytest.approx(0.75) and worst == pytest.approx(1.0) and bad == 0
     assert tune.score_runs([_result(0.37, 3.88)])[0] == pytest.approx(2.0)  # the feed term dominates
     unclean = [
         _result(),

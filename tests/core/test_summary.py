@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cranifsm.summary import METRIC_SKIP_S, axis_metrics, settle_time
+from cranifsm.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time
 
 
 def test_rmse_skips_the_first_seconds_of_milling() -> None:
@@ -49,3 +49,27 @@ def test_settle_time_none_when_it_never_settles() -> None:
 def test_no_milling_gives_empty_metrics() -> None:
     m = axis_metrics(np.array([]), np.array([]), np.array([]), 2.0, None)
     assert m["desired_n"] == 2.0 and m["rmse_n"] is None and m["settle_s"] is None
+
+
+def test_initial_settle_time_is_the_first_entry_that_holds() -> None:
+    t = np.arange(0.0, 10.0, 0.5)
+    measured = np.full_like(t, 2.0)
+    measured[t <= 1.0] = 1.0  # the start-up transient
+    measured[t == 2.5] = 2.5  # in band for 1.5..2.0 only (0.5 s < the hold)
+    measured[t == 7.0] = 2.5  # a late excursion after a long stay in the band
+    assert initial_settle_time(t, measured, 2.0, 0.0) == pytest.approx(3.0)
+    assert settle_time(t, measured, 2.0, 0.0) == pytest.approx(7.5)
+
+
+def test_initial_settle_time_none_without_a_long_enough_stay() -> None:
+    t = np.arange(0.0, 3.0, 0.5)
+    measured = np.where(np.arange(t.size) % 2 == 0, 2.0, 3.0)
+    assert initial_settle_time(t, measured, 2.0, 0.0) is None
+
+
+def test_in_band_share_counts_window_samples() -> None:
+    t = np.arange(0.0, 13.0, 1.0)  # window t >= 3: 10 samples
+    measured = np.full_like(t, 2.0)
+    measured[[5, 9]] = 2.5
+    m = axis_metrics(t, measured, measured, 2.0, 0.0)
+    assert m["in_band_pct"] == pytest.approx(80.0)

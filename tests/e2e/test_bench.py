@@ -1,0 +1,83 @@
+"""``cranifsm bench``: the JSON's keys and the figures that are not timings.
+
+Timings are never asserted here (the machine is shared and noisy); the benchmark itself reports them.
+What is asserted is the contract of its JSON and what the benchmark measures that does not depend on
+the machine: how many ticks the safety layer takes to stop the feed after a force breach.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from cranifsm.bench import SAFETY_CASES, percentiles_us
+from cranifsm.stages import STAGES, StageTimer
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def quick_report() -> dict[str, Any]:
+    done = subprocess.run(
+        [sys.executable, "-m", "cranifsm", "bench", "--quick", "--json", "-"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "bench: tick cost" in done.stderr  # progress is shown on stderr
+    report: dict[str, Any] = json.loads(done.stdout)
+    return report
+
+
+@pytest.mark.timeout(300)
+def test_json_carries_every_figure(quick_report: dict[str, Any]) -> None:
+    r = quick_report
+    assert set(r["tick_us"]) == {"p50", "p99", "p999", "max"}
+    assert set(r["stages_us"]) == set(STAGES)
+    for stage in STAGES:
+        assert set(r["stages_us"][stage]) == {"p50", "p99"}
+    assert r["tick_us"]["p50"] <= r["tick_us"]["p99"] <= r["tick_us"]["p999"] <= r["tick_us"]["max"]
+    assert r["speedup"] > 0.0
+    assert set(r["realtime"]) == {"200", "1000"}
+    for rate in ("200", "1000"):
+        rt = r["realtime"][rate]
+        assert {"jitter_us_p50", "jitter_us_p99", "jitter_us_max", "missed_pct"} <= rt.keys()
+        assert 0.0 <= rt["missed_pct"] <= 100.0
+    assert {"cpu", "cores", "python"} <= r["machine"].keys()
+    assert r["quick"] is True
+
+
+@pytest.mark.timeout(300)
+def test_force_breaches_stop_the_feed_in_the_same_tick(quick_report: dict[str, Any]) -> None:
+    cases = quick_report["safety_reaction"]
+    assert set(cases) == set(SAFETY_CASES)
+    assert cases["sensor_spike"]["code"] == "feed_force_limit"
+    assert cases["hard_bone"]["code"] == "feed_force_limit"
+    assert cases["surface_step"]["code"] == "vertical_force_limit"
+    assert all(c["ticks"] == 0 for c in cases.values())
+    assert quick_report["safety_reaction_ticks"] == 0
+
+
+def test_percentiles_are_in_microseconds() -> None:
+    p = percentiles_us([1000 * k for k in range(1, 1001)])  # 1..1000 µs
+    assert p["p50"] == pytest.approx(500.5) and p["max"] == 1000.0
+    assert math.isclose(p["p99"], 990.01, abs_tol=0.1) and math.isclose(p["p999"], 999.0, abs_tol=0.1)
+
+
+def test_stage_timer_splits_a_tick_into_its_stages() -> None:
+    timer = StageTimer()
+    timer.start()
+    for _ in STAGES:
+        timer.mark()
+    timer.finish("milling")
+    assert timer.states == ["milling"]
+    assert sum(timer.stage_ns[s][0] for s in STAGES) == timer.tick_ns[0]
