@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import logging
 import sys
-from typing import Any
+from typing import Any, TextIO
 
 import structlog
 
 
-def configure(json_lines: bool = False, level: int = logging.INFO) -> None:
-    """Send structured events to standard error, as JSON lines or coloured console lines."""
+def configure(json_lines: bool = False, level: int = logging.INFO, stream: TextIO | None = None) -> None:
+    """Send structured events, one line each, to ``stream`` (default: standard error), as JSON lines or
+    console lines, coloured only when the stream is a terminal. Operator scripts pass a stream of their
+    own (a log file, or their terminal's line sink, so log lines never garble the live status line)."""
+    out = stream if stream is not None else sys.stderr
     renderer: Any = (
         structlog.processors.JSONRenderer()
         if json_lines
-        else structlog.dev.ConsoleRenderer(colors=sys.stderr.isatty())
+        else structlog.dev.ConsoleRenderer(colors=out.isatty())
     )
     structlog.configure(
         processors=[
@@ -23,7 +26,7 @@ def configure(json_lines: bool = False, level: int = logging.INFO) -> None:
             renderer,
         ],
         wrapper_class=structlog.make_filtering_bound_logger(level),
-        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
+        logger_factory=structlog.PrintLoggerFactory(file=out),
         cache_logger_on_first_use=False,
     )
 

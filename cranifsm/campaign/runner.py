@@ -194,8 +194,8 @@ def aggregate(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             "feed_breaches": sum(1 for s in ok if s["feed_breach"]),
         }
         for axis in ("vertical", "feed"):
-            for key in ("rmse_n", "rmse_pct", "true_rmse_n", "true_rmse_pct", "settle_s"):
-                values = [s[axis][key] for s in ok]
+            for key in ("rmse_n", "rmse_pct", "true_rmse_n", "true_rmse_pct", "settle_s", "settle_initial_s"):
+                values = [s[axis].get(key) for s in ok]
                 finite = [v for v in values if v is not None]
                 missing = len(values) - len(finite)
                 row[f"{axis}_{key}_mean"] = float(np.mean(finite)) if finite else None

@@ -26,9 +26,10 @@ def table(rows: list[dict[str, Any]], axis: str) -> str:
     lines = [
         f"TABLE {number}  ROOT MEAN SQUARE {name} FORCE ERRORS",
         "  measured force, mean over each row's procedures, the paper's figure in brackets;",
-        "  true = simulated ground truth (mean and worst); settle = worst time to stay within 5 %",
+        "  true = simulated ground truth (mean and worst); settle = worst time after which the error stays",
+        "  within 5 % for good (contract); initial = worst time to first stay within 5 % for 1 s",
         f"{'Method':<16} {'Sample':<6} {'V_ref':>8}  {'Force error':>19}  {'Error percentage':>18}  "
-        f"{'true %':>6} {'true max %':>10} {'settle s':>8} {'breaches':>8} {'runs':>4}",
+        f"{'true %':>6} {'true max %':>10} {'settle s':>8} {'initial s':>9} {'breaches':>8} {'runs':>4}",
     ]
     for controller in ("hybrid", "pid"):
         for species in ("dog", "goat"):
@@ -44,7 +45,9 @@ def table(rows: list[dict[str, Any]], axis: str) -> str:
                     f"{_f(r[f'{axis}_rmse_pct_mean'], 2, ' %'):>7} ({p_pct:5.2f} %)  "
                     f"{_f(r[f'{axis}_true_rmse_pct_mean'], 2):>6} "
                     f"{_f(r[f'{axis}_true_rmse_pct_max'], 2):>10} "
-                    f"{_f(r[f'{axis}_settle_s_max'], 2):>8} {r['dura_breaches'] + r['feed_breaches']:>8} "
+                    f"{_f(r[f'{axis}_settle_s_max'], 2):>8} "
+                    f"{_f(r.get(f'{axis}_settle_initial_s_max'), 2):>9} "
+                    f"{r['dura_breaches'] + r['feed_breaches']:>8} "
                     f"{r['procedures']:>4}"
                 )
     ratios = ratio_lines(by_key, axis)

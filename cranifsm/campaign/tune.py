@@ -17,6 +17,12 @@ RMSE is often set by what no gain can change (the sensor's drift since the tare 
 differ from the measured one the controller holds), which flattened the search's landscape; the worst
 ratio is still reported beside it.
 
+Two methods. ``random`` draws the candidates below. ``coordinate`` is a deterministic coordinate
+search: from the current values, each parameter in turn is tried at ×2 and ÷2 (clipped to its bounds),
+and the search moves to a neighbour that scores better; passes repeat until one moves nothing or the
+trials run out. Random points move every gain at once and rarely beat a hand-set start in nine
+dimensions; the coordinate search changes one gain at a time, so each trial says what that gain does.
+
 Trial 0 is always the current values (the profiles' sections over the settings model's defaults), so
 the best trial is never worse than what ships. The candidates are drawn with
 ``numpy.random.default_rng(search_seed)``, uniform or log-uniform within each parameter's bounds, and
@@ -196,6 +202,30 @@ def candidates(controller: str, trials: int, search_seed: int, current: Paramete
     return [dict(current)] + [sample(space, rng) for _ in range(trials - 1)]
 
 
+COORDINATE_FACTOR = 2.0
+"""The coordinate search's step: each parameter is tried at its value × and ÷ this factor (clipped to its
+bounds; a plain step of the bounds' width / 4 for a linear-scale parameter)."""
+
+METHODS = ("random", "coordinate")
+
+
+def coordinate_neighbours(space: Mapping[str, Bound], centre: Parameters, name: str) -> list[Parameters]:
+    """The two points one coordinate step from ``centre`` along ``name`` (fewer at a bound), rounded."""
+    low, high, log = space[name]
+    value = centre[name]
+    if log:
+        steps = (value / COORDINATE_FACTOR, value * COORDINATE_FACTOR)
+    else:
+        width = (high - low) / 4.0
+        steps = (value - width, value + width)
+    points = []
+    for step in steps:
+        moved = min(max(_round(step), low), high)
+        if moved != value:
+            points.append(dict(centre) | {name: moved})
+    return points
+
+
 def tuning_jobs(
     profiles: Mapping[str, Path],
     vrefs: Sequence[float],
@@ -346,38 +376,85 @@ def tune(
     search_seed: int = 0,
     workers: int | None = None,
     progress: TrialProgress | None = None,
+    method: str = "random",
 ) -> TuneResult:
-    """Run the random search. All trials' jobs go to one pool (no idle workers between trials); each
-    trial is scored and reported, in trial order, as soon as all its runs are back."""
+    """Run the search (``method`` "random" or "coordinate", see the module docstring) and return every
+    trial in order. Each batch's jobs go to one pool (no idle workers between its trials); each trial is
+    scored and reported, in trial order, as soon as all its runs are back."""
     check_space(controller)
     check_tuning_seeds(first_seed, seeds)
+    if method not in METHODS:
+        raise InputError("--method", method, f"unknown search method; choose from {', '.join(METHODS)}")
+    if trials < 1:
+        raise InputError("--trials", str(trials), "must be at least 1")
     if not vrefs:
         raise InputError("--vrefs", "", "must name at least one V_ref")
     for path in profiles.values():
         for vref in vrefs:  # every input checked before anything starts (InputError, one line)
             prepare(RunRequest(path, vref, controller=controller, seed=first_seed))
-    points = candidates(controller, trials, search_seed, current_values(controller, profiles))
-    jobs = tuning_jobs(profiles, vrefs, controller, first_seed, seeds, world, points)
-    per_trial = len(jobs) // len(points)
+    current = current_values(controller, profiles)
     started = time.perf_counter()
-    pending: dict[int, dict[str, Any]] = {}
     finished: list[Trial] = []
 
-    def collect(_done: int, _total: int, result: dict[str, Any]) -> None:
-        pending[result["job"]["index"]] = result
-        while True:
-            t = len(finished)
-            indices = range(t * per_trial, (t + 1) * per_trial)
-            if t >= len(points) or any(i not in pending for i in indices):
-                return
-            trial = _trial(t, points[t], [pending.pop(i) for i in indices])
-            finished.append(trial)
-            if progress:
-                best = min(finished, key=lambda x: (x.score, x.index))
-                progress(trial, best, len(points), time.perf_counter() - started)
+    def evaluate(points: Sequence[Parameters]) -> list[Trial]:
+        first = len(finished)
+        jobs = tuning_jobs(profiles, vrefs, controller, first_seed, seeds, world, points)
+        per_trial = len(jobs) // len(points)
+        pending: dict[int, dict[str, Any]] = {}
+        batch: list[Trial] = []
 
-    run_jobs(jobs, workers, collect)
+        def collect(_done: int, _total: int, result: dict[str, Any]) -> None:
+            pending[result["job"]["index"]] = result
+            while True:
+                t = len(batch)
+                indices = range(t * per_trial, (t + 1) * per_trial)
+                if t >= len(points) or any(i not in pending for i in indices):
+                    return
+                trial = _trial(first + t, points[t], [pending.pop(i) for i in indices])
+                batch.append(trial)
+                finished.append(trial)
+                if progress:
+                    best = min(finished, key=lambda x: (x.score, x.index))
+                    progress(trial, best, trials, time.perf_counter() - started)
+
+        run_jobs(jobs, workers, collect)
+        return batch
+
+    if method == "random":
+        evaluate(candidates(controller, trials, search_seed, current))
+    else:
+        coordinate_search(search_space(controller), current, trials, evaluate)
     return TuneResult(controller, finished, time.perf_counter() - started)
+
+
+def coordinate_search(
+    space: Mapping[str, Bound],
+    current: Parameters,
+    trials: int,
+    evaluate: Callable[[Sequence[Parameters]], list[Trial]],
+) -> Trial:
+    """Trial 0 at ``current``; then, parameter by parameter in the space's order and pass after pass, the
+    two neighbours of the best point so far along that parameter (:func:`coordinate_neighbours`, run
+    together), moving to the better one when it beats the best score. Stops after ``trials`` trials or a
+    whole pass without a move. Deterministic: no random numbers. Returns the best trial."""
+    best = evaluate([dict(current)])[0]
+    used = 1
+    while used < trials:
+        moved = False
+        for name in space:
+            points = coordinate_neighbours(space, best.parameters, name)[: trials - used]
+            if not points:
+                continue
+            batch = evaluate(points)
+            used += len(batch)
+            challenger = min(batch, key=lambda t: (t.score, t.index))
+            if challenger.score < best.score:
+                best, moved = challenger, True
+            if used >= trials:
+                break
+        if not moved:
+            break
+    return best
 
 
 # ---------------------------------------------------------------------------------------------- output

@@ -37,17 +37,30 @@ CLEAR_POSE_TOLERANCE_MM = 0.3
 PATH_END_MARGIN_MM = 0.0
 """Milling ends when the cutter's path position reaches path_mm plus this."""
 
+AWAIT_CONFIRM_ALIGNMENT = "confirm_alignment"
+"""``Procedure.awaiting_operator``: the cutter is at insertion depth and waits for the operator's console
+confirm that it is inside the burr hole and aligned (only with ``ProcedureConfig.operator_confirms``)."""
+AWAIT_HOLD_PEDAL = "hold_pedal"
+"""``Procedure.awaiting_operator``: engagement has enabled the spindle and waits for the supervisor to
+hold the pedal (``pedal_released`` trips after ``engagement.pedal_timeout_s``)."""
+
 EventSink = Callable[[str, float, dict[str, Any]], None]
 
 
 @dataclass(frozen=True)
 class ProcedureConfig:
     """One run's plan: the profile, the reference feed velocity and the planned path length (the
-    skull's, which the surgeon plans on)."""
+    skull's, which the surgeon plans on).
+
+    ``operator_confirms``: the procedure waits at insertion depth for the operator's console confirm
+    (guard ``operator_confirmed`` on ``inserted``) before engagement starts the spindle. Off by default,
+    so unattended runs (``cranifsm simulate``, campaigns) go straight on.
+    """
 
     profile: AnimalProfile
     vref_mm_s: float
     path_mm: float
+    operator_confirms: bool = False
 
     @property
     def setpoints(self) -> ForceSetpoints:
@@ -96,6 +109,7 @@ class Procedure:
         self._in: TickInputs | None = None
         self._state_entered_s = 0.0
         self._stage = ""
+        self._stage_state = ""
         self._stage_entered_s = 0.0
         self._move: LinearMove | None = None
         self._settled_since_s: float | None = None
@@ -104,6 +118,8 @@ class Procedure:
         self._unload_start_height_mm = 0.0
         self._path_completed = False
         self._ack_requested = False
+        self._operator_confirmed = False
+        self._latched_index: int | None = None
         self._retracting_after_fault = False
         self._spindle = SPINDLE_OFF
         self._guard_cache = {state: guards_of(event, state) for state, event in COMPLETION_EVENT.items()}
@@ -184,7 +200,30 @@ class Procedure:
 
     @property
     def latched_fault(self) -> FaultRecord | None:
-        return self.faults[0] if self.state == "fault" and self.faults else None
+        """In ``fault``: the fault that entered it this time (a fault after an acknowledged one is the
+        later record, not the run's first); None in every other state."""
+        if self.state != "fault" or self._latched_index is None:
+            return None
+        return self.faults[self._latched_index]
+
+    @property
+    def stage(self) -> str:
+        """The current phase's stage (``moving``, ``taring``, ``descending``, ``awaiting_confirm``,
+        ``spin_up``, ``raising``, ``settling``, ``unload``, ``backtrack``, ``exit``, ``lift``,
+        ``holding``), as of the last step; "" in a state that has none of its own (milling, done,
+        aborted: the last stage belongs to an earlier state)."""
+        return self._stage if self._stage_state == self.state else ""
+
+    @property
+    def awaiting_operator(self) -> str | None:
+        """What the procedure waits for from a person, as of the last step: ``AWAIT_CONFIRM_ALIGNMENT``,
+        ``AWAIT_HOLD_PEDAL``, or None (also in ``fault``, where the loop takes a confirm as the
+        acknowledgement)."""
+        if self.state == "insertion" and self._stage == "awaiting_confirm":
+            return AWAIT_CONFIRM_ALIGNMENT
+        if self.state == "engagement" and self._stage == "spin_up" and not self.pedal_held():
+            return AWAIT_HOLD_PEDAL
+        return None
 
     # ------------------------------------------------------------------ guards (named, pure)
     def hardware_ready(self) -> bool:
@@ -216,6 +255,11 @@ class Procedure:
 
     def sensor_tared(self) -> bool:
         return self.tare.done
+
+    def operator_confirmed(self) -> bool:
+        """The operator confirmed the cutter's insertion and alignment (always, without
+        ``operator_confirms``)."""
+        return not self.config.operator_confirms or self._operator_confirmed
 
     def at_insertion_depth(self) -> bool:
         path = self._path()
@@ -278,6 +322,7 @@ class Procedure:
 
     def _latch_fault(self, code: str, detail: str, values: dict[str, Any]) -> None:
         record = FaultRecord(code=code, state=self.state, t_s=self._t_s, detail=detail)
+        self._latched_index = len(self.faults)
         self.faults.append(record)
         self._emit(
             "fault_latched", self._t_s, {"code": code, "state": self.state, "detail": detail, **values}
@@ -302,6 +347,7 @@ class Procedure:
     def _set_stage(self, stage: str) -> None:
         if stage != self._stage:
             self._stage = stage
+            self._stage_state = self.state
             self._stage_entered_s = self._t_s
             self._emit("stage", self._t_s, {"state": self.state, "stage": stage})
 
@@ -417,12 +463,27 @@ class Procedure:
             )
         if path is None:
             return Command.hold(self._spindle)
+        if self.config.operator_confirms and i is not None:
+            self._await_confirmation(i)
         target = -self.profile.insertion_below_surface_mm
         remaining = path.height_mm - target
         speed = self.profile.insertion.speed_mm_s
         # Slow down over the last millimetre so the cutter stops at depth rather than overshooting.
         vz = -min(speed, max(0.0, remaining) / self.profile.insertion.slowdown_s) if remaining > 0 else 0.0
         return self._velocity(0.0, vz)
+
+    def _await_confirmation(self, i: TickInputs) -> None:
+        """At depth, wait for a console confirm. Only a press seen while already waiting counts (one
+        made during the descent was read and dropped by an earlier tick), so the operator confirms what
+        they see at depth."""
+        if self._operator_confirmed:
+            return
+        confirm = i.console is not None and i.console.confirm_requested
+        if self._stage == "awaiting_confirm" and confirm:
+            self._operator_confirmed = True
+            self._emit("operator_confirmed", self._t_s, {"state": self.state, "confirms": "alignment"})
+        elif self._stage != "awaiting_confirm" and self.at_insertion_depth():
+            self._set_stage("awaiting_confirm")
 
     def _step_engagement(self) -> Command:
         i = self._in

@@ -5,6 +5,12 @@
                                           ─retracted→ aborted     (after a fault, path not completed)
     any active state ─fault_detected→ fault ─acknowledge→ retraction
 
+``inserted`` has the guard ``operator_confirmed``: with ``ProcedureConfig.operator_confirms`` (off by
+default) the cutter waits at insertion depth, stage ``awaiting_confirm``, until the operator confirms on
+the console that it is inside the burr hole and aligned; only then does engagement start the spindle.
+Off, the guard always passes. (The other point where the paper's operator acts, holding the pedal, is a
+guard already: ``pedal_held`` before the spindle may come up to speed.)
+
 ``auto_transitions`` is off, so no ``to_<state>()`` can bypass a guard.
 """
 
@@ -38,7 +44,7 @@ TRANSITIONS: list[dict[str, Any]] = [
         "trigger": "inserted",
         "source": "insertion",
         "dest": "engagement",
-        "conditions": ["at_insertion_depth"],
+        "conditions": ["at_insertion_depth", "operator_confirmed"],
     },
     {
         "trigger": "engaged",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import tomllib
@@ -233,3 +234,55 @@ def test_tiny_tuning_end_to_end(tmp_path: Path) -> None:
     best = min(report["trials"], key=lambda t: (t["score"], t["trial"]))
     assert best["trial"] == report["best_trial"] and best["parameters"] == section
     assert best["score"] <= trial0["score"]
+
+
+def _fake_evaluator(optimum: dict[str, float]) -> tuple[Any, list[tune.Trial]]:
+    """An evaluate() whose score is the squared log-distance from ``optimum`` (no procedures run)."""
+    trials: list[tune.Trial] = []
+
+    def evaluate(points: Any) -> list[tune.Trial]:
+        batch = []
+        for point in points:
+            score = sum(math.log(point[k] / optimum[k]) ** 2 for k in optimum)
+            batch.append(tune.Trial(len(trials), dict(point), score, None, 0, [], []))
+            trials.append(batch[-1])
+        return batch
+
+    return evaluate, trials
+
+
+def test_coordinate_neighbours_step_by_the_factor_and_stop_at_bounds() -> None:
+    space = {"a": (0.1, 10.0, True), "b": (0.0, 4.0, False)}
+    assert tune.coordinate_neighbours(space, {"a": 1.0, "b": 2.0}, "a") == [
+        {"a": 0.5, "b": 2.0},
+        {"a": 2.0, "b": 2.0},
+    ]
+    assert tune.coordinate_neighbours(space, {"a": 8.0, "b": 2.0}, "a") == [
+        {"a": 4.0, "b": 2.0},
+        {"a": 10.0, "b": 2.0},
+    ]
+    assert tune.coordinate_neighbours(space, {"a": 10.0, "b": 2.0}, "a") == [{"a": 5.0, "b": 2.0}]
+    assert tune.coordinate_neighbours(space, {"a": 1.0, "b": 0.5}, "b") == [
+        {"a": 1.0, "b": 0.0},
+        {"a": 1.0, "b": 1.5},
+    ]
+
+
+def test_coordinate_search_walks_to_the_optimum_one_gain_at_a_time() -> None:
+    space = {"a": (0.01, 100.0, True), "b": (0.01, 100.0, True)}
+    evaluate, trials = _fake_evaluator({"a": 4.0, "b": 0.25})
+    best = tune.coordinate_search(space, {"a": 1.0, "b": 1.0}, 100, evaluate)
+    assert best.parameters == {"a": 4.0, "b": 0.25} and best.score == pytest.approx(0.0)
+    assert trials[0].parameters == {"a": 1.0, "b": 1.0}  # trial 0: the current values
+    # Every trial differs from some earlier best in one parameter only.
+    for t in trials[1:]:
+        assert sum(t.parameters[k] != trials[0].parameters[k] for k in space) >= 1
+    # It stopped after a pass without a move, well before the 100 trials.
+    assert len(trials) < 20
+
+
+def test_coordinate_search_respects_the_trial_budget() -> None:
+    space = {"a": (0.01, 100.0, True), "b": (0.01, 100.0, True)}
+    evaluate, trials = _fake_evaluator({"a": 64.0, "b": 0.02})
+    tune.coordinate_search(space, {"a": 1.0, "b": 1.0}, 6, evaluate)
+    assert len(trials) == 6

@@ -398,3 +398,97 @@ def test_trip_after_done_is_not_latched(
     proc.trip("estop", "pressed", 91.0)
     assert proc.state == "done" and not proc.faults
     assert events[-1][0] == "fault_after_end"
+
+
+# ---------------------------------------------------------------- operator confirmation (guided runs)
+
+
+@pytest.fixture
+def guided(events: list[tuple[str, float, dict[str, Any]]]) -> Procedure:
+    frame = PathFrame(HARDWARE.setup.entry_point_m, HARDWARE.setup.feed_direction)
+    rr = ResolvedRateController(MODEL, diagonal_gain_1_s(20.0, 20.0))
+    return Procedure(
+        ProcedureConfig(PROFILE, 0.1, PROFILE.skull.path_mm, operator_confirms=True),
+        FakeController(),
+        Motion(frame, rr),
+        ForceTare(),
+        0.005,
+        lambda e, t, v: events.append((e, t, v)),
+    )
+
+
+def confirming(tick: TickInputs, confirm: bool = True) -> TickInputs:
+    return replace(tick, console=ConsoleState(tick.t_s, estop_pressed=False, confirm_requested=confirm))
+
+
+def test_unattended_procedure_needs_no_confirmation(
+    proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]
+) -> None:
+    to_insertion(proc)
+    proc.step(inputs(8.0, path=AT_DEPTH))
+    assert proc.state == "engagement"
+    assert "awaiting_confirm" not in [v.get("stage") for e, _, v in events if e == "stage"]
+
+
+def test_guided_insertion_waits_at_depth_for_the_operator(guided: Procedure) -> None:
+    to_insertion(guided)
+    t = 8.0
+    for _ in range(400):  # 2 s at depth without a confirm
+        t += 0.005
+        command = guided.step(inputs(t, path=AT_DEPTH))
+    assert guided.state == "insertion"
+    assert guided.stage == "awaiting_confirm"
+    assert guided.awaiting_operator == "confirm_alignment"
+    assert not command.cutter.enabled, "the spindle stays off while the operator checks the alignment"
+    assert not guided.fire("inserted", inputs(t, path=AT_DEPTH))  # operator_confirmed refuses
+
+
+def test_guided_confirm_while_waiting_starts_engagement(
+    guided: Procedure, events: list[tuple[str, float, dict[str, Any]]]
+) -> None:
+    to_insertion(guided)
+    guided.step(inputs(8.0, path=AT_DEPTH))
+    guided.step(confirming(inputs(8.005, path=AT_DEPTH)))
+    assert guided.state == "engagement"
+    assert ("operator_confirmed", 8.005) in [(e, t) for e, t, _ in events]
+    command = guided.step(inputs(8.010, path=AT_DEPTH))
+    assert command.cutter.enabled
+    assert guided.awaiting_operator == "hold_pedal"
+    guided.step(engaged_inputs(8.015))
+    assert guided.awaiting_operator is None  # the pedal is held
+
+
+def test_stage_belongs_to_its_state(proc: Procedure) -> None:
+    to_engagement(proc)
+    assert proc.stage == "spin_up"
+    for k in range(3):  # spin_up → raising → settling
+        proc.step(engaged_inputs(12.005 + 0.005 * k))
+    assert proc.stage == "settling"
+    proc.step(engaged_inputs(12.015 + PROFILE.engagement.settle_s))
+    assert proc.state == "milling" and proc.stage == ""
+
+
+def test_guided_confirm_pressed_during_the_descent_does_not_count(guided: Procedure) -> None:
+    to_insertion(guided)
+    guided.step(confirming(inputs(7.0, path=PathPosition(0.0, 0.0, 5.0))))  # still descending
+    guided.step(inputs(8.0, path=AT_DEPTH))
+    guided.step(inputs(8.005, path=AT_DEPTH))
+    assert guided.state == "insertion" and guided.awaiting_operator == "confirm_alignment"
+
+
+def test_guided_confirm_on_the_first_tick_at_depth_does_not_count(guided: Procedure) -> None:
+    to_insertion(guided)
+    guided.step(confirming(inputs(8.0, path=AT_DEPTH)))  # the wait begins with this tick
+    assert guided.state == "insertion"
+    guided.step(confirming(inputs(8.005, path=AT_DEPTH)))
+    assert guided.state == "engagement"
+
+
+def test_a_fault_after_an_acknowledged_one_is_the_latched_fault(proc: Procedure) -> None:
+    to_milling(proc)
+    proc.trip("estop", "pressed", 30.0)
+    assert proc.request_acknowledge(31.0)
+    assert proc.latched_fault is None  # retracting
+    proc.trip("operator_abort", "abort pressed", 32.0)
+    assert proc.latched_fault is not None
+    assert (proc.latched_fault.code, proc.latched_fault.state) == ("operator_abort", "retraction")

@@ -1,0 +1,7 @@
+"""Operator-facing helpers for the scripts in ``scripts/``: opening and checking the hardware outside a
+run, pacing device time, the tare check and the self-test, and the guided procedure's terminal, status
+line, step texts and operator hook.
+
+Everything here uses the core's public API and the driver interfaces only; the scripts use this package
+(and ``cranifsm.run``, ``cranifsm.loop``, ``cranifsm.logs``) only.
+"""

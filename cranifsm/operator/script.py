@@ -1,0 +1,81 @@
+"""What the operator scripts share on their command line: a parser whose errors are one line, the
+device options, and the exit statuses of ``cranifsm simulate`` (0 done / all checks passed, 3 fault,
+aborted or a check failed, 2 bad input with one line on stderr and nothing started, 1 any other error).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import NoReturn
+
+from cranifsm.errors import InputError
+from cranifsm.operator.hardware import DEFAULT_PROFILE, DeviceRequest
+from cranifsm.run import DEFAULT_HARDWARE
+from drivers.errors import DriverError
+
+EXIT_DONE = 0
+EXIT_ERROR = 1
+EXIT_BAD_INPUT = 2
+EXIT_FAULT = 3
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument error is one line on stderr and exit status 2 (no usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def add_device_options(parser: argparse.ArgumentParser) -> None:
+    """``--hardware``, ``--profile``, ``--scenario``, ``--seed``, ``--realtime/--no-realtime``."""
+    parser.add_argument(
+        "--hardware", type=Path, default=DEFAULT_HARDWARE, help="hardware profile (default: simulated world)"
+    )
+    parser.add_argument(
+        "--profile",
+        type=Path,
+        default=DEFAULT_PROFILE,
+        help="animal profile whose default skull a simulated world gets (default: dog)",
+    )
+    parser.add_argument("--scenario", type=Path, help="scenario file for the simulated world (TOML)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated world (default 0)")
+    add_realtime_option(parser)
+
+
+def add_realtime_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="pace with the wall clock like the real thing (default); --no-realtime: the fast "
+        "simulated clock (simulated hardware only)",
+    )
+
+
+def device_request(args: argparse.Namespace) -> DeviceRequest:
+    return DeviceRequest(
+        hardware_path=args.hardware,
+        profile_path=args.profile,
+        scenario_path=args.scenario,
+        seed=args.seed,
+        realtime=args.realtime,
+    )
+
+
+def run_main(prog: str, body: Callable[[], int]) -> int:
+    """Run ``body`` and turn errors into the exit statuses: ``InputError`` 2, anything else 1, each as
+    one line on stderr."""
+    try:
+        return body()
+    except InputError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except DriverError as exc:
+        print(f"{prog}: error: hardware: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except Exception as exc:
+        print(f"{prog}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
