@@ -131,6 +131,13 @@ def rotation_vector(rotation: FloatArray) -> FloatArray:
     formula. Accurate over the whole range, including θ → 0 and θ → π (where the sign of the axis is
     arbitrary, both signs giving the same rotation)."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation.tolist()
+    return np.array(_rotation_vector(r00, r01, r02, r10, r11, r12, r20, r21, r22))
+
+
+def _rotation_vector(
+    r00: float, r01: float, r02: float, r10: float, r11: float, r12: float, r20: float, r21: float, r22: float
+) -> tuple[float, float, float]:
+    """:func:`rotation_vector` of the matrix with these elements (row by row), on Python floats."""
     # 2 sin θ · axis, from the antisymmetric part.
     wx, wy, wz = r21 - r12, r02 - r20, r10 - r01
     cos_theta = 0.5 * (r00 + r11 + r22 - 1.0)
@@ -138,10 +145,10 @@ def rotation_vector(rotation: FloatArray) -> FloatArray:
     theta = math.atan2(sin_theta, cos_theta)
     if theta < _SMALL_ANGLE_RAD:
         k = 0.5 + theta * theta / 12.0
-        return np.array((k * wx, k * wy, k * wz))
+        return (k * wx, k * wy, k * wz)
     if sin_theta > _NEAR_PI_SIN or cos_theta > 0.0:
         k = 0.5 * theta / sin_theta
-        return np.array((k * wx, k * wy, k * wz))
+        return (k * wx, k * wy, k * wz)
     # θ near π: R = cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ, so a aᵀ = (sym(R) − cos θ I) / (1 − cos θ).
     one_minus_cos = 1.0 - cos_theta
     diagonal = (r00, r11, r22)
@@ -158,7 +165,7 @@ def rotation_vector(rotation: FloatArray) -> FloatArray:
         theta = -theta
     norm = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
     k = theta / norm
-    return np.array((k * axis[0], k * axis[1], k * axis[2]))
+    return (k * axis[0], k * axis[1], k * axis[2])
 
 
 def pose_error(desired_pose: FloatArray, actual_pose: FloatArray) -> FloatArray:
@@ -167,10 +174,21 @@ def pose_error(desired_pose: FloatArray, actual_pose: FloatArray) -> FloatArray:
     The orientation part is the rotation that takes the actual orientation to the desired one, expressed
     in the base frame, so an angular velocity along it (times a positive gain) shrinks it.
     """
-    error = np.empty(TWIST_SIZE)
-    error[:3] = desired_pose[:3, 3] - actual_pose[:3, 3]
-    error[3:] = rotation_vector(desired_pose[:3, :3] @ actual_pose[:3, :3].T)
-    return error
+    # On Python floats (R_d R^T written out): for 3×3 blocks several times cheaper than numpy's calls.
+    (d00, d01, d02, dx), (d10, d11, d12, dy), (d20, d21, d22, dz), _ = desired_pose.tolist()
+    (a00, a01, a02, ax), (a10, a11, a12, ay), (a20, a21, a22, az), _ = actual_pose.tolist()
+    rotation = _rotation_vector(
+        d00 * a00 + d01 * a01 + d02 * a02,
+        d00 * a10 + d01 * a11 + d02 * a12,
+        d00 * a20 + d01 * a21 + d02 * a22,
+        d10 * a00 + d11 * a01 + d12 * a02,
+        d10 * a10 + d11 * a11 + d12 * a12,
+        d10 * a20 + d11 * a21 + d12 * a22,
+        d20 * a00 + d21 * a01 + d22 * a02,
+        d20 * a10 + d21 * a11 + d22 * a12,
+        d20 * a20 + d21 * a21 + d22 * a22,
+    )
+    return np.array((dx - ax, dy - ay, dz - az, *rotation))
 
 
 def diagonal_gain_1_s(position_gain_1_s: float, orientation_gain_1_s: float) -> FloatArray:
@@ -233,7 +251,8 @@ class ResolvedRateController:
             raise ValueError("singular_region must be > 0 and max_damping >= 0")
         self._model = model
         self._gain_1_s = gain
-        self._inverse_limit_s_rad = 1.0 / limit
+        self._inverse_limits: list[float] = (1.0 / limit).tolist()
+        """1 / limit per joint (s/rad), as Python floats for the per-tick scale check."""
         self._singular_region = singular_region
         self._max_damping = max_damping
 
@@ -258,7 +277,7 @@ class ResolvedRateController:
         twist = desired_twist + self._gain_1_s @ error
         solved = solve_damped_least_squares(jacobian, twist, self._singular_region, self._max_damping)
         q_dot = solved.solution
-        ratio = float(np.max(np.abs(q_dot) * self._inverse_limit_s_rad))
+        ratio = max(abs(v) * k for v, k in zip(q_dot.tolist(), self._inverse_limits, strict=True))
         scale = 1.0
         if ratio > 1.0:
             scale = 1.0 / ratio
