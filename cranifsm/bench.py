@@ -60,10 +60,11 @@ US_PER_S = 1e6
 SAFETY_CASES: dict[str, FaultSpec] = {
     "sensor_spike": FaultSpec(kind="sensor_spike", phase="milling", at_s=5.0),
     "hard_bone": FaultSpec(kind="hard_bone", phase="milling", at_s=5.0, magnitude=14.0),
-    "surface_step": FaultSpec(kind="surface_step", phase="milling", at_s=5.0, magnitude=3.6),
+    "surface_step": FaultSpec(kind="surface_step", phase="milling", at_s=5.0, magnitude=4.0),
 }
 """Injected breaches: a −40 N feed spike (one sample), bone 14× harder (the real feed force climbs
-past 30 N), and the lower surface stepping 3.6 mm up (the vertical force drops below −6 N)."""
+past 30 N), and the lower surface stepping 4 mm up (the vertical force drops below −6 N in the step; smaller
+steps let the vertical controller follow until the travel limit trips, with no force breach to time)."""
 
 Progress = Callable[[str], None]
 

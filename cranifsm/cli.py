@@ -14,11 +14,16 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from cranifsm import __version__
 from cranifsm.errors import InputError
 from cranifsm.logs import configure
+from cranifsm.recording.errors import RecordingError
+
+if TYPE_CHECKING:
+    from cranifsm.recording.report import RunReport
+    from cranifsm.run import PreparedRun, RunResult
 
 EVALUATION_FIRST_SEED = 1000
 """Campaign seeds from here on are evaluation seeds; tuning uses seeds below it."""
@@ -50,8 +55,10 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--scenario", type=Path, help="scenario file (TOML) overriding the world")
     sim.add_argument("--seed", type=int, default=0, help="random seed of the world (default 0)")
     sim.add_argument("--json", metavar="PATH", help="write the JSON summary to PATH, or - for stdout")
-    sim.add_argument("--record", metavar="PATH", type=Path, help="write a recording of every tick")
-    sim.add_argument("--plot", metavar="PATH", type=Path, help="draw the force plot as PNG")
+    sim.add_argument(
+        "--record", metavar="PATH", type=Path, help="write the run's recording (MCAP) of every tick to PATH"
+    )
+    sim.add_argument("--plot", metavar="PATH", type=Path, help="draw the run's force plot (PNG) to PATH")
     sim.add_argument("--realtime", action="store_true", help="pace the loop with the wall clock")
     sim.add_argument("--hardware", type=Path, help="hardware profile (default: the simulated world)")
 
@@ -99,9 +106,31 @@ def _parser() -> argparse.ArgumentParser:
     tune.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
     tune.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")
     tune.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
-    tune.add_argument("--method", choices=("random",), default="random", help="search method (random)")
+    tune.add_argument(
+        "--method",
+        choices=("random", "coordinate"),
+        default="random",
+        help="random: seeded random points; coordinate: each parameter ×/÷ 2 in turn from the current values",
+    )
     tune.add_argument("--search-seed", type=int, default=0, help="seed of the search (default 0)")
     tune.add_argument("--json", metavar="PATH", help="write every trial as JSON (- for stdout)")
+
+    rep = sub.add_parser(
+        "report", help="recompute the summaries of recordings; a table of several; their plots"
+    )
+    rep.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING", help="recording (.mcap)")
+    rep.add_argument(
+        "--json",
+        metavar="PATH",
+        help="write the JSON summary (a list for several recordings) to PATH, or - for stdout",
+    )
+    rep.add_argument(
+        "--plot", metavar="DIR", type=Path, help="draw each run's forces (and box plots) into DIR"
+    )
+
+    export = sub.add_parser("export", help="write a recording's ticks as CSV, one row per tick")
+    export.add_argument("recording", type=Path, metavar="RECORDING", help="recording (.mcap)")
+    export.add_argument("--csv", required=True, metavar="PATH", help="CSV file to write, or - for stdout")
 
     bench = sub.add_parser(
         "bench", help="measure the tick's cost, real-time pacing, simulation speed and safety reaction"
@@ -125,7 +154,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _tune(args)
         if args.command == "bench":
             return _bench(args)
-    except InputError as exc:
+        if args.command == "report":
+            return _report(args)
+        if args.command == "export":
+            return _export(args)
+    except (InputError, RecordingError) as exc:
         print(f"cranifsm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as exc:
@@ -137,10 +170,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     from cranifsm.control.registry import DEFAULT_CONTROLLER
     from cranifsm.run import DEFAULT_HARDWARE, RunRequest, execute, prepare
+    from cranifsm.summary import with_timing
 
-    for option in ("record", "plot"):
-        if getattr(args, option) is not None:
-            raise InputError(f"--{option}", str(getattr(args, option)), "not available yet in this version")
     request = RunRequest(
         profile_path=args.profile,
         vref_mm_s=args.vref,
@@ -151,21 +182,103 @@ def _simulate(args: argparse.Namespace) -> int:
         realtime=args.realtime,
     )
     json_path = _check_output(args.json)
+    record_path = _check_output(args.record, "--record", stdout=False)
+    plot_path = _check_output(args.plot, "--plot", stdout=False)
     prepared = prepare(request)
-    started = time.perf_counter()
-    result = execute(prepared)
-    wall_s = time.perf_counter() - started
-    summary = result.summary
-    summary["wall_s"] = round(wall_s, 3)
-    summary["speedup"] = round(summary["duration_s"] / wall_s, 1) if wall_s > 0 else None
+    result = execute(prepared, record_path=Path(record_path) if record_path is not None else None)
+    summary = with_timing(result.summary, result.wall_s)
+    if plot_path is not None:
+        _simulate_plot(prepared, result, Path(plot_path))
     if json_path == "-":
-        json.dump(summary, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        sys.stdout.write(summary_json(summary))
     else:
         if json_path is not None:
-            Path(json_path).write_text(json.dumps(summary, indent=2) + "\n")
+            Path(json_path).write_text(summary_json(summary))
         print(format_summary(summary))
     return EXIT_DONE if summary["final_state"] == "done" else EXIT_FAULT
+
+
+def summary_json(summary: Any) -> str:
+    """The JSON text of a summary (or a list of them) as ``simulate`` and ``report`` print it."""
+    return json.dumps(summary, indent=2) + "\n"
+
+
+def _simulate_plot(prepared: PreparedRun, result: RunResult, path: Path) -> None:
+    """``simulate --plot``: the run's forces (Fig. 4-style) from its in-memory tick table."""
+    from cranifsm.campaign.plots import force_figure
+    from cranifsm.recording.traces import force_trace
+    from safety.limits import DURA_DAMAGE_FORCE_N
+
+    req, sp, limits = prepared.request, prepared.config.setpoints, prepared.profile.limits
+    title = (
+        f"{prepared.profile.species}, {req.vref_mm_s:g} mm/s, {req.controller}, seed {req.seed} — "
+        f"{result.procedure.state}"
+    )
+    trace = force_trace(
+        result.record,
+        result.procedure.milling_started_s,
+        title,
+        vertical_desired_n=sp.vertical_n,
+        feed_desired_n=-sp.feed_magnitude_n,
+        vertical_limit_n=limits.vertical_force_limit_n,
+        dura_damage_n=DURA_DAMAGE_FORCE_N,
+        feed_limit_n=limits.feed_force_limit_n,
+    )
+    force_figure(trace, path)
+
+
+def _report(args: argparse.Namespace) -> int:
+    from cranifsm.recording.report import markdown_table, plot_all, report_all
+
+    json_path = _check_output(args.json)
+    if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
+        raise InputError("--plot", str(args.plot), "is not a directory")
+    paths: list[Path] = args.recordings
+    started = time.perf_counter()
+
+    def progress(done: int, total: int, r: RunReport) -> None:
+        s = r.summary
+        cut = ", cut short" if s.get("recording_truncated") else ""
+        print(
+            f"[{done:>3}/{total}] {r.path}: {s['ticks']} ticks, {s['final_state']}{cut}  "
+            f"{time.perf_counter() - started:6.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    reports = report_all(paths, progress if len(paths) > 1 else None)
+    for r in reports:
+        if r.summary.get("recording_truncated"):
+            print(f"cranifsm: warning: {r.path}: the recording was cut short", file=sys.stderr)
+    summaries = [r.summary for r in reports]
+    document = summary_json(summaries if len(paths) > 1 else summaries[0])
+    if args.plot is not None:
+        for path in plot_all(reports, args.plot):
+            print(f"plot: {path}", file=sys.stderr)
+    if json_path == "-":
+        sys.stdout.write(document)
+        return EXIT_DONE
+    if json_path is not None:
+        _write_atomically(Path(json_path), document)
+    print(markdown_table(reports) if len(reports) > 1 else format_summary(summaries[0]))
+    return EXIT_DONE
+
+
+def _export(args: argparse.Namespace) -> int:
+    from cranifsm.recording.csv_export import export_csv
+
+    csv_path = _check_output(args.csv, "--csv")
+    rows = export_csv(args.recording, csv_path or "-")
+    if csv_path != "-":
+        print(f"{csv_path}: {rows} rows", file=sys.stderr)
+    return EXIT_DONE
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` under a temporary name first: a failure leaves no half-written file."""
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_text(text)
+    temporary.replace(path)
 
 
 def _campaign(args: argparse.Namespace) -> int:
@@ -297,6 +410,7 @@ def _tune(args: argparse.Namespace) -> int:
         search_seed=args.search_seed,
         workers=args.jobs,
         progress=progress,
+        method=args.method,
     )
     best, first = result.best, result.trials[0]
     verdict = "the current values win"
@@ -352,14 +466,20 @@ def _csv(value: str, option: str) -> list[str]:
     return items
 
 
-def _check_output(path: str | None) -> str | None:
-    """Refuse an output path that cannot be written before anything starts."""
-    if path is None or path == "-":
-        return path
-    parent = Path(path).resolve().parent
+def _check_output(path: str | Path | None, option: str = "--json", stdout: bool = True) -> str | None:
+    """Refuse an output path that cannot be written before anything starts (``-``: standard output,
+    where ``stdout`` allows it)."""
+    if path is None:
+        return None
+    text = str(path)
+    if text == "-" and stdout:
+        return text
+    parent = Path(text).resolve().parent
     if not parent.is_dir():
-        raise InputError("--json", path, f"directory {parent} does not exist")
-    return path
+        raise InputError(option, text, f"directory {parent} does not exist")
+    if Path(text).is_dir():
+        raise InputError(option, text, "is a directory, not a file")
+    return text
 
 
 def _fmt(value: Any, unit: str = "", digits: int = 3) -> str:

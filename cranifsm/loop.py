@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cranifsm.clock import Clock
 from cranifsm.control.base import MillingController, MillingOutput
@@ -31,6 +31,9 @@ from safety.codes import FaultCode
 from safety.gate import CommandGate, GateMode, GateResult
 from safety.monitor import MonitorInputs, SafetyMonitor, Verdict
 from safety.watchdog import Watchdog
+
+if TYPE_CHECKING:
+    from cranifsm.recording.writer import Recorder
 
 NAN = math.nan
 
@@ -70,7 +73,8 @@ class LoopOptions:
     auto_start: bool = True
     """Start the procedure at the first tick (simulate); scripts start it on the operator's word."""
     stop_after_fault_s: float | None = 1.0
-    """End the run this long after entering fault (simulate has no operator to acknowledge)."""
+    """End the run this long after entering fault (simulate has no operator to acknowledge). Read every
+    tick, so an operator script may set it during a run (the guided script sets 0 to end it in fault)."""
     max_duration_s: float = 600.0
     end_at_s: float | None = None
     """End the run at this loop time whatever the state (the benchmark's fixed-length runs)."""
@@ -94,7 +98,10 @@ class ControlLoop:
         watchdog: Watchdog | None = None,
         on_tick: Callable[[TickInputs, Procedure], None] | None = None,
         emit: Callable[[str, float, dict[str, Any]], None] | None = None,
+        recorder: Recorder | None = None,
     ) -> None:
+        """``record`` keeps the tick table in memory (for the summary); ``recorder``, when given,
+        writes every tick to a recording file as well (``cranifsm.recording``)."""
         self.hw = hardware
         self.sensing = sensing
         self.monitor = monitor
@@ -106,6 +113,7 @@ class ControlLoop:
         self.options = options
         self.watchdog = watchdog
         self.on_tick = on_tick
+        self.recorder = recorder
         self._emit = emit or (lambda event, t_s, values: None)
         self.period_s = clock.period_s
         self.tick_index = 0
@@ -201,7 +209,7 @@ class ControlLoop:
         spindle_on = self._write(result)  # 5 write
         if timer is not None:
             timer.mark()
-        self._record(inputs, command, result, spindle_on)  # 6 record
+        self._record(inputs, command, result, spindle_on, mode)  # 6 record
         if self.watchdog is not None:
             self.watchdog.kick()
         if timer is not None:
@@ -312,7 +320,9 @@ class ControlLoop:
             self._write_errors["cutter"] = str(exc)
         return spindle_on
 
-    def _record(self, i: TickInputs, command: Command, result: GateResult, spindle_on: bool) -> None:
+    def _record(
+        self, i: TickInputs, command: Command, result: GateResult, spindle_on: bool, mode: GateMode
+    ) -> None:
         world = self.hw.world
         truth = world.truth() if world is not None else None
         path = i.path
@@ -336,3 +346,20 @@ class ControlLoop:
                 1.0 if spindle_on else 0.0,
             )
         )
+        recorder = self.recorder
+        if recorder is not None:
+            proc = self.procedure
+            latched = self.monitor.latched
+            recorder.tick(
+                self.tick_index,
+                i,
+                proc.state,
+                proc.stage,
+                command,
+                result,
+                spindle_on,
+                mode,
+                self.monitor.last_verdict,
+                latched,
+                truth,
+            )

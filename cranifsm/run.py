@@ -4,10 +4,11 @@ the hardware, wire the tick pipeline and run it to its end."""
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from drivers.world import Scenario, SkullSpec, WorldSetup, load_scenario
 from safety.gate import CommandGate
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.watchdog import Watchdog
+
+if TYPE_CHECKING:
+    from cranifsm.recording.writer import Recorder
 
 REALTIME_WATCHDOG_PERIODS = 20
 """Under the wall clock the watchdog fires after this many periods without a tick (100 ms at 200 Hz)."""
@@ -71,6 +75,8 @@ class RunResult:
     procedure: Procedure
     overruns: int = 0
     extras: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+    """Wall time from the start of ``execute`` to the summary, s."""
 
 
 def prepare(request: RunRequest) -> PreparedRun:
@@ -103,6 +109,15 @@ def prepare(request: RunRequest) -> PreparedRun:
     if request.scenario_path is not None and not hardware.simulated:
         raise InputError(
             "--scenario", str(request.scenario_path), "scenarios apply to simulated hardware only"
+        )
+    if not hardware.simulated and not request.realtime:
+        # The simulated clock ticks as fast as the CPU: real drivers would get commands far faster than
+        # their loop rate, and the watchdog's simulated-time timeout would not match the wall clock.
+        raise InputError(
+            "--hardware",
+            str(request.hardware_path),
+            "a hardware profile without a simulated world runs only with --realtime "
+            "(the fast clock, --no-realtime, is for simulated hardware only)",
         )
     try:
         skull = profile.skull.world_skull().merged(scenario.skull)
@@ -139,6 +154,7 @@ def execute(
     on_tick: TickHook | None = None,
     stage_timer: StageTimer | None = None,
     tick_starts_s: list[float] | None = None,
+    record_path: Path | None = None,
 ) -> RunResult:
     """Open the hardware, run the procedure to its end, close the hardware, and summarize.
 
@@ -147,7 +163,61 @@ def execute(
     hardware: an operator's hook (scripts press the console's buttons from it, tests too).
     ``stage_timer`` (the benchmark's) times every stage of every tick; ``tick_starts_s``, given a list,
     collects the wall time each tick starts at under ``--realtime`` (the benchmark's jitter).
+    ``record_path``: also write the run's recording there (``cranifsm.recording``: every tick, the
+    event log, the profile and scenario), created before the hardware opens and finished even when
+    the run raises, with the error in its end message. ``RunResult.wall_s``: wall time from the start
+    of this call to the summary.
     """
+    started = time.perf_counter()
+    recorder: Recorder | None = None
+    if record_path is not None:
+        from cranifsm.recording.run_info import run_metadata, run_start
+        from cranifsm.recording.writer import Recorder
+
+        period_s = 1.0 / prepared.hardware.loop.rate_hz
+        recorder = Recorder(record_path, period_s)
+        recorder.start(
+            run_start(prepared, period_s, prepared.hardware.arm.model().dof), run_metadata(prepared)
+        )
+    try:
+        result = _execute(prepared, options, on_tick, stage_timer, tick_starts_s, recorder, started)
+    except BaseException as exc:
+        if recorder is not None:
+            recorder.finish(
+                {
+                    "final_state": None,
+                    "ticks": recorder.ticks,
+                    "overruns": None,
+                    "wall_s": time.perf_counter() - started,
+                    "error": f"{type(exc).__name__}: {exc}",
+                }
+            )
+        raise
+    if recorder is not None:
+        t_s = result.record.columns["t_s"]
+        recorder.finish(
+            {
+                "t_s": t_s[-1] if t_s else 0.0,
+                "final_state": result.procedure.state,
+                "ticks": len(t_s),
+                "overruns": result.overruns,
+                "wall_s": result.wall_s,
+                "error": None,
+            }
+        )
+    return result
+
+
+def _execute(
+    prepared: PreparedRun,
+    options: LoopOptions | None,
+    on_tick: TickHook | None,
+    stage_timer: StageTimer | None,
+    tick_starts_s: list[float] | None,
+    recorder: Recorder | None,
+    started: float,
+) -> RunResult:
+    """``execute`` between opening its recording and finishing it; ``started``: its perf_counter."""
     req = prepared.request
     hw_profile = prepared.hardware
     model = hw_profile.arm.model()
@@ -173,9 +243,13 @@ def execute(
     record = RunRecord()
     world = hardware.world
 
+    procedure: Procedure | None = None
+
     def emit(event: str, t_s: float, values: dict[str, Any]) -> None:
         record.add_event(event, t_s, values)
         log.info(event, t_s=round(t_s, 3), **values)
+        if recorder is not None:
+            recorder.event(t_s, event, procedure.state if procedure is not None else "idle", values)
         if event == "state_entered" and world is not None:
             world.enter_phase(values["state"], t_s)
 
@@ -236,6 +310,7 @@ def execute(
             watchdog=watchdog,
             on_tick=(lambda inputs, proc: on_tick(inputs, proc, hardware)) if on_tick is not None else None,
             emit=emit,
+            recorder=recorder,
         )
         loop.stage_timer = stage_timer
         watchdog.start()
@@ -249,4 +324,5 @@ def execute(
         hardware.close()
     summary = summarize(record, procedure, prepared.config.setpoints)
     summary["overruns"] = clock.overruns
-    return RunResult(summary, record, procedure, overruns=clock.overruns)
+    wall_s = time.perf_counter() - started
+    return RunResult(summary, record, procedure, overruns=clock.overruns, wall_s=wall_s)

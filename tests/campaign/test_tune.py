@@ -69,8 +69,10 @@ def test_same_search_seed_same_candidates() -> None:
 @pytest.mark.parametrize("controller", ["hybrid", "pid"])
 def test_trial_0_is_the_current_values(controller: str) -> None:
     current = tune.current_values(controller, PROFILES)
-    defaults = SETTINGS[controller]()
-    assert current == {k: getattr(defaults, k) for k in tune.SEARCH_SPACES[controller]}
+    # The profiles' sections over the settings model's defaults, as the run would see them.
+    section = tomllib.loads((REPO / "profiles" / "dog.toml").read_text())["controller"][controller]
+    shipped = SETTINGS[controller](**section)
+    assert current == {k: getattr(shipped, k) for k in tune.SEARCH_SPACES[controller]}
     assert tune.candidates(controller, 3, 0, current)[0] == current
     assert tune.candidates(controller, 1, 0, current) == [current]
 

@@ -192,7 +192,9 @@ def test_hybrid_threshold_above_a_tightened_feed_limit_exits_2(tmp_path: Path) -
         (REPO / "profiles" / "dog.toml")
         .read_text()
         .replace("[positioning]", "[limits]\nfeed_force_limit_n = 20.0\n\n[positioning]")
+        .replace("[controller.hybrid]\n", "[controller.hybrid]\nfeed_force_threshold_n = 25.0\n")
     )
-    profile.write_text(text + "\n[controller.hybrid]\nfeed_force_threshold_n = 25.0\n")
+    assert "feed_force_threshold_n = 25.0" in text
+    profile.write_text(text)
     proc = cli("simulate", "--profile", str(profile), "--vref", "0.1", "--controller", "hybrid")
     _one_line_error(proc, "controller.hybrid.feed_force_threshold_n", "above limits.feed_force_limit_n")

@@ -31,8 +31,8 @@ from safety.limits import DURA_DAMAGE_FORCE_N
 pytestmark = pytest.mark.timeout(240)
 
 VREF_MM_S = 0.2
-SETTLING_AT_S = 3.2
-"""Engagement's settling stage for the dog profile (2.5–4.3 s after entering engagement)."""
+SETTLING_AT_S = 2.7
+"""Engagement's settling stage for the dog profile (2.5–3.2 s after entering engagement)."""
 
 DRIFT_ENGAGEMENT = Fault("sensor_drift", "engagement", SETTLING_AT_S)
 DRIFT_MILLING = Fault("sensor_drift", "milling", 1.5)

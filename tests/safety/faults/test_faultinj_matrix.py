@@ -15,8 +15,8 @@ Each case reads like a failsafe specification: set a fault, run the whole proced
 Dog profile at V_ref 0.2 mm/s, seed 0, the default milling controller (the force-limit cases, whose
 outcome depends on how the controller reacts, run with both the PID and the hybrid controller).
 Timeline of its procedure (loop time): positioning 0–5.7 s (moving until 5.5 s, then taring),
-insertion 5.7–12.2 s (descending), engagement 12.2–16.5 s (spin-up to +1.25 s, raising to +2.5 s,
-settling to +4.3 s), milling from 16.5 s. Onsets are placed where the phase does what the fault
+insertion 5.7–12.2 s (descending), engagement 12.2–15.4 s (spin-up to +1.25 s, raising to +2.5 s,
+settling to +3.2 s), milling from 15.4 s. Onsets are placed where the phase does what the fault
 disturbs (``AT_S``); retraction cases plan a 1 mm path so that retraction begins after 5 s of milling
 instead of 28 s.
 
@@ -91,7 +91,7 @@ differs); every other case with the default one."""
 AT_S = {
     "positioning": 1.0,  # cruising at positioning.speed_mm_s toward the approach pose
     "insertion": 1.0,  # descending at insertion.speed_mm_s
-    "engagement": 3.2,  # settling: spindle at speed, pedal held, sheath pressed, vertical controller on
+    "engagement": 2.7,  # settling: spindle at speed, pedal held, sheath pressed, vertical controller on
     "milling": 1.5,
     "retraction": 1.0,  # lifting out at retraction.speed_mm_s
 }

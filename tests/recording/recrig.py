@@ -1,0 +1,41 @@
+"""Helpers of the recording tests (the fixtures are in conftest.py)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+DOG = REPO / "profiles" / "dog.toml"
+PERIOD_S = 0.005
+"""The default hardware's loop period (profiles/hardware/sim.toml: 200 Hz)."""
+
+SENSOR_NAN_SCENARIO = """
+[[faults]]
+kind = "sensor_nan"
+phase = "milling"
+at_s = 4.0
+"""
+
+
+def cli(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "cranifsm", "--quiet", *args],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=timeout_s,
+        check=False,
+    )
+
+
+@dataclass(frozen=True)
+class CliRun:
+    name: str
+    recording: Path
+    json_path: Path
+    plot: Path
+    returncode: int
+    stderr: str
