@@ -27,6 +27,7 @@ import platform
 import resource
 import statistics
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -84,7 +85,12 @@ def _prepared(
     return prepare(RunRequest(BENCH_PROFILE, vref_mm_s, seed=seed, scenario=scenario))
 
 
-def measure_ticks(min_ticks: int, progress: Progress) -> dict[str, Any]:
+def _recording(directory: Path, name: str) -> Path:
+    """Every benchmarked run records, as every real run does (MCAP, ``cranifsm.recording``)."""
+    return directory / f"{name}.mcap"
+
+
+def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[str, Any]:
     """Tick and stage compute times over at least ``min_ticks`` milling ticks (seeds 0, 1, ...)."""
     ticks: list[int] = []
     stages: dict[str, list[int]] = {stage: [] for stage in STAGES}
@@ -92,7 +98,7 @@ def measure_ticks(min_ticks: int, progress: Progress) -> dict[str, Any]:
     seed = 0
     while len(ticks) < min_ticks:
         timer = StageTimer()
-        execute(_prepared(seed=seed), stage_timer=timer)
+        execute(_prepared(seed=seed), stage_timer=timer, record_path=_recording(directory, f"ticks_{seed}"))
         milling = [i for i, state in enumerate(timer.states) if state == "milling"]
         ticks += [timer.tick_ns[i] for i in milling]
         for stage in STAGES:
@@ -109,28 +115,37 @@ def measure_ticks(min_ticks: int, progress: Progress) -> dict[str, Any]:
     }
 
 
-def measure_speedup(runs: int, progress: Progress) -> dict[str, Any]:
+def measure_speedup(runs: int, progress: Progress, directory: Path) -> dict[str, Any]:
     """Simulated seconds per wall second of whole default procedures (median of ``runs``)."""
     speedups = []
     for k in range(runs):
         prepared = _prepared()
         started = time.perf_counter()
-        result = execute(prepared)
+        result = execute(prepared, record_path=_recording(directory, f"speedup_{k}"))
         wall_s = time.perf_counter() - started
         speedups.append(result.summary["duration_s"] / wall_s)
         progress(f"speed-up: run {k + 1}/{runs}: {speedups[-1]:.1f}× real time")
     return {"speedup": round(statistics.median(speedups), 1), "speedup_runs": [round(s, 1) for s in speedups]}
 
 
-def measure_realtime(rate_hz: int, seconds: float, progress: Progress) -> dict[str, Any]:
-    """Pace the default procedure with the wall clock at ``rate_hz`` for ``seconds`` of loop time."""
+def measure_realtime(rate_hz: int, seconds: float, progress: Progress, directory: Path) -> dict[str, Any]:
+    """Pace the default procedure with the wall clock at ``rate_hz`` for ``seconds`` of loop time.
+
+    The run goes on through a fault (holding, as the procedure does in ``fault``) so that the pacing is
+    measured for the whole time; the faults it met are listed (a ``loop_overrun`` is a missed deadline
+    more than a period late)."""
     prepared = _prepared(vref_mm_s=0.2)
     hardware = prepared.hardware.model_copy(update={"loop": Loop(rate_hz=float(rate_hz))})
     request = dataclasses.replace(prepared.request, realtime=True)
     prepared = dataclasses.replace(prepared, request=request, hardware=hardware)
     starts: list[float] = []
     progress(f"real time: {rate_hz} Hz for {seconds:.0f} s")
-    result = execute(prepared, options=LoopOptions(end_at_s=seconds), tick_starts_s=starts)
+    result = execute(
+        prepared,
+        options=LoopOptions(end_at_s=seconds, stop_after_fault_s=None),
+        tick_starts_s=starts,
+        record_path=_recording(directory, f"realtime_{rate_hz}"),
+    )
     period_s = 1.0 / rate_hz
     periods = np.diff(np.asarray(starts))
     jitter_us = np.abs(periods - period_s) * US_PER_S
@@ -143,6 +158,7 @@ def measure_realtime(rate_hz: int, seconds: float, progress: Progress) -> dict[s
         "missed": result.overruns,
         "missed_pct": round(100.0 * result.overruns / ticks, 3),
         "final_state": result.summary["final_state"],
+        "faults": [f["code"] for f in result.summary["faults"]],
     }
 
 
@@ -195,11 +211,15 @@ def run_bench(*, quick: bool = False, progress: Progress | None = None) -> dict[
     say = progress or (lambda message: None)
     machine = machine_info()
     started = time.perf_counter()
-    report: dict[str, Any] = {"cranifsm": __version__, "quick": quick}
-    report |= measure_ticks(QUICK_MILLING_TICKS if quick else MIN_MILLING_TICKS, say)
-    report |= measure_speedup(1 if quick else SPEEDUP_RUNS, say)
-    seconds = QUICK_REALTIME_S if quick else REALTIME_S
-    report["realtime"] = {str(rate): measure_realtime(rate, seconds, say) for rate in REALTIME_RATES_HZ}
+    report: dict[str, Any] = {"cranifsm": __version__, "quick": quick, "recording": True}
+    with tempfile.TemporaryDirectory(prefix="cranifsm-bench-") as tmp:
+        directory = Path(tmp)
+        report |= measure_ticks(QUICK_MILLING_TICKS if quick else MIN_MILLING_TICKS, say, directory)
+        report |= measure_speedup(1 if quick else SPEEDUP_RUNS, say, directory)
+        seconds = QUICK_REALTIME_S if quick else REALTIME_S
+        report["realtime"] = {
+            str(rate): measure_realtime(rate, seconds, say, directory) for rate in REALTIME_RATES_HZ
+        }
     report |= measure_safety_reaction(say)
     report["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
     report["bench_wall_s"] = round(time.perf_counter() - started, 1)
@@ -226,6 +246,7 @@ def format_report(r: dict[str, Any]) -> str:
         lines.append(
             f"real time {rate} Hz: jitter p50 {rt['jitter_us_p50']} µs, p99 {rt['jitter_us_p99']} µs, "
             f"max {rt['jitter_us_max']} µs; missed {rt['missed']}/{rt['ticks']} ({rt['missed_pct']} %)"
+            + (f"; faults {', '.join(rt['faults'])}" if rt["faults"] else "")
         )
     cases = ", ".join(f"{name} {c['ticks']}" for name, c in r["safety_reaction"].items())
     lines.append(f"safety reaction (ticks from breach sample to hold): {cases}")

@@ -10,6 +10,7 @@ same times.
 
 from __future__ import annotations
 
+import gc
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -129,14 +130,26 @@ class ControlLoop:
         return self.tick_index * self.period_s
 
     def run(self) -> None:
-        """Tick until the procedure ends (done, aborted, or fault held long enough)."""
-        self.clock.start()
-        while not self.finished():
-            if self.t_s > self.options.max_duration_s:
-                raise RunTimeoutError(
-                    f"procedure still in {self.procedure.state!r} after {self.options.max_duration_s:.0f} s"
-                )
-            self.tick()
+        """Tick until the procedure ends (done, aborted, or fault held long enough).
+
+        Everything set up before the first tick is moved out of the garbage collector's reach
+        (``gc.freeze``): a full collection then scans only what the run itself allocates, not every
+        module, profile and driver object (measured on this machine: a 16 ms gen-2 pause, three 5 ms
+        periods, unfrozen). The objects are handed back when the run ends.
+        """
+        gc.collect()
+        gc.freeze()
+        try:
+            self.clock.start()
+            while not self.finished():
+                if self.t_s > self.options.max_duration_s:
+                    raise RunTimeoutError(
+                        f"procedure still in {self.procedure.state!r} after "
+                        f"{self.options.max_duration_s:.0f} s"
+                    )
+                self.tick()
+        finally:
+            gc.unfreeze()
 
     def finished(self) -> bool:
         if self.options.end_at_s is not None and self.t_s >= self.options.end_at_s:
