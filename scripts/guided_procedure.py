@@ -3,6 +3,7 @@
 
     scripts/guided_procedure.py --profile PATH --vref MM_S [--controller hybrid|pid] [--seed N]
         [--hardware PATH] [--realtime | --no-realtime] [--log-json] [--log-file PATH]
+        [--record PATH | --no-record]
 
 1. Checks the hardware: opens the drivers, reads each once, reports PASS/FAIL per device.
 2. Asks to start (Enter; q quits before anything moves), then runs the procedure and, step by step,
@@ -15,8 +16,11 @@
    and spindle stopped, arm holding). Once the stop is confirmed it asks: Enter acknowledges (a safe
    retraction to ``aborted``), q or Ctrl-C quits (the run ends in ``fault``, the arm holding).
 
-Every operator action is one structlog event (``operator_*``). Logs go to stderr, drawn above the
-status line when stderr is the same terminal, or to ``--log-file``; JSON lines with ``--log-json``.
+Every run is recorded (MCAP, ``cranifsm.recording``) to ``--record PATH``, by default
+``recordings/guided_<UTC time>_<species>_<vref>.mcap`` under the working directory; ``--no-record``
+only for dry runs. Every operator action is one structlog event (``operator_*``). Logs go to stderr,
+drawn above the status line when stderr is the same terminal, or to ``--log-file``; JSON lines with
+``--log-json``.
 Exit status as ``cranifsm simulate``: 0 done; 3 fault, aborted, quit or a failed hardware check;
 2 bad input (one line on stderr, nothing started); 1 any other error.
 """
@@ -71,6 +75,8 @@ MAX_DURATION_S = 3600.0
 ACK_RESPONSE_S = 0.5
 """Loop time after an acknowledgement by which the procedure must have left fault, else it was refused."""
 JOIN_TIMEOUT_S = 10.0
+DEFAULT_RECORDING_DIR = "recordings"
+"""Recordings go here (relative to the working directory) unless ``--record`` names a file."""
 
 KEY_SIGINT = "sigint"
 KEY_SIGTERM = "sigterm"
@@ -95,7 +101,32 @@ def _parser() -> OneLineParser:
     add_realtime_option(parser)
     parser.add_argument("--log-json", action="store_true", help="log JSON lines instead of text")
     parser.add_argument("--log-file", type=Path, help="write the log here instead of stderr")
+    record = parser.add_mutually_exclusive_group()
+    record.add_argument(
+        "--record",
+        type=Path,
+        help=f"recording (MCAP) to write (default: {DEFAULT_RECORDING_DIR}/guided_…mcap)",
+    )
+    record.add_argument("--no-record", action="store_true", help="do not record this run (dry runs only)")
     return parser
+
+
+def recording_path(args: argparse.Namespace, species: str) -> Path | None:
+    """Where this run's recording goes: ``--record``, else a new timestamped file under
+    ``DEFAULT_RECORDING_DIR`` (created); None with ``--no-record``. A ``--record`` whose directory does
+    not exist is bad input."""
+    if args.no_record:
+        return None
+    if args.record is not None:
+        if not args.record.resolve().parent.is_dir():
+            raise InputError(
+                "--record", str(args.record), f"directory {args.record.resolve().parent} does not exist"
+            )
+        return Path(args.record)
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    directory = Path(DEFAULT_RECORDING_DIR)
+    directory.mkdir(parents=True, exist_ok=True)
+    return directory / f"guided_{stamp}_{species}_{args.vref:g}.mcap"
 
 
 def _key_source(key: str) -> str:
@@ -107,8 +138,11 @@ def _key_source(key: str) -> str:
 class Guide:
     """The UI thread's side of one guided run."""
 
-    def __init__(self, prepared: PreparedRun, term: Terminal, realtime: bool) -> None:
+    def __init__(
+        self, prepared: PreparedRun, term: Terminal, realtime: bool, record_path: Path | None = None
+    ) -> None:
         self.prepared = prepared
+        self.record_path = record_path
         self.term = term
         self.realtime = realtime
         self.limits = limits_of(prepared)
@@ -222,7 +256,12 @@ class Guide:
 
     def _execute(self) -> None:
         try:
-            self._result = execute(self.prepared, options=self.options, on_tick=self.session.on_tick)
+            self._result = execute(
+                self.prepared,
+                options=self.options,
+                on_tick=self.session.on_tick,
+                record_path=self.record_path,
+            )
         except BaseException as exc:
             self._error = exc
 
@@ -319,6 +358,8 @@ class Guide:
             self.term.message(
                 f"  fault {fault['code']} in {fault['state']} at t {fault['t_s']:.2f} s: {fault['detail']}"
             )
+        if self.record_path is not None:
+            self.term.message(f"Recording: {self.record_path} (cranifsm report {self.record_path})")
         self.log.info(
             "procedure_finished",
             final_state=final,
@@ -374,6 +415,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     log_file: TextIO | None = None
     try:
         prepared = _prepare(args)
+        record_path = recording_path(args, prepared.profile.species)
         if args.log_file is not None:
             try:
                 log_file = open(args.log_file, "w", encoding="utf-8")  # noqa: SIM115 - closed below
@@ -389,7 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure(json_lines=args.log_json, stream=stream)
     try:
         with term, _signals(term):
-            return Guide(prepared, term, args.realtime).run()
+            return Guide(prepared, term, args.realtime, record_path).run()
     except Exception as exc:
         print(f"{PROG}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_ERROR

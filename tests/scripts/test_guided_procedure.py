@@ -12,6 +12,7 @@ import json
 import os
 import re
 import signal
+import subprocess
 import sys
 import termios
 from collections.abc import Iterator
@@ -37,8 +38,9 @@ class Run:
 
     def __init__(self, tmp_path: Path, *extra: str) -> None:
         self.log_path = tmp_path / "guided.jsonl"
+        self.record_path = tmp_path / "guided.mcap"
         argv = [sys.executable, str(SCRIPT), "--profile", str(DOG), "--vref", "0.2", "--no-realtime"]
-        argv += ["--log-json", "--log-file", str(self.log_path), *extra]
+        argv += ["--log-json", "--log-file", str(self.log_path), "--record", str(self.record_path), *extra]
         self.proc = PtyProcess(argv)
 
     def events(self) -> list[dict[str, Any]]:
@@ -144,6 +146,19 @@ def test_completed_run_reaches_done(run_factory: Any) -> None:
     assert all(abs(float(m["ff"]) + 10.0) < 3.0 for m in late)
     assert any(abs(float(m["v"]) - 0.2) < 0.05 for m in late)
     assert _terminal_restored(p)
+
+    # The run was recorded, and the recording tells the same story.
+    assert f"Recording: {run.record_path}" in screen
+    report = subprocess.run(
+        [sys.executable, "-m", "cranifsm", "report", str(run.record_path), "--json", "-"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert report.returncode == 0, report.stderr
+    summary = json.loads(report.stdout)
+    assert summary["final_state"] == "done" and summary["states_visited"][-1] == "done"
 
 
 def _check_safe_stop(run: Run, source: str, key: str) -> dict[str, Any]:
