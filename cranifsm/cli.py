@@ -14,10 +14,11 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any
 
 from cranifsm import __version__
 from cranifsm.errors import InputError
+from cranifsm.exits import EXIT_BAD_INPUT, EXIT_DONE, EXIT_ERROR, EXIT_FAULT, OneLineParser
 from cranifsm.logs import configure
 from cranifsm.recording.errors import RecordingError
 
@@ -28,15 +29,7 @@ if TYPE_CHECKING:
 EVALUATION_FIRST_SEED = 1000
 """Campaign seeds from here on are evaluation seeds; tuning uses seeds below it."""
 
-EXIT_DONE = 0
-EXIT_ERROR = 1
-EXIT_BAD_INPUT = 2
-EXIT_FAULT = 3
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+_Parser = OneLineParser
 
 
 def _parser() -> argparse.ArgumentParser:

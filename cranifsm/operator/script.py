@@ -9,24 +9,16 @@ import argparse
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
 
 from cranifsm.errors import InputError
+from cranifsm.exits import EXIT_BAD_INPUT as EXIT_BAD_INPUT  # re-exported for the scripts
+from cranifsm.exits import EXIT_DONE as EXIT_DONE
+from cranifsm.exits import EXIT_ERROR as EXIT_ERROR
+from cranifsm.exits import EXIT_FAULT as EXIT_FAULT
+from cranifsm.exits import OneLineParser as OneLineParser
 from cranifsm.operator.hardware import DEFAULT_PROFILE, DeviceRequest
 from cranifsm.run import DEFAULT_HARDWARE
 from drivers.errors import DriverError
-
-EXIT_DONE = 0
-EXIT_ERROR = 1
-EXIT_BAD_INPUT = 2
-EXIT_FAULT = 3
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An argument error is one line on stderr and exit status 2 (no usage block)."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def add_device_options(parser: argparse.ArgumentParser) -> None:
