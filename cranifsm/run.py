@@ -208,6 +208,29 @@ def execute(
     return result
 
 
+def open_devices(hw_profile: HardwareProfile, skull: SkullSpec, scenario: Scenario, seed: int) -> Hardware:
+    """Open every role of ``hw_profile``; a simulated world gets ``skull``, ``scenario`` and ``seed``.
+    Raises ``DriverError`` subclasses when a device cannot be reached (``DriverConfigError`` on bad
+    options)."""
+    model = hw_profile.arm.model()
+    rate_hz = hw_profile.loop.rate_hz
+    world_setup = None
+    if hw_profile.simulated:
+        world_setup = WorldSetup(
+            skull=skull,
+            scenario=scenario,
+            entry_point_m=hw_profile.setup.entry_point_m,
+            feed_direction=hw_profile.setup.feed_direction,
+            seed=seed,
+            loop_rate_hz=rate_hz,
+        )
+    session = DriverSession(arm_model=model, loop_rate_hz=rate_hz, world=world_setup, seed=seed)
+    roles: dict[Role, tuple[str, Any]] = {
+        role: (name, hw_profile.role_options(role)) for role, name in hw_profile.drivers.items()
+    }
+    return open_hardware(roles, session)
+
+
 def _execute(
     prepared: PreparedRun,
     options: LoopOptions | None,
@@ -224,21 +247,7 @@ def _execute(
     rate_hz = hw_profile.loop.rate_hz
     period_s = 1.0 / rate_hz
     setup = hw_profile.setup
-    world_setup = None
-    if hw_profile.simulated:
-        world_setup = WorldSetup(
-            skull=prepared.skull,
-            scenario=prepared.scenario,
-            entry_point_m=setup.entry_point_m,
-            feed_direction=setup.feed_direction,
-            seed=req.seed,
-            loop_rate_hz=rate_hz,
-        )
-    session = DriverSession(arm_model=model, loop_rate_hz=rate_hz, world=world_setup, seed=req.seed)
-    roles: dict[Role, tuple[str, Any]] = {
-        role: (name, hw_profile.role_options(role)) for role, name in hw_profile.drivers.items()
-    }
-    hardware = open_hardware(roles, session)
+    hardware = open_devices(hw_profile, prepared.skull, prepared.scenario, req.seed)
     log = logger("cranifsm.procedure")
     record = RunRecord()
     world = hardware.world

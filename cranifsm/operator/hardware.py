@@ -11,15 +11,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 from cranifsm.errors import InputError
 from cranifsm.operator.checks import Check
 from cranifsm.profiles import HardwareProfile, load_animal_profile, load_hardware_profile
-from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun
+from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, open_devices
 from drivers.errors import DriverConfigError, DriverError
-from drivers.registry import DriverSession, Hardware, Role, open_hardware
-from drivers.world import Scenario, SkullSpec, WorldSetup, load_scenario
+from drivers.registry import Hardware
+from drivers.world import Scenario, SkullSpec, load_scenario
 
 DEFAULT_PROFILE = REPO_ROOT / "profiles" / "dog.toml"
 """The animal profile whose default skull a simulated world gets when no procedure is planned."""
@@ -37,26 +37,10 @@ class SoftwareButtons(Protocol):
 
 
 def open_for(hw_profile: HardwareProfile, skull: SkullSpec, scenario: Scenario, seed: int) -> Hardware:
-    """Open every role of ``hw_profile``; a simulated world gets ``skull``, ``scenario`` and ``seed``.
-    Raises ``DriverError`` subclasses when a device cannot be reached (``DriverConfigError`` on bad
-    options)."""
-    model = hw_profile.arm.model()
-    rate_hz = hw_profile.loop.rate_hz
-    world_setup = None
-    if hw_profile.simulated:
-        world_setup = WorldSetup(
-            skull=skull,
-            scenario=scenario,
-            entry_point_m=hw_profile.setup.entry_point_m,
-            feed_direction=hw_profile.setup.feed_direction,
-            seed=seed,
-            loop_rate_hz=rate_hz,
-        )
-    session = DriverSession(arm_model=model, loop_rate_hz=rate_hz, world=world_setup, seed=seed)
-    roles: dict[Role, tuple[str, Any]] = {
-        role: (name, hw_profile.role_options(role)) for role, name in hw_profile.drivers.items()
-    }
-    hardware = open_hardware(roles, session)
+    """Open every role of ``hw_profile`` as ``execute`` does (``cranifsm.run.open_devices``), the
+    simulated world, if any, in phase ``idle``. Raises ``DriverError`` subclasses when a device cannot
+    be reached (``DriverConfigError`` on bad options)."""
+    hardware = open_devices(hw_profile, skull, scenario, seed)
     if hardware.world is not None:
         hardware.world.enter_phase("idle", 0.0)
     return hardware
