@@ -17,12 +17,18 @@ from drivers.errors import DriverError
 from drivers.registry import Hardware
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
 
+TARE_SPREAD_LIMIT_N = 0.5
+"""A tare is refused when, on either force axis, its samples span more than this (max − min, N). At rest
+the simulated sensor's 40 samples span ~0.2 N (0.02 N noise and the 1/16 N resolution); a spike, a
+knock or a sensor that is not at rest spans far more, and its mean would offset every later force."""
+
 
 class ForceTare:
     """Software tare: the mean of ``n`` new samples taken at rest, subtracted from every later sample.
 
     Done in the core rather than by the sensor's own bias command so that every sensor is tared the
-    same way and the recording holds both raw and tared values.
+    same way and the recording holds both raw and tared values. A tare whose samples span more than
+    ``TARE_SPREAD_LIMIT_N`` on an axis is refused: ``rejected`` holds why, and ``done`` stays False.
     """
 
     def __init__(self) -> None:
@@ -30,26 +36,42 @@ class ForceTare:
         self.offset_fz_n = 0.0
         self.done = False
         self.active = False
+        self.rejected: str | None = None
         self._needed = 0
         self._sum_fx = 0.0
         self._sum_fz = 0.0
         self._count = 0
+        self._range_fx = (math.inf, -math.inf)
+        self._range_fz = (math.inf, -math.inf)
 
     def begin(self, samples: int) -> None:
-        self.active, self.done = True, False
+        self.active, self.done, self.rejected = True, False, None
         self._needed, self._count, self._sum_fx, self._sum_fz = samples, 0, 0.0, 0.0
+        self._range_fx = self._range_fz = (math.inf, -math.inf)
 
     def add(self, sample: WrenchSample) -> None:
         """Use one new sample while a tare is under way; non-finite samples are skipped."""
-        if not (math.isfinite(sample.fx_n) and math.isfinite(sample.fz_n)):
+        fx, fz = sample.fx_n, sample.fz_n
+        if not (math.isfinite(fx) and math.isfinite(fz)):
             return
-        self._sum_fx += sample.fx_n
-        self._sum_fz += sample.fz_n
+        self._sum_fx += fx
+        self._sum_fz += fz
+        self._range_fx = (min(self._range_fx[0], fx), max(self._range_fx[1], fx))
+        self._range_fz = (min(self._range_fz[0], fz), max(self._range_fz[1], fz))
         self._count += 1
         if self._count >= self._needed:
+            self.active = False
+            spread_fx = self._range_fx[1] - self._range_fx[0]
+            spread_fz = self._range_fz[1] - self._range_fz[0]
+            if max(spread_fx, spread_fz) > TARE_SPREAD_LIMIT_N:
+                self.rejected = (
+                    f"tare samples span {spread_fx:.3f} N (feed) and {spread_fz:.3f} N (vertical); "
+                    f"more than {TARE_SPREAD_LIMIT_N} N means the sensor was not at rest or is faulty"
+                )
+                return
             self.offset_fx_n = self._sum_fx / self._count
             self.offset_fz_n = self._sum_fz / self._count
-            self.active, self.done = False, True
+            self.done = True
 
 
 class Sensing:

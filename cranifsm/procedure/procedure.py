@@ -438,6 +438,8 @@ class Procedure:
         elapsed = self._t_s - self._state_entered_s
         position, velocity = self._move.sample(elapsed)
         qd = self.motion.track(i.tool_pose, i.jacobian, position, velocity)
+        if self.tare.rejected is not None:
+            raise ProcedureError("sensor_invalid", self.tare.rejected)
         if elapsed >= self._move.duration_s and self.at_approach_pose() and self.arm_at_rest():
             if self._at_rest_since_s is None:
                 self._at_rest_since_s = self._t_s

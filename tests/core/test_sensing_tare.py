@@ -1,0 +1,48 @@
+"""The software tare: the mean of samples at rest, refused when they are not at rest."""
+
+from __future__ import annotations
+
+import pytest
+
+from cranifsm.sensing import TARE_SPREAD_LIMIT_N, ForceTare
+from drivers.types import WrenchSample
+
+
+def sample(fx_n: float, fz_n: float, sequence: int = 0) -> WrenchSample:
+    return WrenchSample(0.0, sequence, fx_n, 0.0, fz_n, 0.0, 0.0, 0.0)
+
+
+def test_a_quiet_tare_takes_the_mean() -> None:
+    tare = ForceTare()
+    tare.begin(4)
+    for k, (fx, fz) in enumerate(((0.1, 2.0), (0.2, 2.1), (0.1, 2.0), (0.2, 1.9))):
+        assert not tare.done
+        tare.add(sample(fx, fz, k))
+    assert tare.done and not tare.active and tare.rejected is None
+    assert tare.offset_fx_n == pytest.approx(0.15) and tare.offset_fz_n == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("axis", ["fx", "fz"])
+def test_a_spike_during_the_tare_refuses_it(axis: str) -> None:
+    tare = ForceTare()
+    tare.begin(3)
+    spike = TARE_SPREAD_LIMIT_N + 0.01
+    tare.add(sample(0.0, 0.0))
+    tare.add(sample(spike, 0.0) if axis == "fx" else sample(0.0, spike))
+    tare.add(sample(0.0, 0.0))
+    assert not tare.done and not tare.active
+    assert tare.rejected is not None and "not at rest" in tare.rejected
+    assert tare.offset_fx_n == 0.0 and tare.offset_fz_n == 0.0  # nothing from the refused samples
+
+
+def test_a_spread_at_the_limit_is_accepted_and_a_new_tare_clears_a_refusal() -> None:
+    tare = ForceTare()
+    tare.begin(2)
+    tare.add(sample(0.0, 0.0))
+    tare.add(sample(10.0, 0.0))
+    assert tare.rejected is not None
+    tare.begin(2)
+    assert tare.rejected is None
+    tare.add(sample(1.0, 0.0))
+    tare.add(sample(1.0 + TARE_SPREAD_LIMIT_N, 0.0))
+    assert tare.done and tare.offset_fx_n == pytest.approx(1.0 + TARE_SPREAD_LIMIT_N / 2)
