@@ -103,7 +103,7 @@ def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[s
         ticks += [timer.tick_ns[i] for i in milling]
         for stage in STAGES:
             stages[stage] += [timer.stage_ns[stage][i] for i in milling]
-        world_ns += [timer.world_ns[i] for i in milling if i < len(timer.world_ns)]
+        world_ns += [timer.world_ns[i] for i in milling]
         progress(f"tick cost: {len(ticks)}/{min_ticks} milling ticks (seed {seed})")
         seed += 1
     stages_us = {stage: percentiles_us(stages[stage], extremes=False) for stage in STAGES}

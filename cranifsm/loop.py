@@ -222,7 +222,7 @@ class ControlLoop:
         spindle_on = self._write(result)  # 5 write
         if timer is not None:
             timer.mark()
-        self._record(inputs, command, result, spindle_on, mode)  # 6 record
+        self._record(inputs, command, result, spindle_on, mode, verdict)  # 6 record
         if self.watchdog is not None:
             self.watchdog.kick()
         if timer is not None:
@@ -334,7 +334,13 @@ class ControlLoop:
         return spindle_on
 
     def _record(
-        self, i: TickInputs, command: Command, result: GateResult, spindle_on: bool, mode: GateMode
+        self,
+        i: TickInputs,
+        command: Command,
+        result: GateResult,
+        spindle_on: bool,
+        mode: GateMode,
+        verdict: Verdict,
     ) -> None:
         world = self.hw.world
         truth = world.truth() if world is not None else None
@@ -372,7 +378,7 @@ class ControlLoop:
                 result,
                 spindle_on,
                 mode,
-                self.monitor.last_verdict,
+                verdict,
                 latched,
                 truth,
             )

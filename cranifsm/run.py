@@ -110,15 +110,7 @@ def prepare(request: RunRequest) -> PreparedRun:
         raise InputError(
             "--scenario", str(request.scenario_path), "scenarios apply to simulated hardware only"
         )
-    if not hardware.simulated and not request.realtime:
-        # The simulated clock ticks as fast as the CPU: real drivers would get commands far faster than
-        # their loop rate, and the watchdog's simulated-time timeout would not match the wall clock.
-        raise InputError(
-            "--hardware",
-            str(request.hardware_path),
-            "a hardware profile without a simulated world runs only with --realtime "
-            "(the fast clock, --no-realtime, is for simulated hardware only)",
-        )
+    check_clock(hardware, request.hardware_path, request.realtime)
     try:
         skull = profile.skull.world_skull().merged(scenario.skull)
         skull = SkullSpec.model_validate(skull.model_dump())
@@ -142,6 +134,20 @@ def prepare(request: RunRequest) -> PreparedRun:
             f"{threshold} N is above limits.feed_force_limit_n ({profile.limits.feed_force_limit_n} N)",
         )
     return PreparedRun(request, profile, hardware, scenario, skull, config, settings)
+
+
+def check_clock(hardware: HardwareProfile, hardware_path: Path, realtime: bool) -> None:
+    """Real devices run on the wall clock only. Raises ``InputError`` for a hardware profile without a
+    simulated world unless ``realtime``."""
+    if not hardware.simulated and not realtime:
+        # The simulated clock ticks as fast as the CPU: real drivers would get commands far faster than
+        # their loop rate, and the watchdog's simulated-time timeout would not match the wall clock.
+        raise InputError(
+            "--hardware",
+            str(hardware_path),
+            "a hardware profile without a simulated world runs only with --realtime "
+            "(the fast clock, --no-realtime, is for simulated hardware only)",
+        )
 
 
 TickHook = Callable[[TickInputs, Procedure, Hardware], None]

@@ -161,8 +161,6 @@ class SafetyMonitor:
         self._repeats = 0
         self._travel_reference_mm: float | None = None
         self._tracking = TrackingObserver(config.arm_time_constant_s, config.arm_tracking_limit_rad)
-        self.last_verdict: Verdict = CLEAR
-        """The verdict of the latest ``check`` (the recording reads it; nothing here acts on it)."""
 
     @property
     def latched(self) -> str | None:
@@ -185,14 +183,11 @@ class SafetyMonitor:
     def check(self, i: MonitorInputs) -> Verdict:
         trips = self._find(i)
         if not trips:
-            verdict = CLEAR if self._latched is None else Verdict((), self._latched)
-        else:
-            trips.sort(key=lambda t: SEVERITY[t.code], reverse=True)
-            if self._latched is None:
-                self._latched = trips[0].code
-            verdict = Verdict(tuple(trips), self._latched)
-        self.last_verdict = verdict
-        return verdict
+            return CLEAR if self._latched is None else Verdict((), self._latched)
+        trips.sort(key=lambda t: SEVERITY[t.code], reverse=True)
+        if self._latched is None:
+            self._latched = trips[0].code
+        return Verdict(tuple(trips), self._latched)
 
     # ------------------------------------------------------------------ checks
     def _find(self, i: MonitorInputs) -> list[Trip]:

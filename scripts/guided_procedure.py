@@ -48,7 +48,6 @@ from cranifsm.operator.guide import KEYS_FAULT, Plan, step_key, step_text
 from cranifsm.operator.guided import GuidedRun, limits_of, prepare_guided
 from cranifsm.operator.hardware import (
     SoftwareButtons,
-    check_pacing,
     close_safely,
     open_run_hardware,
     read_once,
@@ -405,9 +404,7 @@ def _prepare(args: argparse.Namespace) -> PreparedRun:
         hardware_path=args.hardware,
         realtime=args.realtime,
     )
-    prepared = prepare_guided(request)
-    check_pacing(prepared.hardware, args.realtime)
-    return prepared
+    return prepare_guided(request)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

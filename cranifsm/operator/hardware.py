@@ -16,7 +16,7 @@ from typing import Protocol, runtime_checkable
 from cranifsm.errors import InputError
 from cranifsm.operator.checks import Check
 from cranifsm.profiles import HardwareProfile, load_animal_profile, load_hardware_profile
-from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, open_devices
+from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, check_clock, open_devices
 from drivers.errors import DriverConfigError, DriverError
 from drivers.registry import Hardware
 from drivers.world import Scenario, SkullSpec, load_scenario
@@ -68,7 +68,7 @@ def load_devices(request: DeviceRequest) -> tuple[HardwareProfile, SkullSpec, Sc
     if request.seed < 0:
         raise InputError("--seed", str(request.seed), "must be a non-negative integer")
     hw_profile = load_hardware_profile(request.hardware_path)
-    check_pacing(hw_profile, request.realtime)
+    check_clock(hw_profile, request.hardware_path, request.realtime)
     scenario = Scenario()
     if request.scenario_path is not None:
         if not hw_profile.simulated:
@@ -85,15 +85,6 @@ def load_devices(request: DeviceRequest) -> tuple[HardwareProfile, SkullSpec, Sc
     except ValueError as exc:
         raise InputError(str(request.scenario_path), "skull", str(exc).splitlines()[0]) from None
     return hw_profile, skull, scenario
-
-
-def check_pacing(hw_profile: HardwareProfile, realtime: bool) -> None:
-    """Real devices run on the wall clock only: the fast simulated clock would command them as fast as
-    the CPU allows. Raises ``InputError`` for ``--no-realtime`` with a hardware profile without a world."""
-    if not realtime and not hw_profile.simulated:
-        raise InputError(
-            "--no-realtime", "", "the fast simulated clock needs simulated hardware (a profile with a world)"
-        )
 
 
 def read_once(hardware: Hardware) -> list[Check]:
