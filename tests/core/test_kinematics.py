@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import math
-import time
 import tomllib
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -137,7 +135,7 @@ def test_resolved_rate_reproduces_a_reachable_twist(arm: ArmModel) -> None:
     for q in [np.array(arm.home_rad), *random_configurations(arm, 30, seed=2)]:
         jacobian, tool = geometric_jacobian(arm, q)
         command = controller.update(q, twist, tool)  # on the desired pose: no feedback term
-        if command.sigma_min < 2 * SINGULAR_REGION_SIGMA:
+        if np.linalg.svd(jacobian, compute_uv=False)[-1] < 2 * SINGULAR_REGION_SIGMA:
             continue
         tested += 1
         assert command.damping_sq == 0.0
@@ -236,30 +234,27 @@ def test_bad_gain_is_rejected(arm: ArmModel, gain: FloatArray) -> None:
         ResolvedRateController(arm, gain)
 
 
-def test_per_call_cost_is_reported(arm: ArmModel) -> None:
-    """Prints the cost of one Jacobian + damped solve, and of one full controller step (not asserted)."""
-    controller = ResolvedRateController(arm, diagonal_gain_1_s(GAIN_1_S, GAIN_1_S))
-    q = np.array(arm.home_rad)
-    jacobian, tool = geometric_jacobian(arm, q)
-    twist = np.array((1e-4, 0.0, 0.0, 0.0, 0.0, 0.0))
-    calls = 2000
-
-    def cost_us(step: Callable[[], object]) -> float:
-        best = math.inf
-        for _ in range(5):
-            start = time.perf_counter()
-            for _ in range(calls):
-                step()
-            best = min(best, (time.perf_counter() - start) / calls * 1e6)
-        return best
-
-    jac_solve = cost_us(lambda: solve_damped_least_squares(geometric_jacobian(arm, q)[0], twist))
-    update = cost_us(lambda: controller.update(q, twist, tool))
-    reuse = cost_us(lambda: controller.update_from_jacobian(jacobian, tool, twist, tool))
-    print(
-        f"\njacobian + damped solve: {jac_solve:.1f} µs/call; "
-        f"ResolvedRateController.update: {update:.1f} µs/call; update_from_jacobian: {reuse:.1f} µs/call"
-    )
+def test_the_undamped_fast_path_is_taken_exactly_outside_the_singular_region(arm: ArmModel) -> None:
+    """Outside the region (σ_min > ε) the solve skips the SVD and reports no σ_min; its solution is the
+    SVD's pseudo-inverse solution. Inside it, σ_min is J's smallest singular value and λ² > 0."""
+    rng = np.random.default_rng(11)
+    outside = inside = 0
+    for q in random_configurations(arm, 400, seed=4):
+        jacobian, _ = geometric_jacobian(arm, q)
+        sigma_min = np.linalg.svd(jacobian, compute_uv=False)[-1]
+        twist = rng.normal(size=6) * 1e-2
+        solved = solve_damped_least_squares(jacobian, twist)
+        if sigma_min > SINGULAR_REGION_SIGMA:
+            outside += 1
+            assert solved.sigma_min is None
+            assert solved.damping_sq == 0.0
+            pseudo_inverse_solution = np.linalg.pinv(jacobian) @ twist
+            np.testing.assert_allclose(solved.solution, pseudo_inverse_solution, rtol=1e-9, atol=1e-15)
+        else:
+            inside += 1
+            assert solved.sigma_min == pytest.approx(sigma_min, abs=1e-12)
+            assert solved.damping_sq == pytest.approx(damping_sq(sigma_min), abs=1e-15)
+    assert outside >= 100 and inside >= 20
 
 
 def test_update_from_a_precomputed_jacobian_is_the_same(arm: ArmModel) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
@@ -250,20 +249,6 @@ def test_docstring_worked_examples() -> None:
     feed = Pid(output_scale_mm_s=0.1, output_min_mm_s=-0.1, output_max_mm_s=0.1)
     feed_force_n = -6.0
     assert 0.1 + feed.update(0.0, 5.0, -feed_force_n) == pytest.approx(0.084, abs=EXACT)
-
-
-def test_per_call_cost_is_reported() -> None:
-    """Prints the cost of one update (not asserted)."""
-    pid = Pid(output_scale_mm_s=1.0, output_min_mm_s=-2.0, output_max_mm_s=2.0)
-    calls = 20000
-    best = math.inf
-    for _ in range(5):
-        pid.reset()
-        start = time.perf_counter()
-        for k in range(calls):
-            pid.update(k * TICK_S, DESIRED_N, 1.9)
-        best = min(best, (time.perf_counter() - start) / calls * 1e6)
-    print(f"\nPid.update: {best:.2f} µs/call (including the loop's own overhead)")
 
 
 def test_no_windup_while_the_proportional_term_alone_saturates() -> None:
