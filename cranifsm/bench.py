@@ -6,6 +6,8 @@ the hybrid controller and resolved rate, safety gate, write, record) on the simu
 - ``tick_us`` / ``stages_us``: compute time of each tick spent in milling (``perf_counter_ns`` around
   each stage), over at least ``MIN_MILLING_TICKS`` ticks of default procedures. The simulated world's
   step is not part of a tick's compute (it stands for the real world) and is timed apart as ``world``.
+  ``tick_us_runs`` holds each procedure's own p50 and p99: on a shared machine their spread is the
+  noise a comparison with an earlier report has to beat (seen here: 20–40 % between runs seconds apart).
 - ``speedup``: simulated seconds per wall second of a whole default procedure, world included; the
   median of ``SPEEDUP_RUNS`` runs.
 - ``realtime``: the default procedure paced by the wall clock at 200 Hz and 1 kHz for
@@ -95,12 +97,16 @@ def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[s
     ticks: list[int] = []
     stages: dict[str, list[int]] = {stage: [] for stage in STAGES}
     world_ns: list[int] = []
+    runs: list[dict[str, Any]] = []
     seed = 0
     while len(ticks) < min_ticks:
         timer = StageTimer()
         execute(_prepared(seed=seed), stage_timer=timer, record_path=_recording(directory, f"ticks_{seed}"))
         milling = [i for i, state in enumerate(timer.states) if state == "milling"]
-        ticks += [timer.tick_ns[i] for i in milling]
+        run_ticks = [timer.tick_ns[i] for i in milling]
+        run_us = percentiles_us(run_ticks, extremes=False)
+        runs.append({"seed": seed, "milling_ticks": len(run_ticks)} | run_us)
+        ticks += run_ticks
         for stage in STAGES:
             stages[stage] += [timer.stage_ns[stage][i] for i in milling]
         world_ns += [timer.world_ns[i] for i in milling]
@@ -110,6 +116,7 @@ def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[s
     return {
         "milling_ticks": len(ticks),
         "tick_us": percentiles_us(ticks),
+        "tick_us_runs": runs,
         "stages_us": stages_us,
         "world_us": percentiles_us(world_ns, extremes=False) if world_ns else None,
     }
@@ -230,9 +237,11 @@ def run_bench(*, quick: bool = False, progress: Progress | None = None) -> dict[
 def format_report(r: dict[str, Any]) -> str:
     """A short human-readable table of the report."""
     t = r["tick_us"]
+    per_run = ", ".join(f"{run['p50']}/{run['p99']}" for run in r["tick_us_runs"])
     lines = [
         f"tick (milling, {r['milling_ticks']} ticks): p50 {t['p50']} µs, p99 {t['p99']} µs, "
         f"p99.9 {t['p999']} µs, max {t['max']} µs",
+        f"  p50/p99 of each run: {per_run} µs",
     ]
     for stage, s in r["stages_us"].items():
         lines.append(f"  {stage:<8} p50 {s['p50']:>7} µs  p99 {s['p99']:>7} µs")

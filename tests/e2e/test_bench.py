@@ -46,6 +46,10 @@ def test_json_carries_every_figure(quick_report: dict[str, Any]) -> None:
     for stage in STAGES:
         assert set(r["stages_us"][stage]) == {"p50", "p99"}
     assert r["tick_us"]["p50"] <= r["tick_us"]["p99"] <= r["tick_us"]["p999"] <= r["tick_us"]["max"]
+    runs = r["tick_us_runs"]
+    assert [run["seed"] for run in runs] == list(range(len(runs)))
+    assert sum(run["milling_ticks"] for run in runs) == r["milling_ticks"]
+    assert all(run["p50"] <= run["p99"] for run in runs)
     assert r["speedup"] > 0.0
     assert set(r["realtime"]) == {"200", "1000"}
     for rate in ("200", "1000"):
