@@ -130,6 +130,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--json", metavar="PATH", help="write the figures as JSON (- for stdout)")
     bench.add_argument(
+        "--compare",
+        metavar="PATH",
+        type=Path,
+        help="an earlier --json report: print each figure against it (now/before, with the noise band)",
+    )
+    bench.add_argument(
         "--quick", action="store_true", help="a short smoke run (few ticks; not the benchmark's figures)"
     )
     return parser
@@ -436,12 +442,19 @@ def _tune(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from cranifsm import bench
+    from cranifsm import bench, bench_compare
 
     json_path = _check_output(args.json)
+    # Read before the run: a bad baseline is refused in one line, not after a minute of measuring.
+    baseline = None if args.compare is None else bench_compare.load_report(args.compare)
     # The procedures' own event logs would bury the progress lines: warnings and errors only.
     configure(json_lines=args.log_json, level=logging.WARNING)
     report = bench.run_bench(quick=args.quick, progress=bench.DEFAULT_PROGRESS)
+    comparison = None
+    if baseline is not None:
+        band, figures = bench_compare.compare(baseline, report)
+        report["comparison"] = bench_compare.comparison_json(args.compare, band, figures)
+        comparison = bench_compare.format_comparison(args.compare, baseline, report, band, figures)
     if json_path == "-":
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -449,6 +462,8 @@ def _bench(args: argparse.Namespace) -> int:
         if json_path is not None:
             Path(json_path).write_text(json.dumps(report, indent=2) + "\n")
         print(bench.format_report(report))
+        if comparison is not None:
+            print(comparison)
     return EXIT_DONE
 
 

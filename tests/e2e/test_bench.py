@@ -20,12 +20,13 @@ from cranifsm.bench import SAFETY_CASES, percentiles_us
 from cranifsm.stages import STAGES, StageTimer
 
 REPO = Path(__file__).resolve().parents[2]
+BASELINE = REPO / "docs" / "bench" / "bench_2026-12-14.json"
 
 
 @pytest.fixture(scope="module")
 def quick_report() -> dict[str, Any]:
     done = subprocess.run(
-        [sys.executable, "-m", "cranifsm", "bench", "--quick", "--json", "-"],
+        [sys.executable, "-m", "cranifsm", "bench", "--quick", "--json", "-", "--compare", str(BASELINE)],
         capture_output=True,
         text=True,
         cwd=REPO,
@@ -58,6 +59,36 @@ def test_json_carries_every_figure(quick_report: dict[str, Any]) -> None:
         assert 0.0 <= rt["missed_pct"] <= 100.0
     assert {"cpu", "cores", "python"} <= r["machine"].keys()
     assert r["quick"] is True
+
+
+@pytest.mark.timeout(300)
+def test_the_run_is_compared_with_the_baseline_given(quick_report: dict[str, Any]) -> None:
+    c = quick_report["comparison"]
+    assert c["baseline"] == str(BASELINE)
+    baseline = json.loads(BASELINE.read_text())
+    tick = next(f for f in c["figures"] if f["name"] == "tick p50 µs")
+    assert tick["before"] == baseline["tick_us"]["p50"]
+    assert tick["now"] == quick_report["tick_us"]["p50"]
+    assert tick["ratio"] == pytest.approx(tick["now"] / tick["before"], abs=1e-3)
+    safety = next(f for f in c["figures"] if f["name"] == "safety reaction ticks")
+    assert safety["verdict"] == "same"
+
+
+def test_a_bad_baseline_is_refused_before_anything_runs(tmp_path: Path) -> None:
+    bad = tmp_path / "old.json"
+    bad.write_text('{"speedup": 20}')
+    done = subprocess.run(
+        [sys.executable, "-m", "cranifsm", "bench", "--quick", "--compare", str(bad)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and str(bad) in done.stderr and "tick_us" in done.stderr
+    assert "bench:" not in done.stderr  # no measurement started
+    assert done.stdout == ""
 
 
 @pytest.mark.timeout(300)
