@@ -41,8 +41,10 @@ Pure: no I/O, no clock; a step is a few dozen float operations for small L.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import Enum
+from operator import mul
 
 ETA_MAX = 2.0
 """η ∈ (0, 2] (eq. 5)."""
@@ -132,6 +134,11 @@ def _sign(x: float) -> int:
     return (x > 0.0) - (x < 0.0)
 
 
+def _dot(a: Iterable[float], b: Iterable[float]) -> float:
+    """Σ a_i·b_i (``map`` keeps the loop in C: a step runs several of these)."""
+    return sum(map(mul, a, b), 0.0)
+
+
 class Pfdl:
     """PFDL-MFAC, eqs. (5)–(7), with the reset rule (6). See the module docstring for the contract.
 
@@ -193,15 +200,15 @@ class Pfdl:
         delta_y = -float(error_change_n)  # Δy(k) = −ΔF_feed_e(k) at a constant set-point
 
         # (5)
-        norm2 = sum(d * d for d in delta_u)
-        innovation = delta_y - sum(f * d for f, d in zip(phi_prev, delta_u, strict=True))
+        norm2 = _dot(delta_u, delta_u)
+        innovation = delta_y - _dot(phi_prev, delta_u)
         gain = p.eta * innovation / (p.mu_mm2 + norm2)
         estimated = tuple(f + gain * d for f, d in zip(phi_prev, delta_u, strict=True))
 
         # (6)
         initial = p.initial_pseudo_gradient_n_per_mm
         triggers: list[ResetTrigger] = []
-        if math.sqrt(sum(f * f for f in estimated)) <= p.epsilon:
+        if math.hypot(*estimated) <= p.epsilon:
             triggers.append(ResetTrigger.PSEUDO_GRADIENT_SMALL)
         if math.sqrt(norm2) <= p.epsilon:
             triggers.append(ResetTrigger.INPUT_CHANGE_SMALL)
@@ -212,7 +219,7 @@ class Pfdl:
         # (7): Δu(k−i+1) for i = 2..L are the first L−1 elements of ΔU_L(k−1).
         phi_1 = phi[0]
         denominator = p.lambda_n2_per_mm2 + phi_1 * phi_1
-        coupling = sum(p.rho[i] * phi[i] * delta_u[i - 1] for i in range(1, p.linearisation_length))
+        coupling = _dot(map(mul, p.rho[1:], phi[1:]), delta_u[: p.linearisation_length - 1])
         u = u_prev + (p.rho[0] * phi_1 * float(error_n) - phi_1 * coupling) / denominator
 
         self._phi = phi
