@@ -226,7 +226,7 @@ class SafetyMonitor:
     def _sensor(self, i: MonitorInputs, found: list[Trip]) -> None:
         c = self.config
         values = i.sample_values
-        finite = all(math.isfinite(v) for v in values)
+        finite = all(map(math.isfinite, values))
         if not finite or i.sample_overrange:
             what = "overrange" if i.sample_overrange else "non-finite"
             found.append(Trip(FaultCode.SENSOR_INVALID, f"force sample is {what}"))
@@ -277,7 +277,7 @@ class SafetyMonitor:
             found.append(Trip(FaultCode.ARM_FAULT, "arm controller reports a fault"))
         positions, velocities = i.joint_positions_rad, i.joint_velocities_rad_s
         if positions is not None and velocities is not None:
-            if not all(math.isfinite(v) for v in (*positions, *velocities)):
+            if not (all(map(math.isfinite, positions)) and all(map(math.isfinite, velocities))):
                 found.append(Trip(FaultCode.ARM_FAULT, "arm reports a non-finite joint state"))
                 self._tracking.reset()
                 return

@@ -668,6 +668,17 @@ def test_non_finite_joint_state_stops_motion() -> None:
     assert rig.advance(PERIOD_S).stop
 
 
+@pytest.mark.parametrize("field", ["joint_positions_rad", "joint_velocities_rad_s"])
+@pytest.mark.parametrize("bad", [NAN, INF, -INF])
+def test_one_non_finite_joint_value_is_an_arm_fault(field: str, bad: float) -> None:
+    """One bad value among seven, in the positions or in the velocities, is enough."""
+    values = list(HOME_RAD) if field == "joint_positions_rad" else [0.0] * DOF
+    values[3] = bad
+    verdict = check_once(**{field: tuple(values)})
+    expect_latched(verdict, FaultCode.ARM_FAULT)
+    assert any("non-finite joint state" in trip.detail for trip in verdict.trips)
+
+
 def test_one_nan_joint_reading_does_not_disable_tracking_supervision() -> None:
     rig = MonitorRig()
     rig.arm_follows = False  # the arm is stuck
