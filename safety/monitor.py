@@ -88,6 +88,11 @@ class MonitorConfig:
             raise ValueError("spindle_at_speed_fraction must be in (0, 1]")
         if not self.vertical_force_limit_n < 0.0:
             raise ValueError("vertical_force_limit_n must be negative")
+        # An integer ≥ 1: no value switches the frozen-sensor check off.
+        if isinstance(self.frozen_samples, bool) or not isinstance(self.frozen_samples, int):
+            raise ValueError(f"frozen_samples must be an integer, got {self.frozen_samples!r}")
+        if self.frozen_samples < 1:
+            raise ValueError(f"frozen_samples must be at least 1, got {self.frozen_samples}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -260,7 +265,7 @@ class SafetyMonitor:
         if i.sample_new and values:
             self._repeats = self._repeats + 1 if values == self._last_values else 0
             self._last_values = values
-            if c.frozen_samples > 0 and self._repeats >= c.frozen_samples:
+            if self._repeats >= c.frozen_samples:
                 found.append(
                     Trip(
                         FaultCode.SENSOR_STALE,

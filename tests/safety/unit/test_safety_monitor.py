@@ -648,6 +648,72 @@ def test_config_refuses_looser_limits(changes: dict[str, float]) -> None:
         MonitorConfig(**changes)
 
 
+def test_config_refuses_a_looser_descent_limit() -> None:
+    with pytest.raises(ValueError, match="descent limit loosens"):
+        MonitorConfig(vertical_descent_limit_mm=above(limits.VERTICAL_DESCENT_LIMIT_MM))
+    with pytest.raises(ValueError, match="descent limit loosens"):
+        MonitorConfig(vertical_descent_limit_mm=INF)
+    assert MonitorConfig(vertical_descent_limit_mm=0.5).vertical_descent_limit_mm == 0.5
+
+
+FINITE_FIELDS = (
+    "feed_force_limit_n",
+    "vertical_force_limit_n",
+    "vertical_travel_limit_mm",
+    "vertical_descent_limit_mm",
+    "sensor_period_s",
+    "loop_period_s",
+    "spindle_at_speed_fraction",
+    "arm_time_constant_s",
+    "arm_tracking_limit_rad",
+)
+
+
+@pytest.mark.parametrize("field", FINITE_FIELDS)
+def test_config_refuses_nan_in_every_field(field: str) -> None:
+    with pytest.raises(ValueError, match=f"{field} must be finite"):
+        MonitorConfig(**{field: NAN})
+
+
+@pytest.mark.parametrize(
+    "field",
+    [
+        "feed_force_limit_n",
+        "vertical_travel_limit_mm",
+        "sensor_period_s",
+        "loop_period_s",
+        "arm_time_constant_s",
+        "arm_tracking_limit_rad",
+    ],
+)
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_config_refuses_a_zero_or_negative_positive_field(field: str, value: float) -> None:
+    with pytest.raises(ValueError, match=f"{field} must be positive"):
+        MonitorConfig(**{field: value})
+
+
+@pytest.mark.parametrize("fraction", [0.0, -0.5, above(1.0)])
+def test_config_refuses_an_at_speed_fraction_outside_0_1(fraction: float) -> None:
+    with pytest.raises(ValueError, match="spindle_at_speed_fraction"):
+        MonitorConfig(spindle_at_speed_fraction=fraction)
+
+
+def test_config_accepts_an_at_speed_fraction_of_1() -> None:
+    assert MonitorConfig(spindle_at_speed_fraction=1.0).spindle_at_speed_fraction == 1.0
+
+
+def test_config_refuses_a_vertical_limit_of_zero() -> None:
+    with pytest.raises(ValueError, match="must be negative"):
+        MonitorConfig(vertical_force_limit_n=0.0)
+
+
+@pytest.mark.parametrize("count", [0, -1, 2.5, True])
+def test_config_refuses_a_frozen_count_that_is_not_a_positive_integer(count: object) -> None:
+    """No value switches the frozen-sensor check off."""
+    with pytest.raises(ValueError, match="frozen_samples"):
+        MonitorConfig(frozen_samples=count)  # type: ignore[arg-type]
+
+
 def test_config_accepts_the_hard_limits_and_tighter_ones() -> None:
     assert MonitorConfig().feed_force_limit_n == limits.FEED_FORCE_LIMIT_N
     assert MonitorConfig().vertical_force_limit_n == limits.VERTICAL_FORCE_LIMIT_N
