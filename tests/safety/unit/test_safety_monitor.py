@@ -244,6 +244,13 @@ def test_only_new_samples_count_as_repeats() -> None:
     expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
 
 
+def test_a_frozen_count_of_one_trips_on_the_first_repeat() -> None:
+    rig = MonitorRig(MonitorConfig(frozen_samples=1))
+    expect_clear(rig.check())
+    rig.sensor = "frozen"
+    expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
+
+
 def test_frozen_count_is_configurable() -> None:
     rig = MonitorRig(MonitorConfig(frozen_samples=3))
     rig.check()
