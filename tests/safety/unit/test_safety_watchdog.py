@@ -24,9 +24,6 @@ from safety.watchdog import DEFAULT_POLL_FRACTION, Watchdog
 SCHEDULING_MARGIN_S = 0.05
 """Allowed on top of timeout + poll for the OS to wake the watchdog's thread."""
 
-REACTIONS: list[tuple[str, float, float]] = []
-"""(test, measured reaction s, bound s): printed with ``pytest -s`` for the record."""
-
 
 class FakeClock:
     def __init__(self, t_s: float = 100.0) -> None:
@@ -169,6 +166,17 @@ def test_stop_without_start_is_harmless() -> None:
     Watchdog(0.1, []).stop()
 
 
+def test_stop_returns_only_once_the_thread_has_ended() -> None:
+    """After stop() no check can run any more (a late trip would stop a procedure that has ended)."""
+    wd = Watchdog(10.0, [], poll_s=0.001)
+    before = set(threading.enumerate())
+    wd.start()
+    started = [t for t in set(threading.enumerate()) - before if t.name == "cranifsm-watchdog"]
+    assert len(started) == 1
+    wd.stop()
+    assert not started[0].is_alive()
+
+
 # ---------------------------------------------------------------------- a real loop that hangs
 @dataclass
 class HangingLoop:
@@ -212,7 +220,6 @@ def test_real_watchdog_stops_a_hung_loop_within_timeout_plus_poll() -> None:
         for action in (hold, stop):
             assert action.threads == ["cranifsm-watchdog"]
             reaction = action.calls[0] - last_kick
-            REACTIONS.append((f"hung loop / {action.name}", reaction, bound))
             assert timeout_s < reaction <= bound, f"{action.name} after {reaction * 1000:.1f} ms"
         time.sleep(0.05)
         assert len(hold.calls) == 1 and len(stop.calls) == 1
@@ -472,7 +479,6 @@ def test_watchdog_holds_the_simulated_arm_and_stops_the_spindle_while_the_loop_h
         bound = PIPELINE_TIMEOUT_S + run.watchdog.poll_s + SCHEDULING_MARGIN_S
         for action in (run.hold, run.stop):
             reaction = action.calls[0] - run.watchdog.last_kick_s
-            REACTIONS.append((f"pipeline / {action.name}", reaction, bound))
             assert PIPELINE_TIMEOUT_S < reaction <= bound, f"{action.name} after {reaction * 1000:.1f} ms"
         assert run.watchdog.stalled_s > PIPELINE_TIMEOUT_S
     finally:
@@ -500,9 +506,3 @@ def test_no_motion_or_spindle_write_after_the_watchdog_tripped() -> None:
     motion = [what for kind, what in after_trip if kind == "arm" and np.any(what != 0.0)]
     spindle_on = [what for kind, what in after_trip if kind == "cutter" and what[0]]
     assert motion == [] and spindle_on == [], (motion[:1], spindle_on[:1])
-
-
-def test_zz_print_reaction_times() -> None:
-    """Not a check: prints what the threaded tests measured (``pytest -s``)."""
-    for name, reaction, bound in REACTIONS:
-        print(f"watchdog reaction {name}: {reaction * 1000:.1f} ms (bound {bound * 1000:.0f} ms)")
