@@ -492,3 +492,62 @@ def test_a_fault_after_an_acknowledged_one_is_the_latched_fault(proc: Procedure)
     proc.trip("operator_abort", "abort pressed", 32.0)
     assert proc.latched_fault is not None
     assert (proc.latched_fault.code, proc.latched_fault.state) == ("operator_abort", "retraction")
+
+
+# ---------------------------------------------------------------- ticks without an arm reading
+
+
+def without_arm(t_s: float) -> TickInputs:
+    """A tick whose arm read failed: no joints, so no pose, Jacobian or path position."""
+    return replace(
+        inputs(t_s, errors={"arm": "no answer"}), joints=None, tool_pose=None, jacobian=None, path=None
+    )
+
+
+@pytest.mark.parametrize(
+    ("driver", "t_s"),
+    [
+        (to_positioning, 0.005),
+        (to_insertion, 6.005),
+        (to_engagement, 12.005),
+        (to_milling, 12.02 + PROFILE.engagement.settle_s),
+        (to_retraction, 80.005),
+    ],
+)
+def test_a_tick_without_an_arm_reading_holds_and_moves_on_nowhere(
+    proc: Procedure, driver: Any, t_s: float
+) -> None:
+    """The monitor faults a lost arm link; the procedure's own part is never to raise or move on it.
+    ``t_s``: the tick after the one that brought the procedure to its state."""
+    driver(proc)
+    before = proc.state
+    command = proc.step(without_arm(t_s))
+    assert command.joint_velocities_rad_s is None
+    assert proc.state == before
+
+
+def shifted_tool(dx_m: float) -> Any:
+    pose = TOOL.copy()
+    pose[0, 3] += dx_m
+    return pose
+
+
+def test_holding_makes_the_measured_pose_the_reference(proc: Procedure) -> None:
+    """So that motion after a hold starts from where the arm is, not from where it was told to be."""
+    to_milling(proc)
+    proc.trip("estop", "pressed", 30.0)
+    pose = shifted_tool(0.002)
+    proc.step(replace(engaged_inputs(30.005), tool_pose=pose))
+    np.testing.assert_array_equal(proc.motion.reference_pose, pose)
+
+
+def test_retraction_starts_from_the_measured_pose(proc: Procedure) -> None:
+    """Entering retraction straight from milling (no hold between) resets the reference too."""
+    to_milling(proc)
+    for k in range(1, 21):  # milling advances the reference along the feed
+        proc.step(engaged_inputs(20.0 + 0.005 * k))
+    assert not np.array_equal(proc.motion.reference_pose, TOOL)
+    pose = shifted_tool(-0.001)
+    end = replace(engaged_inputs(80.0, path=PathPosition(PROFILE.skull.path_mm, 0.0, 0.6)), tool_pose=pose)
+    assert proc.fire("path_complete", end)
+    np.testing.assert_array_equal(proc.motion.reference_pose, pose)
