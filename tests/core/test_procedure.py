@@ -299,6 +299,24 @@ def test_engagement_without_contact_fails(proc: Procedure) -> None:
     assert info.value.code == "engagement_failed"
 
 
+def test_engagement_that_never_settles_fails_at_its_time_limit(proc: Procedure) -> None:
+    """In contact but never in band for settle_s: the whole engagement's time limit ends it."""
+    to_engagement(proc)
+    e = PROFILE.engagement
+    band_n = e.settle_band_pct / 100.0 * 2.0
+    proc.step(engaged_inputs(12.005))  # spin-up done → raising
+    proc.step(engaged_inputs(12.010))  # in contact → settling
+    t, k = 12.010, 0
+    with pytest.raises(ProcedureError) as info:
+        while t < 12.0 + e.timeout_s + 1.0:
+            t, k = t + 0.005, k + 1
+            # In band and out of it on alternate ticks: settling restarts every other tick.
+            proc.step(engaged_inputs(t, vertical_n=2.0 + (0.0 if k % 2 else 2.0 * band_n)))
+    assert info.value.code == "engagement_failed"
+    assert f"not engaged within {e.timeout_s} s" in info.value.detail
+    assert 12.0 + e.timeout_s < t <= 12.0 + e.timeout_s + 0.01
+
+
 # ---------------------------------------------------------------- milling
 
 
