@@ -105,7 +105,7 @@ class DampedSolution(NamedTuple):
     """x = J^T (J J^T + λ² I)^-1 v, shape (columns of J,)."""
     sigma_min: float | None
     """J's smallest singular value (a manipulability measure; 0 at a singularity) when it is inside the
-    singular region (< ε); None outside it, where the solve proves σ_min ≥ ε without computing it."""
+    singular region (≤ ε); None outside it, where the solve proves σ_min > ε without computing it."""
     damping_sq: float
     """The λ² that was used (0 away from singularities)."""
 
@@ -128,8 +128,13 @@ def solve_damped_least_squares(
     Inside the region (and on the boundary), one thin SVD J = U Σ V^T gives σ_min and
     x = V diag(σ / (σ² + λ²)) U^T v, never forming J J^T. Without damping and with J of full row rank,
     J x = v exactly (to rounding); x is then the minimum-norm solution. ``singular_region`` must be
-    positive (it keeps 1/σ finite); not checked here, the controller checks it once.
+    positive (it keeps 1/σ finite); not checked here, the controller checks it once. A J with a
+    non-finite entry raises ``numpy.linalg.LinAlgError``.
     """
+    if not np.isfinite(jacobian).all():
+        # Refused by name: NaN passes a Cholesky test unnoticed, and the SVD returns NaN for ±inf, so
+        # either would come out as NaN joint velocities instead of an error (the loop faults on it).
+        raise np.linalg.LinAlgError("non-finite Jacobian")
     gram = jacobian @ jacobian.T
     try:
         identity = _IDENTITY_6 if gram.shape[0] == TWIST_SIZE else np.eye(gram.shape[0])
@@ -228,7 +233,7 @@ class ResolvedRateCommand:
     """The factor (0, 1] the joint velocities were scaled down by to respect the limits; 1 when none."""
     sigma_min: float | None
     """The Jacobian's smallest singular value at this configuration inside the singular region; None
-    outside it (σ_min ≥ ε; see :class:`DampedSolution`)."""
+    outside it (σ_min > ε; see :class:`DampedSolution`)."""
     damping_sq: float
     """λ² used by the damped inverse (0 away from singularities)."""
 

@@ -267,3 +267,12 @@ def test_update_from_a_precomputed_jacobian_is_the_same(arm: ArmModel) -> None:
     reused = controller.update_from_jacobian(jacobian, tool, twist, desired)
     np.testing.assert_array_equal(direct.joint_velocities_rad_s, reused.joint_velocities_rad_s)
     np.testing.assert_array_equal(direct.pose_error, reused.pose_error)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_a_non_finite_jacobian_is_refused_not_solved(arm: ArmModel, bad: float) -> None:
+    """An error (the loop faults controller_error), never NaN joint velocities."""
+    jacobian, _ = geometric_jacobian(arm, np.array(arm.home_rad))
+    jacobian[2, 3] = bad
+    with pytest.raises(np.linalg.LinAlgError, match="non-finite Jacobian"):
+        solve_damped_least_squares(jacobian, np.full(6, 1e-3))
