@@ -122,8 +122,9 @@ def solve_damped_least_squares(
     exactly, without σ_min: the eigenvalues of J J^T are the σ², so σ_min > ε if and only if J J^T − ε² I
     has a Cholesky factor. There J J^T's condition number is at most (σ_max / ε)² (1.8·10³ for the
     default arm), so forming it costs no accuracy that matters: over 1551 random configurations of that
-    arm J x = v to 1.5e-13 of |v| (the SVD: 5.5e-14). The test plus one solve cost about two thirds of
-    an SVD (small-matrix LAPACK calls are dominated by numpy's per-call overhead).
+    arm J x = v to 1.5e-13 of |v| (the SVD: 5.5e-14). The finiteness check, the test and one solve cost
+    13–36 % less than an SVD, as measured (small-matrix LAPACK calls are dominated by numpy's per-call
+    overhead).
 
     Inside the region (and on the boundary), one thin SVD J = U Σ V^T gives σ_min and
     x = V diag(σ / (σ² + λ²)) U^T v, never forming J J^T. Without damping and with J of full row rank,
