@@ -136,10 +136,18 @@ class ControlLoop:
         (``gc.freeze``): a full collection then scans only what the run itself allocates, not every
         module, profile and driver object (measured on this machine: a 16 ms gen-2 pause, three 5 ms
         periods, unfrozen). The objects are handed back when the run ends.
+
+        The watchdog, when given, is started here, after that collection, and stopped when the run
+        ends. It supervises ticks, and the collection is not one: on a large heap it takes up to a
+        second (seen here in a long test process), longer than a real-time watchdog's timeout, and a
+        watchdog started before it tripped before the first tick.
         """
         gc.collect()
         gc.freeze()
+        watchdog = self.watchdog
         try:
+            if watchdog is not None:
+                watchdog.start()
             self.clock.start()
             while not self.finished():
                 if self.t_s > self.options.max_duration_s:
@@ -149,6 +157,8 @@ class ControlLoop:
                     )
                 self.tick()
         finally:
+            if watchdog is not None:
+                watchdog.stop()
             gc.unfreeze()
 
     def finished(self) -> bool:

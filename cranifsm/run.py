@@ -328,11 +328,7 @@ def _execute(
             recorder=recorder,
         )
         loop.stage_timer = stage_timer
-        watchdog.start()
-        try:
-            loop.run()
-        finally:
-            watchdog.stop()
+        loop.run()  # starts and stops the watchdog
     finally:
         hardware.arm.hold()
         hardware.cutter.stop()

@@ -289,13 +289,9 @@ class PipelineRun:
     thread: threading.Thread | None = None
 
     def run(self) -> None:
-        """``execute``'s run: watchdog started, loop run, watchdog stopped, devices stopped and closed."""
+        """``execute``'s run: the loop run (it starts and stops its watchdog), devices stopped and closed."""
         try:
-            self.watchdog.start()
-            try:
-                self.loop.run()
-            finally:
-                self.watchdog.stop()
+            self.loop.run()
         except BaseException as exc:
             self.error = exc
         finally:
@@ -506,3 +502,26 @@ def test_no_motion_or_spindle_write_after_the_watchdog_tripped() -> None:
     motion = [what for kind, what in after_trip if kind == "arm" and np.any(what != 0.0)]
     spindle_on = [what for kind, what in after_trip if kind == "cutter" and what[0]]
     assert motion == [] and spindle_on == [], (motion[:1], spindle_on[:1])
+
+
+def test_the_collection_before_the_first_tick_does_not_trip_the_watchdog(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """ControlLoop.run collects garbage before its first tick; on a large heap that takes longer than a
+    real-time timeout. The watchdog supervises ticks, so it starts after the collection."""
+    import gc
+
+    import cranifsm.loop
+    from cranifsm.loop import LoopOptions
+    from cranifsm.run import RunRequest, execute, prepare
+
+    collect = gc.collect
+
+    def slow_collect(*args: Any) -> int:
+        time.sleep(0.3)  # six timeouts of the watchdog below
+        return collect(*args)
+
+    monkeypatch.setattr(cranifsm.loop.gc, "collect", slow_collect)
+    options = LoopOptions(end_at_s=0.5, watchdog_timeout_s=0.05)
+    result = execute(prepare(RunRequest(REPO / "profiles" / "dog.toml", 0.1)), options=options)
+    assert result.summary["faults"] == []
