@@ -110,6 +110,17 @@ class DampedSolution(NamedTuple):
     """The λ² that was used (0 away from singularities)."""
 
 
+def _outside_singular_region(gram: FloatArray, singular_region: float) -> bool:
+    """σ_min > ε for the J of ``gram`` = J J^T: whether J J^T − ε² I has a Cholesky factor (its
+    eigenvalues are σ² − ε²)."""
+    identity = _IDENTITY_6 if gram.shape[0] == TWIST_SIZE else np.eye(gram.shape[0])
+    try:
+        np.linalg.cholesky(gram - (singular_region * singular_region) * identity)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 def solve_damped_least_squares(
     jacobian: FloatArray,
     v: FloatArray,
@@ -137,12 +148,7 @@ def solve_damped_least_squares(
         # either would come out as NaN joint velocities instead of an error (the loop faults on it).
         raise np.linalg.LinAlgError("non-finite Jacobian")
     gram = jacobian @ jacobian.T
-    try:
-        identity = _IDENTITY_6 if gram.shape[0] == TWIST_SIZE else np.eye(gram.shape[0])
-        np.linalg.cholesky(gram - (singular_region * singular_region) * identity)
-    except np.linalg.LinAlgError:
-        pass  # σ_min ≤ ε: damped, through the SVD below
-    else:
+    if _outside_singular_region(gram, singular_region):
         return DampedSolution(jacobian.T @ np.linalg.solve(gram, v), None, 0.0)
     u, sigma, vt = np.linalg.svd(jacobian, full_matrices=False)
     sigma_min = float(sigma[-1])

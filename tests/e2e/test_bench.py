@@ -23,16 +23,21 @@ REPO = Path(__file__).resolve().parents[2]
 BASELINE = REPO / "docs" / "bench" / "bench_2026-12-14.json"
 
 
-@pytest.fixture(scope="module")
-def quick_report() -> dict[str, Any]:
-    done = subprocess.run(
-        [sys.executable, "-m", "cranifsm", "bench", "--quick", "--json", "-", "--compare", str(BASELINE)],
+def bench_cli(*args: str, timeout_s: float) -> subprocess.CompletedProcess[str]:
+    """``cranifsm bench --quick`` with ``args``, from the repository's root."""
+    return subprocess.run(
+        [sys.executable, "-m", "cranifsm", "bench", "--quick", *args],
         capture_output=True,
         text=True,
         cwd=REPO,
-        timeout=300,
+        timeout=timeout_s,
         check=False,
     )
+
+
+@pytest.fixture(scope="module")
+def quick_report() -> dict[str, Any]:
+    done = bench_cli("--json", "-", "--compare", str(BASELINE), timeout_s=300)
     assert done.returncode == 0, done.stderr
     assert "bench: tick cost" in done.stderr  # progress is shown on stderr
     report: dict[str, Any] = json.loads(done.stdout)
@@ -77,14 +82,7 @@ def test_the_run_is_compared_with_the_baseline_given(quick_report: dict[str, Any
 def test_a_bad_baseline_is_refused_before_anything_runs(tmp_path: Path) -> None:
     bad = tmp_path / "old.json"
     bad.write_text('{"speedup": 20}')
-    done = subprocess.run(
-        [sys.executable, "-m", "cranifsm", "bench", "--quick", "--compare", str(bad)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=60,
-        check=False,
-    )
+    done = bench_cli("--compare", str(bad), timeout_s=60)
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and str(bad) in done.stderr and "tick_us" in done.stderr
     assert "bench:" not in done.stderr  # no measurement started
