@@ -37,10 +37,11 @@ from typing import Any
 
 import numpy as np
 
+import cranifsm
 from cranifsm import __version__
 from cranifsm.loop import LoopOptions
 from cranifsm.profiles import Loop
-from cranifsm.run import REPO_ROOT, PreparedRun, RunRequest, execute, prepare
+from cranifsm.run import REPO_ROOT, PreparedRun, RunRequest, RunResult, execute, prepare
 from cranifsm.stages import STAGES, StageTimer
 from drivers.world import FaultSpec, Scenario
 from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
@@ -56,6 +57,8 @@ REALTIME_S = 20.0
 QUICK_MILLING_TICKS = 2_000
 QUICK_REALTIME_S = 2.0
 """``--quick`` (tests, smoke runs): far fewer ticks; its figures are not the benchmark's."""
+QUICK_PROCEDURE_END_S = 20.0
+"""``--procedure --quick``: end the procedure here (loop time; milling starts at about 15.4 s)."""
 
 NS_PER_US = 1000.0
 US_PER_S = 1e6
@@ -92,6 +95,52 @@ def _recording(directory: Path, name: str) -> Path:
     return directory / f"{name}.mcap"
 
 
+def _timed_procedure(
+    seed: int, directory: Path, options: LoopOptions | None = None
+) -> tuple[StageTimer, list[int], RunResult]:
+    """One default procedure with every stage timed; also the indices of its milling ticks."""
+    timer = StageTimer()
+    result = execute(
+        _prepared(seed=seed),
+        options=options,
+        stage_timer=timer,
+        record_path=_recording(directory, f"ticks_{seed}"),
+    )
+    milling = [i for i, state in enumerate(timer.states) if state == "milling"]
+    return timer, milling, result
+
+
+def measure_procedure(seed: int, directory: Path, *, quick: bool = False) -> dict[str, Any]:
+    """One timed default procedure's figures: what ``cranifsm bench --procedure SEED`` prints, and what
+    each run of ``cranifsm bench --ab`` reads (``cranifsm.bench_ab``).
+
+    The keys mirror the full report's (``tick_us`` {p50, p99}, ``stages_us`` {stage: {p50}},
+    ``world_us`` {p50}, ``speedup``), over this procedure's milling ticks. ``speedup`` is the whole
+    procedure's, with the stage timer on (a few per cent slower than ``measure_speedup``'s untimed
+    runs, alike on both sides of a comparison). ``source`` is the directory the ``cranifsm`` package was
+    imported from, so a comparison can check it measured the tree it meant to. ``quick`` ends the
+    procedure at ``QUICK_PROCEDURE_END_S`` of loop time.
+    """
+    options = LoopOptions(end_at_s=QUICK_PROCEDURE_END_S) if quick else None
+    timer, milling, result = _timed_procedure(seed, directory, options)
+    if not milling:
+        final_state = result.summary["final_state"]
+        raise RuntimeError(f"procedure seed {seed} reached no milling (it ended in {final_state})")
+    return {
+        "seed": seed,
+        "source": str(Path(cranifsm.__file__).resolve().parent.parent),
+        "final_state": result.summary["final_state"],
+        "milling_ticks": len(milling),
+        "tick_us": percentiles_us([timer.tick_ns[i] for i in milling], extremes=False),
+        "stages_us": {
+            stage: {"p50": percentiles_us([timer.stage_ns[stage][i] for i in milling], extremes=False)["p50"]}
+            for stage in STAGES
+        },
+        "world_us": {"p50": percentiles_us([timer.world_ns[i] for i in milling], extremes=False)["p50"]},
+        "speedup": round(result.summary["duration_s"] / result.wall_s, 2),
+    }
+
+
 def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[str, Any]:
     """Tick and stage compute times over at least ``min_ticks`` milling ticks (seeds 0, 1, ...)."""
     ticks: list[int] = []
@@ -100,9 +149,7 @@ def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[s
     runs: list[dict[str, Any]] = []
     seed = 0
     while len(ticks) < min_ticks:
-        timer = StageTimer()
-        execute(_prepared(seed=seed), stage_timer=timer, record_path=_recording(directory, f"ticks_{seed}"))
-        milling = [i for i, state in enumerate(timer.states) if state == "milling"]
+        timer, milling, _ = _timed_procedure(seed, directory)
         run_ticks = [timer.tick_ns[i] for i in milling]
         run_us = percentiles_us(run_ticks, extremes=False)
         runs.append({"seed": seed, "milling_ticks": len(run_ticks)} | run_us)

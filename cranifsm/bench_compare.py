@@ -53,7 +53,9 @@ REQUIREMENT = "requirement"
 
 
 @dataclass(frozen=True, slots=True)
-class _Spec:
+class FigureSpec:
+    """One figure of a report: its name, how to read it, which way is better and how it is judged."""
+
     name: str
     value: Callable[[dict[str, Any]], Any]
     lower_is_better: bool
@@ -70,19 +72,20 @@ def _stage_p50(stage: str) -> Callable[[dict[str, Any]], Any]:
     return lambda report: report["stages_us"][stage]["p50"]
 
 
-def _specs() -> list[_Spec]:
+def figure_specs() -> list[FigureSpec]:
+    """Every compared figure, in the order the table prints them."""
     bands = {"p50": "p50", "p99": "p99", "p999": None, "max": None}
     specs = [
-        _Spec(f"tick {key} µs", _tick_percentile(key), True, TIMING, band) for key, band in bands.items()
+        FigureSpec(f"tick {key} µs", _tick_percentile(key), True, TIMING, band) for key, band in bands.items()
     ]
-    specs += [_Spec(f"{stage} p50 µs", _stage_p50(stage), True, TIMING, "p50") for stage in STAGES]
+    specs += [FigureSpec(f"{stage} p50 µs", _stage_p50(stage), True, TIMING, "p50") for stage in STAGES]
     specs += [
-        _Spec("world p50 µs", lambda r: (r.get("world_us") or {}).get("p50"), True, TIMING, "p50"),
-        _Spec("speed-up ×", lambda r: r["speedup"], False, TIMING, "p50"),
-        _Spec("200 Hz missed %", lambda r: r["realtime"]["200"]["missed_pct"], True, AMOUNT),
-        _Spec("1 kHz missed %", lambda r: r["realtime"]["1000"]["missed_pct"], True, AMOUNT),
-        _Spec("safety reaction ticks", lambda r: r["safety_reaction_ticks"], True, REQUIREMENT),
-        _Spec("peak RSS MB", lambda r: r["peak_rss_mb"], True, AMOUNT),
+        FigureSpec("world p50 µs", lambda r: (r.get("world_us") or {}).get("p50"), True, TIMING, "p50"),
+        FigureSpec("speed-up ×", lambda r: r["speedup"], False, TIMING, "p50"),
+        FigureSpec("200 Hz missed %", lambda r: r["realtime"]["200"]["missed_pct"], True, AMOUNT),
+        FigureSpec("1 kHz missed %", lambda r: r["realtime"]["1000"]["missed_pct"], True, AMOUNT),
+        FigureSpec("safety reaction ticks", lambda r: r["safety_reaction_ticks"], True, REQUIREMENT),
+        FigureSpec("peak RSS MB", lambda r: r["peak_rss_mb"], True, AMOUNT),
     ]
     return specs
 
@@ -115,7 +118,7 @@ def noise_band(before: dict[str, Any], now: dict[str, Any], percentile: str = "p
     return max(runs) / min(runs)
 
 
-def _verdict(spec: _Spec, before: float, now: float, ratio: float | None, band: float | None) -> str:
+def _verdict(spec: FigureSpec, before: float, now: float, ratio: float | None, band: float | None) -> str:
     if spec.kind != TIMING:
         if now == before:
             return SAME
@@ -135,7 +138,7 @@ def compare(before: dict[str, Any], now: dict[str, Any]) -> tuple[float | None, 
     """The p50 noise band and every figure of ``now`` against ``before``."""
     bands = {key: noise_band(before, now, key) for key in ("p50", "p99")}
     figures = []
-    for spec in _specs():
+    for spec in figure_specs():
         try:
             old, new = spec.value(before), spec.value(now)
         except (KeyError, TypeError):

@@ -136,6 +136,26 @@ def _parser() -> argparse.ArgumentParser:
         help="an earlier --json report: print each figure against it (now/before, with the noise band)",
     )
     bench.add_argument(
+        "--ab",
+        metavar="DIR",
+        type=Path,
+        help="compare this tree with the cranifsm source tree DIR in interleaved pairs of procedures "
+        "(now/before, with a 90%% interval for each median ratio)",
+    )
+    bench.add_argument(
+        "--pairs",
+        metavar="N",
+        type=int,
+        help="--ab: how many pairs of procedures (default 8, at least 5)",
+    )
+    bench.add_argument(
+        "--procedure",
+        metavar="SEED",
+        type=int,
+        help="time one default procedure with this seed and print its figures as JSON on stdout "
+        "(what each run of --ab is)",
+    )
+    bench.add_argument(
         "--quick", action="store_true", help="a short smoke run (few ticks; not the benchmark's figures)"
     )
     return parser
@@ -444,6 +464,11 @@ def _tune(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from cranifsm import bench, bench_compare
 
+    _check_bench_modes(args)
+    if args.procedure is not None:
+        return _bench_procedure(args)
+    if args.ab is not None:
+        return _bench_ab(args)
     json_path = _check_output(args.json)
     # Read before the run: a bad baseline is refused in one line, not after a minute of measuring.
     baseline = None if args.compare is None else bench_compare.load_report(args.compare)
@@ -464,6 +489,65 @@ def _bench(args: argparse.Namespace) -> int:
         print(bench.format_report(report))
         if comparison is not None:
             print(comparison)
+    return EXIT_DONE
+
+
+def _check_bench_modes(args: argparse.Namespace) -> None:
+    """One line, before anything runs, for options that do not go together."""
+    if args.procedure is not None:
+        for option, value in (("--ab", args.ab), ("--compare", args.compare), ("--json", args.json)):
+            if value is not None:
+                raise InputError("--procedure", str(args.procedure), f"cannot be combined with {option}")
+        if args.procedure < 0:
+            raise InputError("--procedure", str(args.procedure), "a seed must be 0 or more")
+    if args.ab is not None and args.compare is not None:
+        raise InputError("--ab", str(args.ab), "cannot be combined with --compare")
+    if args.pairs is not None and args.ab is None:
+        raise InputError("--pairs", str(args.pairs), "only with --ab")
+
+
+def _bench_procedure(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from cranifsm import bench
+
+    configure(json_lines=args.log_json, level=logging.WARNING)
+    with tempfile.TemporaryDirectory(prefix="cranifsm-bench-") as tmp:
+        run = bench.measure_procedure(args.procedure, Path(tmp), quick=args.quick)
+    sys.stdout.write(json.dumps(run) + "\n")
+    return EXIT_DONE
+
+
+def _bench_ab(args: argparse.Namespace) -> int:
+    from cranifsm import bench, bench_ab
+    from cranifsm.run import REPO_ROOT
+
+    pairs = bench_ab.DEFAULT_PAIRS if args.pairs is None else args.pairs
+    if pairs < bench_ab.MIN_PAIRS:
+        raise InputError(
+            "--pairs",
+            str(pairs),
+            f"must be at least {bench_ab.MIN_PAIRS} (fewer give no {bench_ab.CONFIDENCE:.0%} interval)",
+        )
+    json_path = _check_output(args.json)
+    before = bench_ab.check_tree(args.ab)
+    now = bench_ab.check_tree(REPO_ROOT, "this tree")
+    for tree in (before, now):
+        bench_ab.check_measurable(tree)
+    runs = bench_ab.run_pairs(before, now, pairs, quick=args.quick, progress=bench.DEFAULT_PROGRESS)
+    figures = bench_ab.paired_figures(runs[bench_ab.BEFORE], runs[bench_ab.NOW])
+    report = {
+        "quick": args.quick,
+        "ab": bench_ab.ab_json(before, now, runs, figures),
+        "machine": bench.machine_info(),
+    }
+    if json_path == "-":
+        json.dump(report, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(json.dumps(report, indent=2) + "\n")
+        print(bench_ab.format_ab(before, now, pairs, figures))
     return EXIT_DONE
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import pytest
 
 from cranifsm.bench import SAFETY_CASES, percentiles_us
+from cranifsm.bench_ab import ab_specs
 from cranifsm.stages import STAGES, StageTimer
 
 REPO = Path(__file__).resolve().parents[2]
@@ -114,3 +115,40 @@ def test_stage_timer_splits_a_tick_into_its_stages() -> None:
     timer.finish("milling")
     assert timer.states == ["milling"]
     assert sum(timer.stage_ns[s][0] for s in STAGES) == timer.tick_ns[0]
+
+
+@pytest.mark.timeout(300)
+def test_ab_compares_a_tree_with_itself_in_interleaved_pairs() -> None:
+    done = bench_cli("--ab", str(REPO), "--pairs", "5", "--json", "-", timeout_s=300)
+    assert done.returncode == 0, done.stderr
+    assert "bench: A/B pair 5/5 (seed 4)" in done.stderr
+    ab = json.loads(done.stdout)["ab"]
+    assert ab["before"] == ab["now"] == str(REPO)
+    assert ab["pairs"] == 5
+    for side in ("before", "now"):
+        runs = ab["runs"][side]
+        assert [run["seed"] for run in runs] == [0, 1, 2, 3, 4]
+        assert all(run["source"] == str(REPO) and run["milling_ticks"] > 0 for run in runs)
+    assert {f["name"] for f in ab["figures"]} == {spec.name for spec in ab_specs()}
+    for f in ab["figures"]:
+        assert f["low"] <= f["ratio"] <= f["high"]  # 5 pairs: the interval is [smallest, largest]
+        assert f["coverage"] == pytest.approx(0.9375)
+        assert f["verdict"] in ("~", "better", "worse")
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (("--procedure", "0", "--json", "-"), "--procedure: 0: cannot be combined with --json"),
+        (("--procedure", "-1"), "--procedure: -1: a seed must be 0 or more"),
+        (("--ab", str(REPO), "--compare", str(BASELINE)), "cannot be combined with --compare"),
+        (("--pairs", "6"), "--pairs: 6: only with --ab"),
+        (("--ab", str(REPO), "--pairs", "4"), "--pairs: 4: must be at least 5"),
+        (("--ab", "/nonexistent/tree"), "--ab: /nonexistent/tree: not a directory"),
+    ],
+)
+def test_bad_ab_and_procedure_options_are_refused_in_one_line(args: tuple[str, ...], says: str) -> None:
+    done = bench_cli(*args, timeout_s=60)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and says in done.stderr, done.stderr
+    assert done.stdout == ""
