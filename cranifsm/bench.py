@@ -57,8 +57,9 @@ REALTIME_S = 20.0
 QUICK_MILLING_TICKS = 2_000
 QUICK_REALTIME_S = 2.0
 """``--quick`` (tests, smoke runs): far fewer ticks; its figures are not the benchmark's."""
-QUICK_PROCEDURE_END_S = 20.0
-"""``--procedure --quick``: end the procedure here (loop time; milling starts at about 15.4 s)."""
+SHORT_PROCEDURE_END_S = 20.0
+"""``--procedure`` (the unit of ``--ab``) ends the default procedure here, in loop time: the approach
+and 4.6 s of milling (milling starts at about 15.4 s)."""
 
 NS_PER_US = 1000.0
 US_PER_S = 1e6
@@ -110,18 +111,19 @@ def _timed_procedure(
     return timer, milling, result
 
 
-def measure_procedure(seed: int, directory: Path, *, quick: bool = False) -> dict[str, Any]:
-    """One timed default procedure's figures: what ``cranifsm bench --procedure SEED`` prints, and what
-    each run of ``cranifsm bench --ab`` reads (``cranifsm.bench_ab``).
+def measure_procedure(seed: int, directory: Path) -> dict[str, Any]:
+    """One timed short default procedure's figures: what ``cranifsm bench --procedure SEED`` prints,
+    and what each run of ``cranifsm bench --ab`` reads (``cranifsm.bench_ab``).
 
-    The keys mirror the full report's (``tick_us`` {p50, p99}, ``stages_us`` {stage: {p50}},
-    ``world_us`` {p50}, ``speedup``), over this procedure's milling ticks. ``speedup`` is the whole
-    procedure's, with the stage timer on (a few per cent slower than ``measure_speedup``'s untimed
-    runs, alike on both sides of a comparison). ``source`` is the directory the ``cranifsm`` package was
-    imported from, so a comparison can check it measured the tree it meant to. ``quick`` ends the
-    procedure at ``QUICK_PROCEDURE_END_S`` of loop time.
+    The procedure ends at ``SHORT_PROCEDURE_END_S``: short, so that the two runs of a pair are measured
+    seconds apart (the machine's speed drifts over tens of seconds here). The keys mirror the full
+    report's (``tick_us`` {p50, p99}, ``stages_us`` {stage: {p50}}, ``world_us`` {p50}, ``speedup``), over
+    its milling ticks; ``speedup`` is that of the whole short run, with the stage timer on (alike on both
+    sides of a comparison; not the report's ``speedup``, which is a whole procedure's, untimed).
+    ``source`` is the directory the ``cranifsm`` package was imported from, so that a comparison can
+    check it measured the tree it meant to.
     """
-    options = LoopOptions(end_at_s=QUICK_PROCEDURE_END_S) if quick else None
+    options = LoopOptions(end_at_s=SHORT_PROCEDURE_END_S)
     timer, milling, result = _timed_procedure(seed, directory, options)
     if not milling:
         final_state = result.summary["final_state"]

@@ -2,8 +2,8 @@
 
 A report compared with one measured minutes earlier (``--compare``) carries the machine's drift between
 those minutes: on this shared VM the same code's milling tick p50 went from 202 to 357 µs within ten
-minutes. An A/B comparison takes the drift out. Each pair runs one timed default procedure on each side
-(``cranifsm bench --procedure SEED``, one subprocess per side), seconds apart and with the same seed, and
+minutes. An A/B comparison takes the drift out. Each pair runs one timed short default procedure on each
+side (``cranifsm bench --procedure SEED``, one subprocess per side), seconds apart and with the same seed, and
 takes each figure's ratio now/before; which side runs first alternates from pair to pair, so neither
 always runs on a warmer machine. A figure's verdict comes from its pairs' ratios: their median and a
 distribution-free interval for that median (the sign test's, from order statistics, at ``CONFIDENCE``).
@@ -42,12 +42,15 @@ from cranifsm.errors import CranifsmError, InputError
 
 CONFIDENCE: Final = 0.9
 """The least coverage of each figure's interval for its median ratio."""
-DEFAULT_PAIRS: Final = 8
+DEFAULT_PAIRS: Final = 24
+"""About 100 s here; on identical code the intervals were ±5–10 %."""
+QUICK_PAIRS: Final = 5
+"""``--quick``: a smoke test of the comparison, too few pairs to judge much."""
 MIN_PAIRS: Final = 5
 """The fewest pairs whose widest interval (smallest to largest ratio) still covers ``CONFIDENCE``:
 1 − 2 / 2⁵ = 0.94 (four pairs give 0.875)."""
-CHILD_TIMEOUT_S: Final = 600.0
-"""One side's procedure; a whole default procedure takes 5–10 s here."""
+CHILD_TIMEOUT_S: Final = 300.0
+"""One side's run; a short procedure takes 3–5 s here, start-up included."""
 PACKAGES: Final = ("cranifsm", "drivers", "safety")
 """What a directory must hold to be a source tree."""
 
@@ -190,10 +193,9 @@ def check_measurable(tree: Path, option: str = "--ab") -> None:
         )
 
 
-def run_procedure(tree: Path, seed: int, quick: bool) -> dict[str, Any]:
-    """One timed default procedure in ``tree`` (its ``cranifsm bench --procedure SEED``)."""
-    args = ["bench", "--procedure", str(seed), *(["--quick"] if quick else [])]
-    done = _cranifsm(tree, *args, timeout_s=CHILD_TIMEOUT_S)
+def run_procedure(tree: Path, seed: int) -> dict[str, Any]:
+    """One timed short default procedure in ``tree`` (its ``cranifsm bench --procedure SEED``)."""
+    done = _cranifsm(tree, "bench", "--procedure", str(seed), timeout_s=CHILD_TIMEOUT_S)
     if done.returncode != 0:
         raise AbRunError(
             f"{tree}: procedure seed {seed} failed (exit {done.returncode}): {_last_line(done.stderr)}"
@@ -206,7 +208,7 @@ def run_procedure(tree: Path, seed: int, quick: bool) -> dict[str, Any]:
     return run
 
 
-Runner = Callable[[Path, int, bool], dict[str, Any]]
+Runner = Callable[[Path, int], dict[str, Any]]
 Progress = Callable[[str], None]
 
 
@@ -215,7 +217,6 @@ def run_pairs(
     now_tree: Path,
     pairs: int,
     *,
-    quick: bool = False,
     progress: Progress | None = None,
     runner: Runner = run_procedure,
 ) -> dict[str, list[dict[str, Any]]]:
@@ -225,7 +226,7 @@ def run_pairs(
     runs: dict[str, list[dict[str, Any]]] = {BEFORE: [], NOW: []}
     for i in range(pairs):
         for side in (BEFORE, NOW) if i % 2 == 0 else (NOW, BEFORE):
-            runs[side].append(runner(trees[side], i, quick))
+            runs[side].append(runner(trees[side], i))
         old, new = runs[BEFORE][-1]["tick_us"]["p50"], runs[NOW][-1]["tick_us"]["p50"]
         say(f"A/B pair {i + 1}/{pairs} (seed {i}): tick p50 before {old} µs, now {new} µs")
     return runs

@@ -146,14 +146,14 @@ def _parser() -> argparse.ArgumentParser:
         "--pairs",
         metavar="N",
         type=int,
-        help="--ab: how many pairs of procedures (default 8, at least 5)",
+        help="--ab: how many pairs of procedures (default 24, 5 with --quick; at least 5)",
     )
     bench.add_argument(
         "--procedure",
         metavar="SEED",
         type=int,
-        help="time one default procedure with this seed and print its figures as JSON on stdout "
-        "(what each run of --ab is)",
+        help="time one short default procedure (20 s of loop time) with this seed and print its "
+        "figures as JSON on stdout (what each run of --ab is)",
     )
     bench.add_argument(
         "--quick", action="store_true", help="a short smoke run (few ticks; not the benchmark's figures)"
@@ -495,11 +495,12 @@ def _bench(args: argparse.Namespace) -> int:
 def _check_bench_modes(args: argparse.Namespace) -> None:
     """One line, before anything runs, for options that do not go together."""
     if args.procedure is not None:
-        for option, value in (("--ab", args.ab), ("--compare", args.compare), ("--json", args.json)):
-            if value is not None:
-                raise InputError("--procedure", str(args.procedure), f"cannot be combined with {option}")
         if args.procedure < 0:
             raise InputError("--procedure", str(args.procedure), "a seed must be 0 or more")
+        others = (("--ab", args.ab), ("--compare", args.compare), ("--json", args.json))
+        for option, value in (*others, ("--quick", args.quick or None)):
+            if value is not None:
+                raise InputError("--procedure", str(args.procedure), f"cannot be combined with {option}")
     if args.ab is not None and args.compare is not None:
         raise InputError("--ab", str(args.ab), "cannot be combined with --compare")
     if args.pairs is not None and args.ab is None:
@@ -513,7 +514,7 @@ def _bench_procedure(args: argparse.Namespace) -> int:
 
     configure(json_lines=args.log_json, level=logging.WARNING)
     with tempfile.TemporaryDirectory(prefix="cranifsm-bench-") as tmp:
-        run = bench.measure_procedure(args.procedure, Path(tmp), quick=args.quick)
+        run = bench.measure_procedure(args.procedure, Path(tmp))
     sys.stdout.write(json.dumps(run) + "\n")
     return EXIT_DONE
 
@@ -522,7 +523,9 @@ def _bench_ab(args: argparse.Namespace) -> int:
     from cranifsm import bench, bench_ab
     from cranifsm.run import REPO_ROOT
 
-    pairs = bench_ab.DEFAULT_PAIRS if args.pairs is None else args.pairs
+    pairs = args.pairs
+    if pairs is None:
+        pairs = bench_ab.QUICK_PAIRS if args.quick else bench_ab.DEFAULT_PAIRS
     if pairs < bench_ab.MIN_PAIRS:
         raise InputError(
             "--pairs",
@@ -534,7 +537,7 @@ def _bench_ab(args: argparse.Namespace) -> int:
     now = bench_ab.check_tree(REPO_ROOT, "this tree")
     for tree in (before, now):
         bench_ab.check_measurable(tree)
-    runs = bench_ab.run_pairs(before, now, pairs, quick=args.quick, progress=bench.DEFAULT_PROGRESS)
+    runs = bench_ab.run_pairs(before, now, pairs, progress=bench.DEFAULT_PROGRESS)
     figures = bench_ab.paired_figures(runs[bench_ab.BEFORE], runs[bench_ab.NOW])
     report = {
         "quick": args.quick,

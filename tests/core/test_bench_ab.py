@@ -125,13 +125,12 @@ def test_pairs_share_their_seed_and_alternate_which_side_runs_first() -> None:
     calls: list[tuple[str, int]] = []
     before_tree, now_tree = Path("/before"), Path("/now")
 
-    def runner(tree: Path, seed: int, quick: bool) -> dict[str, Any]:
-        assert quick is True
+    def runner(tree: Path, seed: int) -> dict[str, Any]:
         calls.append((tree.name, seed))
         return run(100.0, seed=seed)
 
     lines: list[str] = []
-    runs = run_pairs(before_tree, now_tree, 4, quick=True, progress=lines.append, runner=runner)
+    runs = run_pairs(before_tree, now_tree, 4, progress=lines.append, runner=runner)
     assert calls == [
         ("before", 0), ("now", 0),
         ("now", 1), ("before", 1),
@@ -183,4 +182,4 @@ def test_a_run_that_imported_another_trees_code_is_refused(tmp_path: Path) -> No
     for name in ("cranifsm", "drivers", "safety", "profiles"):
         os.symlink(REPO / name, linked / name)
     with pytest.raises(AbRunError, match=f"imported cranifsm from {REPO}, not from this tree"):
-        run_procedure(linked, 0, quick=True)
+        run_procedure(linked, 0)

@@ -119,7 +119,7 @@ def test_stage_timer_splits_a_tick_into_its_stages() -> None:
 
 @pytest.mark.timeout(300)
 def test_ab_compares_a_tree_with_itself_in_interleaved_pairs() -> None:
-    done = bench_cli("--ab", str(REPO), "--pairs", "5", "--json", "-", timeout_s=300)
+    done = bench_cli("--ab", str(REPO), "--json", "-", timeout_s=300)  # --quick: 5 pairs
     assert done.returncode == 0, done.stderr
     assert "bench: A/B pair 5/5 (seed 4)" in done.stderr
     ab = json.loads(done.stdout)["ab"]
@@ -140,6 +140,7 @@ def test_ab_compares_a_tree_with_itself_in_interleaved_pairs() -> None:
     ("args", "says"),
     [
         (("--procedure", "0", "--json", "-"), "--procedure: 0: cannot be combined with --json"),
+        (("--procedure", "0"), "--procedure: 0: cannot be combined with --quick"),  # the helper's
         (("--procedure", "-1"), "--procedure: -1: a seed must be 0 or more"),
         (("--ab", str(REPO), "--compare", str(BASELINE)), "cannot be combined with --compare"),
         (("--pairs", "6"), "--pairs: 6: only with --ab"),
