@@ -200,11 +200,15 @@ def run_procedure(tree: Path, seed: int) -> dict[str, Any]:
         raise AbRunError(
             f"{tree}: procedure seed {seed} failed (exit {done.returncode}): {_last_line(done.stderr)}"
         )
-    run: dict[str, Any] = json.loads(done.stdout)
-    if Path(run["source"]) != tree:
+    try:
+        run: dict[str, Any] = json.loads(done.stdout)
+        source = run["source"]
+    except (json.JSONDecodeError, TypeError, KeyError):
         raise AbRunError(
-            f"{tree}: procedure seed {seed} imported cranifsm from {run['source']}, not from this tree"
-        )
+            f"{tree}: procedure seed {seed} printed no figures: {_last_line(done.stdout)!r}"
+        ) from None
+    if Path(source) != tree:
+        raise AbRunError(f"{tree}: procedure seed {seed} imported cranifsm from {source}, not from this tree")
     return run
 
 

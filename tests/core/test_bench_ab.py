@@ -183,3 +183,12 @@ def test_a_run_that_imported_another_trees_code_is_refused(tmp_path: Path) -> No
         os.symlink(REPO / name, linked / name)
     with pytest.raises(AbRunError, match=f"imported cranifsm from {REPO}, not from this tree"):
         run_procedure(linked, 0)
+
+
+def test_a_child_that_fails_or_prints_no_figures_is_an_error_naming_the_tree(tmp_path: Path) -> None:
+    failing = fake_tree(tmp_path / "failing", 'raise SystemExit("procedure went to fault")\n')
+    with pytest.raises(AbRunError, match=r"failing: procedure seed 3 failed \(exit 1\): procedure went"):
+        run_procedure(failing, 3)
+    silent = fake_tree(tmp_path / "silent", 'print("hello")\n')
+    with pytest.raises(AbRunError, match="silent: procedure seed 0 printed no figures: 'hello'"):
+        run_procedure(silent, 0)
