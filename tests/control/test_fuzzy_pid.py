@@ -19,6 +19,7 @@ from cranifsm.control.fuzzy_pid import (
     FuzzyPidParameters,
     GainIncrements,
     UniverseScaling,
+    _parse_table,
     dynamic_gains,
     infer,
     membership,
@@ -210,3 +211,38 @@ def test_non_finite_total_error_is_rejected() -> None:
     pid = fuzzy_pid()
     with pytest.raises(ValueError):
         pid.update(0.0, 2.0, 2.0, math.nan)
+
+
+@pytest.mark.parametrize(
+    ("table", "says"),
+    [
+        ([row[:4] for row in TABLE_I], "a Table I row needs five cells"),
+        (TABLE_I[:4], "Table I needs five rows"),
+        ([("PB/NB/NS", "PB/XX/NS", *TABLE_I[0][2:]), *TABLE_I[1:]], "unknown fuzzy label 'XX'"),
+    ],
+)
+def test_a_mistyped_table_i_is_refused_when_parsed(table: list[tuple[str, ...]], says: str) -> None:
+    # Table I is a constant parsed at import: an edit that breaks its shape or labels must not load.
+    with pytest.raises(ValueError, match=says):
+        _parse_table(table)
+
+
+@pytest.mark.parametrize("name", ["delta_kp_per_unit", "delta_ki_per_s_per_unit", "delta_kd_s_per_unit"])
+@pytest.mark.parametrize("value", [-0.1, math.nan, math.inf])
+def test_gain_increments_per_unit_must_be_finite_and_non_negative(name: str, value: float) -> None:
+    fields = {"delta_kp_per_unit": 0.1, "delta_ki_per_s_per_unit": 0.2, "delta_kd_s_per_unit": 0.05}
+    fields[name] = value
+    with pytest.raises(ValueError, match=name):
+        FuzzyPidParameters(
+            initial_gains=PidGains(kp=1.0, ki_per_s=0.5, kd_s=0.0),
+            error_range_n=(-2.0, 2.0),
+            error_change_range_n=(-0.5, 0.5),
+            **fields,
+        )
+    fields[name] = 0.0  # zero switches that gain's scheduling off: allowed
+    FuzzyPidParameters(
+        initial_gains=PidGains(kp=1.0, ki_per_s=0.5, kd_s=0.0),
+        error_range_n=(-2.0, 2.0),
+        error_change_range_n=(-0.5, 0.5),
+        **fields,
+    )

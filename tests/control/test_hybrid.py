@@ -41,6 +41,10 @@ def test_settings_defaults_validate_and_are_frozen() -> None:
         {"mfac_eta": 2.5},
         {"mfac_rho": [1.0, 1.2]},
         {"total_error_range_n": [1.0, -1.0]},
+        {"total_error_range_n": [1.0, 1.0]},  # an empty range
+        {"total_error_change_range_n": [0.5, 0.5]},
+        {"mfac_initial_pseudo_gradient_n_per_mm": [-300.0]},  # L = 2 needs two
+        {"mfac_initial_pseudo_gradient_n_per_mm": [0.0, 0.0]},  # phi_1(1) = 0 is not negative
         {"admittance_kf_mm_s_per_n": float("nan")},
         {"no_such_key": 1.0},
     ],
@@ -48,6 +52,12 @@ def test_settings_defaults_validate_and_are_frozen() -> None:
 def test_invalid_settings_are_rejected(section: dict[str, object]) -> None:
     with pytest.raises(ValidationError):
         HybridSettings.model_validate(section)
+
+
+@pytest.mark.parametrize("period_s", [0.0, -0.005, float("nan")])
+def test_the_loop_period_must_be_positive(period_s: float) -> None:
+    with pytest.raises(ValueError, match="period_s must be positive"):
+        HybridController(HybridSettings(), DOG_01, period_s)
 
 
 def test_threshold_may_be_tightened() -> None:
@@ -141,6 +151,38 @@ def test_outputs_are_clamped_to_the_safety_limits() -> None:
     out = c.mill(0.005, -29.0, 40.0)
     assert out.feed_velocity_mm_s == 0.0
     assert out.vertical_velocity_mm_s == -VERTICAL_VELOCITY_LIMIT_MM_S
+
+
+def test_switching_between_engagement_and_milling_restarts_the_total_error_change() -> None:
+    # F_total_e is the vertical error while engaging and feed + vertical error while milling: at each
+    # switch its make-up changes, so the first tick after it schedules the gains with ΔF_total_e = 0,
+    # as a controller's first tick does. The default settings schedule the gains (FIXED does not).
+    def switched(previous_phase: str) -> HybridController:
+        c = HybridController(HybridSettings(), DOG_01, TICK_S)
+        for k in range(5):
+            if previous_phase == "engage":
+                c.engage(k * TICK_S, 1.0)  # F_total_e = +1 N
+            else:
+                c.mill(k * TICK_S, -8.0, 2.0)  # F_total_e = −5 + 8 + 0 = +3 N
+        return c
+
+    engaged = switched("engage")
+    engaged.mill(1.0, -8.0, 0.5)  # F_total_e = 3 + 1.5 = 4.5 N: 3.5 N more than the last engage tick
+    first_mill = HybridController(HybridSettings(), DOG_01, TICK_S)
+    first_mill.mill(1.0, -8.0, 0.5)
+    assert engaged.vertical_gains == first_mill.vertical_gains
+
+    milled = switched("mill")
+    milled.engage(1.0, 0.5)  # F_total_e = 1.5 N: 1.5 N less than the last milling tick
+    first_engage = HybridController(HybridSettings(), DOG_01, TICK_S)
+    first_engage.engage(1.0, 0.5)
+    assert milled.vertical_gains == first_engage.vertical_gains
+
+    # The schedule does depend on ΔF_total_e at these errors: without the restart the gains would differ.
+    continued = HybridController(HybridSettings(), DOG_01, TICK_S)
+    continued.mill(0.0, -8.0, 1.0)  # F_total_e = 4 N
+    continued.mill(TICK_S, -8.0, 0.5)  # 4.5 N, ΔF_total_e = +0.5 N
+    assert continued.vertical_gains != first_mill.vertical_gains
 
 
 def test_reset_forgets_everything() -> None:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from cranifsm.control.mfac import Pfdl, PfdlParameters, ResetTrigger
+from cranifsm.control.mfac import Pfdl, PfdlParameters, ResetTrigger, _sign
 
 EXACT = 1e-12
 
@@ -192,3 +192,86 @@ def test_non_finite_input_leaves_the_state() -> None:
         mfac.step(math.nan, 0.0, -1.0)
     step = mfac.step(3.5, -2.0, -1.0)
     assert step.u_mm == pytest.approx(8.25, abs=EXACT)
+
+
+@pytest.mark.parametrize("big_l", [0, -1, True, 2.0])
+def test_the_linearisation_length_must_be_an_integer_of_at_least_one(big_l: object) -> None:
+    # True is an int to Python, and 2.0 equals 2: neither is a length.
+    with pytest.raises(ValueError, match="linearisation_length L must be an integer"):
+        PfdlParameters(
+            linearisation_length=big_l,  # type: ignore[arg-type]
+            lambda_n2_per_mm2=1.75,
+            mu_mm2=1.0,
+            eta=1.0,
+            rho=(0.5, 0.5),
+            epsilon=1e-3,
+            initial_pseudo_gradient_n_per_mm=(-1.0, 0.5),
+        )
+
+
+@pytest.mark.parametrize(
+    ("phi0", "says"),
+    [
+        ((-1.0,), "needs L = 2 values, got 1"),
+        ((-1.0, math.nan), "must be finite"),
+        ((-math.inf, 0.5), "must be finite"),
+    ],
+)
+def test_the_initial_pseudo_gradient_needs_l_finite_values(phi0: tuple[float, ...], says: str) -> None:
+    with pytest.raises(ValueError, match=says):
+        PfdlParameters(
+            linearisation_length=2,
+            lambda_n2_per_mm2=1.75,
+            mu_mm2=1.0,
+            eta=1.0,
+            rho=(0.5, 0.5),
+            epsilon=1e-3,
+            initial_pseudo_gradient_n_per_mm=phi0,
+        )
+
+
+def test_a_non_finite_initial_output_is_refused() -> None:
+    with pytest.raises(ValueError, match="initial_u_mm must be finite"):
+        Pfdl(params(), initial_u_mm=math.nan)
+    mfac = Pfdl(params(), initial_u_mm=10.0)
+    with pytest.raises(ValueError, match="initial_u_mm must be finite"):
+        mfac.reset(math.inf)
+    assert mfac.u_mm == 10.0
+
+
+def test_reset_with_a_new_initial_output_keeps_it_for_later_resets() -> None:
+    mfac = Pfdl(params(), initial_u_mm=10.0)
+    mfac.step(5.5, 0.0, 0.0)
+    mfac.reset(4.0)
+    assert mfac.u_mm == 4.0
+    mfac.step(5.5, 0.0, 0.0)
+    mfac.reset()  # the new initial output, not the constructor's
+    assert mfac.u_mm == 4.0
+
+
+def test_the_sign_of_zero_is_zero() -> None:
+    # The reset rule (6) compares signs: an estimate of exactly 0 has lost the initial sign.
+    assert (_sign(-2.0), _sign(0.0), _sign(-0.0), _sign(3.0)) == (-1, 0, 0, 1)
+
+
+def test_l_of_one_is_a_valid_linearisation_length_and_a_zero_rho_is_not() -> None:
+    one = params(rho=(0.5,), phi0=(-1.0,))
+    assert one.linearisation_length == 1
+    assert Pfdl(one).step(1.0, 0.0, 0.0).delta_u_history_mm == (0.0,)
+    with pytest.raises(ValueError, match="rho_1 must be in"):
+        params(rho=(0.0, 0.5))
+
+
+def test_the_reset_rule_fires_at_exactly_epsilon() -> None:
+    # (6) resets when ‖φ̂(k)‖ ≤ ε or ‖ΔU_L(k−1)‖ ≤ ε. ε = 0.5 and the values below are exact in binary;
+    # Δy = φ̂(k−1)·ΔU_L makes the innovation 0, so (5) leaves φ̂ where it was.
+    # ‖ΔU_L‖ = ‖(0.5, 0)‖ = ε exactly, ‖φ̂‖ = ‖(−1, 0.5)‖ > ε:
+    mfac = Pfdl(params(epsilon=0.5, phi0=(-1.0, 0.5)))
+    step = mfac.step(1.0, 0.5, 0.5)  # ΔF_e = 0.5 → Δy = −0.5 = (−1)·0.5
+    assert step.estimated_pseudo_gradient_n_per_mm == (-1.0, 0.5)
+    assert step.reset_triggers == (ResetTrigger.INPUT_CHANGE_SMALL,)
+    # ‖φ̂‖ = ‖(−0.5, 0)‖ = ε exactly, ‖ΔU_L‖ = ‖(1, 0)‖ > ε:
+    mfac = Pfdl(params(epsilon=0.5, phi0=(-0.5, 0.0)))
+    step = mfac.step(1.0, 0.5, 1.0)  # Δy = −0.5 = (−0.5)·1
+    assert step.estimated_pseudo_gradient_n_per_mm == (-0.5, 0.0)
+    assert step.reset_triggers == (ResetTrigger.PSEUDO_GRADIENT_SMALL,)

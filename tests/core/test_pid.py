@@ -149,6 +149,35 @@ def test_anti_windup_stops_integrating_while_saturated() -> None:
     assert not pid.saturated
 
 
+def test_anti_windup_stops_integrating_at_the_lower_limit_too() -> None:
+    pid = Pid(
+        output_scale_mm_s=1.0,
+        output_min_mm_s=-1.0,
+        output_max_mm_s=1.0,
+        gains=PidGains(kp=0.8, ki_per_s=0.3, kd_s=0.0),
+        integral_limit=100.0,
+    )
+    # The mirror image of the test above: ê = −0.5 (measured 3.0 N), P = −0.4, the integral falls by
+    # 0.00075 per tick and reaches −0.6 (output −1.0 mm/s) after 800 ticks.
+    k = 0
+    pid.update(0.0, DESIRED_N, 3.0)
+    while not pid.saturated:
+        k += 1
+        pid.update(k * TICK_S, DESIRED_N, 3.0)
+        assert k <= 800
+    assert k == 800
+    frozen = pid.integral
+    assert frozen == pytest.approx(-0.6, abs=EXACT)
+    for _ in range(2000):
+        k += 1
+        assert pid.update(k * TICK_S, DESIRED_N, 3.0) == pytest.approx(-1.0, abs=EXACT)
+    assert pid.integral == frozen
+    k += 1
+    output = pid.update(k * TICK_S, DESIRED_N, 1.8)  # ê = +0.1: off the limit at once
+    assert output == pytest.approx(0.8 * 0.1 + frozen + 0.3 * 0.1 * TICK_S, abs=EXACT)
+    assert not pid.saturated
+
+
 def test_integral_is_clamped_to_its_limit() -> None:
     pid = Pid(
         output_scale_mm_s=1.0,
@@ -222,6 +251,20 @@ def test_bad_configuration_is_rejected() -> None:
         Pid(output_scale_mm_s=1.0, output_min_mm_s=1.0, output_max_mm_s=1.0)
     with pytest.raises(ValueError):
         Pid(output_scale_mm_s=1.0, output_min_mm_s=-1.0, output_max_mm_s=1.0, integral_limit=-1.0)
+    for low, high in ((-math.inf, 1.0), (-1.0, math.inf), (math.nan, 1.0), (-1.0, math.nan)):
+        with pytest.raises(ValueError, match="output limits must be finite"):
+            Pid(output_scale_mm_s=1.0, output_min_mm_s=low, output_max_mm_s=high)
+    # An integral limit of 0 is allowed: it switches the integral term off.
+    no_integral = Pid(
+        output_scale_mm_s=1.0,
+        output_min_mm_s=-1.0,
+        output_max_mm_s=1.0,
+        gains=PidGains(kp=0.8, ki_per_s=0.3, kd_s=0.0),
+        integral_limit=0.0,
+    )
+    no_integral.update(0.0, DESIRED_N, 1.0)
+    assert no_integral.update(TICK_S, DESIRED_N, 1.0) == pytest.approx(0.4, abs=EXACT)
+    assert no_integral.integral == 0.0
     with pytest.raises(ValueError):
         Pid(
             output_scale_mm_s=1.0,
