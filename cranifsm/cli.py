@@ -475,20 +475,23 @@ def _bench(args: argparse.Namespace) -> int:
     # The procedures' own event logs would bury the progress lines: warnings and errors only.
     configure(json_lines=args.log_json, level=logging.WARNING)
     report = bench.run_bench(quick=args.quick, progress=bench.DEFAULT_PROGRESS)
-    comparison = None
+    text = [bench.format_report(report)]
     if baseline is not None:
         band, figures = bench_compare.compare(baseline, report)
         report["comparison"] = bench_compare.comparison_json(args.compare, band, figures)
-        comparison = bench_compare.format_comparison(args.compare, baseline, report, band, figures)
+        text.append(bench_compare.format_comparison(args.compare, baseline, report, band, figures))
+    return _bench_output(json_path, report, "\n".join(text))
+
+
+def _bench_output(json_path: str | None, report: dict[str, Any], text: str) -> int:
+    """``--json -``: the report as JSON on stdout; else ``text`` on stdout, and the JSON to the file."""
     if json_path == "-":
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write("\n")
-    else:
-        if json_path is not None:
-            Path(json_path).write_text(json.dumps(report, indent=2) + "\n")
-        print(bench.format_report(report))
-        if comparison is not None:
-            print(comparison)
+        return EXIT_DONE
+    if json_path is not None:
+        Path(json_path).write_text(json.dumps(report, indent=2) + "\n")
+    print(text)
     return EXIT_DONE
 
 
@@ -544,14 +547,7 @@ def _bench_ab(args: argparse.Namespace) -> int:
         "ab": bench_ab.ab_json(before, now, runs, figures),
         "machine": bench.machine_info(),
     }
-    if json_path == "-":
-        json.dump(report, sys.stdout, indent=2)
-        sys.stdout.write("\n")
-    else:
-        if json_path is not None:
-            Path(json_path).write_text(json.dumps(report, indent=2) + "\n")
-        print(bench_ab.format_ab(before, now, pairs, figures))
-    return EXIT_DONE
+    return _bench_output(json_path, report, bench_ab.format_ab(before, now, pairs, figures))
 
 
 def _csv(value: str, option: str) -> list[str]:

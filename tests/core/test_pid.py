@@ -118,7 +118,8 @@ def test_quantisation_step_is_filtered() -> None:
     assert abs(kick) < abs(raw) / 10.0
 
 
-def test_anti_windup_stops_integrating_while_saturated() -> None:
+@pytest.mark.parametrize("direction", [1.0, -1.0], ids=["upper limit", "lower limit"])
+def test_anti_windup_stops_integrating_while_saturated(direction: float) -> None:
     pid = Pid(
         output_scale_mm_s=1.0,
         output_min_mm_s=-1.0,
@@ -127,54 +128,26 @@ def test_anti_windup_stops_integrating_while_saturated() -> None:
         integral_limit=100.0,  # out of the way: conditional integration alone must stop the windup
     )
     k = 0
-    pid.update(0.0, DESIRED_N, 1.0)
-    # ê = 0.5 (measured 1.0 N): P = 0.4, and the integral gains 0.3 · 0.5 · 0.005 = 0.00075 per tick, so
-    # the output reaches its 1.0 mm/s limit after 0.6 / 0.00075 = 800 ticks (4 s).
+    measured_n = DESIRED_N - direction  # 1.0 N below the set-point (or above it)
+    pid.update(0.0, DESIRED_N, measured_n)
+    # ê = ±0.5: P = ±0.4, and the integral gains ±0.3 · 0.5 · 0.005 = ±0.00075 per tick, so the output
+    # reaches its ±1.0 mm/s limit after 0.6 / 0.00075 = 800 ticks (4 s).
     while not pid.saturated:
         k += 1
-        pid.update(k * TICK_S, DESIRED_N, 1.0)
+        pid.update(k * TICK_S, DESIRED_N, measured_n)
         assert k <= 800
     assert k == 800
     frozen = pid.integral
-    assert frozen == pytest.approx(0.6, abs=EXACT)  # integrated exactly up to the limit, not beyond
+    assert frozen == pytest.approx(direction * 0.6, abs=EXACT)  # exactly up to the limit, not beyond
     for _ in range(2000):  # ten more seconds, saturated all along
         k += 1
-        assert pid.update(k * TICK_S, DESIRED_N, 1.0) == pytest.approx(1.0, abs=EXACT)
+        assert pid.update(k * TICK_S, DESIRED_N, measured_n) == pytest.approx(direction, abs=EXACT)
         assert pid.saturated
     assert pid.integral == frozen
     # The error reverses: the output leaves the limit at once (no wound-up integral to unwind).
     k += 1
-    output = pid.update(k * TICK_S, DESIRED_N, 2.2)  # ê = −0.1
-    assert output == pytest.approx(0.8 * -0.1 + frozen - 0.3 * 0.1 * TICK_S, abs=EXACT)
-    assert not pid.saturated
-
-
-def test_anti_windup_stops_integrating_at_the_lower_limit_too() -> None:
-    pid = Pid(
-        output_scale_mm_s=1.0,
-        output_min_mm_s=-1.0,
-        output_max_mm_s=1.0,
-        gains=PidGains(kp=0.8, ki_per_s=0.3, kd_s=0.0),
-        integral_limit=100.0,
-    )
-    # The mirror image of the test above: ê = −0.5 (measured 3.0 N), P = −0.4, the integral falls by
-    # 0.00075 per tick and reaches −0.6 (output −1.0 mm/s) after 800 ticks.
-    k = 0
-    pid.update(0.0, DESIRED_N, 3.0)
-    while not pid.saturated:
-        k += 1
-        pid.update(k * TICK_S, DESIRED_N, 3.0)
-        assert k <= 800
-    assert k == 800
-    frozen = pid.integral
-    assert frozen == pytest.approx(-0.6, abs=EXACT)
-    for _ in range(2000):
-        k += 1
-        assert pid.update(k * TICK_S, DESIRED_N, 3.0) == pytest.approx(-1.0, abs=EXACT)
-    assert pid.integral == frozen
-    k += 1
-    output = pid.update(k * TICK_S, DESIRED_N, 1.8)  # ê = +0.1: off the limit at once
-    assert output == pytest.approx(0.8 * 0.1 + frozen + 0.3 * 0.1 * TICK_S, abs=EXACT)
+    output = pid.update(k * TICK_S, DESIRED_N, DESIRED_N + direction * 0.2)  # ê = ∓0.1
+    assert output == pytest.approx(direction * (-0.8 * 0.1 - 0.3 * 0.1 * TICK_S) + frozen, abs=EXACT)
     assert not pid.saturated
 
 
