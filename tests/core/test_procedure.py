@@ -347,6 +347,34 @@ def test_retraction_stops_spindle_and_ends_done(proc: Procedure) -> None:
     assert proc.state == "done"
 
 
+def test_at_the_clear_height_retraction_holds_until_the_spindle_has_stopped(proc: Procedure) -> None:
+    to_retraction(proc)
+    path_end_mm = PROFILE.skull.path_mm + PROFILE.retraction.exit_beyond_path_mm
+    proc.step(engaged_inputs(80.005, path=PathPosition(6.0, 0.0, 0.6), vertical_n=0.0))  # unloaded
+    assert proc.stage == "exit"
+    proc.step(engaged_inputs(80.010, path=PathPosition(path_end_mm, 0.0, 0.6), vertical_n=0.0))
+    assert proc.stage == "lift"
+    below = PathPosition(path_end_mm, 0.0, APPROACH_MM - 1.0)
+    rising = proc.step(engaged_inputs(85.0, path=below, vertical_n=0.0))
+    assert rising.joint_velocities_rad_s is not None and rising.vertical_velocity_mm_s > 0.0
+    # Clear of the skull while the spindle still turns: not retracted yet, and the arm stops rising.
+    above = PathPosition(path_end_mm, 0.0, APPROACH_MM + 0.01)
+    held = proc.step(engaged_inputs(86.0, path=above, vertical_n=0.0))
+    assert proc.state == "retraction"
+    assert held.joint_velocities_rad_s is None
+
+
+def test_unload_ends_at_its_depth_limit_when_the_force_does_not_fall(proc: Procedure) -> None:
+    to_retraction(proc)  # unload starts at the height the path ended at, 0.6 mm
+    r = PROFILE.retraction
+    still_loaded = r.unload_force_n + 0.5
+    proc.step(engaged_inputs(80.005, path=PathPosition(6.0, 0.0, 0.6), vertical_n=still_loaded))
+    assert proc.stage == "unload"
+    lowered = PathPosition(6.0, 0.0, 0.6 - r.max_unload_mm - 0.01)  # just past the limit
+    proc.step(engaged_inputs(80.5, path=lowered, vertical_n=still_loaded))
+    assert proc.stage == "exit"
+
+
 def test_retraction_after_fault_ends_aborted(proc: Procedure) -> None:
     to_milling(proc)
     proc.trip("estop", "pressed", 30.0)
