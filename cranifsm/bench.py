@@ -151,7 +151,9 @@ def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[s
     runs: list[dict[str, Any]] = []
     seed = 0
     while len(ticks) < min_ticks:
-        timer, milling, _ = _timed_procedure(seed, directory)
+        # Not the run's result: holding it through the next procedure would keep its whole record
+        # (~9 MB) alive and show up in peak_rss_mb.
+        timer, milling = _timed_procedure(seed, directory)[:2]
         run_ticks = [timer.tick_ns[i] for i in milling]
         run_us = percentiles_us(run_ticks, extremes=False)
         runs.append({"seed": seed, "milling_ticks": len(run_ticks)} | run_us)
