@@ -43,7 +43,8 @@ from cranifsm.errors import CranifsmError, InputError
 CONFIDENCE: Final = 0.9
 """The least coverage of each figure's interval for its median ratio."""
 DEFAULT_PAIRS: Final = 24
-"""About 100 s here; on identical code the intervals were ±5–10 %."""
+"""About 100 s here. On identical code the p50 figures' intervals were within ±10 % of 1, the tick
+p99's [0.79, 1.04]."""
 QUICK_PAIRS: Final = 5
 """``--quick``: a smoke test of the comparison, too few pairs to judge much."""
 MIN_PAIRS: Final = 5
