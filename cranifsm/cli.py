@@ -538,8 +538,7 @@ def _bench_ab(args: argparse.Namespace) -> int:
     json_path = _check_output(args.json)
     before = bench_ab.check_tree(args.ab)
     now = bench_ab.check_tree(REPO_ROOT, "this tree")
-    for tree in (before, now):
-        bench_ab.check_measurable(tree)
+    bench_ab.check_measurable(before)  # this tree has --procedure: it is the code running now
     runs = bench_ab.run_pairs(before, now, pairs, progress=bench.DEFAULT_PROGRESS)
     figures = bench_ab.paired_figures(runs[bench_ab.BEFORE], runs[bench_ab.NOW])
     report = {
