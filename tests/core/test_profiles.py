@@ -95,6 +95,8 @@ def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
     [
         ("vertical_desired_n = 2.0", "vertical_desired_n = -2.0", "forces.vertical_desired_n"),
         ("thickness_range_mm = [4.0, 7.0]", "thickness_range_mm = [5.0, 5.2]", "skull.thickness_mm"),
+        # A reversed range is reported as the range's own fault, not as every thickness outside it.
+        ("thickness_range_mm = [4.0, 7.0]", "thickness_range_mm = [7.0, 4.0]", "skull.thickness_range_mm"),
         ("path_mm = 6.0", "path_mm = 0.0", "skull.path_mm"),
         ("depth_mm = 12.3", "depth_mm = 14.0", "insertion.depth_mm"),
         ("approach_height_mm = 12.0", "approach_height_mm = 5.0", "positioning.approach_height_mm"),
@@ -106,6 +108,13 @@ def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
         (
             "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
             "feed_desired_n = [[0.1, 31.0]]",
+            "forces.feed_desired_n",
+        ),
+        ("feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]", "feed_desired_n = []", "forces.feed_desired_n"),
+        # A reference velocity above the safety layer's feed-velocity cap (0.5 mm/s) could never be run.
+        (
+            "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
+            "feed_desired_n = [[0.1, 5.0], [0.6, 10.0]]",
             "forces.feed_desired_n",
         ),
     ],
@@ -135,3 +144,68 @@ def test_hardware_profile_home_outside_limits(tmp_path: Path, sim_hardware: Path
     path = _variant(tmp_path, sim_hardware, "home_deg = [0.0, 30.0,", "home_deg = [0.0, 130.0,")
     with pytest.raises(InputError, match=re.escape("joint 2: home 130.0° is outside its limits")):
         load_hardware_profile(path)
+
+
+_LAST_TWO_JOINTS = (
+    "    [0.0,  90.0, 0.000, 0.0, -120.0, 120.0, 135.0],\n"
+    "    [0.0,   0.0, 0.126, 0.0, -175.0, 175.0, 135.0],\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("edits", "message"),
+    [
+        (
+            [("feed_direction = [1.0, 0.0, 0.0]", "feed_direction = [1.0, 0.0, 0.1]")],
+            "setup.feed_direction: must be a non-zero horizontal vector (z = 0)",
+        ),
+        (
+            [("feed_direction = [1.0, 0.0, 0.0]", "feed_direction = [0.0, 0.0, 0.0]")],
+            "setup.feed_direction: must be a non-zero horizontal vector (z = 0)",
+        ),
+        (
+            [
+                (_LAST_TWO_JOINTS, ""),
+                (
+                    "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]",
+                    "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0]",
+                ),
+            ],
+            "arm: dh has 5 joints; a 6-DOF tool pose needs at least 6",
+        ),
+        (
+            [
+                (
+                    "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]",
+                    "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0]",
+                )
+            ],
+            "arm: home_deg has 6 values for 7 joints",
+        ),
+        (
+            [
+                (
+                    "[0.0,  90.0, 0.000, 0.0, -120.0, 120.0, 85.0]",
+                    "[0.0,  90.0, 0.000, 0.0, 120.0, -120.0, 85.0]",
+                )
+            ],
+            "arm: joint 2: lower limit 120.0° is not below upper limit -120.0°",
+        ),
+        (
+            [('console = "sim"\n', "")],
+            "drivers: names no driver for console",
+        ),
+    ],
+)
+def test_hardware_profile_inconsistencies_are_rejected(
+    tmp_path: Path, sim_hardware: Path, edits: list[tuple[str, str]], message: str
+) -> None:
+    text = sim_hardware.read_text()
+    for old, new in edits:
+        assert old in text, f"fixture text {old!r} not in {sim_hardware}"
+        text = text.replace(old, new, 1)
+    path = tmp_path / sim_hardware.name
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_hardware_profile(path)
+    assert str(info.value) == f"{path}: {message}"
