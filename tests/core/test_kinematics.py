@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -276,3 +277,58 @@ def test_a_non_finite_jacobian_is_refused_not_solved(arm: ArmModel, bad: float) 
     jacobian[2, 3] = bad
     with pytest.raises(np.linalg.LinAlgError, match="non-finite Jacobian"):
         solve_damped_least_squares(jacobian, np.full(6, 1e-3))
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"max_velocity_rad_s": np.full(6, 1.0)}, "max_velocity_rad_s must be 7 positive finite values"),
+        ({"max_velocity_rad_s": np.array((1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0))}, "positive finite"),
+        ({"max_velocity_rad_s": np.array((1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0))}, "positive finite"),
+        ({"max_velocity_rad_s": np.array((1.0, 1.0, 1.0, math.inf, 1.0, 1.0, 1.0))}, "positive finite"),
+        ({"singular_region": 0.0}, "singular_region must be > 0"),
+        ({"singular_region": -0.01}, "singular_region must be > 0"),
+        ({"singular_region": math.nan}, "singular_region must be > 0"),
+        ({"max_damping": -0.001}, "max_damping >= 0"),
+        ({"max_damping": math.nan}, "max_damping >= 0"),
+    ],
+    ids=[
+        "length",
+        "zero",
+        "negative",
+        "inf",
+        "region0",
+        "region_negative",
+        "region_nan",
+        "damping",
+        "damping_nan",
+    ],
+)
+def test_bad_limits_and_damping_are_rejected(arm: ArmModel, options: dict[str, object], message: str) -> None:
+    gain = diagonal_gain_1_s(GAIN_1_S, GAIN_1_S)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        ResolvedRateController(arm, gain, **options)  # type: ignore[arg-type]
+
+
+def test_zero_damping_is_allowed(arm: ArmModel) -> None:
+    """max_damping = 0 (no damping even at a singularity) is a valid, if unwise, choice."""
+    controller = ResolvedRateController(arm, diagonal_gain_1_s(GAIN_1_S, GAIN_1_S), max_damping=0.0)
+    q = np.array(arm.home_rad)
+    command = controller.update(q, np.zeros(6), tool_pose(arm, q))
+    assert command.damping_sq == 0.0
+
+
+def test_a_jacobian_with_fewer_rows_than_six_is_solved(arm: ArmModel) -> None:
+    """The damped least squares takes any wide J (rows ≤ columns), e.g. the position rows alone: there
+    it is J⁺ v outside the singular region, and damped (finite, J x ≠ v) inside it."""
+    rng = np.random.default_rng(12)
+    jacobian, _ = geometric_jacobian(arm, random_configurations(arm, 1, seed=6)[0])
+    position_rows = jacobian[:3]
+    v = rng.normal(size=3) * 1e-2
+    solved = solve_damped_least_squares(position_rows, v)
+    assert solved.sigma_min is None
+    np.testing.assert_allclose(solved.solution, np.linalg.pinv(position_rows) @ v, rtol=1e-9, atol=1e-15)
+    nearly_singular = np.vstack((position_rows[:2], position_rows[1] + 1e-9 * position_rows[0]))
+    damped = solve_damped_least_squares(nearly_singular, v)
+    assert damped.sigma_min is not None and damped.damping_sq > 0.0
+    assert np.all(np.isfinite(damped.solution))

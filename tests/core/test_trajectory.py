@@ -108,6 +108,11 @@ def test_trapezoid_hand_worked() -> None:
         np.testing.assert_allclose(position, np.array(start) + distance_m * direction, atol=1e-14)
         np.testing.assert_allclose(velocity, speed_m_s * direction, atol=1e-14)
         assert move.progress(t_s) == pytest.approx((distance_m, speed_m_s), abs=1e-14)
+    # progress() keeps its own contract outside the move: (0, 0) before, (length, 0) exactly after.
+    for t_s in (-1.0, 0.0):
+        assert move.progress(t_s) == (0.0, 0.0)
+    for t_s in (move.duration_s, move.duration_s + 1e-9, 10.0):
+        assert move.progress(t_s) == (move.length_m, 0.0)
     check_move(move, 0.05, 0.1)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 
@@ -12,7 +13,7 @@ from hypothesis import strategies as st
 from simrig import ARM_MODEL, make_rig
 
 from drivers.dh import tool_pose
-from drivers.sim.arm import ARM_COMM_TIMEOUT_S, ARM_FAULT_JOINT_LIMIT, ToolKinematics
+from drivers.sim.arm import ARM_COMM_TIMEOUT_S, ARM_FAULT_JOINT_LIMIT, ArmDynamics, ToolKinematics
 from drivers.types import ArmCommand
 
 DT_S = 0.005
@@ -47,31 +48,33 @@ def test_velocity_lag_63_percent_after_tau() -> None:
     assert not state.fault
 
 
-def test_velocity_clamped_to_the_joint_maximum() -> None:
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_velocity_clamped_to_the_joint_maximum(sign: float) -> None:
     rig = make_rig(**AWAY)
     vmax = math.radians(85.0)  # joint 1's limit in sim.toml
     for _ in range(round(10 * TAU_S / DT_S)):
-        rig.arm.command_velocity(joint_command(0, 10.0))
+        rig.arm.command_velocity(joint_command(0, sign * 10.0))
         rig.step()
-    assert rig.arm.read_state().velocities_rad_s[0] == pytest.approx(vmax, rel=1e-4)
+    assert rig.arm.read_state().velocities_rad_s[0] == pytest.approx(sign * vmax, rel=1e-4)
 
 
-def test_joint_limit_protective_stop() -> None:
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["upper", "lower"])
+def test_joint_limit_protective_stop(sign: float) -> None:
     rig = make_rig(**AWAY)
-    upper = math.radians(170.0)
+    limit = sign * math.radians(170.0)  # joint 1's limits in sim.toml: ±170°, home 0°
     for _ in range(round(3.0 / DT_S)):  # 170° at 85°/s takes 2 s
-        rig.arm.command_velocity(joint_command(0, 10.0))
+        rig.arm.command_velocity(joint_command(0, sign * 10.0))
         rig.step()
     state = rig.arm.read_state()
     assert state.fault and state.fault_code == ARM_FAULT_JOINT_LIMIT
-    assert state.positions_rad[0] == upper
+    assert state.positions_rad[0] == limit
     assert np.all(np.abs(state.velocities_rad_s) < 1e-9)
     # Commands are ignored: the arm does not move back.
     for _ in range(50):
-        rig.arm.command_velocity(joint_command(0, -1.0))
+        rig.arm.command_velocity(joint_command(0, -sign * 1.0))
         rig.step()
     after = rig.arm.read_state()
-    assert after.positions_rad[0] == upper and after.fault
+    assert after.positions_rad[0] == limit and after.fault
 
 
 def test_hold_brakes_to_rest_and_works_from_another_thread() -> None:
@@ -120,8 +123,27 @@ def test_non_finite_command_holds() -> None:
 
 def test_wrong_length_command_is_refused() -> None:
     rig = make_rig(**AWAY)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="command has 3 joint velocities for 7 joints"):
         rig.arm.command_velocity(ArmCommand(np.zeros(3)))
+
+
+def test_a_home_of_the_wrong_length_is_refused() -> None:
+    model = dataclasses.replace(ARM_MODEL, home_rad=ARM_MODEL.home_rad[:3])
+    with pytest.raises(ValueError, match="home_rad has 3 values for 7 joints"):
+        ArmDynamics(model, TAU_S)
+
+
+def test_step_says_whether_the_arm_moved() -> None:
+    """False only while the arm rests and is commanded to rest (the world then skips its tool pose).
+
+    That is the arm before its first motion: once it has moved, the geometric lag leaves a subnormal
+    velocity (1e-323 rad/s) that rounds back to itself, so it never again rests exactly."""
+    arm = ArmDynamics(ARM_MODEL, TAU_S)
+    assert arm.step(DT_S, 0.0, follow=True) is False
+    arm.set_command((0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0)
+    assert arm.step(DT_S, 0.0, follow=True) is True
+    arm.hold()
+    assert arm.step(DT_S, DT_S, follow=True) is True  # still braking
 
 
 def test_state_arrays_are_copies() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -106,10 +108,21 @@ def test_cutter_option_sets_the_max_speed(session: DriverSession) -> None:
     assert cutter.read_status().spindle_setpoint_rpm == 40_000.0
 
 
-def test_a_vertical_feed_direction_is_refused(session: DriverSession) -> None:
+@pytest.mark.parametrize(
+    ("feed_direction", "reason"),
+    [
+        ((0.0, 0.0, 1.0), "must be horizontal"),
+        ((1.0, 0.0, 0.5), "must be horizontal"),
+        ((0.0, 0.0, 0.0), "must be a non-zero vector"),
+        ((math.nan, 0.0, 0.0), "must be a non-zero vector"),
+        ((math.inf, 0.0, 0.0), "must be a non-zero vector"),
+    ],
+)
+def test_a_bad_feed_direction_is_refused(
+    session: DriverSession, feed_direction: tuple[float, float, float], reason: str
+) -> None:
     assert session.world is not None
-    from dataclasses import replace
-
-    bad = replace(session, world=replace(session.world, feed_direction=(0.0, 0.0, 1.0)))
-    with pytest.raises(DriverConfigError):
+    bad = replace(session, world=replace(session.world, feed_direction=feed_direction))
+    with pytest.raises(DriverConfigError, match=reason) as info:
         SimFamily(bad).open("world", {})
+    assert info.value.key == "feed_direction"

@@ -44,6 +44,8 @@ def test_cutting_noise_scales_with_force_and_velocity() -> None:
     assert cutting_noise_std_n(0.01, -16.0, 0.2) == pytest.approx(0.16)
     assert cutting_noise_std_n(0.01, -16.0, 0.1) == pytest.approx(0.08)
     assert cutting_noise_std_n(0.01, -16.0, 0.0) == 0.0
+    # A cutter moving back while the lagged force is still up makes no cutting noise (never a negative std).
+    assert cutting_noise_std_n(0.01, -16.0, -0.1) == 0.0
 
 
 def test_lag_fraction() -> None:

@@ -136,6 +136,30 @@ def test_no_feed_force_past_the_path_end() -> None:
     assert truth.milled_mm == 6.0
 
 
+def test_no_feed_force_in_the_air_over_the_path() -> None:
+    """A cutter at speed moving along the path above the skull (never under it, so not engaged) cuts
+    nothing: no cutting force, no stall spring, however much uncut bone lies below it."""
+    rig = make_rig(
+        scenario=scenario(cutting=QUIET_CUTTING, spindle=INSTANT_SPINDLE),
+        start_s_mm=START_S_MM,
+        start_height_mm=10.0,  # the dog skull's top is 5.5 mm above its lower surface
+    )
+    rig.world.enter_phase("engagement", rig.world.t_s)
+    v_mm_s = 0.2
+
+    def tick(t: float) -> None:
+        rig.spin()
+        rig.move(START_S_MM + v_mm_s * t, 10.0, v_s_mm_s=v_mm_s)
+
+    rig.run(5.0, tick)
+    truth = rig.world.truth()
+    assert truth.spindle_speed_rpm > 0.0
+    assert truth.path_position_mm == pytest.approx(START_S_MM + 1.0, abs=0.01)
+    assert not truth.sheath_engaged
+    assert truth.feed_force_n == 0.0 and truth.vertical_force_n == 0.0
+    assert truth.milled_mm == 0.0
+
+
 def sheath_at(height_mm: float, *, sheath: dict[str, object] | None = None) -> Rig:
     rig = make_rig(scenario=scenario(sheath=sheath or {}), start_s_mm=2.0, start_height_mm=-0.3)
     rig.run(1.0, lambda t: rig.move(2.0, height_mm))
@@ -182,3 +206,11 @@ def test_no_collision_over_the_burr_hole() -> None:
     # Below the surface height, the dura under the hole: 2 N/mm · −1 mm.
     assert rig.world.truth().vertical_force_n == pytest.approx(-2.0, abs=0.01)
     assert not rig.world.truth().sheath_engaged
+
+
+@pytest.mark.parametrize("dt_s", [0.0, -0.005, math.nan, math.inf])
+def test_a_world_step_must_be_positive_and_finite(dt_s: float) -> None:
+    rig = make_rig()
+    with pytest.raises(ValueError, match="a world step must be positive and finite"):
+        rig.world.step(dt_s)
+    assert rig.world.t_s == 0.0
