@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from cranifsm.sensing import TARE_SPREAD_LIMIT_N, ForceTare
@@ -46,3 +48,17 @@ def test_a_spread_at_the_limit_is_accepted_and_a_new_tare_clears_a_refusal() -> 
     tare.add(sample(1.0, 0.0))
     tare.add(sample(1.0 + TARE_SPREAD_LIMIT_N, 0.0))
     assert tare.done and tare.offset_fx_n == pytest.approx(1.0 + TARE_SPREAD_LIMIT_N / 2)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("axis", ["fx", "fz"])
+def test_a_non_finite_sample_is_skipped_not_averaged(axis: str, bad: float) -> None:
+    """A NaN or infinite sample neither counts towards the tare nor reaches its mean."""
+    tare = ForceTare()
+    tare.begin(2)
+    tare.add(sample(0.1, 2.0, 0))
+    tare.add(sample(bad, 2.0, 1) if axis == "fx" else sample(0.1, bad, 1))
+    assert tare.active and not tare.done
+    tare.add(sample(0.2, 2.2, 2))
+    assert tare.done and tare.rejected is None
+    assert tare.offset_fx_n == pytest.approx(0.15) and tare.offset_fz_n == pytest.approx(2.1)
