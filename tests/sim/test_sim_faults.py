@@ -387,6 +387,22 @@ def test_estop_stops_spindle_and_arm_by_itself() -> None:
     assert abs(rig.arm.read_state().velocities_rad_s[6]) < 1e-3
 
 
+def test_a_command_sent_during_an_estop_is_dropped_not_kept_for_after() -> None:
+    """A stopped arm ignores commands: one sent inside the e-stop does not start the arm when the
+    e-stop clears, though it is still within the command timeout then."""
+    estop_s = 0.3
+    rig = rig_with([{"kind": "estop", "phase": "milling", "at_s": 0.0, "duration_s": estop_s}])
+    qd = np.zeros(ARM_MODEL.dof)
+    qd[6] = JOINT7_RAD_S
+    rig.world.enter_phase("milling", rig.world.t_s)
+    rig.run(estop_s - ARM_COMM_TIMEOUT_S / 2, lambda t: None)
+    assert rig.console.read().estop_pressed
+    rig.arm.command_velocity(ArmCommand(qd))  # inside the e-stop, and within the timeout of its end
+    rig.run(ARM_COMM_TIMEOUT_S / 2 + rig.dt_s, lambda t: None)
+    assert not rig.console.read().estop_pressed
+    assert rig.arm.read_state().velocities_rad_s[6] == 0.0
+
+
 def test_surface_step_starts_just_behind_the_cutter() -> None:
     rig = rig_with([{"kind": "surface_step", "phase": "milling", "at_s": 0.0, "magnitude": -0.5}])
     rig.run(1.0, hold_tick(rig))
