@@ -41,8 +41,10 @@ def test_bad_tables_are_refused() -> None:
         PiecewiseLinear([])
     with pytest.raises(ValueError):
         PiecewiseLinear([(1.0, 0.0), (1.0, 2.0)])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"interval \[2.0, 1.0\) must end after it starts"):
         PiecewiseConstant([(2.0, 1.0, 3.0)])
+    with pytest.raises(ValueError, match="must end after it starts"):
+        PiecewiseConstant([(2.0, 2.0, 3.0)])  # empty: a hard spot of no length is a typo, not a spot
 
 
 def test_step_function_half_open_and_overlapping() -> None:
