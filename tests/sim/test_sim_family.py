@@ -126,3 +126,9 @@ def test_a_bad_feed_direction_is_refused(
     with pytest.raises(DriverConfigError, match=reason) as info:
         SimFamily(bad).open("world", {})
     assert info.value.key == "feed_direction"
+
+
+def test_an_unknown_role_is_refused_not_opened_as_something_else(session: DriverSession) -> None:
+    with pytest.raises(DriverConfigError, match="the simulated hardware has no such role") as info:
+        SimFamily(session).open("gripper", {})  # type: ignore[arg-type]
+    assert info.value.key == "gripper"
