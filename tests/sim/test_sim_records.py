@@ -46,3 +46,18 @@ def test_a_record_with_other_fields_falls_back_to_its_constructor() -> None:
 
     assert fast_constructor(Grown, ("a",)) is Grown
     assert fast_constructor(Grown, ("a", "b"))(1, 2) == Grown(1, 2)
+
+
+def test_a_record_without_slots_or_not_a_dataclass_falls_back_to_its_constructor() -> None:
+    @dataclass(frozen=True)
+    class Unslotted:
+        a: int
+
+    class Plain:
+        __slots__ = ("a",)
+
+        def __init__(self, a: int) -> None:
+            self.a = a
+
+    assert fast_constructor(Unslotted, ("a",)) is Unslotted
+    assert fast_constructor(Plain, ("a",)) is Plain
