@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from pydantic import ValidationError
 
 from drivers.sim.skull import Skull
 from drivers.world import SkullSpec
@@ -33,3 +34,10 @@ def test_injections() -> None:
     assert skull.at(2.2)[2] == pytest.approx(4.5)  # hard spot 1.5 × hard bone 3
     skull.set_injections([], hard_bone_factor=1.0)
     assert skull.at(3.0) == pytest.approx((0.15, 5.75, 1.0))
+
+
+@pytest.mark.parametrize("table", ["thickness_mm", "surface_mm"])
+def test_an_empty_table_is_refused(table: str) -> None:
+    fields = SPEC.model_dump() | {table: []}
+    with pytest.raises(ValidationError, match=f"{table} needs at least one \\(position, value\\) point"):
+        SkullSpec(**fields)
