@@ -195,3 +195,23 @@ def test_other_mcap_files_are_not_taken_for_recordings(tmp_path: Path) -> None:
         w.finish()
     with pytest.raises(NotCranifsmRecordingError, match="ros2"):
         load(path)
+
+
+@pytest.mark.parametrize(
+    ("data", "reason"),
+    [(b"[1, 2]", "a message is not a JSON object"), (b"{not json", "a message is not JSON")],
+    ids=["list", "garbage"],
+)
+def test_a_run_message_that_is_no_json_object_is_corrupt(tmp_path: Path, data: bytes, reason: str) -> None:
+    from cranifsm.recording.errors import CorruptRecordingError
+
+    path = tmp_path / "odd.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start(profile=schemas.PROFILE, library="test")
+        schema_id = w.register_schema("run", schemas.SCHEMA_ENCODING, b"{}")
+        channel_id = w.register_channel(schemas.TOPIC_RUN, schemas.MESSAGE_ENCODING, schema_id)
+        w.add_message(channel_id, log_time=0, data=data, publish_time=0)
+        w.finish()
+    with pytest.raises(CorruptRecordingError, match=reason):
+        load(path)

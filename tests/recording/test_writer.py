@@ -9,18 +9,19 @@ from pathlib import Path
 import orjson
 import pytest
 from mcap.data_stream import RecordBuilder
+from mcap.reader import make_reader
 from mcap.records import Chunk, Message, MessageIndex
 from recrig import DOG, PERIOD_S
 
 from cranifsm.loop import LoopOptions
 from cranifsm.record import STATE_INDEX
-from cranifsm.recording import mcap_file
+from cranifsm.recording import mcap_file, schemas
 from cranifsm.recording.chunk_builder import ChunkBuilder, chunk_record_prefix, message_index_record
 from cranifsm.recording.chunking import ChunkPolicy
 from cranifsm.recording.reader import load
 from cranifsm.recording.schemas import TICK_FIELD_NAMES
 from cranifsm.recording.tick_message import record_row, tick_message
-from cranifsm.recording.writer import encode
+from cranifsm.recording.writer import Recorder, encode, log_level
 from cranifsm.run import RunRequest, execute, prepare
 from cranifsm.tick import SPINDLE_OFF, Command, TickInputs
 from safety.gate import GateMode, GateResult
@@ -182,3 +183,27 @@ def test_a_tick_without_readings_records_nulls_and_the_read_errors() -> None:
     assert row[:2] == (1.25, float(STATE_INDEX["fault"]))
     assert all(math.isnan(v) for v in row[2:10])  # forces, positions, truth: NaN
     assert row[-3:] == (1.0, 1.0, 0.0)  # fault latched, motion held, spindle off
+
+
+def test_event_log_levels() -> None:
+    """Faults are errors and a refused acknowledgement a warning on ``/cranifsm/log``; the rest info."""
+    assert {log_level(e) for e in ("fault_latched", "fault_further", "fault_after_end")} == {
+        schemas.LOG_ERROR
+    }
+    assert log_level("acknowledge_refused") == schemas.LOG_WARNING
+    assert log_level("state_entered") == log_level("fault_cleared") == schemas.LOG_INFO
+
+
+def test_finish_twice_writes_one_end(tmp_path: Path) -> None:
+    path = tmp_path / "twice.mcap"
+    recorder = Recorder(path, PERIOD_S)
+    recorder.start({"t_s": 0.0}, {})
+    recorder.finish({"t_s": 0.0, "final_state": "done"})
+    recorder.finish({"t_s": 1.0, "final_state": "fault"})  # a no-op: no second end, and no error
+    assert recorder.failed is None
+    ends = [
+        orjson.loads(m.data)
+        for _, channel, m in make_reader(path.open("rb")).iter_messages()
+        if channel.topic == schemas.TOPIC_RUN and orjson.loads(m.data)["kind"] == schemas.RUN_END
+    ]
+    assert [e["final_state"] for e in ends] == ["done"]
