@@ -117,15 +117,18 @@ def test_a_chunk_stays_open_at_most_half_a_second_of_wall_time() -> None:
     assert closes[:3] == [4, 9, 14]
 
 
+@pytest.mark.parametrize("transient", [False, True], ids=["disk_full", "one_failed_write"])
 def test_a_failing_disk_ends_the_recording_not_the_run(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, transient: bool
 ) -> None:
+    """The recording stops at the first failed write, even if later writes would succeed: the file is a
+    clean prefix of the run, with no summary or footer after the gap."""
     calls = {"n": 0}
     real = mcap_file.McapFile._write_chunk
 
     def write_chunk(self: mcap_file.McapFile, chunk: mcap_file.ClosedChunk) -> None:
         calls["n"] += 1
-        if calls["n"] > 2:  # the start chunk and one of ticks get through
+        if calls["n"] > 2 and not (transient and calls["n"] > 3):  # the start chunk and one of ticks
             raise OSError(28, "No space left on device")
         real(self, chunk)
 
@@ -135,6 +138,7 @@ def test_a_failing_disk_ends_the_recording_not_the_run(
     assert len(result.record.columns["t_s"]) == round(5.0 / PERIOD_S)  # the run went on to its end
     recording = load(path)
     assert recording.truncated  # no end message: the recording stopped at the failure
+    assert recording.extent.truncated  # and no summary or footer either
     assert len(recording.record.columns["t_s"]) == round(1.0 / PERIOD_S)
 
 
