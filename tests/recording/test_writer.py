@@ -68,6 +68,16 @@ def test_message_records_are_mcaps_own() -> None:
     assert builder.close() is None  # a new, empty chunk
 
 
+def test_a_chunk_spans_its_earliest_to_its_latest_message_in_any_order() -> None:
+    """Events may carry a loop time before the tick just added: the chunk's span still covers them."""
+    builder = ChunkBuilder()
+    for log_time in (5, 3, 7, 6, 2, 7):
+        builder.add(1, 0, log_time, 0, b"")
+    chunk = builder.close()
+    assert chunk is not None
+    assert (chunk.message_start_time, chunk.message_end_time) == (2, 7)
+
+
 def test_index_and_chunk_records_are_mcaps_own() -> None:
     entries = [5, 0, 7, 40, 9, 80]
     assert message_index_record(4, entries) == _mcap_bytes(
