@@ -73,3 +73,22 @@ def test_in_band_share_counts_window_samples() -> None:
     measured[[5, 9]] = 2.5
     m = axis_metrics(t, measured, measured, 2.0, 0.0)
     assert m["in_band_pct"] == pytest.approx(80.0)
+
+
+def test_milling_that_started_with_no_rows_gives_empty_metrics() -> None:
+    """A fault in milling's first tick: a start time but no rows. No figure, not a settle time of 0."""
+    m = axis_metrics(np.array([]), np.array([]), np.array([]), 2.0, 5.0)
+    assert m["rmse_n"] is None and m["settle_s"] is None and m["settle_initial_s"] is None
+
+
+def test_milling_shorter_than_the_skip_has_settling_but_no_rmse() -> None:
+    t = np.arange(0.0, METRIC_SKIP_S - 1.0, 0.005)
+    measured = np.where(t < 0.5, 1.0, 2.0)
+    m = axis_metrics(t, measured, measured, 2.0, 0.0)
+    assert m["rmse_n"] is None and m["in_band_pct"] is None and m["min_n"] is None
+    assert m["settle_s"] == pytest.approx(0.5) and m["settle_initial_s"] == pytest.approx(0.5)
+
+
+def test_settle_time_is_zero_when_always_in_band() -> None:
+    t = np.arange(0.0, 2.0, 0.5)
+    assert settle_time(t, np.full_like(t, 2.05), 2.0, 0.0) == 0.0
