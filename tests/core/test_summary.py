@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
-from cranifsm.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time
+from cranifsm.control.base import ForceSetpoints
+from cranifsm.record import COLUMNS, STATE_INDEX, RunRecord
+from cranifsm.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time, summarize
 
 
 def test_rmse_skips_the_first_seconds_of_milling() -> None:
@@ -92,3 +95,67 @@ def test_milling_shorter_than_the_skip_has_settling_but_no_rmse() -> None:
 def test_settle_time_is_zero_when_always_in_band() -> None:
     t = np.arange(0.0, 2.0, 0.5)
     assert settle_time(t, np.full_like(t, 2.05), 2.0, 0.0) == 0.0
+
+
+@dataclass
+class _Fault:
+    code: str
+    state: str
+    t_s: float
+    detail: str
+
+
+@dataclass
+class _Outcome:
+    state: str = "done"
+    states_visited: tuple[str, ...] = ("idle", "positioning", "milling", "retraction", "done")
+    faults: tuple[_Fault, ...] = ()
+    milling_started_s: float | None = 1.0
+
+
+SETPOINTS = ForceSetpoints(vertical_n=2.0, feed_magnitude_n=5.0, vref_mm_s=0.1)
+
+
+def _record(rows: list[tuple[str, float, float, float, float, float]]) -> RunRecord:
+    """Rows of (state, t_s, vertical_n, feed_n, true_vertical_n, true_feed_n); the rest NaN or 0."""
+    record = RunRecord()
+    for state, t_s, vertical_n, feed_n, true_vertical_n, true_feed_n in rows:
+        values = dict.fromkeys(COLUMNS, math.nan) | {
+            "t_s": t_s,
+            "state": float(STATE_INDEX[state]),
+            "vertical_n": vertical_n,
+            "feed_n": feed_n,
+            "true_vertical_n": true_vertical_n,
+            "true_feed_n": true_feed_n,
+        }
+        record.add_row(tuple(values[c] for c in COLUMNS))
+    return record
+
+
+def test_the_force_figures_come_from_the_milling_rows_only() -> None:
+    """Before milling the forces are far off (no contact); the figures must not see those rows."""
+    rows = [("positioning", 0.005 * i, 0.0, 0.0, 0.0, 0.0) for i in range(200)]
+    rows += [("milling", 1.0 + 0.005 * i, 2.0, -5.0, 2.0, -5.0) for i in range(1400)]
+    summary = summarize(_record(rows), _Outcome(), SETPOINTS)
+    assert summary["ticks"] == 1600 and summary["duration_s"] == pytest.approx(7.995)
+    assert summary["vertical"]["rmse_n"] == 0.0 and summary["feed"]["rmse_n"] == 0.0
+    assert summary["vertical"]["settle_s"] == 0.0 and summary["feed"]["desired_n"] == -5.0
+    assert summary["milled_mm"] is None  # no world truth of the milled length in these rows
+    assert not summary["dura_breach"] and not summary["feed_breach"]
+
+
+@pytest.mark.parametrize(
+    ("true_vertical_n", "true_feed_n", "dura", "feed"),
+    [(-6.5, -5.0, True, False), (2.0, -31.0, False, True), (math.nan, math.nan, False, False)],
+    ids=["dura", "feed", "no_truth"],
+)
+def test_breaches_are_judged_on_the_true_forces(
+    true_vertical_n: float, true_feed_n: float, dura: bool, feed: bool
+) -> None:
+    """The true force (the world's, not the sensor's) beyond the dura's damage force or the feed limit
+    (DURA_DAMAGE_FORCE_N, −6.24 N; FEED_FORCE_LIMIT_N, 30 N) marks a breach; a run without a world (real
+    hardware) has none to judge."""
+    rows = [("milling", 0.005 * i, 2.0, -5.0, 2.0, -5.0) for i in range(10)]
+    rows.append(("milling", 0.05, 2.0, -5.0, true_vertical_n, true_feed_n))
+    summary = summarize(_record(rows), _Outcome(milling_started_s=0.0), SETPOINTS)
+    assert (summary["dura_breach"], summary["feed_breach"]) == (dura, feed)
