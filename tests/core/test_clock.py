@@ -48,3 +48,21 @@ def test_wall_clock_counts_a_real_overrun() -> None:
     assert late_s >= 0.030 - PERIOD_S
     assert periods >= 1 + 4
     assert clock.overruns >= 1
+
+
+def test_wall_clock_collects_one_start_per_tick_late_ones_included() -> None:
+    """The benchmark's jitter comes from these: the first tick's start, then one start per tick, on
+    time or late, each at or after its deadline (the lower bound again: never early)."""
+    clock = WallClock(PERIOD_S)
+    starts: list[float] = []
+    clock.tick_starts_s = starts
+    clock.start()
+    first = starts[0]
+    clock.end_tick()
+    clock.end_tick(extra_compute_s=0.012)  # late: 12 ms of compute in a 5 ms period
+    for _ in range(3):
+        clock.end_tick()
+    assert len(starts) == 1 + 5
+    assert starts == sorted(starts)
+    assert starts[1] >= first + PERIOD_S
+    assert starts[2] >= first + 0.012  # the late tick's start is when it ended, not its deadline
