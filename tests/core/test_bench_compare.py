@@ -17,6 +17,7 @@ from cranifsm.bench_compare import (
     WITHIN_NOISE,
     WORSE,
     compare,
+    comparison_json,
     format_comparison,
     load_report,
     noise_band,
@@ -57,6 +58,8 @@ def test_the_noise_band_is_the_spread_of_both_reports_runs() -> None:
     assert noise_band(before, now, "p99") == pytest.approx(500.0 / 400.0)
     del before["tick_us_runs"]  # a report from before per-run figures existed
     assert noise_band(before, now) is None
+    # A run that timed 0 µs (a broken report) gives no band rather than a division by zero.
+    assert noise_band(report(runs=((0.0, 400.0),)), now) is None
 
 
 def test_a_change_within_the_runs_spread_is_noise_and_beyond_it_is_named() -> None:
@@ -96,6 +99,33 @@ def test_a_missing_figure_is_shown_as_unknown() -> None:
     del base["world_us"]
     figure = next(f for f in compare(base, report())[1] if f.name == "world p50 µs")
     assert (figure.before, figure.ratio, figure.verdict) == (None, None, UNKNOWN_NOISE)
+
+
+def test_a_missing_figure_and_a_missing_band_read_as_such_in_the_table_and_the_json() -> None:
+    base, now = report(runs=()), report()
+    del base["world_us"]
+    band, figures = compare(base, now)
+    assert band is None  # the baseline has no per-run figures
+    row = next(
+        line
+        for line in format_comparison(Path("old.json"), base, now, band, figures).splitlines()
+        if "world p50" in line
+    )
+    assert row.split()[-4:] == ["—", "20", "—", UNKNOWN_NOISE]
+    assert "noise band unknown" in format_comparison(Path("old.json"), base, now, band, figures)
+    out = comparison_json(Path("old.json"), band, figures)
+    assert out["baseline"] == "old.json" and out["noise_band"] is None
+    world = next(f for f in out["figures"] if f["name"] == "world p50 µs")
+    assert (world["before"], world["now"], world["ratio"]) == (None, 20.0, None)
+
+
+def test_the_json_rounds_the_band_and_the_ratios() -> None:
+    base, now = report(), report(230.0)
+    band, figures = compare(base, now)
+    out = comparison_json(Path("old.json"), band, figures)
+    assert out["noise_band"] == round(210.0 / 190.0, 3)  # the per-run p50s of both reports
+    tick = next(f for f in out["figures"] if f["name"] == "tick p50 µs")
+    assert tick["ratio"] == round(230.0 / 200.0, 3) and tick["verdict"] == WORSE
 
 
 def test_the_table_names_the_baseline_the_band_and_a_quick_run() -> None:
