@@ -485,6 +485,8 @@ def test_watchdog_holds_the_simulated_arm_and_stops_the_spindle_while_the_loop_h
     assert run.procedure.state == "fault"
     assert run.procedure.faults[0].code == "loop_overrun"
     assert "watchdog" in run.procedure.faults[0].detail
+    # The safety monitor holds the latch too: the gate stays latched until an acknowledgement.
+    assert run.loop.monitor.latched == "loop_overrun"
     assert len(run.hold.calls) == 1 and len(run.stop.calls) == 1
 
 
