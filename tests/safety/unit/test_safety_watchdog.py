@@ -487,6 +487,8 @@ def test_watchdog_holds_the_simulated_arm_and_stops_the_spindle_while_the_loop_h
     assert "watchdog" in run.procedure.faults[0].detail
     # The safety monitor holds the latch too: the gate stays latched until an acknowledgement.
     assert run.loop.monitor.latched == "loop_overrun"
+    # The run stopped its watchdog on the way out: no watchdog thread outlives it.
+    assert not any(t.name == "cranifsm-watchdog" and t.is_alive() for t in threading.enumerate())
     assert len(run.hold.calls) == 1 and len(run.stop.calls) == 1
 
 
