@@ -221,3 +221,20 @@ def test_finish_twice_writes_one_end(tmp_path: Path) -> None:
         if channel.topic == schemas.TOPIC_RUN and orjson.loads(m.data)["kind"] == schemas.RUN_END
     ]
     assert [e["final_state"] for e in ends] == ["done"]
+
+
+def test_a_run_that_raises_still_finishes_its_recording_with_the_error(tmp_path: Path) -> None:
+    """``execute`` re-raises, and the recording is whole: its end message names the error."""
+
+    def failing_hook(inputs: TickInputs, procedure: object, hardware: object) -> None:
+        if inputs.t_s >= 1.0:
+            raise RuntimeError("operator hook failed")
+
+    path = tmp_path / "raised.mcap"
+    with pytest.raises(RuntimeError, match="operator hook failed"):
+        execute(prepare(RunRequest(DOG, 0.1)), on_tick=failing_hook, record_path=path)
+    recording = load(path)
+    assert recording.end is not None and not recording.extent.truncated
+    assert recording.end["error"] == "RuntimeError: operator hook failed"
+    assert recording.end["final_state"] is None
+    assert recording.end["ticks"] == len(recording.record.columns["t_s"]) == round(1.0 / PERIOD_S)
