@@ -71,8 +71,6 @@ class InjectableController:
 
 @dataclass
 class LoopOptions:
-    auto_start: bool = True
-    """Start the procedure at the first tick (simulate); scripts start it on the operator's word."""
     stop_after_fault_s: float | None = 1.0
     """End the run this long after entering fault (simulate has no operator to acknowledge). Read every
     tick, so an operator script may set it during a run (the guided script sets 0 to end it in fault)."""
@@ -187,7 +185,9 @@ class ControlLoop:
         inputs.read_errors.update(self._write_errors)
         if inputs.new_sample:
             self._last_sample_tick = self.tick_index
-        if proc.state == "idle" and self.options.auto_start and not proc.faults:
+        if proc.state == "idle" and not proc.faults:
+            # The procedure starts at the run's first tick: an operator script starts the run itself,
+            # on the operator's word (scripts/guided_procedure.py).
             proc.begin(inputs)
 
         if timer is not None:

@@ -158,7 +158,7 @@ class Guide:
             spindle_rpm=profile.engagement.spindle_speed_rpm,
             pedal_timeout_s=profile.engagement.pedal_timeout_s,
         )
-        self.options = LoopOptions(auto_start=True, stop_after_fault_s=None, max_duration_s=MAX_DURATION_S)
+        self.options = LoopOptions(stop_after_fault_s=None, max_duration_s=MAX_DURATION_S)
         self.session = GuidedRun(
             self.limits, self.options, realtime=realtime, period_s=1.0 / prepared.hardware.loop.rate_hz
         )
