@@ -9,6 +9,7 @@ import numpy as np
 from cranifsm.loop import LoopOptions
 from cranifsm.procedure import Procedure
 from cranifsm.record import STATE_INDEX
+from cranifsm.recording.reader import load
 from cranifsm.run import RunRequest, execute, prepare
 from cranifsm.tick import TickInputs
 from drivers.registry import Hardware
@@ -29,9 +30,24 @@ def test_estop_then_acknowledge_retracts_safely_to_aborted(tmp_path: Path) -> No
             hw.console.press_confirm()  # type: ignore[attr-defined]
 
     request = RunRequest(REPO / "profiles" / "dog.toml", 0.2, scenario_path=scenario)
-    result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=None), on_tick=operator)
+    recording = tmp_path / "estop.mcap"
+    result = execute(
+        prepare(request),
+        options=LoopOptions(stop_after_fault_s=None),
+        on_tick=operator,
+        record_path=recording,
+    )
     s = result.summary
     assert s["final_state"] == "aborted"
+    # The gate's own mode, independent of what the procedure commands: latched in fault, and the
+    # safe-retraction mode (no spindle, no forward feed) through the whole retraction after it.
+    modes: dict[str, set[str]] = {}
+    load(
+        recording, on_tick=lambda _start, tick: modes.setdefault(tick["state"], set()).add(tick["gate_mode"])
+    )
+    assert modes["fault"] == {"latched"}
+    assert modes["retraction"] == {"safe_retraction"}
+    assert modes["milling"] == {"normal"}
     assert s["states_visited"][-3:] == ["fault", "retraction", "aborted"]
     assert [f["code"] for f in s["faults"]] == ["estop"]
     assert not s["dura_breach"] and not s["feed_breach"]
