@@ -79,6 +79,36 @@ def test_vertical_limit_looser_than_hard_limit_is_rejected(tmp_path: Path, dog_p
     assert _error(path).key == "limits.vertical_force_limit_n"
 
 
+def test_limits_equal_to_the_hard_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
+    """Equal is not looser: a profile may restate the safety layer's own limits."""
+    path = _variant(
+        tmp_path,
+        dog_profile,
+        "[positioning]",
+        f"[limits]\nfeed_force_limit_n = {limits.FEED_FORCE_LIMIT_N}\n"
+        f"vertical_force_limit_n = {limits.VERTICAL_FORCE_LIMIT_N}\n\n[positioning]",
+    )
+    profile = load_animal_profile(path)
+    assert profile.limits.feed_force_limit_n == limits.FEED_FORCE_LIMIT_N
+    assert profile.limits.vertical_force_limit_n == limits.VERTICAL_FORCE_LIMIT_N
+
+
+def test_a_desired_feed_force_not_below_a_tightened_limit_is_rejected(
+    tmp_path: Path, dog_profile: Path
+) -> None:
+    """The dog's 10 N at 0.2 mm/s against a profile that caps the feed force at 8 N, and at exactly 10 N."""
+    for limit_n in (8.0, 10.0):
+        path = _variant(
+            tmp_path,
+            dog_profile,
+            "[positioning]",
+            f"[limits]\nfeed_force_limit_n = {limit_n}\n\n[positioning]",
+        )
+        err = _error(path)
+        assert err.key == "forces.feed_desired_n"
+        assert err.reason == "desired feed force 10.0 N is not below limits.feed_force_limit_n"
+
+
 def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
     path = _variant(
         tmp_path,
@@ -111,6 +141,16 @@ def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
             "forces.feed_desired_n",
         ),
         ("feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]", "feed_desired_n = []", "forces.feed_desired_n"),
+        (
+            "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
+            "feed_desired_n = [[0.1, 5.0], [0.1, 10.0]]",
+            "forces.feed_desired_n",
+        ),
+        (
+            "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
+            "feed_desired_n = [[0.1, 5.0], [0.2, 30.0]]",
+            "forces.feed_desired_n",
+        ),
         # A reference velocity above the safety layer's feed-velocity cap (0.5 mm/s) could never be run.
         (
             "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
@@ -138,6 +178,18 @@ def test_hardware_profile_loads_7dof(sim_hardware: Path) -> None:
     hw = load_hardware_profile(sim_hardware)
     model = hw.arm.model()
     assert model.dof == 7 and hw.simulated and hw.loop.rate_hz == 200.0
+
+
+def test_a_six_joint_arm_is_enough(tmp_path: Path, sim_hardware: Path) -> None:
+    text = sim_hardware.read_text()
+    last_joint = "    [0.0,   0.0, 0.126, 0.0, -175.0, 175.0, 135.0],\n"
+    assert last_joint in text
+    text = text.replace(last_joint, "").replace(
+        "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]", "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0]"
+    )
+    path = tmp_path / sim_hardware.name
+    path.write_text(text)
+    assert load_hardware_profile(path).arm.model().dof == 6
 
 
 def test_hardware_profile_home_outside_limits(tmp_path: Path, sim_hardware: Path) -> None:
