@@ -29,4 +29,6 @@ def test_each_tick_is_timed_once_and_its_stages_add_up_to_it(dog_profile: Path, 
         stages_ns = [timer.stage_ns[stage][i] for stage in STAGES]
         assert all(ns > 0 for ns in stages_ns)
         assert sum(stages_ns) == tick_ns  # consecutive marks of one tick: no gap, no overlap
+    # Each world step timed from its own start: a missing start would leave the time since boot (hours).
+    assert all(0 < ns < 60 * 10**9 for ns in timer.world_ns)
     assert set(timer.states) == {"positioning"}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,8 @@ from cranifsm.tick import TickInputs
 from drivers.registry import Hardware
 
 REPO = Path(__file__).resolve().parents[2]
+WATCHDOG_HANG_S = 1.6
+"""Longer than the loop's 1 s watchdog timeout (``LoopOptions.watchdog_timeout_s``) plus its poll."""
 
 
 def test_estop_then_acknowledge_retracts_safely_to_aborted(tmp_path: Path) -> None:
@@ -78,3 +81,49 @@ def test_acknowledge_refused_while_the_fault_persists(tmp_path: Path) -> None:
     result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=2.0), on_tick=operator)
     assert result.summary["final_state"] == "fault"
     assert any(e.event == "acknowledge_refused" for e in result.record.events)
+
+
+def test_in_fault_the_cutter_is_quick_stopped_every_tick(tmp_path: Path) -> None:
+    """Latched, the loop sends the cutter box its quick stop, never an ordinary command (on a CiA 402
+    drive the quick stop is its own, faster deceleration)."""
+    scenario = tmp_path / "estop.toml"
+    scenario.write_text('[[faults]]\nkind = "estop"\nphase = "milling"\nat_s = 1.0\n')
+    writes: list[tuple[str, str]] = []
+
+    def spy(inputs: TickInputs, proc: Procedure, hw: Hardware) -> None:
+        if writes:
+            return
+        stop, command = hw.cutter.stop, hw.cutter.command
+        hw.cutter.stop = lambda: (writes.append((proc.state, "stop")), stop())[-1]  # type: ignore[method-assign]
+        hw.cutter.command = lambda c: (writes.append((proc.state, "command")), command(c))[-1]  # type: ignore[method-assign]
+        writes.append(("", "spy installed"))
+
+    request = RunRequest(REPO / "profiles" / "dog.toml", 0.2, scenario_path=scenario)
+    result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=1.0), on_tick=spy)
+    assert result.summary["final_state"] == "fault"
+    in_fault = [kind for state, kind in writes if state == "fault"]
+    assert len(in_fault) >= 150 and set(in_fault) == {"stop"}  # 1 s of fault at 200 Hz
+    assert "command" in {kind for state, kind in writes if state == "milling"}
+
+
+def test_acknowledging_a_watchdog_trip_re_arms_the_watchdog(tmp_path: Path) -> None:
+    """The loop hangs once in milling (1.6 s of wall time, past the 1 s watchdog); acknowledged, the
+    procedure retracts to aborted instead of tripping again on the watchdog's old trip."""
+    hung: list[float] = []
+    pressed: list[float] = []
+
+    def operator(inputs: TickInputs, proc: Procedure, hw: Hardware) -> None:
+        if proc.state == "milling" and not hung and inputs.t_s > 20.0:
+            hung.append(inputs.t_s)
+            time.sleep(WATCHDOG_HANG_S)
+        fault = proc.latched_fault
+        if fault is not None and not pressed and inputs.t_s > fault.t_s + 1.0:
+            pressed.append(inputs.t_s)
+            hw.console.press_confirm()  # type: ignore[attr-defined]
+
+    request = RunRequest(REPO / "profiles" / "dog.toml", 0.2)
+    result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=5.0), on_tick=operator)
+    s = result.summary
+    assert [f["code"] for f in s["faults"]] == ["loop_overrun"]
+    assert pressed and s["final_state"] == "aborted"
+    assert s["states_visited"][-3:] == ["fault", "retraction", "aborted"]
