@@ -58,6 +58,8 @@ def test_estop_then_acknowledge_retracts_safely_to_aborted(tmp_path: Path) -> No
     events = [e.event for e in result.record.events]
     assert "fault_latched" in events and "fault_cleared" in events
     a = result.record.arrays()
+    milling_rows = (a["state"] == STATE_INDEX["milling"]) & (a["t_s"] < s["faults"][0]["t_s"])
+    assert np.all(a["spindle_enabled"][milling_rows] == 1.0)  # the record's flag: commanded on
     fault_rows = a["state"] == STATE_INDEX["fault"]
     assert np.all(a["motion_held"][fault_rows] == 1.0) and np.all(a["spindle_enabled"][fault_rows] == 0.0)
     retraction = a["state"] == STATE_INDEX["retraction"]
