@@ -13,10 +13,17 @@ from safety import limits
 
 
 def _variant(tmp_path: Path, source: Path, old: str, new: str) -> Path:
+    return _edited(tmp_path, source, [(old, new)])
+
+
+def _edited(tmp_path: Path, source: Path, edits: list[tuple[str, str]]) -> Path:
+    """``source`` with each (old, new) replaced once, in order, written under ``tmp_path``."""
     text = source.read_text()
-    assert old in text, f"fixture text {old!r} not in {source}"
+    for old, new in edits:
+        assert old in text, f"fixture text {old!r} not in {source}"
+        text = text.replace(old, new, 1)
     path = tmp_path / source.name
-    path.write_text(text.replace(old, new, 1))
+    path.write_text(text)
     return path
 
 
@@ -181,14 +188,12 @@ def test_hardware_profile_loads_7dof(sim_hardware: Path) -> None:
 
 
 def test_a_six_joint_arm_is_enough(tmp_path: Path, sim_hardware: Path) -> None:
-    text = sim_hardware.read_text()
     last_joint = "    [0.0,   0.0, 0.126, 0.0, -175.0, 175.0, 135.0],\n"
-    assert last_joint in text
-    text = text.replace(last_joint, "").replace(
-        "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]", "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0]"
+    home = (
+        "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]",
+        "home_deg = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0]",
     )
-    path = tmp_path / sim_hardware.name
-    path.write_text(text)
+    path = _edited(tmp_path, sim_hardware, [(last_joint, ""), home])
     assert load_hardware_profile(path).arm.model().dof == 6
 
 
@@ -252,12 +257,7 @@ _LAST_TWO_JOINTS = (
 def test_hardware_profile_inconsistencies_are_rejected(
     tmp_path: Path, sim_hardware: Path, edits: list[tuple[str, str]], message: str
 ) -> None:
-    text = sim_hardware.read_text()
-    for old, new in edits:
-        assert old in text, f"fixture text {old!r} not in {sim_hardware}"
-        text = text.replace(old, new, 1)
-    path = tmp_path / sim_hardware.name
-    path.write_text(text)
+    path = _edited(tmp_path, sim_hardware, edits)
     with pytest.raises(InputError) as info:
         load_hardware_profile(path)
     assert str(info.value) == f"{path}: {message}"

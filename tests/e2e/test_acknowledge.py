@@ -14,6 +14,7 @@ from cranifsm.recording.reader import load
 from cranifsm.run import RunRequest, execute, prepare
 from cranifsm.tick import TickInputs
 from drivers.registry import Hardware
+from drivers.types import CutterCommand
 
 REPO = Path(__file__).resolve().parents[2]
 WATCHDOG_HANG_S = 1.6
@@ -93,11 +94,21 @@ def test_in_fault_the_cutter_is_quick_stopped_every_tick(tmp_path: Path) -> None
     writes: list[tuple[str, str]] = []
 
     def spy(inputs: TickInputs, proc: Procedure, hw: Hardware) -> None:
+        """On the first tick, wrap the cutter box's two writes to log them with the procedure's state."""
         if writes:
             return
         stop, command = hw.cutter.stop, hw.cutter.command
-        hw.cutter.stop = lambda: (writes.append((proc.state, "stop")), stop())[-1]  # type: ignore[method-assign]
-        hw.cutter.command = lambda c: (writes.append((proc.state, "command")), command(c))[-1]  # type: ignore[method-assign]
+
+        def logged_stop() -> None:
+            writes.append((proc.state, "stop"))
+            stop()
+
+        def logged_command(c: CutterCommand) -> None:
+            writes.append((proc.state, "command"))
+            command(c)
+
+        hw.cutter.stop = logged_stop  # type: ignore[method-assign]
+        hw.cutter.command = logged_command  # type: ignore[method-assign]
         writes.append(("", "spy installed"))
 
     request = RunRequest(REPO / "profiles" / "dog.toml", 0.2, scenario_path=scenario)

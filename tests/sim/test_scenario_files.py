@@ -11,15 +11,18 @@ from drivers.errors import DriverConfigError
 from drivers.world import DEFAULT_FAULT_MAGNITUDE, Scenario, load_scenario
 
 
-def _load(tmp_path: Path, text: str) -> Scenario:
+def _scenario_file(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "scenario.toml"
     path.write_text(text)
-    return load_scenario(path)
+    return path
+
+
+def _load(tmp_path: Path, text: str) -> Scenario:
+    return load_scenario(_scenario_file(tmp_path, text))
 
 
 def _refusal(tmp_path: Path, text: str) -> DriverConfigError:
-    path = tmp_path / "scenario.toml"
-    path.write_text(text)
+    path = _scenario_file(tmp_path, text)
     with pytest.raises(DriverConfigError) as info:
         load_scenario(path)
     assert "\n" not in str(info.value)
