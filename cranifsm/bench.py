@@ -39,9 +39,10 @@ import numpy as np
 
 import cranifsm
 from cranifsm import __version__
-from cranifsm.loop import LoopOptions
+from cranifsm.loop.loop import LoopOptions
 from cranifsm.profiles import Loop
-from cranifsm.run import REPO_ROOT, PreparedRun, RunRequest, RunResult, execute, prepare
+from cranifsm.runtime.execute import RunResult, execute
+from cranifsm.runtime.request import REPO_ROOT, PreparedRun, RunRequest, prepare
 from cranifsm.stages import STAGES, StageTimer
 from drivers.world import FaultSpec, Scenario
 from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N

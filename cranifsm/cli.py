@@ -24,7 +24,8 @@ from cranifsm.recording.errors import RecordingError
 
 if TYPE_CHECKING:
     from cranifsm.recording.report import RunReport
-    from cranifsm.run import PreparedRun, RunResult
+    from cranifsm.runtime.execute import RunResult
+    from cranifsm.runtime.request import PreparedRun
 
 EVALUATION_FIRST_SEED = 1000
 """Campaign seeds from here on are evaluation seeds; tuning uses seeds below it."""
@@ -188,8 +189,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _simulate(args: argparse.Namespace) -> int:
     from cranifsm.control.registry import DEFAULT_CONTROLLER
-    from cranifsm.run import DEFAULT_HARDWARE, RunRequest, execute, prepare
-    from cranifsm.summary import with_timing
+    from cranifsm.results.summary import with_timing
+    from cranifsm.runtime.execute import execute
+    from cranifsm.runtime.request import DEFAULT_HARDWARE, RunRequest, prepare
 
     request = RunRequest(
         profile_path=args.profile,
@@ -306,7 +308,7 @@ def _campaign(args: argparse.Namespace) -> int:
     from cranifsm.campaign.tables import table
     from cranifsm.control.registry import CONTROLLERS
     from cranifsm.profiles import load_animal_profile
-    from cranifsm.run import REPO_ROOT
+    from cranifsm.runtime.request import REPO_ROOT
 
     species = _csv(args.species, "--species")
     profiles = {}
@@ -524,7 +526,7 @@ def _bench_procedure(args: argparse.Namespace) -> int:
 
 def _bench_ab(args: argparse.Namespace) -> int:
     from cranifsm import bench, bench_ab
-    from cranifsm.run import REPO_ROOT
+    from cranifsm.runtime.request import REPO_ROOT
 
     pairs = args.pairs
     if pairs is None:

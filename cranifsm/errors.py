@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from safety.codes import FaultCode
+
 
 class CranifsmError(Exception):
     """Base class of the core's errors."""
@@ -19,9 +21,21 @@ class InputError(CranifsmError):
 
 
 class ProcedureError(CranifsmError):
-    """The procedure cannot go on (raised by the state machine's phase logic, turned into a fault)."""
+    """The procedure cannot go on: raised by a phase with the fault it found (``code``), reported by
+    the loop into the safety monitor, which decides."""
 
-    def __init__(self, code: str, detail: str) -> None:
+    def __init__(self, code: FaultCode, detail: str) -> None:
         self.code = code
         self.detail = detail
         super().__init__(f"{code}: {detail}")
+
+
+class ControllerError(CranifsmError):
+    """The milling controller raised (fault ``controller_error``). ``__cause__`` is what it raised;
+    ``detail`` names it. Every call into a controller goes through ``control.guard.GuardedController``,
+    so any other exception in the procedure's step is a bug in the core (``internal_error``)."""
+
+    @property
+    def detail(self) -> str:
+        cause = self.__cause__ if self.__cause__ is not None else self
+        return f"{type(cause).__name__}: {cause}"

@@ -4,12 +4,23 @@ forward kinematics through this frame; the controllers never see the world's gro
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from cranifsm.tick import PathPosition
 from drivers.types import FloatArray
 
 MM_PER_M = 1000.0
+
+
+@dataclass(slots=True)
+class PathPosition:
+    """The cutter tip in the path frame (mm), from the arm's forward kinematics: ``s_mm`` along the
+    path from the burr hole's edge, ``lateral_mm`` across it, ``height_mm`` above the entry point."""
+
+    s_mm: float
+    lateral_mm: float
+    height_mm: float
 
 
 class PathFrame:

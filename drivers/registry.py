@@ -13,17 +13,15 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 from drivers.dh import ArmModel
 from drivers.errors import DriverError, DriverNotFoundError, DriverRoleError
 from drivers.interfaces import Arm, Console, CutterBox, Driver, ForceSensor
+from drivers.types import DEVICE_ROLES, Role
 from drivers.world import SimulatedWorld, WorldSetup
 
 ENTRY_POINT_GROUP = "cranifsm.drivers"
-
-Role = Literal["arm", "force_sensor", "cutter", "console", "world"]
-DEVICE_ROLES: tuple[Role, ...] = ("arm", "force_sensor", "cutter", "console")
 
 
 @dataclass
@@ -102,11 +100,11 @@ class Hardware:
 
 
 _EXPECTED: dict[str, type] = {
-    "arm": Arm,
-    "force_sensor": ForceSensor,
-    "cutter": CutterBox,
-    "console": Console,
-    "world": SimulatedWorld,
+    Role.ARM: Arm,
+    Role.FORCE_SENSOR: ForceSensor,
+    Role.CUTTER: CutterBox,
+    Role.CONSOLE: Console,
+    Role.WORLD: SimulatedWorld,
 }
 
 
@@ -119,21 +117,21 @@ def open_hardware(roles: Mapping[Role, tuple[str, Mapping[str, Any]]], session: 
     families: dict[str, DriverFamily] = {}
     opened: dict[str, Any] = {}
     try:
-        for role in ("world", *DEVICE_ROLES):
+        for role in (Role.WORLD, *DEVICE_ROLES):
             if role not in roles:
-                if role == "world":
+                if role == Role.WORLD:
                     continue
-                raise DriverRoleError(f"the hardware profile names no driver for the {role!r} role")
+                raise DriverRoleError(f"the hardware profile names no driver for the {str(role)!r} role")
             name, options = roles[role]
             if name not in families:
                 families[name] = load_family(name)(session)
             family = families[name]
             if role not in family.roles:
-                raise DriverRoleError(f"driver family {name!r} cannot provide the {role!r} role")
+                raise DriverRoleError(f"driver family {name!r} cannot provide the {str(role)!r} role")
             driver = family.open(role, options)
             if not isinstance(driver, _EXPECTED[role]):
                 raise DriverRoleError(
-                    f"driver family {name!r} returned a {type(driver).__name__} for {role!r}"
+                    f"driver family {name!r} returned a {type(driver).__name__} for {str(role)!r}"
                 )
             opened[role] = driver
     except BaseException:
@@ -150,6 +148,6 @@ def open_hardware(roles: Mapping[Role, tuple[str, Mapping[str, Any]]], session: 
         force_sensor=opened["force_sensor"],
         cutter=opened["cutter"],
         console=opened["console"],
-        world=opened.get("world"),
+        world=opened.get(Role.WORLD),
         families=list(families.values()),
     )

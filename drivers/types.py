@@ -9,11 +9,28 @@ skull's lower surface, negative while it presses down on the dura mater).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
+
+
+class Role(StrEnum):
+    """The roles a hardware profile names a driver family for (``[drivers]``), defined once. A member
+    is its text (the profile's key, ``TickInputs.read_errors``' key)."""
+
+    ARM = "arm"
+    FORCE_SENSOR = "force_sensor"
+    CUTTER = "cutter"
+    CONSOLE = "console"
+    WORLD = "world"
+    """The simulated world (simulated hardware only)."""
+
+
+DEVICE_ROLES: tuple[Role, ...] = (Role.ARM, Role.FORCE_SENSOR, Role.CUTTER, Role.CONSOLE)
+"""The device roles every hardware profile must name, in the order they are opened."""
 
 
 @dataclass(frozen=True, slots=True)

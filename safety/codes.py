@@ -1,5 +1,5 @@
-"""Fault codes (DESIGN.md section 5 contract, plus ``vertical_travel_limit`` and ``engagement_failed``)
-ordered by severity, most severe first.
+"""Fault codes (DESIGN.md section 5 contract, plus ``vertical_travel_limit``, ``engagement_failed`` and
+``internal_error``) ordered by severity, most severe first.
 
 When several faults show in the same tick the most severe is latched first (PX4's failsafe framework
 does the same with its actions); the others are recorded after it.
@@ -22,6 +22,12 @@ class FaultCode(StrEnum):
     ARM_TRACKING = "arm_tracking"
     SPINDLE_FAULT = "spindle_fault"
     PEDAL_RELEASED = "pedal_released"
+    INTERNAL_ERROR = "internal_error"
+    """A bug in the core's own code (an exception in the procedure's step that no controller raised,
+    a failed assertion). Above ``controller_error``: a controller's failure is contained in the
+    controller, while a bug in the core leaves the procedure's own logic untrusted; below every
+    hardware, force and operator-safety fault, which name a physical danger the operator must see
+    first (the response is the same for all: hold, quick stop)."""
     CONTROLLER_ERROR = "controller_error"
     LOOP_OVERRUN = "loop_overrun"
     OPERATOR_ABORT = "operator_abort"

@@ -1,14 +1,18 @@
-"""The command gate between the controllers and the drivers: every arm and cutter command passes it.
+"""The command gate between the controllers and the drivers: every arm and cutter command passes it,
+and its result is the whole write of a tick: the arm's (hold, or these joint velocities) and the
+cutter box's (its quick stop, or this spindle command). The loop only carries it out.
 
 - ``NORMAL``: joint velocities are scaled uniformly (direction kept) to the joint-velocity cap and so
   that the feed velocity stays within its cap; a feed force beyond the threshold stops the motion, as
   eq. (16) stops the feed (the gate stops every axis: the monitor trips a fault in the same tick, and a
   fault holds the arm).
-- ``LATCHED`` (a fault is latched): every motion is vetoed (hold) and the spindle stopped.
+- ``LATCHED`` (a fault is latched): every motion is vetoed (hold) and the spindle quick-stopped.
 - ``SAFE_RETRACTION`` (after an acknowledged fault): motion allowed but never forward along the path,
   and the spindle stays off.
 
-Non-finite commands never pass: they are replaced by a hold.
+Non-finite commands never pass: they are replaced by a hold. Every veto (a latched fault, an invalid
+or non-finite command, eq. (16)'s force threshold, forward feed in a safe retraction) also
+quick-stops the spindle: a stop is never half a stop.
 """
 
 from __future__ import annotations
@@ -33,7 +37,13 @@ class GateMode(Enum):
 
 @dataclass(frozen=True, slots=True)
 class GateResult:
-    """``joint_velocities_rad_s`` None: hold. ``vetoed``: the command was replaced by a stop."""
+    """The whole write of one tick.
+
+    Arm: ``joint_velocities_rad_s`` None means hold, else command these. Cutter: ``quick_stop`` means
+    the cutter box's quick stop (``CutterBox.stop``), else the command (``spindle_enabled``,
+    ``spindle_speed_rpm``). ``vetoed``: the command was replaced by a stop (and the spindle
+    quick-stopped); ``clamped``: the velocities were scaled down to a cap; ``reason`` says which.
+    """
 
     joint_velocities_rad_s: FloatArray | None
     spindle_enabled: bool
@@ -41,6 +51,16 @@ class GateResult:
     vetoed: bool
     clamped: bool
     reason: str = ""
+
+    @property
+    def quick_stop(self) -> bool:
+        """The cutter box gets its quick stop instead of a command: on every veto."""
+        return self.vetoed
+
+    @property
+    def spindle_on(self) -> bool:
+        """The spindle is commanded on by this write."""
+        return self.spindle_enabled and not self.vetoed
 
 
 def _stop(reason: str) -> GateResult:

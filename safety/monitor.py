@@ -1,14 +1,17 @@
 """The safety monitor: pure logic, time and plain numbers in, a verdict out; no I/O, no clock reads.
 
-It checks every tick's inputs and latches the first (most severe) fault until ``acknowledge``. A force
-limit is acted on in the tick whose sample shows the breach: the loop trips the procedure and the
-command gate stops the motion before anything is written.
+It is the one place a fault is decided. It checks every tick's inputs (``check``) and takes the faults
+found elsewhere (``report``: a phase's own fault, a controller that raised, a bug in the core, the
+watchdog's trip), orders them by severity (``codes.SEVERITY``) and latches the most severe until
+``acknowledge``. Its latch is the only one: the gate's mode and the procedure's fault records follow
+its verdicts. A force limit is acted on in the tick whose sample shows the breach: the loop trips the
+procedure and the command gate stops the motion before anything is written.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from safety import limits
@@ -131,24 +134,24 @@ class MonitorInputs:
     abort_requested: bool
     cutter_height_mm: float = math.nan
     travel_check_active: bool = False
-    controller_failed: bool = False
     overrun_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
 class Trip:
-    code: str
+    code: FaultCode
     detail: str
     values: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
 class Verdict:
-    """``trips``: faults that showed this tick, most severe first. ``latched``: the code held until
-    acknowledged (None when clear). ``stop``: motion must stop this tick."""
+    """``trips``: faults that showed in this check (or this report), most severe first. ``latched``:
+    the code held until acknowledged (None when clear); when the monitor was clear it is
+    ``trips[0].code``, and the other trips are further faults. ``stop``: motion must stop this tick."""
 
     trips: tuple[Trip, ...]
-    latched: str | None
+    latched: FaultCode | None
 
     @property
     def stop(self) -> bool:
@@ -161,14 +164,15 @@ CLEAR = Verdict((), None)
 class SafetyMonitor:
     def __init__(self, config: MonitorConfig) -> None:
         self.config = config
-        self._latched: str | None = None
+        self._latched: FaultCode | None = None
         self._last_values: tuple[float, ...] = ()
         self._repeats = 0
         self._travel_reference_mm: float | None = None
         self._tracking = TrackingObserver(config.arm_time_constant_s, config.arm_tracking_limit_rad)
 
     @property
-    def latched(self) -> str | None:
+    def latched(self) -> FaultCode | None:
+        """The latched fault's code, None when clear."""
         return self._latched
 
     def acknowledge(self) -> None:
@@ -176,17 +180,27 @@ class SafetyMonitor:
         self._latched = None
         self._tracking.reset()
 
-    def latch(self, code: str) -> None:
-        """Latch a fault found outside the monitor (the procedure's own checks, the watchdog)."""
-        if self._latched is None:
-            self._latched = code
+    def report(
+        self, code: FaultCode, detail: str, t_s: float, values: Mapping[str, float] | None = None
+    ) -> Verdict:
+        """A fault found outside the monitor's own checks: a phase's own fault (``ProcedureError``), a
+        controller that raised (``controller_error``), a bug in the core (``internal_error``), the
+        watchdog's trip (``loop_overrun``). Decided as a check's trips are: latched when the monitor is
+        clear, otherwise a further fault. ``t_s`` is the loop time it was found at (recorded in the
+        procedure's fault record, not here: the monitor holds no log). Returns the verdict."""
+        del t_s  # part of the contract (time passed in); the decision does not depend on it
+        return self._decide([Trip(FaultCode(code), detail, dict(values or {}))])
 
     def commanded(self, joint_velocities_rad_s: Sequence[float] | None) -> None:
         """The joint velocities the gate let through this tick (None: hold), for tracking supervision."""
         self._tracking.commanded(joint_velocities_rad_s)
 
     def check(self, i: MonitorInputs) -> Verdict:
-        trips = self._find(i)
+        """Check one tick's inputs; the verdict's trips are the faults they show, most severe first."""
+        return self._decide(self._find(i))
+
+    def _decide(self, trips: list[Trip]) -> Verdict:
+        """The one decision: order by severity, latch the most severe when clear."""
         if not trips:
             return CLEAR if self._latched is None else Verdict((), self._latched)
         trips.sort(key=lambda t: SEVERITY[t.code], reverse=True)
@@ -206,8 +220,6 @@ class SafetyMonitor:
         self._arm(i, found)
         self._cutter(i, found)
         self._travel(i, found)
-        if i.controller_failed:
-            found.append(Trip(FaultCode.CONTROLLER_ERROR, "the controller raised"))
         if i.overrun_s > OVERRUN_PERIODS * self.config.loop_period_s or not math.isfinite(i.overrun_s):
             found.append(
                 Trip(

@@ -42,7 +42,7 @@ from typing import Any, TextIO
 from cranifsm.control.registry import DEFAULT_CONTROLLER
 from cranifsm.errors import InputError
 from cranifsm.logs import configure, logger
-from cranifsm.loop import LoopOptions
+from cranifsm.loop.loop import LoopOptions
 from cranifsm.operator.checks import Check
 from cranifsm.operator.guide import KEYS_FAULT, Plan, step_key, step_text
 from cranifsm.operator.guided import GuidedRun, limits_of, prepare_guided
@@ -62,7 +62,8 @@ from cranifsm.operator.script import (
 )
 from cranifsm.operator.status import format_status
 from cranifsm.operator.terminal import KEY_CTRL_C, KEY_ENTER, KEY_EOF, KEY_SPACE, Terminal
-from cranifsm.run import DEFAULT_HARDWARE, PreparedRun, RunRequest, RunResult, execute
+from cranifsm.runtime.execute import Run, RunResult
+from cranifsm.runtime.request import DEFAULT_HARDWARE, PreparedRun, RunRequest
 
 PROG = "guided_procedure"
 UI_POLL_S = 0.05
@@ -158,9 +159,14 @@ class Guide:
             spindle_rpm=profile.engagement.spindle_speed_rpm,
             pedal_timeout_s=profile.engagement.pedal_timeout_s,
         )
-        self.options = LoopOptions(stop_after_fault_s=None, max_duration_s=MAX_DURATION_S)
         self.session = GuidedRun(
-            self.limits, self.options, realtime=realtime, period_s=1.0 / prepared.hardware.loop.rate_hz
+            self.limits, self._stop_run, realtime=realtime, period_s=1.0 / prepared.hardware.loop.rate_hz
+        )
+        self.run_handle = Run(
+            prepared,
+            options=LoopOptions(stop_after_fault_s=None, max_duration_s=MAX_DURATION_S),
+            on_tick=self.session.on_tick,
+            record_path=record_path,
         )
         self.log = logger("cranifsm.operator")
         self._step = ""
@@ -245,7 +251,7 @@ class Guide:
         finally:
             if thread.is_alive():  # the UI failed: stop safely, end the run
                 self.session.abort("error", "")
-                self.options.stop_after_fault_s = 0.0
+                self.session.stop_when_faulted()
             thread.join(JOIN_TIMEOUT_S)
         self.term.pump()
         if self.session.latest is not None:
@@ -253,14 +259,12 @@ class Guide:
         self.term.end_status()
         return self.report()
 
+    def _stop_run(self) -> None:
+        self.run_handle.stop()
+
     def _execute(self) -> None:
         try:
-            self._result = execute(
-                self.prepared,
-                options=self.options,
-                on_tick=self.session.on_tick,
-                record_path=self.record_path,
-            )
+            self._result = self.run_handle.execute()
         except BaseException as exc:
             self._error = exc
 

@@ -21,8 +21,8 @@ import numpy as np
 
 from cranifsm.campaign.skulls import random_skull
 from cranifsm.profiles import load_animal_profile
-from cranifsm.record import STATE_INDEX
-from cranifsm.summary import METRIC_SKIP_S
+from cranifsm.results.summary import METRIC_SKIP_S
+from cranifsm.results.table import STATE_INDEX
 from drivers.world import Scenario
 
 World = Literal["default", "random"]
@@ -81,7 +81,8 @@ def matrix(
 def run_job(job: Job) -> dict[str, Any]:
     """Run one procedure (in a worker process) and return its result record."""
     from cranifsm.logs import configure
-    from cranifsm.run import RunRequest, execute, prepare
+    from cranifsm.runtime.execute import execute
+    from cranifsm.runtime.request import RunRequest, prepare
 
     configure(level=logging.WARNING)
     started = time.perf_counter()

@@ -48,7 +48,7 @@ from cranifsm.cli import EVALUATION_FIRST_SEED
 from cranifsm.control import registry
 from cranifsm.errors import InputError
 from cranifsm.profiles import load_animal_profile
-from cranifsm.run import REPO_ROOT, RunRequest, prepare
+from cranifsm.runtime.request import REPO_ROOT, RunRequest, prepare
 
 Bound = tuple[float, float, bool]
 """(low, high, log-scale?) of one parameter, inclusive, in the settings model's units."""

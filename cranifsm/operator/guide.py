@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cranifsm.procedure import AWAIT_CONFIRM_ALIGNMENT, AWAIT_HOLD_PEDAL
+from cranifsm.vocabulary import Awaited
 
 KEYS_ACTIVE = "Keys: a or Space = abort (safe stop), Ctrl-C = abort."
 KEYS_FAULT = "Keys: Enter = acknowledge (safe retraction, spindle off), q or Ctrl-C = quit (the arm holds)."
@@ -33,9 +33,9 @@ class Plan:
 def step_key(state: str, awaiting: str | None, after_fault: bool = False) -> str:
     """The step: the state, or ``insertion:confirm`` / ``engagement:pedal`` while a person is awaited,
     or ``retraction:safe`` for the retraction an acknowledged fault starts."""
-    if awaiting == AWAIT_CONFIRM_ALIGNMENT:
+    if awaiting == Awaited.CONFIRM_ALIGNMENT:
         return "insertion:confirm"
-    if awaiting == AWAIT_HOLD_PEDAL:
+    if awaiting == Awaited.HOLD_PEDAL:
         return "engagement:pedal"
     if state == "retraction" and after_fault:
         return "retraction:safe"

@@ -9,16 +9,17 @@ waiting operator does not burn minutes of simulated time, or a CPU core, per sec
 The operator's actions (``confirm_alignment``, ``abort``, ``acknowledge``, ``quit``) may be called
 from any thread; they are queued and carried out by the next ``on_tick``, which logs each as one
 structlog event (``operator_*``) with that tick's values (time, state, forces …) and acts only through
-the console's buttons (``SoftwareButtons``) or the loop's options. A press made in tick k is read by the
+the console's buttons (``SoftwareButtons``) or the run's stop (``Run.stop``). A press made in tick k is
+read by the
 console in tick k + 1, exactly as a press of the real button between two reads:
 
 - confirm and acknowledge press the console's confirm button (the procedure takes it at insertion
   depth; the loop takes it in ``fault`` as the acknowledgement);
 - abort presses the console's abort button: the safety monitor trips ``operator_abort``, the gate
   stops the feed and quick-stops the spindle in that tick, and the arm holds;
-- quit, in ``fault``, sets ``LoopOptions.stop_after_fault_s`` to 0: the loop reads its options every
-  tick and ends the run at once, the arm holding and the spindle off (``execute`` holds and stops them
-  again on its way out).
+- quit, in ``fault``, stops the run (``stop_run``, the script's ``Run.stop``) at the first tick it is in
+  ``fault``: the loop ends before its next tick, the arm holding and the spindle off (the loop holds
+  and stops them again on its way out).
 """
 
 from __future__ import annotations
@@ -26,17 +27,18 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 from cranifsm.logs import logger
-from cranifsm.loop import LoopOptions
+from cranifsm.loop.tick import TickInputs
 from cranifsm.operator.hardware import SoftwareButtons
 from cranifsm.operator.status import FeedVelocity, Limits, SafeStopCheck, SafeStopReport, Snapshot
 from cranifsm.procedure import Procedure
-from cranifsm.procedure.procedure import SPINDLE_STOPPED_RPM
-from cranifsm.run import PreparedRun, RunRequest, prepare
-from cranifsm.tick import TickInputs
+from cranifsm.procedure.machine import SPINDLE_STOPPED_RPM
+from cranifsm.runtime.request import PreparedRun, RunRequest, prepare
+from cranifsm.vocabulary import State
 from drivers.registry import Hardware
 
 OPERATOR_LOGGER = "cranifsm.operator"
@@ -68,9 +70,12 @@ class NoSoftwareButtonsError(RuntimeError):
 
 
 class GuidedRun:
-    def __init__(self, limits: Limits, options: LoopOptions, *, realtime: bool, period_s: float) -> None:
+    def __init__(
+        self, limits: Limits, stop_run: Callable[[], None], *, realtime: bool, period_s: float
+    ) -> None:
+        """``stop_run`` ends the run (``Run.stop``); it is called on the loop's thread."""
         self.limits = limits
-        self.options = options
+        self._stop_run = stop_run
         self.realtime = realtime
         self.period_s = period_s
         self.latest: Snapshot | None = None
@@ -78,6 +83,7 @@ class GuidedRun:
         self.safe_stop: SafeStopReport | None = None
         """The stop check of the newest fault, once complete."""
         self.quit_requested = False
+        """The run ends at the first tick it is in ``fault`` (a quit, or ``stop_when_faulted``)."""
         self._log = logger(OPERATOR_LOGGER)
         self._lock = threading.Lock()
         self._buttons: SoftwareButtons | None = None
@@ -118,12 +124,14 @@ class GuidedRun:
         )
         self.latest = snapshot
         self._carry_out_actions()
-        if snapshot.state == "engagement" and snapshot.pedal_held and not self._pedal_seen:
+        if snapshot.state == State.ENGAGEMENT and snapshot.pedal_held and not self._pedal_seen:
             self._pedal_seen = True
             self._log.info("operator_pedal_held", t_s=round(inputs.t_s, 3), state=snapshot.state)
         if fault is not None:
             self._watch_stop(fault.code, fault.t_s, snapshot, cutter is not None)
-        if not self.realtime and (snapshot.awaiting is not None or snapshot.state == "fault"):
+        if self.quit_requested and snapshot.state == State.FAULT:
+            self._stop_run()
+        if not self.realtime and (snapshot.awaiting is not None or snapshot.state == State.FAULT):
             time.sleep(self.period_s)
 
     def _attach(self, hw: Hardware) -> None:
@@ -146,7 +154,6 @@ class GuidedRun:
                 buttons.press_abort()
             elif action == "quit":
                 self.quit_requested = True
-                self.options.stop_after_fault_s = 0.0
 
     def _watch_stop(self, code: str, fault_t_s: float, s: Snapshot, have_cutter: bool) -> None:
         check = self._stop_check
@@ -197,6 +204,11 @@ class GuidedRun:
         still trips."""
         s = self.latest
         self._queue("operator_acknowledge", "confirm", key=key, code=s.fault_code if s else None)
+
+    def stop_when_faulted(self) -> None:
+        """End the run at the first tick it is in ``fault`` (the script's way out when its UI fails,
+        after ``abort``); nothing is logged for it."""
+        self.quit_requested = True
 
     def quit(self, source: str, key: str) -> None:
         """End the run held in fault without a retraction (the arm holds, the spindle is off)."""

@@ -16,7 +16,8 @@ from typing import Protocol, runtime_checkable
 from cranifsm.errors import InputError
 from cranifsm.operator.checks import Check
 from cranifsm.profiles import HardwareProfile, load_animal_profile, load_hardware_profile
-from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, check_clock, open_devices
+from cranifsm.runtime.devices import open_devices
+from cranifsm.runtime.request import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, check_clock
 from drivers.errors import DriverConfigError, DriverError
 from drivers.registry import Hardware
 from drivers.world import Scenario, SkullSpec, load_scenario

@@ -8,7 +8,7 @@ thread holds the arm and stops the spindle if the script stops ticking (a hang),
 
 from __future__ import annotations
 
-from cranifsm.clock import Clock, SimClock, WallClock
+from cranifsm.loop.clock import Clock, SimClock, WallClock
 from drivers.registry import Hardware
 from safety.watchdog import Watchdog
 

@@ -17,7 +17,7 @@ from cranifsm.exits import EXIT_ERROR as EXIT_ERROR
 from cranifsm.exits import EXIT_FAULT as EXIT_FAULT
 from cranifsm.exits import OneLineParser as OneLineParser
 from cranifsm.operator.hardware import DEFAULT_PROFILE, DeviceRequest
-from cranifsm.run import DEFAULT_HARDWARE
+from cranifsm.runtime.request import DEFAULT_HARDWARE
 from drivers.errors import DriverError
 
 

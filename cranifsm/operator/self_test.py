@@ -35,7 +35,7 @@ from cranifsm.operator.hardware import read_once
 from cranifsm.operator.pacing import DeviceClock
 from cranifsm.operator.sampling import collect
 from cranifsm.operator.tare_check import RATE_TOLERANCE_FRACTION
-from cranifsm.procedure.procedure import ARM_AT_REST_RAD_S, SPINDLE_STOPPED_RPM
+from cranifsm.procedure.machine import ARM_AT_REST_RAD_S, SPINDLE_STOPPED_RPM
 from drivers.errors import DriverError
 from drivers.types import ArmCommand, CutterCommand
 from safety.limits import JOINT_VELOCITY_LIMIT_RAD_S

@@ -21,7 +21,7 @@ import numpy as np
 from cranifsm.operator.checks import Check
 from cranifsm.operator.pacing import DeviceClock
 from cranifsm.operator.sampling import SampleWindow, collect
-from cranifsm.procedure.procedure import ARM_AT_REST_RAD_S
+from cranifsm.procedure.machine import ARM_AT_REST_RAD_S
 from drivers.errors import DriverError
 from safety.monitor import STALE_SAMPLE_PERIODS
 

@@ -1,17 +1,11 @@
-"""The procedure state machine (``transitions``) and its phase logic."""
+"""The procedure state machine (``transitions``): its model (``machine``), each state's logic
+(``phases``), the transitions as data (``states``), joined in ``procedure.Procedure``."""
 
-from cranifsm.procedure.procedure import (
-    AWAIT_CONFIRM_ALIGNMENT,
-    AWAIT_HOLD_PEDAL,
-    FaultRecord,
-    Procedure,
-    ProcedureConfig,
-)
+from cranifsm.procedure.machine import FaultRecord, ProcedureConfig
+from cranifsm.procedure.procedure import Procedure
 from cranifsm.procedure.states import FINAL_STATES, STATES, TRANSITIONS
 
 __all__ = [
-    "AWAIT_CONFIRM_ALIGNMENT",
-    "AWAIT_HOLD_PEDAL",
     "FINAL_STATES",
     "STATES",
     "TRANSITIONS",

@@ -18,77 +18,95 @@ from __future__ import annotations
 
 from typing import Any
 
-STATES = (
-    "idle",
-    "positioning",
-    "insertion",
-    "engagement",
-    "milling",
-    "retraction",
-    "done",
-    "aborted",
-    "fault",
+from cranifsm.vocabulary import State
+
+STATES: tuple[str, ...] = tuple(state.value for state in State)
+"""The machine's states as plain text (``transitions`` would name an enum state by its member name)."""
+ACTIVE_STATES: tuple[str, ...] = tuple(
+    s.value
+    for s in (
+        State.IDLE,
+        State.POSITIONING,
+        State.INSERTION,
+        State.ENGAGEMENT,
+        State.MILLING,
+        State.RETRACTION,
+    )
 )
-ACTIVE_STATES = ("idle", "positioning", "insertion", "engagement", "milling", "retraction")
-FINAL_STATES = frozenset({"done", "aborted"})
+FINAL_STATES = frozenset({State.DONE, State.ABORTED})
 
 TRANSITIONS: list[dict[str, Any]] = [
-    {"trigger": "start", "source": "idle", "dest": "positioning", "conditions": ["hardware_ready"]},
+    {
+        "trigger": "start",
+        "source": State.IDLE.value,
+        "dest": State.POSITIONING.value,
+        "conditions": ["hardware_ready"],
+    },
     {
         "trigger": "positioned",
-        "source": "positioning",
-        "dest": "insertion",
+        "source": State.POSITIONING.value,
+        "dest": State.INSERTION.value,
         "conditions": ["at_approach_pose", "arm_at_rest", "sensor_tared"],
     },
     {
         "trigger": "inserted",
-        "source": "insertion",
-        "dest": "engagement",
+        "source": State.INSERTION.value,
+        "dest": State.ENGAGEMENT.value,
         "conditions": ["at_insertion_depth", "operator_confirmed"],
     },
     {
         "trigger": "engaged",
-        "source": "engagement",
-        "dest": "milling",
+        "source": State.ENGAGEMENT.value,
+        "dest": State.MILLING.value,
         "conditions": ["spindle_at_speed", "pedal_held", "vertical_force_settled"],
     },
     {
         "trigger": "path_complete",
-        "source": "milling",
-        "dest": "retraction",
+        "source": State.MILLING.value,
+        "dest": State.RETRACTION.value,
         "conditions": ["path_end_reached"],
     },
     {
         "trigger": "retracted",
-        "source": "retraction",
-        "dest": "done",
+        "source": State.RETRACTION.value,
+        "dest": State.DONE.value,
         "conditions": ["at_clear_pose", "spindle_stopped", "path_was_completed"],
     },
     {
         "trigger": "retracted",
-        "source": "retraction",
-        "dest": "aborted",
+        "source": State.RETRACTION.value,
+        "dest": State.ABORTED.value,
         "conditions": ["at_clear_pose", "spindle_stopped"],
         "unless": ["path_was_completed"],
     },
-    {"trigger": "fault_detected", "source": list(ACTIVE_STATES), "dest": "fault", "before": "_latch_fault"},
+    {
+        "trigger": "fault_detected",
+        "source": list(ACTIVE_STATES),
+        "dest": State.FAULT.value,
+        "before": "_latch_fault",
+    },
     # A further trip while in fault is recorded but changes nothing (internal transition).
-    {"trigger": "fault_detected", "source": "fault", "dest": None, "before": "_record_further_fault"},
+    {
+        "trigger": "fault_detected",
+        "source": State.FAULT.value,
+        "dest": None,
+        "before": "_record_further_fault",
+    },
     {
         "trigger": "acknowledge",
-        "source": "fault",
-        "dest": "retraction",
+        "source": State.FAULT.value,
+        "dest": State.RETRACTION.value,
         "conditions": ["fault_acknowledged", "arm_can_move"],
     },
 ]
 
 # The event each state's phase logic fires when its work is done (guards decide whether it may).
-COMPLETION_EVENT = {
-    "positioning": "positioned",
-    "insertion": "inserted",
-    "engagement": "engaged",
-    "milling": "path_complete",
-    "retraction": "retracted",
+COMPLETION_EVENT: dict[str, str] = {
+    State.POSITIONING: "positioned",
+    State.INSERTION: "inserted",
+    State.ENGAGEMENT: "engaged",
+    State.MILLING: "path_complete",
+    State.RETRACTION: "retracted",
 }
 
 

@@ -23,7 +23,6 @@ from mcap.records import Channel, Header, Message, Metadata
 from mcap.stream_reader import StreamReader
 from mcap.writer import MCAP0_MAGIC
 
-from cranifsm.record import RunRecord
 from cranifsm.recording import schemas
 from cranifsm.recording.errors import (
     CorruptRecordingError,
@@ -33,6 +32,7 @@ from cranifsm.recording.errors import (
     UnsupportedRecordingError,
 )
 from cranifsm.recording.tick_message import record_row
+from cranifsm.results.table import RunRecord
 
 OP_FOOTER: Final = 0x02
 RECORD_PREFIX: Final = struct.Struct("<BQ")

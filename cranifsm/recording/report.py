@@ -19,7 +19,7 @@ from typing import Any
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.recording.reader import Recording, load
 from cranifsm.recording.traces import ForceTrace, force_trace, milling_samples
-from cranifsm.summary import summarize, with_timing
+from cranifsm.results.summary import summarize, with_timing
 
 
 @dataclass

@@ -12,11 +12,8 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from cranifsm.record import STATE_INDEX
-from cranifsm.tick import Command, TickInputs
-from drivers.world import GroundTruth
-from safety.gate import GateMode, GateResult
-from safety.monitor import Verdict
+from cranifsm.loop.tick import TickOutcome
+from cranifsm.results.table import STATE_INDEX
 
 NAN = math.nan
 
@@ -39,39 +36,27 @@ class _Absent:
 ABSENT = _Absent()
 
 
-def tick_message(
-    tick: int,
-    i: TickInputs,
-    state: str,
-    stage: str,
-    command: Command,
-    result: GateResult,
-    spindle_on: bool,
-    mode: GateMode,
-    verdict: Verdict | None,
-    latched: str | None,
-    truth: GroundTruth | None,
-) -> dict[str, Any]:
-    """The ``cranifsm.Tick`` message of one tick (see ``schemas.TICK_FIELDS`` for every field).
-
-    ``state`` and ``stage`` are the procedure's after this tick's step, ``latched`` the monitor's
-    latched code then (the step's own trips included), ``verdict`` the monitor's verdict of this tick
-    (None: not known, recorded as no trips).
-    """
+def tick_message(outcome: TickOutcome) -> dict[str, Any]:
+    """The ``cranifsm.Tick`` message of one tick's outcome (see ``schemas.TICK_FIELDS`` for every
+    field, ``TickOutcome`` for what each part means)."""
+    i = outcome.inputs
+    command = outcome.command
+    result = outcome.result
+    verdict = outcome.verdict
     # A device that gave no reading reads as ABSENT: every field None, without a test per field.
     w: Any = i.wrench or ABSENT
     j: Any = i.joints or ABSENT
     p: Any = i.path or ABSENT
     c: Any = i.cutter or ABSENT
     k: Any = i.console or ABSENT
-    t: Any = truth or ABSENT
+    t: Any = outcome.truth or ABSENT
     cmd_q = command.joint_velocities_rad_s
     out_q = result.joint_velocities_rad_s
     return {
         "t_s": i.t_s,
-        "tick": tick,
-        "state": state,
-        "stage": stage,
+        "tick": outcome.tick,
+        "state": outcome.state,
+        "stage": outcome.stage,
         "sample_new": i.new_sample,
         "sample_t_s": w.t_s,
         "sample_sequence": w.sequence,
@@ -104,15 +89,15 @@ def tick_message(
         "cmd_vertical_velocity_mm_s": command.vertical_velocity_mm_s,
         "cmd_spindle_enabled": command.cutter.enabled,
         "cmd_spindle_rpm": command.cutter.spindle_speed_rpm,
-        "gate_mode": mode._value_,  # the plain attribute: Enum.value is a slow descriptor
+        "gate_mode": outcome.mode._value_,  # the plain attribute: Enum.value is a slow descriptor
         "gate_qd_rad_s": out_q.tolist() if out_q is not None else None,
         "gate_vetoed": result.vetoed,
         "gate_clamped": result.clamped,
         "gate_reason": result.reason,
         "gate_spindle_rpm": result.spindle_speed_rpm,
-        "spindle_on": spindle_on,
-        "trips": [trip.code for trip in verdict.trips] if verdict is not None and verdict.trips else [],
-        "latched": latched,
+        "spindle_on": result.spindle_on,
+        "trips": [trip.code for trip in verdict.trips] if verdict.trips else [],
+        "latched": outcome.latched,
         "true_feed_n": t.feed_force_n,
         "true_vertical_n": t.vertical_force_n,
         "true_s_mm": t.path_position_mm,
@@ -152,7 +137,7 @@ RECORD_COLUMNS: dict[str, Callable[[dict[str, Any]], float]] = {
     "motion_held": lambda m: _flag(m["gate_qd_rad_s"] is None),
     "spindle_enabled": lambda m: _flag(m["spindle_on"]),
 }
-"""How each column of the in-memory tick table (``cranifsm.record.COLUMNS``) comes from a tick message:
+"""How each column of the in-memory tick table (``cranifsm.results.table.COLUMNS``) comes from a tick message:
 the rows a recording gives back are the rows the run's ``RunRecord`` held (NaN where it held ±inf,
 which no driver produces for these values: JSON writes non-finite numbers as null). Its keys are
 ``COLUMNS``, in that order."""

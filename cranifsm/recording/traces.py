@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cranifsm.record import STATE_INDEX, RunRecord
-from cranifsm.summary import METRIC_SKIP_S
+from cranifsm.results.summary import METRIC_SKIP_S
+from cranifsm.results.table import STATE_INDEX, RunRecord
 
 BOX_SAMPLE_EVERY_TICKS = 10
 """Fig. 5 box plots keep one milling sample in ten, like the campaign's."""

@@ -24,15 +24,12 @@ import orjson
 
 from cranifsm import __version__
 from cranifsm.logs import logger
+from cranifsm.loop.tick import TickOutcome
 from cranifsm.recording import schemas
 from cranifsm.recording.chunk_builder import ChunkBuilder
 from cranifsm.recording.chunking import ChunkPolicy
 from cranifsm.recording.mcap_file import ChannelSpec, McapFile
 from cranifsm.recording.tick_message import tick_message
-from cranifsm.tick import Command, TickInputs
-from drivers.world import GroundTruth
-from safety.gate import GateMode, GateResult
-from safety.monitor import Verdict
 
 JSON_OPTIONS: Final = orjson.OPT_SERIALIZE_NUMPY
 NS_PER_S: Final = 1_000_000_000
@@ -110,30 +107,13 @@ class Recorder:
         self._chunk.add(self._channels[schemas.TOPIC_RUN], 0, 0, time.time_ns(), encode(message))
         self.close_chunk()
 
-    def tick(
-        self,
-        tick: int,
-        inputs: TickInputs,
-        state: str,
-        stage: str,
-        command: Command,
-        result: GateResult,
-        spindle_on: bool,
-        mode: GateMode,
-        verdict: Verdict | None,
-        latched: str | None,
-        truth: GroundTruth | None,
-    ) -> None:
-        """Record one tick (arguments as ``tick_message`` takes them); close the chunk when due."""
+    def tick(self, outcome: TickOutcome) -> None:
+        """Record one tick's outcome (``tick_message``); close the chunk when due."""
         if self.failed is not None:
             return
-        data = encode(
-            tick_message(
-                tick, inputs, state, stage, command, result, spindle_on, mode, verdict, latched, truth
-            )
-        )
-        t_s = inputs.t_s
-        self._chunk.add(self._tick_channel, tick % UINT32, _ns(t_s), time.time_ns(), data)
+        data = encode(tick_message(outcome))
+        t_s = outcome.inputs.t_s
+        self._chunk.add(self._tick_channel, outcome.tick % UINT32, _ns(t_s), time.time_ns(), data)
         self.ticks += 1
         if self.policy.due(t_s, self.period_s):
             self.close_chunk()

@@ -16,10 +16,11 @@ from typing import Any, ClassVar
 
 from drivers.errors import DriverConfigError
 from drivers.interfaces import Driver
-from drivers.registry import DriverFamily, DriverSession, Role
+from drivers.registry import DriverFamily, DriverSession
 from drivers.sim.devices import SimArm, SimConsole, SimCutterBox, SimForceSensor
 from drivers.sim.spindle import DEFAULT_MAX_SPEED_RPM
 from drivers.sim.world import SimWorld
+from drivers.types import Role
 from drivers.world import SimulatedWorld
 
 OPTIONS_SOURCE = "hardware profile"
@@ -65,13 +66,13 @@ class SimFamily(DriverFamily):
             if key not in known:
                 raise DriverConfigError(OPTIONS_SOURCE, f"{role}.{key}", "unknown key")
         world = self.world
-        if role == "world":
+        if role == Role.WORLD:
             return world
-        if role == "arm":
+        if role == Role.ARM:
             return SimArm(world)
-        if role == "force_sensor":
+        if role == Role.FORCE_SENSOR:
             return SimForceSensor(world)
-        if role == "cutter":
+        if role == Role.CUTTER:
             return SimCutterBox(world, _max_speed_rpm(options))
         return SimConsole(world)
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 
 REPO = Path(__file__).resolve().parents[2]
 

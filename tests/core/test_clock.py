@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from cranifsm.clock import SimClock, WallClock
+from cranifsm.loop.clock import SimClock, WallClock
 
 PERIOD_S = 0.005
 

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from cranifsm.loop import LoopOptions, RunTimeoutError
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.loop.loop import LoopOptions, RunTimeoutError
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 
 
 def test_a_run_past_its_maximum_duration_raises_and_names_the_state(dog_profile: Path) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from cranifsm.errors import InputError
-from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, RunRequest, prepare
+from cranifsm.runtime.request import DEFAULT_HARDWARE, REPO_ROOT, RunRequest, prepare
 
 DOG = REPO_ROOT / "profiles" / "dog.toml"
 

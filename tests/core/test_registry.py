@@ -31,7 +31,8 @@ def test_driver_module_is_imported_only_when_a_profile_names_it() -> None:
         """
         import sys
         from pathlib import Path
-        from cranifsm.run import RunRequest, execute, prepare
+        from cranifsm.runtime.request import RunRequest, prepare
+        from cranifsm.runtime.execute import execute
         prepared = prepare(RunRequest(Path("profiles/dog.toml"), 0.1))
         assert "drivers.sim" not in sys.modules, "validation alone imported the simulator"
         print("before-open", "drivers.sim" in sys.modules)

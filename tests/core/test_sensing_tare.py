@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from cranifsm.sensing import TARE_SPREAD_LIMIT_N, ForceTare
+from cranifsm.loop.sensing import TARE_SPREAD_LIMIT_N, ForceTare
 from drivers.types import WrenchSample
 
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cranifsm.loop import LoopOptions
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.loop.loop import LoopOptions
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from cranifsm.stages import STAGES, StageTimer
 
 END_S = 2.0

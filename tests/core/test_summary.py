@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cranifsm.control.base import ForceSetpoints
-from cranifsm.record import COLUMNS, STATE_INDEX, RunRecord
-from cranifsm.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time, summarize
+from cranifsm.results.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time, summarize
+from cranifsm.results.table import COLUMNS, STATE_INDEX, RunRecord
 
 
 def test_rmse_skips_the_first_seconds_of_milling() -> None:

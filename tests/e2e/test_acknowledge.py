@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cranifsm.loop import LoopOptions
+from cranifsm.loop.loop import LoopOptions
+from cranifsm.loop.tick import TickInputs
 from cranifsm.procedure import Procedure
-from cranifsm.record import STATE_INDEX
 from cranifsm.recording.reader import load
-from cranifsm.run import RunRequest, execute, prepare
-from cranifsm.tick import TickInputs
+from cranifsm.results.table import STATE_INDEX
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from drivers.registry import Hardware
 from drivers.types import CutterCommand
 

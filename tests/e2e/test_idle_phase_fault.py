@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from cranifsm.loop import LoopOptions
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.loop.loop import LoopOptions
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from drivers.world import FaultSpec, Scenario
 
 AT_S = 0.5

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cranifsm.record import STATE_INDEX
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.results.table import STATE_INDEX
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 
 REPO = Path(__file__).resolve().parents[2]
 

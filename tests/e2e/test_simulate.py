@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 
 REPO = Path(__file__).resolve().parents[2]
 FULL_SEQUENCE = ["idle", "positioning", "insertion", "engagement", "milling", "retraction", "done"]

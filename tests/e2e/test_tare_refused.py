@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cranifsm.record import STATE_INDEX
-from cranifsm.run import REPO_ROOT, RunRequest, execute, prepare
+from cranifsm.results.table import STATE_INDEX
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import REPO_ROOT, RunRequest, prepare
 from drivers.world import FaultSpec, Scenario
 
 DOG = REPO_ROOT / "profiles" / "dog.toml"

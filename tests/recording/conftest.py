@@ -16,8 +16,9 @@ from pathlib import Path
 import pytest
 from recrig import DOG, REPO, SENSOR_NAN_SCENARIO, CliRun
 
-from cranifsm.loop import LoopOptions
-from cranifsm.run import RunRequest, RunResult, execute, prepare
+from cranifsm.loop.loop import LoopOptions
+from cranifsm.runtime.execute import RunResult, execute
+from cranifsm.runtime.request import RunRequest, prepare
 
 
 @pytest.fixture(scope="session")

@@ -13,10 +13,10 @@ import pytest
 from mcap.writer import CompressionType, Writer
 from recrig import CliRun, cli
 
-from cranifsm.record import STATE_INDEX
 from cranifsm.recording.reader import load
 from cranifsm.recording.schemas import TICK_FIELD_NAMES
-from cranifsm.run import RunResult
+from cranifsm.results.table import STATE_INDEX
+from cranifsm.runtime.execute import RunResult
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -17,11 +17,11 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from recrig import PERIOD_S
 
-from cranifsm.record import COLUMNS
 from cranifsm.recording import schemas
 from cranifsm.recording.reader import iter_messages, load
 from cranifsm.recording.tick_message import RECORD_COLUMNS
-from cranifsm.run import RunResult
+from cranifsm.results.table import COLUMNS
+from cranifsm.runtime.execute import RunResult
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -24,7 +24,7 @@ from cranifsm.recording.errors import (
 from cranifsm.recording.reader import load, scan
 from cranifsm.recording.report import summary_of
 from cranifsm.recording.writer import Recorder
-from cranifsm.run import RunResult
+from cranifsm.runtime.execute import RunResult
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -13,8 +13,8 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message, MessageIndex
 from recrig import DOG, PERIOD_S
 
-from cranifsm.loop import LoopOptions
-from cranifsm.record import STATE_INDEX
+from cranifsm.loop.loop import LoopOptions
+from cranifsm.loop.tick import SPINDLE_OFF, Command, TickInputs
 from cranifsm.recording import mcap_file, schemas
 from cranifsm.recording.chunk_builder import ChunkBuilder, chunk_record_prefix, message_index_record
 from cranifsm.recording.chunking import ChunkPolicy
@@ -22,8 +22,9 @@ from cranifsm.recording.reader import load
 from cranifsm.recording.schemas import TICK_FIELD_NAMES
 from cranifsm.recording.tick_message import record_row, tick_message
 from cranifsm.recording.writer import Recorder, encode, log_level
-from cranifsm.run import RunRequest, execute, prepare
-from cranifsm.tick import SPINDLE_OFF, Command, TickInputs
+from cranifsm.results.table import STATE_INDEX
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from safety.gate import GateMode, GateResult
 
 pytestmark = pytest.mark.timeout(60)

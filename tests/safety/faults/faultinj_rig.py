@@ -38,8 +38,9 @@ import structlog
 
 from cranifsm.logs import configure
 from cranifsm.procedure.states import STATES
-from cranifsm.record import Event
-from cranifsm.run import RunRequest, execute, prepare
+from cranifsm.results.table import Event
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
 
 REPO = Path(__file__).resolve().parents[3]

@@ -55,7 +55,6 @@ HEALTHY: dict[str, Any] = {
     "abort_requested": False,
     "cutter_height_mm": 0.0,
     "travel_check_active": True,
-    "controller_failed": False,
     "overrun_s": 0.0,
 }
 """One healthy milling tick: tared, forces at their set-points, a fresh sample, arm and cutter answering,

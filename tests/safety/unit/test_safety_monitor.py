@@ -407,8 +407,34 @@ def test_operator_abort() -> None:
     expect_latched(check_once(abort_requested=True), FaultCode.OPERATOR_ABORT)
 
 
-def test_controller_failure() -> None:
-    expect_latched(check_once(controller_failed=True), FaultCode.CONTROLLER_ERROR)
+def test_a_reported_fault_is_latched_when_the_monitor_is_clear() -> None:
+    rig = provoke_rig()
+    verdict = rig.monitor.report(FaultCode.CONTROLLER_ERROR, "the controller raised", 0.005)
+    assert verdict.latched == FaultCode.CONTROLLER_ERROR
+    assert [(t.code, t.detail) for t in verdict.trips] == [
+        (FaultCode.CONTROLLER_ERROR, "the controller raised")
+    ]
+    # The latch holds through clear checks until acknowledged.
+    assert rig.advance(PERIOD_S) == Verdict((), FaultCode.CONTROLLER_ERROR)
+
+
+def test_a_fault_reported_while_latched_is_a_further_fault() -> None:
+    rig = provoke_rig()
+    rig.monitor.report(FaultCode.INTERNAL_ERROR, "AssertionError: ", 0.005)
+    verdict = rig.monitor.report(FaultCode.ESTOP, "pressed", 0.005)  # more severe, but later
+    assert verdict.latched == FaultCode.INTERNAL_ERROR
+    assert [t.code for t in verdict.trips] == [FaultCode.ESTOP]
+
+
+def test_a_reported_fault_carries_its_values() -> None:
+    rig = provoke_rig()
+    verdict = rig.monitor.report(FaultCode.LOOP_OVERRUN, "watchdog", 0.005, {"silent_s": 0.3})
+    assert verdict.trips[0].values == {"silent_s": 0.3}
+
+
+def test_internal_error_ranks_above_controller_error_and_below_every_hardware_fault() -> None:
+    assert SEVERITY[FaultCode.INTERNAL_ERROR] == SEVERITY[FaultCode.CONTROLLER_ERROR] + 1
+    assert SEVERITY[FaultCode.INTERNAL_ERROR] < SEVERITY[FaultCode.PEDAL_RELEASED]
 
 
 @pytest.mark.parametrize("t_s", [NAN, INF])
@@ -508,7 +534,6 @@ PROVOKE: dict[str, dict[str, Any]] = {
     FaultCode.ARM_TRACKING: {"joint_positions_rad": (HOME_RAD[0] + 0.01, *HOME_RAD[1:])},
     FaultCode.SPINDLE_FAULT: {"cutter_fault": True},
     FaultCode.PEDAL_RELEASED: {"pedal_held": False},
-    FaultCode.CONTROLLER_ERROR: {"controller_failed": True},
     FaultCode.LOOP_OVERRUN: {"overrun_s": 0.05},
     FaultCode.OPERATOR_ABORT: {"abort_requested": True},
 }
@@ -612,11 +637,11 @@ def test_acknowledge_while_the_fault_persists_latches_it_again() -> None:
 
 def test_latch_from_outside_holds_until_acknowledged() -> None:
     rig = provoke_rig()
-    rig.monitor.latch(FaultCode.INSERTION_CONTACT)
+    rig.monitor.report(FaultCode.INSERTION_CONTACT, "contact", 0.005)
     assert rig.advance(PERIOD_S) == Verdict((), FaultCode.INSERTION_CONTACT)
     rig.set(estop_pressed=True)
     assert rig.advance(PERIOD_S).latched == FaultCode.INSERTION_CONTACT
-    rig.monitor.latch(FaultCode.LOOP_OVERRUN)  # a second outside latch does not replace it either
+    rig.monitor.report(FaultCode.LOOP_OVERRUN, "watchdog", 0.01)  # a second report does not replace it
     assert rig.monitor.latched == FaultCode.INSERTION_CONTACT
     rig.unset("estop_pressed")
     rig.acknowledge()
@@ -627,7 +652,7 @@ def test_acknowledge_restarts_tracking_supervision() -> None:
     rig = provoke_rig()
     rig.arm_follows = False
     rig.command([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
-    rig.monitor.latch(FaultCode.OPERATOR_ABORT)
+    rig.monitor.report(FaultCode.OPERATOR_ABORT, "abort", 0.005)
     rig.advance(2 * PERIOD_S)  # commanded from t = 5 ms on: at 10 ms 0.29 mrad behind
     rig.acknowledge()
     # Without the restart the arm would be 2.2 mrad behind at 15 ms: ARM_TRACKING.

@@ -188,7 +188,6 @@ FIELDS: dict[str, st.SearchStrategy[Any]] = {
     "abort_requested": st.booleans(),
     "cutter_height_mm": wild,
     "travel_check_active": st.booleans(),
-    "controller_failed": st.booleans(),
     "overrun_s": wild,
 }
 """Every ``MonitorInputs`` field: anything of its type."""
@@ -244,7 +243,7 @@ def test_latched_fault_never_clears_or_changes_without_acknowledge(sequence: lis
         if isinstance(step, Commanded):
             monitor.commanded(step.joint_velocities_rad_s)
         elif isinstance(step, Latch):
-            monitor.latch(step.code)
+            monitor.report(step.code, "reported", 0.0)
             latched = latched or step.code
         else:
             verdict = monitor.check(step.inputs)
@@ -269,7 +268,7 @@ def test_acknowledge_is_the_only_way_out_of_a_latch(sequence: list[Any], acknowl
         if isinstance(step, Commanded):
             monitor.commanded(step.joint_velocities_rad_s)
         elif isinstance(step, Latch):
-            monitor.latch(step.code)
+            monitor.report(step.code, "reported", 0.0)
             latched = latched or step.code
         else:
             verdict = monitor.check(step.inputs)

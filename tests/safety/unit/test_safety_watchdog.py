@@ -1,6 +1,6 @@
 """The watchdog: stepped with a fake clock, then for real on its own thread against a control loop
-that hangs, and through the real simulated pipeline (``cranifsm.run.execute``'s wiring) with a milling
-controller that blocks.
+that hangs, and through the real simulated pipeline (``cranifsm.runtime.pipeline.build_pipeline``, the
+wiring every run uses) with a milling controller that blocks.
 
 Reaction bound under test (safety/watchdog.py): the stop actions run at most ``timeout_s + poll_s``
 after the last kick, plus the time the OS takes to wake the thread; this file allows
@@ -289,14 +289,13 @@ class PipelineRun:
     thread: threading.Thread | None = None
 
     def run(self) -> None:
-        """``execute``'s run: the loop run (it starts and stops its watchdog), devices stopped and closed."""
+        """``execute``'s run: the loop run (it starts and stops its watchdog, and holds the arm and
+        stops the spindle at its end), the devices closed."""
         try:
             self.loop.run()
         except BaseException as exc:
             self.error = exc
         finally:
-            self.hardware.arm.hold()
-            self.hardware.cutter.stop()
             self.hardware.close()
 
     def start(self) -> None:
@@ -311,60 +310,22 @@ class PipelineRun:
 
 
 def build_pipeline(block_at_mill_call: int, timeout_s: float = PIPELINE_TIMEOUT_S) -> PipelineRun:
-    """The wiring of ``cranifsm.run.execute`` (copied; simulated hardware, simulated clock), with the
-    milling controller wrapped in a ``BlockingController`` and the watchdog's stop actions (the arm's
-    ``hold`` and the cutter box's ``stop``, as in ``execute``) wrapped in recorders."""
-    from cranifsm.clock import SimClock
-    from cranifsm.control import registry as controllers
-    from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
-    from cranifsm.loop import ControlLoop, InjectableController, LoopOptions
-    from cranifsm.motion import Motion
-    from cranifsm.path_frame import PathFrame
-    from cranifsm.procedure import Procedure
-    from cranifsm.record import RunRecord
-    from cranifsm.run import RunRequest, prepare
-    from cranifsm.sensing import ForceTare, Sensing
-    from drivers.registry import DriverSession, open_hardware
-    from drivers.world import WorldSetup
-    from safety.gate import CommandGate
-    from safety.monitor import MonitorConfig, SafetyMonitor
+    """A run's pipeline as ``execute`` builds it (``cranifsm.runtime.pipeline.build_pipeline``, the one
+    wiring; simulated hardware, simulated clock), with the milling controller wrapped in a
+    ``BlockingController`` and the watchdog's stop actions (the arm's ``hold`` and the cutter box's
+    ``stop``) wrapped in recorders."""
+    from cranifsm.loop.loop import LoopOptions
+    from cranifsm.runtime.devices import open_devices
+    from cranifsm.runtime.pipeline import PipelineHooks
+    from cranifsm.runtime.pipeline import build_pipeline as build
+    from cranifsm.runtime.request import RunRequest, prepare
 
     prepared = prepare(RunRequest(REPO / "profiles" / "dog.toml", 0.1))
-    req = prepared.request
-    hw_profile = prepared.hardware
-    assert hw_profile.simulated
-    model = hw_profile.arm.model()
-    rate_hz = hw_profile.loop.rate_hz
-    period_s = 1.0 / rate_hz
-    setup = hw_profile.setup
-    world_setup = WorldSetup(
-        skull=prepared.skull,
-        scenario=prepared.scenario,
-        entry_point_m=setup.entry_point_m,
-        feed_direction=setup.feed_direction,
-        seed=req.seed,
-        loop_rate_hz=rate_hz,
-    )
-    session = DriverSession(arm_model=model, loop_rate_hz=rate_hz, world=world_setup, seed=req.seed)
-    roles = {role: (name, hw_profile.role_options(role)) for role, name in hw_profile.drivers.items()}
-    hardware = open_hardware(roles, session)
-    record = RunRecord()
+    assert prepared.hardware.simulated
+    hardware = open_devices(prepared.hardware, prepared.skull, prepared.scenario, prepared.request.seed)
     world = hardware.world
-
-    def emit(event: str, t_s: float, values: dict[str, Any]) -> None:
-        record.add_event(event, t_s, values)
-        if event == "state_entered" and world is not None:
-            world.enter_phase(values["state"], t_s)
-
-    frame = PathFrame(setup.entry_point_m, setup.feed_direction)
-    limits = prepared.profile.limits
-    rr_gains = prepared.profile.controller.resolved_rate
-    resolved_rate = ResolvedRateController(
-        model,
-        diagonal_gain_1_s(rr_gains.position_gain_per_s, rr_gains.orientation_gain_per_s),
-        max_velocity_rad_s=np.minimum(model.max_velocity_rad_s, limits.joint_velocity_limit_rad_s),
-    )
-    tare = ForceTare()
+    hold, stop = Recorder("arm.hold"), Recorder("cutter.stop")
+    built: dict[str, Any] = {}
 
     def snapshot() -> dict[str, Any]:
         return {
@@ -372,62 +333,32 @@ def build_pipeline(block_at_mill_call: int, timeout_s: float = PIPELINE_TIMEOUT_
             "arm_command": world.arm.command_rad_s,
             "spindle_command": world.spindle.command,
             "spindle_enabled": world.spindle.enabled,
-            "tripped": watchdog.tripped,
-            "state": procedure.state,
+            "tripped": built["watchdog"].tripped,
+            "state": built["procedure"].state,
         }
 
-    blocking = BlockingController(
-        controllers.build(req.controller, prepared.controller_settings, prepared.config.setpoints, period_s),
-        block_at_mill_call,
-        snapshot,
-    )
-    controller = InjectableController(blocking)
-    procedure = Procedure(prepared.config, controller, Motion(frame, resolved_rate), tare, period_s, emit)
-    monitor = SafetyMonitor(
-        MonitorConfig(
-            feed_force_limit_n=limits.feed_force_limit_n,
-            vertical_force_limit_n=limits.vertical_force_limit_n,
-            sensor_period_s=1.0 / hardware.force_sensor.rate_hz,
-            loop_period_s=period_s,
-            spindle_at_speed_fraction=prepared.profile.engagement.at_speed_fraction,
-            vertical_travel_limit_mm=limits.vertical_travel_limit_mm,
-            arm_time_constant_s=hw_profile.arm.time_constant_s,
-        )
-    )
-    gate = CommandGate(
-        joint_velocity_limit_rad_s=limits.joint_velocity_limit_rad_s,
-        feed_velocity_limit_mm_s=limits.feed_velocity_limit_mm_s,
-        feed_force_limit_n=limits.feed_force_limit_n,
-    )
-    clock = SimClock(period_s)
-    world.enter_phase("idle", 0.0)
-    options = LoopOptions()
-    options.watchdog_timeout_s = timeout_s
-    hold, stop = Recorder("arm.hold"), Recorder("cutter.stop")
+    def blocking(inner: Any) -> Any:
+        built["controller"] = BlockingController(inner, block_at_mill_call, snapshot)
+        return built["controller"]
 
-    def watchdog_hold() -> None:
-        hold()
-        hardware.arm.hold()
+    def watchdog(timeout: float, actions: Any) -> KickRecordingWatchdog:
+        arm_hold, cutter_stop = actions
 
-    def watchdog_stop() -> None:
-        stop()
-        hardware.cutter.stop()
+        def watchdog_hold() -> None:
+            hold()
+            arm_hold()
 
-    watchdog = KickRecordingWatchdog(options.watchdog_timeout_s, (watchdog_hold, watchdog_stop))
-    sensing = Sensing(hardware, model, frame, tare)
-    loop = ControlLoop(
-        hardware,
-        sensing,
-        monitor,
-        procedure,
-        controller,
-        gate,
-        record,
-        clock,
-        options,
-        watchdog=watchdog,
-        emit=emit,
-    )
+        def watchdog_stop() -> None:
+            stop()
+            cutter_stop()
+
+        built["watchdog"] = KickRecordingWatchdog(timeout, (watchdog_hold, watchdog_stop))
+        return built["watchdog"]
+
+    hooks = PipelineHooks(wrap_controller=blocking, watchdog=watchdog)
+    loop = build(prepared, hardware, hooks, LoopOptions(watchdog_timeout_s=timeout_s))
+    built["procedure"] = loop.procedure
+    assert loop.watchdog is built["watchdog"] and loop.watchdog.timeout_s == timeout_s
 
     # Record every write the loop makes (the watchdog calls the drivers' hold/stop, not these).
     writes: list[tuple[float, str, Any, bool]] = []
@@ -435,19 +366,31 @@ def build_pipeline(block_at_mill_call: int, timeout_s: float = PIPELINE_TIMEOUT_
 
     def record_arm(command: Any) -> None:
         writes.append(
-            (time.monotonic(), "arm", np.asarray(command.joint_velocities_rad_s).copy(), watchdog.tripped)
+            (
+                time.monotonic(),
+                "arm",
+                np.asarray(command.joint_velocities_rad_s).copy(),
+                built["watchdog"].tripped,
+            )
         )
         arm_command(command)
 
     def record_cutter(command: Any) -> None:
         writes.append(
-            (time.monotonic(), "cutter", (command.enabled, command.spindle_speed_rpm), watchdog.tripped)
+            (
+                time.monotonic(),
+                "cutter",
+                (command.enabled, command.spindle_speed_rpm),
+                built["watchdog"].tripped,
+            )
         )
         cutter_command(command)
 
     hardware.arm.command_velocity = record_arm
     hardware.cutter.command = record_cutter
-    return PipelineRun(hardware, world, loop, procedure, watchdog, blocking, hold, stop, writes)
+    return PipelineRun(
+        hardware, world, loop, loop.procedure, built["watchdog"], built["controller"], hold, stop, writes
+    )
 
 
 @pytest.mark.timeout(60)
@@ -515,9 +458,10 @@ def test_the_collection_before_the_first_tick_does_not_trip_the_watchdog(
     real-time timeout. The watchdog supervises ticks, so it starts after the collection."""
     import gc
 
-    import cranifsm.loop
-    from cranifsm.loop import LoopOptions
-    from cranifsm.run import RunRequest, execute, prepare
+    import cranifsm.loop.loop
+    from cranifsm.loop.loop import LoopOptions
+    from cranifsm.runtime.execute import execute
+    from cranifsm.runtime.request import RunRequest, prepare
 
     collect = gc.collect
 
@@ -525,7 +469,7 @@ def test_the_collection_before_the_first_tick_does_not_trip_the_watchdog(
         time.sleep(0.3)  # six timeouts of the watchdog below
         return collect(*args)
 
-    monkeypatch.setattr(cranifsm.loop.gc, "collect", slow_collect)
+    monkeypatch.setattr(cranifsm.loop.loop.gc, "collect", slow_collect)
     options = LoopOptions(end_at_s=0.5, watchdog_timeout_s=0.05)
     result = execute(prepare(RunRequest(REPO / "profiles" / "dog.toml", 0.1)), options=options)
     assert result.summary["faults"] == []

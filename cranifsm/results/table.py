@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from cranifsm.procedure.states import STATES
+from cranifsm.loop.tick import TickOutcome
+from cranifsm.vocabulary import State
 
-STATE_INDEX = {name: i for i, name in enumerate(STATES)}
+STATE_INDEX: dict[str, int] = {state: i for i, state in enumerate(State)}
+"""A state's number in the table's ``state`` column: its place in ``State``."""
+
+NAN = math.nan
 
 COLUMNS = (
     "t_s",
@@ -45,6 +50,34 @@ class Event:
 class RunRecord:
     columns: dict[str, list[float]] = field(default_factory=lambda: {c: [] for c in COLUMNS})
     events: list[Event] = field(default_factory=list)
+
+    def tick(self, outcome: TickOutcome) -> None:
+        """Append the row of one tick's outcome."""
+        i = outcome.inputs
+        truth = outcome.truth
+        path = i.path
+        command = outcome.command
+        result = outcome.result
+        self.add_row(
+            (
+                i.t_s,
+                STATE_INDEX[outcome.state],
+                i.feed_force_n,
+                i.vertical_force_n,
+                truth.feed_force_n if truth else NAN,
+                truth.vertical_force_n if truth else NAN,
+                path.s_mm if path else NAN,
+                path.height_mm if path else NAN,
+                truth.path_position_mm if truth else NAN,
+                truth.milled_mm if truth else NAN,
+                command.feed_velocity_mm_s,
+                command.vertical_velocity_mm_s,
+                i.cutter.spindle_speed_rpm if i.cutter else NAN,
+                1.0 if outcome.latched is not None else 0.0,
+                1.0 if result.joint_velocities_rad_s is None else 0.0,
+                1.0 if result.spindle_on else 0.0,
+            )
+        )
 
     def add_row(self, row: tuple[float, ...]) -> None:
         """Append one tick; ``row`` holds a value per column of ``COLUMNS``, in that order."""

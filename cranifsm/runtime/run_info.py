@@ -15,7 +15,7 @@ from cranifsm.recording import schemas
 from safety.limits import DURA_DAMAGE_FORCE_N
 
 if TYPE_CHECKING:
-    from cranifsm.run import PreparedRun
+    from cranifsm.runtime.request import PreparedRun
 
 VERSIONED_PACKAGES = ("numpy", "mcap", "orjson", "transitions", "pydantic")
 

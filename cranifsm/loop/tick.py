@@ -1,20 +1,17 @@
-"""The data of one control tick: what was read, and what the procedure commands."""
+"""The data of one control tick: what was read, what the procedure commands, and the tick's whole
+outcome."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from cranifsm.path_frame import PathPosition
+from cranifsm.vocabulary import Stage, State
 from drivers.types import ConsoleState, CutterCommand, CutterStatus, FloatArray, JointState, WrenchSample
-
-
-@dataclass(slots=True)
-class PathPosition:
-    """The cutter tip in the path frame (mm), from the arm's forward kinematics: ``s_mm`` along the
-    path from the burr hole's edge, ``lateral_mm`` across it, ``height_mm`` above the entry point."""
-
-    s_mm: float
-    lateral_mm: float
-    height_mm: float
+from drivers.world import GroundTruth
+from safety.codes import FaultCode
+from safety.gate import GateMode, GateResult
+from safety.monitor import Verdict
 
 
 @dataclass(slots=True)
@@ -59,3 +56,28 @@ class Command:
 
 
 SPINDLE_OFF = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class TickOutcome:
+    """One tick's whole outcome, frozen: what was read, what the procedure commanded, what the gate
+    let through and wrote, and what state the procedure and the safety monitor were in after it. The
+    run's table (``results.table.RunRecord``), the recording's tick message
+    (``recording.tick_message``) and so the summary are all built from it.
+
+    ``state`` and ``stage`` are the procedure's after the tick's step; ``verdict`` is the monitor's
+    check of this tick's inputs (stage 2); ``latched`` the monitor's latched code after the step (its
+    own reported faults included); ``truth`` the simulated world's ground truth (None with real
+    hardware).
+    """
+
+    tick: int
+    inputs: TickInputs
+    command: Command
+    mode: GateMode
+    result: GateResult
+    verdict: Verdict
+    state: State
+    stage: Stage
+    latched: FaultCode | None
+    truth: GroundTruth | None

@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
-from cranifsm.record import STATE_INDEX, RunRecord
+from cranifsm.results.table import STATE_INDEX, RunRecord
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 
 METRIC_SKIP_S = 3.0

@@ -14,66 +14,54 @@ import gc
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
-from cranifsm.clock import Clock
-from cranifsm.control.base import MillingController, MillingOutput
-from cranifsm.errors import CranifsmError, ProcedureError
+from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
+from cranifsm.loop.clock import Clock
+from cranifsm.loop.injection import InjectableController
+from cranifsm.loop.sensing import Sensing
+from cranifsm.loop.tick import Command, TickInputs, TickOutcome
 from cranifsm.procedure import FINAL_STATES, Procedure
-from cranifsm.record import STATE_INDEX, RunRecord
-from cranifsm.sensing import Sensing
 from cranifsm.stages import StageTimer
-from cranifsm.tick import Command, TickInputs
+from cranifsm.vocabulary import Stage, State
 from drivers.errors import DriverError
 from drivers.registry import Hardware
-from drivers.types import ArmCommand, CutterCommand
+from drivers.types import ArmCommand, CutterCommand, Role
 from drivers.world import NO_SOFTWARE_FAULTS, SoftwareFaults
 from safety.codes import FaultCode
 from safety.gate import CommandGate, GateMode, GateResult
 from safety.monitor import MonitorInputs, SafetyMonitor, Verdict
 from safety.watchdog import Watchdog
 
-if TYPE_CHECKING:
-    from cranifsm.recording.writer import Recorder
-
 NAN = math.nan
+
+TRAVEL_CHECK_STATES = frozenset({State.ENGAGEMENT, State.MILLING})
+"""States in which the monitor's vertical travel check is active (``MonitorInputs.travel_check_active``)."""
 
 
 class RunTimeoutError(CranifsmError):
     """The procedure neither finished nor faulted within the run's time limit."""
 
 
-class InjectedControllerError(RuntimeError):
-    """Raised by the controller when a scenario injects ``controller_error``."""
+class TickSink(Protocol):
+    """Takes every tick's outcome: the run's table (``results.table.RunRecord``), a recording."""
+
+    def tick(self, outcome: TickOutcome) -> None: ...
 
 
-class InjectableController:
-    """Wraps a milling controller so a simulated ``controller_error`` fault makes it raise."""
+class TickRecorder(TickSink, Protocol):
+    """A recording: every tick's outcome and every event (``recording.writer.Recorder``)."""
 
-    def __init__(self, inner: MillingController) -> None:
-        self.inner = inner
-        self.name = inner.name
-        self.fail = False
-
-    def reset(self, t_s: float) -> None:
-        self.inner.reset(t_s)
-
-    def engage(self, t_s: float, vertical_n: float) -> float:
-        if self.fail:
-            raise InjectedControllerError("injected controller_error")
-        return self.inner.engage(t_s, vertical_n)
-
-    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
-        if self.fail:
-            raise InjectedControllerError("injected controller_error")
-        return self.inner.mill(t_s, feed_n, vertical_n)
+    def event(self, t_s: float, event: str, procedure_state: str, values: dict[str, Any]) -> None: ...
 
 
 @dataclass
 class LoopOptions:
+    """How a run ends, fixed for the run (stopping a run from outside is ``ControlLoop.request_stop``)."""
+
     stop_after_fault_s: float | None = 1.0
-    """End the run this long after entering fault (simulate has no operator to acknowledge). Read every
-    tick, so an operator script may set it during a run (the guided script sets 0 to end it in fault)."""
+    """End the run this long after entering fault (simulate has no operator to acknowledge); None:
+    stay in fault until an acknowledgement or a stop request."""
     max_duration_s: float = 600.0
     end_at_s: float | None = None
     """End the run at this loop time whatever the state (the benchmark's fixed-length runs)."""
@@ -91,16 +79,17 @@ class ControlLoop:
         procedure: Procedure,
         controller: InjectableController,
         gate: CommandGate,
-        record: RunRecord,
+        record: TickSink,
         clock: Clock,
         options: LoopOptions,
         watchdog: Watchdog | None = None,
         on_tick: Callable[[TickInputs, Procedure], None] | None = None,
         emit: Callable[[str, float, dict[str, Any]], None] | None = None,
-        recorder: Recorder | None = None,
+        recorder: TickSink | None = None,
     ) -> None:
         """``record`` keeps the tick table in memory (for the summary); ``recorder``, when given,
-        writes every tick to a recording file as well (``cranifsm.recording``)."""
+        writes every tick to a recording file as well (``cranifsm.recording``). Built by
+        ``runtime.pipeline.build_pipeline``, the one wiring."""
         self.hw = hardware
         self.sensing = sensing
         self.monitor = monitor
@@ -120,6 +109,8 @@ class ControlLoop:
         self._overrun_s = 0.0
         self._write_errors: dict[str, str] = {}
         self._fault_entered_s: float | None = None
+        self._watchdog_reported = False
+        self._stop_requested = False
         self.stage_timer: StageTimer | None = None
         """Set by the benchmark to time each stage of every tick."""
 
@@ -127,8 +118,17 @@ class ControlLoop:
     def t_s(self) -> float:
         return self.tick_index * self.period_s
 
+    def request_stop(self) -> None:
+        """End the run before its next tick, whatever the state: ``run`` then holds the arm and stops
+        the spindle and returns. Safe to call from any thread (one flag, read once per tick)."""
+        self._stop_requested = True
+
     def run(self) -> None:
-        """Tick until the procedure ends (done, aborted, or fault held long enough).
+        """Tick until the procedure ends (done, aborted, fault held long enough, or a stop request).
+
+        However the run ends, returning or raising, the arm is told to hold and the spindle to stop in
+        this method's own ``finally`` (as libfranka cancels the motion before it raises), each tried
+        even when the other's driver raises: no caller needs to.
 
         Everything set up before the first tick is moved out of the garbage collector's reach
         (``gc.freeze``): a full collection then scans only what the run itself allocates, not every
@@ -154,18 +154,37 @@ class ControlLoop:
                         f"{self.options.max_duration_s:.0f} s"
                     )
                 self.tick()
+        except BaseException:
+            self._stop_devices()  # the run's own error is the one raised
+            raise
+        else:
+            error = self._stop_devices()
+            if error is not None:
+                raise error
         finally:
             if watchdog is not None:
                 watchdog.stop()
             gc.unfreeze()
 
+    def _stop_devices(self) -> DriverError | None:
+        """Hold the arm and quick-stop the spindle; both are tried. Returns the first driver error."""
+        error: DriverError | None = None
+        for stop in (self.hw.arm.hold, self.hw.cutter.stop):
+            try:
+                stop()
+            except DriverError as exc:
+                error = error or exc
+        return error
+
     def finished(self) -> bool:
+        if self._stop_requested:
+            return True
         if self.options.end_at_s is not None and self.t_s >= self.options.end_at_s:
             return True
         state = self.procedure.state
         if state in FINAL_STATES:
             return True
-        if state == "fault" and self.options.stop_after_fault_s is not None:
+        if state == State.FAULT and self.options.stop_after_fault_s is not None:
             if self._fault_entered_s is None:
                 self._fault_entered_s = self.t_s
             return self.t_s - self._fault_entered_s >= self.options.stop_after_fault_s
@@ -185,7 +204,7 @@ class ControlLoop:
         inputs.read_errors.update(self._write_errors)
         if inputs.new_sample:
             self._last_sample_tick = self.tick_index
-        if proc.state == "idle" and not proc.faults:
+        if proc.state == State.IDLE and not proc.faults:
             # The procedure starts at the run's first tick: an operator script starts the run itself,
             # on the operator's word (scripts/guided_procedure.py).
             proc.begin(inputs)
@@ -193,12 +212,11 @@ class ControlLoop:
         if timer is not None:
             timer.mark()
         verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
-        self._watchdog_tripped(t)
-        for trip in verdict.trips:
-            proc.trip(trip.code, trip.detail, t, trip.values)
+        self._follow(verdict, t)
+        self._check_watchdog(t)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
-        if proc.state == "fault" and inputs.console is not None and inputs.console.confirm_requested:
+        if proc.state == State.FAULT and inputs.console is not None and inputs.console.confirm_requested:
             self._acknowledge(t, verdict)
 
         self.controller.fail = software.controller_raises
@@ -207,7 +225,7 @@ class ControlLoop:
         command = self._step(inputs)  # 3 procedure step
         # The watchdog may have fired during this very tick (a hang inside the step): check it again
         # here, right before the gate, so a command computed before the hang can never undo its stop.
-        if self._watchdog_tripped(t):
+        if self._check_watchdog(t):
             command = proc.step(inputs)
         if timer is not None:
             timer.mark()
@@ -217,7 +235,7 @@ class ControlLoop:
             mode = GateMode.SAFE_RETRACTION
         else:
             mode = GateMode.NORMAL
-        result = self.gate.apply(  # 4 safety gate
+        result = self.gate.apply(  # 4 safety gate: decides the whole write
             mode=mode,
             joint_velocities_rad_s=command.joint_velocities_rad_s,
             feed_velocity_mm_s=command.feed_velocity_mm_s,
@@ -229,10 +247,24 @@ class ControlLoop:
         self.monitor.commanded(None if q_dot is None else q_dot.tolist())
         if timer is not None:
             timer.mark()
-        spindle_on = self._write(result)  # 5 write
+        self._write(result)  # 5 write
         if timer is not None:
             timer.mark()
-        self._record(inputs, command, result, spindle_on, mode, verdict)  # 6 record
+        outcome = TickOutcome(  # 6 record
+            self.tick_index,
+            inputs,
+            command,
+            mode,
+            result,
+            verdict,
+            State(proc.state),
+            Stage(proc.stage),
+            self.monitor.latched,  # after the step: its own reported faults too
+            world.truth() if world is not None else None,
+        )
+        self.record.tick(outcome)
+        if self.recorder is not None:
+            self.recorder.tick(outcome)
         if self.watchdog is not None:
             self.watchdog.kick()
         if timer is not None:
@@ -250,16 +282,27 @@ class ControlLoop:
                 timer.end_world()
         self.tick_index += periods
 
-    def _watchdog_tripped(self, t_s: float) -> bool:
-        """Latch ``loop_overrun`` and trip the procedure once the watchdog has fired; True if it has."""
+    # ------------------------------------------------------------------ faults: the monitor decides
+    def _follow(self, verdict: Verdict, t_s: float) -> None:
+        """Carry the monitor's decision into the procedure: when the monitor was clear, its first trip
+        is the latched fault (the procedure enters ``fault`` with it), the others are further faults."""
+        for trip in verdict.trips:
+            self.procedure.trip(trip.code, trip.detail, t_s, trip.values)
+
+    def _report(self, code: FaultCode, detail: str, t_s: float) -> None:
+        """Report a fault found outside the monitor's checks into the monitor, and follow its verdict."""
+        self._follow(self.monitor.report(code, detail, t_s), t_s)
+
+    def _check_watchdog(self, t_s: float) -> bool:
+        """Report the watchdog's trip into the monitor (once per trip, as ``loop_overrun``); True while
+        the watchdog is tripped."""
         if self.watchdog is None or not self.watchdog.tripped:
             return False
-        if self.monitor.latched is None:
-            self.monitor.latch(FaultCode.LOOP_OVERRUN)
-        if self.procedure.state != "fault":
+        if not self._watchdog_reported:
+            self._watchdog_reported = True
             silent_ms = self.watchdog.stalled_s * 1000
             detail = f"watchdog: the loop was silent for {silent_ms:.0f} ms; it stopped arm and spindle"
-            self.procedure.trip(FaultCode.LOOP_OVERRUN, detail, t_s)
+            self._report(FaultCode.LOOP_OVERRUN, detail, t_s)
         return True
 
     def _acknowledge(self, t_s: float, verdict: Verdict) -> None:
@@ -272,19 +315,24 @@ class ControlLoop:
             self.monitor.acknowledge()
             if self.watchdog is not None:
                 self.watchdog.reset()
+                self._watchdog_reported = False
             self._emit("fault_cleared", t_s, {"code": code, "state": self.procedure.state})
 
     # ------------------------------------------------------------------ stages
     def _step(self, inputs: TickInputs) -> Command:
+        """The procedure's step. What it raises is a fault reported into the monitor: a phase's own
+        (``ProcedureError``, its code), the controller's (``ControllerError``: ``controller_error``),
+        anything else a bug in the core (``internal_error``); the procedure then holds."""
         proc = self.procedure
         try:
             return proc.step(inputs)
         except ProcedureError as exc:
             code, detail = exc.code, exc.detail
+        except ControllerError as exc:
+            code, detail = FaultCode.CONTROLLER_ERROR, exc.detail
         except Exception as exc:
-            code, detail = FaultCode.CONTROLLER_ERROR.value, f"{type(exc).__name__}: {exc}"
-        self.monitor.latch(code)
-        proc.trip(code, detail, inputs.t_s)
+            code, detail = FaultCode.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"
+        self._report(code, detail, inputs.t_s)
         return proc.step(inputs)
 
     def _monitor_inputs(self, i: TickInputs) -> MonitorInputs:
@@ -294,6 +342,7 @@ class ControlLoop:
         values = () if w is None else (w.fx_n, w.fy_n, w.fz_n, w.tx_nm, w.ty_nm, w.tz_nm)
         j = i.joints
         spindle_required = self.procedure.spindle_required
+        errors = i.read_errors
         return MonitorInputs(
             t_s=i.t_s,
             forces_tared=self.sensing.tare.done,
@@ -304,91 +353,40 @@ class ControlLoop:
             # In whole periods, so exactly N periods compares equal to a limit of N periods.
             sample_age_s=(self.tick_index - self._last_sample_tick) * self.period_s,
             sample_overrange=w is not None and w.overrange,
-            arm_comm_ok="arm" not in i.read_errors,
+            arm_comm_ok=Role.ARM not in errors,
             arm_fault=j is not None and j.fault,
             joint_positions_rad=j.positions_rad.tolist() if j is not None else None,
             joint_velocities_rad_s=j.velocities_rad_s.tolist() if j is not None else None,
-            cutter_comm_ok="cutter" not in i.read_errors,
+            cutter_comm_ok=Role.CUTTER not in errors,
             cutter_fault=c is not None and c.fault,
             spindle_required=spindle_required,
             spindle_speed_rpm=c.spindle_speed_rpm if c is not None else NAN,
             spindle_setpoint_rpm=c.spindle_setpoint_rpm if c is not None else NAN,
             pedal_required=spindle_required,
             pedal_held=c is not None and c.pedal_held,
-            console_ok="console" not in i.read_errors,
+            console_ok=Role.CONSOLE not in errors,
             estop_pressed=i.console is not None and i.console.estop_pressed,
             abort_requested=i.console is not None and i.console.abort_requested,
             cutter_height_mm=i.path.height_mm if i.path is not None else NAN,
-            travel_check_active=state in ("engagement", "milling"),
+            travel_check_active=state in TRAVEL_CHECK_STATES,
             overrun_s=self._overrun_s,
         )
 
-    def _write(self, result: GateResult) -> bool:
-        """Send the gate's result; returns whether the spindle was commanded on."""
+    def _write(self, result: GateResult) -> None:
+        """Carry out the gate's write; a driver's error goes into the next tick's read errors, where
+        the monitor decides on it (a lost arm link is ``arm_comm_lost``, and so on)."""
         self._write_errors = {}
-        spindle_on = result.spindle_enabled and not (result.vetoed or self.monitor.latched is not None)
         try:
             if result.joint_velocities_rad_s is None:
                 self.hw.arm.hold()
             else:
                 self.hw.arm.command_velocity(ArmCommand(result.joint_velocities_rad_s))
         except DriverError as exc:
-            self._write_errors["arm"] = str(exc)
+            self._write_errors[Role.ARM] = str(exc)
         try:
-            if result.vetoed or self.monitor.latched is not None:
-                self.hw.cutter.stop()  # quick stop
+            if result.quick_stop:
+                self.hw.cutter.stop()
             else:
                 self.hw.cutter.command(CutterCommand(result.spindle_enabled, result.spindle_speed_rpm))
         except DriverError as exc:
-            self._write_errors["cutter"] = str(exc)
-        return spindle_on
-
-    def _record(
-        self,
-        i: TickInputs,
-        command: Command,
-        result: GateResult,
-        spindle_on: bool,
-        mode: GateMode,
-        verdict: Verdict,
-    ) -> None:
-        world = self.hw.world
-        truth = world.truth() if world is not None else None
-        path = i.path
-        self.record.add_row(
-            (
-                i.t_s,
-                STATE_INDEX[self.procedure.state],
-                i.feed_force_n,
-                i.vertical_force_n,
-                truth.feed_force_n if truth else NAN,
-                truth.vertical_force_n if truth else NAN,
-                path.s_mm if path else NAN,
-                path.height_mm if path else NAN,
-                truth.path_position_mm if truth else NAN,
-                truth.milled_mm if truth else NAN,
-                command.feed_velocity_mm_s,
-                command.vertical_velocity_mm_s,
-                i.cutter.spindle_speed_rpm if i.cutter else NAN,
-                1.0 if self.monitor.latched is not None else 0.0,  # after the step: its own trips too
-                1.0 if result.joint_velocities_rad_s is None else 0.0,
-                1.0 if spindle_on else 0.0,
-            )
-        )
-        recorder = self.recorder
-        if recorder is not None:
-            proc = self.procedure
-            latched = self.monitor.latched
-            recorder.tick(
-                self.tick_index,
-                i,
-                proc.state,
-                proc.stage,
-                command,
-                result,
-                spindle_on,
-                mode,
-                verdict,
-                latched,
-                truth,
-            )
+            self._write_errors[Role.CUTTER] = str(exc)

@@ -1,0 +1,36 @@
+"""Software-fault glue for simulated runs: a scenario's ``controller_error`` makes the controller raise.
+
+Only the loop sets ``InjectableController.fail`` (from the simulated world's ``software_faults``); with
+real hardware there is no world and it stays False.
+"""
+
+from __future__ import annotations
+
+from cranifsm.control.base import MillingController, MillingOutput
+from cranifsm.errors import ControllerError
+
+
+class InjectedControllerError(ControllerError):
+    """Raised by the controller when a scenario injects ``controller_error``."""
+
+
+class InjectableController:
+    """Wraps a milling controller so a simulated ``controller_error`` fault makes it raise."""
+
+    def __init__(self, inner: MillingController) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.fail = False
+
+    def reset(self, t_s: float) -> None:
+        self.inner.reset(t_s)
+
+    def engage(self, t_s: float, vertical_n: float) -> float:
+        if self.fail:
+            raise InjectedControllerError("injected controller_error")
+        return self.inner.engage(t_s, vertical_n)
+
+    def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
+        if self.fail:
+            raise InjectedControllerError("injected controller_error")
+        return self.inner.mill(t_s, feed_n, vertical_n)

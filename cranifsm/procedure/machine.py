@@ -1,0 +1,377 @@
+"""The procedure's ``transitions`` model: its public API, the named guards, the entry and exit
+callbacks, the fault records, and the helpers the phases share.
+
+Pure logic with time passed in: ``step(inputs)`` takes one tick's inputs (time included) and returns
+that tick's command; ``trip(code, detail, t_s)`` carries the safety monitor's decision in (enter
+``fault``, or record a further fault); nothing here reads a clock, sleeps or touches a device. Every
+state entry and exit goes to the event sink with the tick's time and values. The logic of each state
+is in ``phases/``; ``procedure.Procedure`` joins the two.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from transitions import Machine
+from transitions import State as MachineState
+
+from cranifsm.control.base import ForceSetpoints, MillingController
+from cranifsm.loop.sensing import ForceTare
+from cranifsm.loop.tick import SPINDLE_OFF, Command, TickInputs
+from cranifsm.motion import Motion
+from cranifsm.path_frame import PathPosition
+from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
+from cranifsm.profiles import AnimalProfile
+from cranifsm.trajectory import LinearMove
+from cranifsm.vocabulary import Awaited, Stage, State
+from drivers.types import Role
+
+ARM_AT_REST_RAD_S = 0.005
+"""All joints slower than this: the arm is at rest (for taring and arrival)."""
+
+SPINDLE_STOPPED_RPM = 100.0
+"""The spindle counts as stopped below this speed."""
+
+INSERTION_ARRIVAL_TOLERANCE_MM = 0.05
+CLEAR_POSE_TOLERANCE_MM = 0.3
+PATH_END_MARGIN_MM = 0.0
+"""Milling ends when the cutter's path position reaches path_mm plus this."""
+
+SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.SETTLING})
+"""Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
+
+EventSink = Callable[[str, float, dict[str, Any]], None]
+PhaseStep = Callable[["ProcedureModel"], Command]
+PhaseEntry = Callable[["ProcedureModel"], None]
+
+
+@dataclass(frozen=True)
+class ProcedureConfig:
+    """One run's plan: the profile, the reference feed velocity and the planned path length (the
+    skull's, which the surgeon plans on).
+
+    ``operator_confirms``: the procedure waits at insertion depth for the operator's console confirm
+    (guard ``operator_confirmed`` on ``inserted``) before engagement starts the spindle. Off by default,
+    so unattended runs (``cranifsm simulate``, campaigns) go straight on.
+    """
+
+    profile: AnimalProfile
+    vref_mm_s: float
+    path_mm: float
+    operator_confirms: bool = False
+
+    @property
+    def setpoints(self) -> ForceSetpoints:
+        return ForceSetpoints(
+            vertical_n=self.profile.forces.vertical_desired_n,
+            feed_magnitude_n=self.profile.forces.feed_desired_for(self.vref_mm_s),
+            vref_mm_s=self.vref_mm_s,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class FaultRecord:
+    """A fault as the safety monitor decided it, in the state it was found in (``fault`` for a further
+    fault found while already there)."""
+
+    code: str
+    state: str
+    t_s: float
+    detail: str
+
+
+class ProcedureModel:
+    """The model of the state machine. ``state`` is the current state's name (a ``State``'s text)."""
+
+    state: str
+    trigger: Callable[..., bool]  # bound by transitions' Machine
+    PHASES: ClassVar[dict[str, PhaseStep]] = {}
+    """Per state: its per-tick logic (``procedure.Procedure`` fills it from ``phases``)."""
+    ENTRY: ClassVar[dict[str, PhaseEntry]] = {}
+    """Per state: its entry action, if it has one."""
+
+    def __init__(
+        self,
+        config: ProcedureConfig,
+        controller: MillingController,
+        motion: Motion,
+        tare: ForceTare,
+        period_s: float,
+        emit: EventSink,
+    ) -> None:
+        self.config = config
+        self.profile = config.profile
+        self.setpoints = config.setpoints
+        self.controller = controller
+        self.motion = motion
+        self.tare = tare
+        self.period_s = period_s
+        self._emit = emit
+        self.faults: list[FaultRecord] = []
+        self.states_visited: list[str] = []
+        self.milling_started_s: float | None = None
+        self._t_s = 0.0
+        self._in: TickInputs | None = None
+        self._state_entered_s = 0.0
+        self._stage: str = Stage.NONE
+        self._stage_state = ""
+        self._stage_entered_s = 0.0
+        self._move: LinearMove | None = None
+        self._settled_since_s: float | None = None
+        self._at_rest_since_s: float | None = None
+        self._raise_start_height_mm = 0.0
+        self._unload_start_height_mm = 0.0
+        self._path_completed = False
+        self._ack_requested = False
+        self._operator_confirmed = False
+        self._retracting_after_fault = False
+        self._spindle = SPINDLE_OFF
+        self._guard_cache = {state: guards_of(event, state) for state, event in COMPLETION_EVENT.items()}
+        self.machine = Machine(
+            model=self,
+            states=[MachineState(name, on_enter=["_on_enter"], on_exit=["_on_exit"]) for name in STATES],
+            transitions=TRANSITIONS,
+            initial=State.IDLE.value,
+            auto_transitions=False,
+            queued=True,
+            send_event=False,
+        )
+        self.states_visited.append(State.IDLE.value)
+
+    # ------------------------------------------------------------------ public API
+    def step(self, inputs: TickInputs) -> Command:
+        """Advance the phase logic by one tick and return the command for it.
+
+        Raises ``ProcedureError`` when the phase finds the procedure cannot go on (the loop reports its
+        code into the safety monitor) and ``ControllerError`` when the milling controller raised.
+        """
+        self._t_s = inputs.t_s
+        self._in = inputs
+        command = self.PHASES[self.state](self)
+        event = COMPLETION_EVENT.get(self.state)
+        if event is not None and all(getattr(self, g)() for g in self._guard_cache[self.state]):
+            self._offer(event)
+        return command
+
+    def begin(self, inputs: TickInputs) -> bool:
+        """Operator start: leave idle for positioning (guard: hardware ready)."""
+        return self.fire("start", inputs)
+
+    def fire(self, event: str, inputs: TickInputs) -> bool:
+        """Offer ``event`` with this tick's inputs; True if a transition happened (its guards passed)."""
+        self._t_s = inputs.t_s
+        self._in = inputs
+        return self._offer(event)
+
+    def _offer(self, event: str) -> bool:
+        # With queued=True, transitions' trigger() returns True even when a guard refused, so the
+        # answer is whether the state changed.
+        before = self.state
+        if event not in self.machine.get_triggers(before):
+            return False  # not an event of this state (an operator pressing the wrong button)
+        self.trigger(event)
+        return self.state != before
+
+    def trip(self, code: str, detail: str, t_s: float, values: dict[str, Any] | None = None) -> None:
+        """Carry in one fault of the safety monitor's verdict: enter ``fault`` with ``code`` (the
+        monitor's latched fault), or record it as a further fault if already there. The loop calls
+        this only with the monitor's decisions, in its order."""
+        self._t_s = t_s
+        if self.state in FINAL_STATES:
+            # The procedure is over (arm holding, spindle off); a late trip is logged, not latched.
+            self._emit("fault_after_end", t_s, {"code": code, "detail": detail, **(values or {})})
+            return
+        self.trigger("fault_detected", code=code, detail=detail, values=values or {})
+
+    def request_acknowledge(self, t_s: float) -> bool:
+        """Operator acknowledgement of the latched fault: leave fault for a safe retraction."""
+        self._t_s = t_s
+        self._ack_requested = True
+        try:
+            return self._offer("acknowledge")
+        finally:
+            self._ack_requested = False
+
+    @property
+    def spindle_required(self) -> bool:
+        """The spindle must be at speed now: milling, or engagement once it has reached speed."""
+        return self.state == State.MILLING or (
+            self.state == State.ENGAGEMENT and self._stage in SPINDLE_REQUIRED_STAGES
+        )
+
+    @property
+    def safe_retraction(self) -> bool:
+        """Retracting after an acknowledged fault (the gate then forbids forward feed and the spindle)."""
+        return self.state == State.RETRACTION and self._retracting_after_fault
+
+    @property
+    def latched_fault(self) -> FaultRecord | None:
+        """In ``fault``: the fault that entered it this time (a fault after an acknowledged one is the
+        later record, not the run's first); None in every other state. Derived from the records: the
+        newest one found outside ``fault`` is the one that entered it (further faults are recorded in
+        ``fault``)."""
+        if self.state != State.FAULT:
+            return None
+        for record in reversed(self.faults):
+            if record.state != State.FAULT:
+                return record
+        return None
+
+    @property
+    def stage(self) -> str:
+        """The current phase's stage (a ``Stage``), as of the last step; ``Stage.NONE`` in a state that
+        has none of its own (milling, done, aborted: the last stage belongs to an earlier state)."""
+        return self._stage if self._stage_state == self.state else Stage.NONE
+
+    @property
+    def awaiting_operator(self) -> Awaited | None:
+        """What the procedure waits for from a person, as of the last step, or None (also in
+        ``fault``, where the loop takes a confirm as the acknowledgement)."""
+        if self.state == State.INSERTION and self._stage == Stage.AWAITING_CONFIRM:
+            return Awaited.CONFIRM_ALIGNMENT
+        if self.state == State.ENGAGEMENT and self._stage == Stage.SPIN_UP and not self.pedal_held():
+            return Awaited.HOLD_PEDAL
+        return None
+
+    # ------------------------------------------------------------------ guards (named, pure)
+    def hardware_ready(self) -> bool:
+        i = self._in
+        return bool(
+            i is not None
+            and not i.read_errors
+            and i.joints is not None
+            and not i.joints.fault
+            and i.wrench is not None
+            and i.cutter is not None
+            and not i.cutter.fault
+            and i.console is not None
+            and not i.console.estop_pressed
+        )
+
+    def at_approach_pose(self) -> bool:
+        return self._distance_to_mm(0.0, self.profile.positioning.approach_height_mm) <= (
+            self.profile.positioning.arrival_tolerance_mm
+        )
+
+    def arm_at_rest(self) -> bool:
+        i = self._in
+        return (
+            i is not None
+            and i.joints is not None
+            and float(np.max(np.abs(i.joints.velocities_rad_s))) < ARM_AT_REST_RAD_S
+        )
+
+    def sensor_tared(self) -> bool:
+        return self.tare.done
+
+    def operator_confirmed(self) -> bool:
+        """The operator confirmed the cutter's insertion and alignment (always, without
+        ``operator_confirms``)."""
+        return not self.config.operator_confirms or self._operator_confirmed
+
+    def at_insertion_depth(self) -> bool:
+        path = self._path()
+        target = -self.profile.insertion_below_surface_mm
+        return path is not None and abs(path.height_mm - target) <= INSERTION_ARRIVAL_TOLERANCE_MM
+
+    def spindle_at_speed(self) -> bool:
+        c = self._in.cutter if self._in else None
+        setpoint = self.profile.engagement.spindle_speed_rpm
+        return (
+            c is not None
+            and c.enabled
+            and c.spindle_speed_rpm >= self.profile.engagement.at_speed_fraction * setpoint
+        )
+
+    def pedal_held(self) -> bool:
+        c = self._in.cutter if self._in else None
+        return c is not None and c.pedal_held
+
+    def vertical_force_settled(self) -> bool:
+        s = self._settled_since_s
+        return s is not None and self._t_s - s >= self.profile.engagement.settle_s
+
+    def path_end_reached(self) -> bool:
+        path = self._path()
+        return path is not None and path.s_mm >= self.config.path_mm + PATH_END_MARGIN_MM
+
+    def at_clear_pose(self) -> bool:
+        path = self._path()
+        return (
+            path is not None
+            and path.height_mm >= self.profile.positioning.approach_height_mm - CLEAR_POSE_TOLERANCE_MM
+        )
+
+    def spindle_stopped(self) -> bool:
+        c = self._in.cutter if self._in else None
+        return c is not None and c.spindle_speed_rpm < SPINDLE_STOPPED_RPM
+
+    def path_was_completed(self) -> bool:
+        return self._path_completed
+
+    def fault_acknowledged(self) -> bool:
+        return self._ack_requested
+
+    def arm_can_move(self) -> bool:
+        i = self._in
+        return i is not None and i.joints is not None and not i.joints.fault and Role.ARM not in i.read_errors
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_enter(self, **_: Any) -> None:
+        self._state_entered_s = self._t_s
+        self.states_visited.append(self.state)
+        self._emit("state_entered", self._t_s, {"state": self.state})
+        enter = self.ENTRY.get(self.state)
+        if enter is not None:
+            enter(self)
+
+    def _on_exit(self, **_: Any) -> None:
+        self._emit("state_exited", self._t_s, {"state": self.state})
+
+    def _latch_fault(self, code: str, detail: str, values: dict[str, Any]) -> None:
+        self.faults.append(FaultRecord(code=code, state=self.state, t_s=self._t_s, detail=detail))
+        self._emit(
+            "fault_latched", self._t_s, {"code": code, "state": self.state, "detail": detail, **values}
+        )
+
+    def _record_further_fault(self, code: str, detail: str, values: dict[str, Any]) -> None:
+        if any(f.code == code for f in self.faults):
+            return
+        self.faults.append(FaultRecord(code=code, state=self.state, t_s=self._t_s, detail=detail))
+        self._emit("fault_further", self._t_s, {"code": code, "detail": detail, **values})
+
+    # ------------------------------------------------------------------ helpers for the phases
+    def _path(self) -> PathPosition | None:
+        return self._in.path if self._in is not None else None
+
+    def _distance_to_mm(self, s_mm: float, height_mm: float) -> float:
+        path = self._path()
+        if path is None:
+            return math.inf
+        return math.sqrt((path.s_mm - s_mm) ** 2 + path.lateral_mm**2 + (path.height_mm - height_mm) ** 2)
+
+    def _set_stage(self, stage: Stage) -> None:
+        if stage != self._stage:
+            self._stage = stage
+            self._stage_state = self.state
+            self._stage_entered_s = self._t_s
+            self._emit("stage", self._t_s, {"state": self.state, "stage": str(stage)})
+
+    def _hold(self) -> Command:
+        i = self._in
+        if i is not None and i.tool_pose is not None:
+            self.motion.reset(i.tool_pose)
+        return Command.hold(self._spindle)
+
+    def _velocity(self, feed_mm_s: float, vertical_mm_s: float, lateral_mm_s: float = 0.0) -> Command:
+        i = self._in
+        if i is None or i.tool_pose is None or i.jacobian is None:
+            return Command.hold(self._spindle)
+        qd = self.motion.velocity(
+            i.tool_pose, i.jacobian, feed_mm_s, lateral_mm_s, vertical_mm_s, self.period_s
+        )
+        return Command(qd, self._spindle, feed_velocity_mm_s=feed_mm_s, vertical_velocity_mm_s=vertical_mm_s)

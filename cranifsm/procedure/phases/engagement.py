@@ -1,0 +1,66 @@
+"""Engagement: start the spindle (once the supervisor holds the pedal), rise until the sheath touches
+the skull's lower surface, then let the vertical force controller alone settle the vertical force at
+its set-point, the feed stopped."""
+
+from __future__ import annotations
+
+from cranifsm.errors import ProcedureError
+from cranifsm.loop.tick import Command
+from cranifsm.procedure.machine import ProcedureModel
+from cranifsm.vocabulary import Stage
+from drivers.types import CutterCommand
+from safety.codes import FaultCode
+
+
+def enter(p: ProcedureModel) -> None:
+    e = p.profile.engagement
+    p._spindle = CutterCommand(enabled=True, spindle_speed_rpm=e.spindle_speed_rpm)
+    p._settled_since_s = None
+    p.controller.reset(p._t_s)
+    p._set_stage(Stage.SPIN_UP)
+
+
+def step(p: ProcedureModel) -> Command:
+    i = p._in
+    assert i is not None
+    e = p.profile.engagement
+    elapsed = p._t_s - p._state_entered_s
+    if elapsed > e.timeout_s:
+        raise ProcedureError(
+            FaultCode.ENGAGEMENT_FAILED, f"not engaged within {e.timeout_s} s (stage {p._stage})"
+        )
+    if p._stage == Stage.SPIN_UP:
+        if not p.pedal_held():
+            if elapsed > e.pedal_timeout_s:
+                raise ProcedureError(FaultCode.PEDAL_RELEASED, f"pedal not held within {e.pedal_timeout_s} s")
+            return p._velocity(0.0, 0.0)
+        if p.spindle_at_speed():
+            path = p._path()
+            p._raise_start_height_mm = path.height_mm if path is not None else 0.0
+            p._set_stage(Stage.RAISING)
+        elif p._t_s - p._stage_entered_s > e.spindle_timeout_s:
+            raise ProcedureError(
+                FaultCode.SPINDLE_FAULT, f"spindle not at speed within {e.spindle_timeout_s} s"
+            )
+        return p._velocity(0.0, 0.0)
+    if p._stage == Stage.RAISING:
+        if i.vertical_force_n >= e.contact_fraction * p.setpoints.vertical_n:
+            p._set_stage(Stage.SETTLING)
+        else:
+            path = p._path()
+            raised = (path.height_mm if path is not None else 0.0) - p._raise_start_height_mm
+            if raised > e.max_raise_mm:
+                raise ProcedureError(
+                    FaultCode.ENGAGEMENT_FAILED,
+                    f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm)",
+                )
+            return p._velocity(0.0, e.raise_speed_mm_s)
+    # settling: the vertical force controller alone, feed stopped
+    vz = p.controller.engage(p._t_s, i.vertical_force_n)
+    band = e.settle_band_pct / 100.0 * p.setpoints.vertical_n
+    if abs(i.vertical_force_n - p.setpoints.vertical_n) <= band:
+        if p._settled_since_s is None:
+            p._settled_since_s = p._t_s
+    else:
+        p._settled_since_s = None
+    return p._velocity(0.0, vz)

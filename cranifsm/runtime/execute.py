@@ -1,0 +1,158 @@
+"""Run one prepared procedure: the recording's life cycle, the hardware opened and closed, the
+pipeline built (``build_pipeline``) and run to its end, and the summary.
+
+``execute(prepared)`` is the whole run in one call. ``Run`` is the same run as an object that another
+thread may stop (``Run.stop``): the guided script's quit.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cranifsm.loop.loop import ControlLoop, LoopOptions
+from cranifsm.procedure import Procedure
+from cranifsm.recording.writer import Recorder
+from cranifsm.results.summary import summarize
+from cranifsm.results.table import RunRecord
+from cranifsm.runtime.devices import close_devices, open_devices
+from cranifsm.runtime.pipeline import PipelineHooks, TickHook, build_pipeline
+from cranifsm.runtime.request import PreparedRun
+from cranifsm.runtime.run_info import run_metadata, run_start
+from cranifsm.stages import StageTimer
+
+
+@dataclass
+class RunResult:
+    summary: dict[str, Any]
+    record: RunRecord
+    procedure: Procedure
+    overruns: int = 0
+    extras: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+    """Wall time from the start of ``execute`` to the summary, s."""
+
+
+class Run:
+    """One run of a prepared procedure (arguments as ``execute`` takes them). ``execute`` runs it once,
+    on the calling thread; ``stop`` may be called from any thread, before or during it."""
+
+    def __init__(
+        self,
+        prepared: PreparedRun,
+        *,
+        options: LoopOptions | None = None,
+        on_tick: TickHook | None = None,
+        stage_timer: StageTimer | None = None,
+        tick_starts_s: list[float] | None = None,
+        record_path: Path | None = None,
+    ) -> None:
+        self.prepared = prepared
+        self.options = options
+        self.hooks = PipelineHooks(on_tick=on_tick, stage_timer=stage_timer, tick_starts_s=tick_starts_s)
+        self.record_path = record_path
+        self._stop_requested = threading.Event()
+        self._loop: ControlLoop | None = None
+
+    def stop(self) -> None:
+        """End the run at the next tick (``ControlLoop.request_stop``): the arm holds and the spindle
+        stops, whatever the state (the guided script's quit, in ``fault``). Thread-safe; a stop asked
+        for before the loop exists ends it before its first tick."""
+        self._stop_requested.set()
+        loop = self._loop
+        if loop is not None:
+            loop.request_stop()
+
+    def execute(self) -> RunResult:
+        """Open the hardware, run the procedure to its end, close the hardware, and summarize.
+
+        With a ``record_path`` the run's recording (``cranifsm.recording``: every tick, the event log,
+        the profile and scenario) is created before the hardware opens and finished even when the run
+        raises, with the error in its end message. ``RunResult.wall_s``: wall time from the start of
+        this call to the summary.
+        """
+        started = time.perf_counter()
+        prepared = self.prepared
+        recorder: Recorder | None = None
+        if self.record_path is not None:
+            period_s = 1.0 / prepared.hardware.loop.rate_hz
+            recorder = Recorder(self.record_path, period_s)
+            recorder.start(
+                run_start(prepared, period_s, prepared.hardware.arm.model().dof), run_metadata(prepared)
+            )
+            self.hooks.recorder = recorder
+        try:
+            result = self._run(started)
+        except BaseException as exc:
+            if recorder is not None:
+                recorder.finish(
+                    {
+                        "final_state": None,
+                        "ticks": recorder.ticks,
+                        "overruns": None,
+                        "wall_s": time.perf_counter() - started,
+                        "error": f"{type(exc).__name__}: {exc}",
+                    }
+                )
+            raise
+        if recorder is not None:
+            t_s = result.record.columns["t_s"]
+            recorder.finish(
+                {
+                    "t_s": t_s[-1] if t_s else 0.0,
+                    "final_state": result.procedure.state,
+                    "ticks": len(t_s),
+                    "overruns": result.overruns,
+                    "wall_s": result.wall_s,
+                    "error": None,
+                }
+            )
+        return result
+
+    def _run(self, started: float) -> RunResult:
+        """``execute`` between opening its recording and finishing it; ``started``: its perf_counter."""
+        prepared = self.prepared
+        hardware = open_devices(prepared.hardware, prepared.skull, prepared.scenario, prepared.request.seed)
+        record = RunRecord()
+        try:
+            loop = build_pipeline(prepared, hardware, self.hooks, self.options, record)
+            self._loop = loop
+            if self._stop_requested.is_set():
+                loop.request_stop()
+            loop.run()  # starts and stops the watchdog; holds the arm and stops the spindle at its end
+        finally:
+            close_devices(hardware)
+        summary = summarize(record, loop.procedure, prepared.config.setpoints)
+        summary["overruns"] = loop.clock.overruns
+        wall_s = time.perf_counter() - started
+        return RunResult(summary, record, loop.procedure, overruns=loop.clock.overruns, wall_s=wall_s)
+
+
+def execute(
+    prepared: PreparedRun,
+    *,
+    options: LoopOptions | None = None,
+    on_tick: TickHook | None = None,
+    stage_timer: StageTimer | None = None,
+    tick_starts_s: list[float] | None = None,
+    record_path: Path | None = None,
+) -> RunResult:
+    """Run ``prepared`` to its end (``Run.execute``).
+
+    ``options`` default to an unattended run (start at once, end 1 s after a fault). ``on_tick`` is
+    called every tick after the safety monitor, with the tick's inputs, the procedure and the opened
+    hardware. ``stage_timer`` (the benchmark's) times every stage of every tick; ``tick_starts_s``,
+    given a list, collects the wall time each tick starts at under ``--realtime``. ``record_path``:
+    also write the run's recording there.
+    """
+    return Run(
+        prepared,
+        options=options,
+        on_tick=on_tick,
+        stage_timer=stage_timer,
+        tick_starts_s=tick_starts_s,
+        record_path=record_path,
+    ).execute()

@@ -1,0 +1,173 @@
+"""The one wiring of a run: ``build_pipeline`` turns a prepared run and its opened hardware into the
+``ControlLoop`` that runs it. ``execute``, the operator scripts (through ``execute``), the benchmark
+and the tests all build their loop here, so a limit wired into the monitor or the gate reaches every
+one of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cranifsm.control import registry as controllers
+from cranifsm.control.base import MillingController
+from cranifsm.control.guard import GuardedController
+from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
+from cranifsm.logs import logger
+from cranifsm.loop.clock import Clock, SimClock, WallClock
+from cranifsm.loop.injection import InjectableController
+from cranifsm.loop.loop import ControlLoop, LoopOptions, TickRecorder
+from cranifsm.loop.sensing import ForceTare, Sensing
+from cranifsm.loop.tick import TickInputs
+from cranifsm.motion import Motion
+from cranifsm.path_frame import PathFrame
+from cranifsm.procedure import Procedure
+from cranifsm.results.table import RunRecord
+from cranifsm.runtime.request import PreparedRun
+from cranifsm.stages import StageTimer
+from cranifsm.vocabulary import State
+from drivers.registry import Hardware
+from safety.gate import CommandGate
+from safety.monitor import MonitorConfig, SafetyMonitor
+from safety.watchdog import Watchdog
+
+REALTIME_WATCHDOG_PERIODS = 20
+"""Under the wall clock the watchdog fires after this many periods without a tick (100 ms at 200 Hz)."""
+
+TickHook = Callable[[TickInputs, Procedure, Hardware], None]
+WatchdogFactory = Callable[[float, Sequence[Callable[[], None]]], Watchdog]
+
+
+@dataclass
+class PipelineHooks:
+    """What a caller may add to a run's pipeline; every field is optional.
+
+    ``on_tick``: called every tick after the safety monitor with the tick's inputs, the procedure and
+    the opened hardware (an operator's hook: scripts and tests press the console's buttons from it).
+    ``recorder``: also write every tick and event to a recording. ``stage_timer`` (the benchmark's)
+    times every stage of every tick; ``tick_starts_s``, given a list, collects the wall time each tick
+    starts at under the wall clock. ``wrap_controller`` wraps the milling controller the profile names
+    (tests: one that hangs); ``watchdog`` builds the watchdog from its timeout and stop actions (tests:
+    one that records its kicks).
+    """
+
+    on_tick: TickHook | None = None
+    recorder: TickRecorder | None = None
+    stage_timer: StageTimer | None = None
+    tick_starts_s: list[float] | None = None
+    wrap_controller: Callable[[MillingController], MillingController] | None = None
+    watchdog: WatchdogFactory | None = None
+
+
+def monitor_config(prepared: PreparedRun, sensor_rate_hz: float) -> MonitorConfig:
+    """The safety monitor's limits for a prepared run: the profile's (never looser than the hard
+    limits: ``MonitorConfig`` refuses that) and the hardware's periods and arm lag."""
+    limits = prepared.profile.limits
+    return MonitorConfig(
+        feed_force_limit_n=limits.feed_force_limit_n,
+        vertical_force_limit_n=limits.vertical_force_limit_n,
+        sensor_period_s=1.0 / sensor_rate_hz,
+        loop_period_s=1.0 / prepared.hardware.loop.rate_hz,
+        spindle_at_speed_fraction=prepared.profile.engagement.at_speed_fraction,
+        vertical_travel_limit_mm=limits.vertical_travel_limit_mm,
+        vertical_descent_limit_mm=limits.vertical_descent_limit_mm,
+        arm_time_constant_s=prepared.hardware.arm.time_constant_s,
+    )
+
+
+def command_gate(prepared: PreparedRun) -> CommandGate:
+    """The command gate with the profile's caps."""
+    limits = prepared.profile.limits
+    return CommandGate(
+        joint_velocity_limit_rad_s=limits.joint_velocity_limit_rad_s,
+        feed_velocity_limit_mm_s=limits.feed_velocity_limit_mm_s,
+        feed_force_limit_n=limits.feed_force_limit_n,
+    )
+
+
+def build_pipeline(
+    prepared: PreparedRun,
+    hardware: Hardware,
+    hooks: PipelineHooks | None = None,
+    options: LoopOptions | None = None,
+    record: RunRecord | None = None,
+) -> ControlLoop:
+    """Wire one run's tick pipeline on opened ``hardware``: sensing, safety monitor, procedure with its
+        controller and resolved-rate motion, command gate, clock, watchdog and the run's table. A
+        simulated world enters phase ``idle``. ``options`` default to an unattended run (start at once,
+        end 1 s after a fault); under ``--realtime`` the watchdog's timeout is ``REALTIME_WATCHDOG_PERIODS``
+        periods whatever ``options`` say. ``record``: the run's table to fill (a new one by default; it is
+    ``ControlLoop.record``). The returned loop is run with ``ControlLoop.run``."""
+    hooks = hooks or PipelineHooks()
+    req = prepared.request
+    hw_profile = prepared.hardware
+    model = hw_profile.arm.model()
+    period_s = 1.0 / hw_profile.loop.rate_hz
+    setup = hw_profile.setup
+    log = logger("cranifsm.procedure")
+    record = record if record is not None else RunRecord()
+    world = hardware.world
+    recorder = hooks.recorder
+    procedure: Procedure | None = None
+
+    def emit(event: str, t_s: float, values: dict[str, Any]) -> None:
+        record.add_event(event, t_s, values)
+        log.info(event, t_s=round(t_s, 3), **values)
+        if recorder is not None:
+            recorder.event(t_s, event, procedure.state if procedure is not None else State.IDLE, values)
+        if event == "state_entered" and world is not None:
+            world.enter_phase(values["state"], t_s)
+
+    frame = PathFrame(setup.entry_point_m, setup.feed_direction)
+    limits = prepared.profile.limits
+    rr_gains = prepared.profile.controller.resolved_rate
+    resolved_rate = ResolvedRateController(
+        model,
+        diagonal_gain_1_s(rr_gains.position_gain_per_s, rr_gains.orientation_gain_per_s),
+        max_velocity_rad_s=np.minimum(model.max_velocity_rad_s, limits.joint_velocity_limit_rad_s),
+    )
+    tare = ForceTare()
+    milling: MillingController = controllers.build(
+        req.controller, prepared.controller_settings, prepared.config.setpoints, period_s
+    )
+    if hooks.wrap_controller is not None:
+        milling = hooks.wrap_controller(milling)
+    controller = InjectableController(milling)
+    # Every controller call is guarded: what it raises is ControllerError (controller_error), so any
+    # other exception in the step is the core's own bug (internal_error).
+    guarded = GuardedController(controller)
+    procedure = Procedure(prepared.config, guarded, Motion(frame, resolved_rate), tare, period_s, emit)
+    monitor = SafetyMonitor(monitor_config(prepared, hardware.force_sensor.rate_hz))
+    clock: Clock = SimClock(period_s)
+    options = dataclasses.replace(options) if options is not None else LoopOptions()
+    if req.realtime:
+        wall = WallClock(period_s)
+        wall.tick_starts_s = hooks.tick_starts_s
+        clock = wall
+        options.watchdog_timeout_s = REALTIME_WATCHDOG_PERIODS * period_s
+    if world is not None:
+        world.enter_phase(State.IDLE, 0.0)
+    make_watchdog: WatchdogFactory = hooks.watchdog or Watchdog
+    watchdog = make_watchdog(options.watchdog_timeout_s, (hardware.arm.hold, hardware.cutter.stop))
+    on_tick = hooks.on_tick
+    loop = ControlLoop(
+        hardware,
+        Sensing(hardware, model, frame, tare),
+        monitor,
+        procedure,
+        controller,
+        command_gate(prepared),
+        record,
+        clock,
+        options,
+        watchdog=watchdog,
+        on_tick=(lambda inputs, proc: on_tick(inputs, proc, hardware)) if on_tick is not None else None,
+        emit=emit,
+        recorder=recorder,
+    )
+    loop.stage_timer = hooks.stage_timer
+    return loop

@@ -1,0 +1,114 @@
+"""A run's request and its validation: every input checked before anything starts (bad input is one
+line, exit 2, nothing opened)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cranifsm.control import registry as controllers
+from cranifsm.errors import InputError
+from cranifsm.procedure import ProcedureConfig
+from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
+from drivers.errors import DriverConfigError
+from drivers.world import Scenario, SkullSpec, load_scenario
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    profile_path: Path
+    vref_mm_s: float
+    controller: str = controllers.DEFAULT_CONTROLLER
+    scenario_path: Path | None = None
+    seed: int = 0
+    hardware_path: Path = DEFAULT_HARDWARE
+    realtime: bool = False
+    scenario: Scenario | None = None
+    """An in-memory scenario (campaigns, tuning); it takes the place of ``scenario_path``."""
+
+
+@dataclass
+class PreparedRun:
+    request: RunRequest
+    profile: AnimalProfile
+    hardware: HardwareProfile
+    scenario: Scenario
+    skull: SkullSpec
+    config: ProcedureConfig
+    controller_settings: Any
+
+
+def prepare(request: RunRequest) -> PreparedRun:
+    """Validate every input. Raises ``InputError`` (one line) and starts nothing."""
+    if request.controller not in controllers.CONTROLLERS:
+        known = ", ".join(controllers.CONTROLLERS)
+        raise InputError("--controller", request.controller, f"unknown controller; choose from {known}")
+    if not math.isfinite(request.vref_mm_s) or request.vref_mm_s <= 0.0:
+        raise InputError("--vref", str(request.vref_mm_s), "must be a positive feed velocity in mm/s")
+    if request.seed < 0:
+        raise InputError("--seed", str(request.seed), "must be a non-negative integer")
+    profile = load_animal_profile(request.profile_path)
+    hardware = load_hardware_profile(request.hardware_path)
+    try:
+        profile.forces.feed_desired_for(request.vref_mm_s)
+    except ValueError as exc:
+        raise InputError(str(request.profile_path), "forces.feed_desired_n", str(exc)) from None
+    if request.vref_mm_s > profile.limits.feed_velocity_limit_mm_s:
+        raise InputError(
+            "--vref",
+            str(request.vref_mm_s),
+            f"exceeds the feed-velocity limit {profile.limits.feed_velocity_limit_mm_s} mm/s",
+        )
+    scenario = request.scenario or Scenario()
+    if request.scenario is None and request.scenario_path is not None:
+        try:
+            scenario = load_scenario(request.scenario_path)
+        except DriverConfigError as exc:
+            raise InputError(exc.source, exc.key, exc.reason) from None
+    if request.scenario_path is not None and not hardware.simulated:
+        raise InputError(
+            "--scenario", str(request.scenario_path), "scenarios apply to simulated hardware only"
+        )
+    check_clock(hardware, request.hardware_path, request.realtime)
+    try:
+        skull = profile.skull.world_skull().merged(scenario.skull)
+        skull = SkullSpec.model_validate(skull.model_dump())
+    except ValueError as exc:
+        raise InputError(str(request.scenario_path), "skull", str(exc).splitlines()[0]) from None
+    config = ProcedureConfig(profile=profile, vref_mm_s=request.vref_mm_s, path_mm=skull.path_mm)
+    section = getattr(profile.controller, request.controller)
+    try:
+        settings = controllers.validate_settings(request.controller, section)
+    except controllers.ControllerUnavailableError as exc:
+        raise InputError("--controller", request.controller, str(exc)) from None
+    except controllers.ControllerConfigError as exc:
+        raise InputError(
+            str(request.profile_path), f"controller.{request.controller}.{exc.key}", exc.reason
+        ) from None
+    threshold = getattr(settings, "feed_force_threshold_n", None)
+    if threshold is not None and threshold > profile.limits.feed_force_limit_n:
+        raise InputError(
+            str(request.profile_path),
+            f"controller.{request.controller}.feed_force_threshold_n",
+            f"{threshold} N is above limits.feed_force_limit_n ({profile.limits.feed_force_limit_n} N)",
+        )
+    return PreparedRun(request, profile, hardware, scenario, skull, config, settings)
+
+
+def check_clock(hardware: HardwareProfile, hardware_path: Path, realtime: bool) -> None:
+    """Real devices run on the wall clock only. Raises ``InputError`` for a hardware profile without a
+    simulated world unless ``realtime``."""
+    if not hardware.simulated and not realtime:
+        # The simulated clock ticks as fast as the CPU: real drivers would get commands far faster than
+        # their loop rate, and the watchdog's simulated-time timeout would not match the wall clock.
+        raise InputError(
+            "--hardware",
+            str(hardware_path),
+            "a hardware profile without a simulated world runs only with --realtime "
+            "(the fast clock, --no-realtime, is for simulated hardware only)",
+        )
