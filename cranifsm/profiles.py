@@ -261,6 +261,19 @@ class AnimalProfile(Strict):
                     "forces.feed_desired_n",
                     f"desired feed force {force} N is not below limits.feed_force_limit_n",
                 )
+        # The gate caps the cutter's speed along its axis in the bone at this limit: a phase speed
+        # above it could never be reached (the phase would run slower than the profile says).
+        vertical_limit = self.limits.vertical_velocity_limit_mm_s
+        for key, speed in (
+            ("insertion.speed_mm_s", self.insertion.speed_mm_s),
+            ("engagement.raise_speed_mm_s", self.engagement.raise_speed_mm_s),
+            ("retraction.speed_mm_s", self.retraction.speed_mm_s),
+        ):
+            if speed > vertical_limit:
+                return (
+                    key,
+                    f"{speed} mm/s exceeds limits.vertical_velocity_limit_mm_s ({vertical_limit} mm/s)",
+                )
         return None
 
     @property

@@ -2,8 +2,10 @@
 and its result is the whole write of a tick: the arm's (hold, or these joint velocities) and the
 cutter box's (its quick stop, or this spindle command). The loop only carries it out.
 
-- ``NORMAL``: joint velocities are scaled uniformly (direction kept) to the joint-velocity cap and so
-  that the feed velocity stays within its cap; a feed force beyond the threshold stops the motion, as
+- ``NORMAL``: joint velocities are scaled uniformly (direction kept) to the joint-velocity cap, so
+  that the feed velocity stays within its cap, and, while the cutter is in the bone
+  (``vertical_row_mm_per_rad`` given), so that its speed along its axis stays within the vertical
+  velocity cap; a feed force beyond the threshold stops the motion, as
   eq. (16) stops the feed (the gate stops every axis: the monitor trips a fault in the same tick, and a
   fault holds the arm).
 - ``LATCHED`` (a fault is latched): every motion is vetoed (hold) and the spindle quick-stopped.
@@ -18,6 +20,7 @@ quick-stops the spindle: a stop is never half a stop.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
@@ -73,6 +76,7 @@ class CommandGate:
         joint_velocity_limit_rad_s: float = limits.JOINT_VELOCITY_LIMIT_RAD_S,
         feed_velocity_limit_mm_s: float = limits.FEED_VELOCITY_LIMIT_MM_S,
         feed_force_limit_n: float = limits.FEED_FORCE_LIMIT_N,
+        vertical_velocity_limit_mm_s: float = limits.VERTICAL_VELOCITY_LIMIT_MM_S,
     ) -> None:
         if not 0.0 < joint_velocity_limit_rad_s <= limits.JOINT_VELOCITY_LIMIT_RAD_S:
             raise ValueError("joint velocity cap must be positive and not looser than the hard limit")
@@ -80,7 +84,10 @@ class CommandGate:
             raise ValueError("feed velocity cap must be positive and not looser than the hard limit")
         if not 0.0 < feed_force_limit_n <= limits.FEED_FORCE_LIMIT_N:
             raise ValueError("feed force threshold must be positive and not looser than the hard limit")
+        if not 0.0 < vertical_velocity_limit_mm_s <= limits.VERTICAL_VELOCITY_LIMIT_MM_S:
+            raise ValueError("vertical velocity cap must be positive and not looser than the hard limit")
         self.joint_velocity_limit_rad_s = joint_velocity_limit_rad_s
+        self.vertical_velocity_limit_mm_s = vertical_velocity_limit_mm_s
         self.feed_velocity_limit_mm_s = feed_velocity_limit_mm_s
         self.feed_force_limit_n = feed_force_limit_n
 
@@ -93,7 +100,16 @@ class CommandGate:
         spindle_enabled: bool,
         spindle_speed_rpm: float,
         feed_force_n: float,
+        vertical_row_mm_per_rad: Sequence[float] | None = None,
+        cap_vertical: bool = False,
     ) -> GateResult:
+        """The write for one command. ``cap_vertical``: the cutter is in the bone and its speed along
+        its axis is capped; ``vertical_row_mm_per_rad`` is then the path-frame z row of the arm's
+        Jacobian at the measured joints (mm/s of the tool tip along the cutter's axis per rad/s of each
+        joint), and the cap is on ``row · q̇``, what the joint velocities actually do, not on what the
+        command says it intends: the resolved-rate solve adds its tracking correction to the intent
+        (measured: 2.56 mm/s of vertical speed for an intended 2.0), and a phase could intend one thing
+        and command another. Without a row the command is held."""
         if mode is GateMode.LATCHED:
             return _stop("fault latched")
         if not math.isfinite(spindle_speed_rpm) or spindle_speed_rpm < 0.0:
@@ -118,6 +134,14 @@ class CommandGate:
             scale = self.joint_velocity_limit_rad_s / peak
         if abs(feed_velocity_mm_s) * scale > self.feed_velocity_limit_mm_s:
             scale = self.feed_velocity_limit_mm_s / abs(feed_velocity_mm_s)
+        if cap_vertical:
+            if vertical_row_mm_per_rad is None:
+                return _stop("no Jacobian to bound the vertical speed")
+            vertical = abs(sum(r * q for r, q in zip(vertical_row_mm_per_rad, velocities, strict=True)))
+            if not math.isfinite(vertical):
+                return _stop("non-finite motion command")
+            if vertical * scale > self.vertical_velocity_limit_mm_s:
+                scale = self.vertical_velocity_limit_mm_s / vertical
         if scale < 1.0:
             # Clipped as well: the product can round one float step above the cap.
             cap = self.joint_velocity_limit_rad_s

@@ -35,6 +35,10 @@ from safety.watchdog import Watchdog
 
 NAN = math.nan
 
+VERTICAL_CAP_STATES = frozenset({State.INSERTION, State.ENGAGEMENT, State.MILLING, State.RETRACTION})
+"""States in which the cutter is in the burr hole or the bone, from the start of the insertion to the
+end of the retraction: the gate caps its speed along its axis (``limits.vertical_velocity_limit_mm_s``)."""
+
 TRAVEL_CHECK_STATES = frozenset({State.ENGAGEMENT, State.MILLING})
 """States in which the monitor's vertical travel check is active (``MonitorInputs.travel_check_active``)."""
 
@@ -235,6 +239,7 @@ class ControlLoop:
             mode = GateMode.SAFE_RETRACTION
         else:
             mode = GateMode.NORMAL
+        cap_vertical = proc.state in VERTICAL_CAP_STATES
         result = self.gate.apply(  # 4 safety gate: decides the whole write
             mode=mode,
             joint_velocities_rad_s=command.joint_velocities_rad_s,
@@ -242,6 +247,8 @@ class ControlLoop:
             spindle_enabled=command.cutter.enabled,
             spindle_speed_rpm=command.cutter.spindle_speed_rpm,
             feed_force_n=inputs.feed_force_n if self.sensing.tare.done else 0.0,
+            vertical_row_mm_per_rad=self.sensing.vertical_row_mm_per_rad(inputs) if cap_vertical else None,
+            cap_vertical=cap_vertical,
         )
         q_dot = result.joint_velocities_rad_s
         self.monitor.commanded(None if q_dot is None else q_dot.tolist())

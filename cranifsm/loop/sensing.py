@@ -11,7 +11,7 @@ import math
 
 from cranifsm.kinematics import geometric_jacobian
 from cranifsm.loop.tick import TickInputs
-from cranifsm.path_frame import PathFrame
+from cranifsm.path_frame import MM_PER_M, PathFrame
 from drivers.dh import ArmModel
 from drivers.errors import DriverError
 from drivers.registry import Hardware
@@ -81,6 +81,19 @@ class Sensing:
         self._frame = frame
         self.tare = tare
         self._last_sequence = -1
+
+    @property
+    def frame(self) -> PathFrame:
+        return self._frame
+
+    def vertical_row_mm_per_rad(self, inputs: TickInputs) -> list[float] | None:
+        """The path-frame z row of the Jacobian at the measured joints: the tool tip's speed along the
+        cutter's axis (mm/s, up positive) per rad/s of each joint; None without a joint state."""
+        jacobian = inputs.jacobian
+        if jacobian is None:
+            return None
+        row: list[float] = (self._frame.z @ jacobian[:3] * MM_PER_M).tolist()
+        return row
 
     def read(self, t_s: float) -> TickInputs:
         errors: dict[str, str] = {}

@@ -86,6 +86,7 @@ def command_gate(prepared: PreparedRun) -> CommandGate:
         joint_velocity_limit_rad_s=limits.joint_velocity_limit_rad_s,
         feed_velocity_limit_mm_s=limits.feed_velocity_limit_mm_s,
         feed_force_limit_n=limits.feed_force_limit_n,
+        vertical_velocity_limit_mm_s=limits.vertical_velocity_limit_mm_s,
     )
 
 
