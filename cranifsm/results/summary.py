@@ -14,14 +14,17 @@ describes), and ``in_band_pct`` the share of the metric window's samples inside 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.results.table import STATE_INDEX, RunRecord
+from cranifsm.vocabulary import State
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 
 METRIC_SKIP_S = 3.0
@@ -144,33 +147,93 @@ def with_timing(summary: dict[str, Any], wall_s: float) -> dict[str, Any]:
     return summary
 
 
-def summarize(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> dict[str, Any]:
+@dataclass(frozen=True, slots=True)
+class FaultSummary:
+    """One entry of ``faults``: a fault as the safety monitor decided it."""
+
+    code: str
+    state: str
+    t_s: float
+    detail: str
+
+
+@dataclass(frozen=True, slots=True)
+class AxisSummary:
+    """The metrics of one force axis over milling (``vertical`` and ``feed``); None where there is no
+    milling window. Field order is the JSON's."""
+
+    desired_n: float
+    rmse_n: float | None
+    rmse_pct: float | None
+    true_rmse_n: float | None
+    true_rmse_pct: float | None
+    settle_s: float | None
+    min_n: float | None
+    max_n: float | None
+    settle_initial_s: float | None
+    in_band_pct: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    """The run summary of DESIGN.md section 5, typed. ``to_json_dict`` gives the contract's JSON object
+    (key order included); the command line adds ``overruns``, ``wall_s`` and ``speedup`` to it."""
+
+    final_state: str
+    states_visited: tuple[str, ...]
+    faults: tuple[FaultSummary, ...]
+    duration_s: float | None
+    ticks: int
+    milled_mm: float | None
+    vertical: AxisSummary
+    feed: AxisSummary
+    true_min_vertical_n: float | None
+    true_max_abs_feed_n: float | None
+    dura_breach: bool
+    feed_breach: bool
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The JSON object of DESIGN.md section 5, keys in this class's field order."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["states_visited"] = list(self.states_visited)
+        out["faults"] = [dataclasses.asdict(f) for f in self.faults]
+        out["vertical"] = dataclasses.asdict(self.vertical)
+        out["feed"] = dataclasses.asdict(self.feed)
+        return out
+
+
+def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> RunSummary:
+    """The typed summary of one run's table and outcome."""
     a = record.arrays()
     t = a["t_s"]
-    milling = a["state"] == STATE_INDEX["milling"]
+    milling = a["state"] == STATE_INDEX[State.MILLING]
     start = procedure.milling_started_s
     true_v, true_f = a["true_vertical_n"], a["true_feed_n"]
     has_truth = bool(np.isfinite(true_v).any())
     true_min_v = float(np.nanmin(true_v)) if has_truth else math.nan
     true_max_f = float(np.nanmax(np.abs(true_f))) if has_truth else math.nan
-    return {
-        "final_state": procedure.state,
-        "states_visited": list(procedure.states_visited),
-        "faults": [
-            {"code": f.code, "state": f.state, "t_s": round(f.t_s, 6), "detail": f.detail}
-            for f in procedure.faults
-        ],
-        "duration_s": _num(float(t[-1] - t[0]) if t.size else 0.0),
-        "ticks": int(t.size),
-        "milled_mm": _num(float(np.nanmax(a["milled_mm"]))) if np.isfinite(a["milled_mm"]).any() else None,
-        "vertical": axis_metrics(
-            t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start
+    return RunSummary(
+        final_state=procedure.state,
+        states_visited=tuple(procedure.states_visited),
+        faults=tuple(FaultSummary(f.code, f.state, round(f.t_s, 6), f.detail) for f in procedure.faults),
+        duration_s=_num(float(t[-1] - t[0]) if t.size else 0.0),
+        ticks=int(t.size),
+        milled_mm=_num(float(np.nanmax(a["milled_mm"]))) if np.isfinite(a["milled_mm"]).any() else None,
+        vertical=AxisSummary(
+            **axis_metrics(t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start)
         ),
-        "feed": axis_metrics(
-            t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start
+        feed=AxisSummary(
+            **axis_metrics(
+                t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start
+            )
         ),
-        "true_min_vertical_n": _num(true_min_v),
-        "true_max_abs_feed_n": _num(true_max_f),
-        "dura_breach": bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
-        "feed_breach": bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
-    }
+        true_min_vertical_n=_num(true_min_v),
+        true_max_abs_feed_n=_num(true_max_f),
+        dura_breach=bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
+        feed_breach=bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
+    )
+
+
+def summarize(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> dict[str, Any]:
+    """The summary as its JSON object (``run_summary(...).to_json_dict()``)."""
+    return run_summary(record, procedure, setpoints).to_json_dict()

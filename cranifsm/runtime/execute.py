@@ -16,7 +16,7 @@ from typing import Any
 from cranifsm.loop.loop import ControlLoop, LoopOptions
 from cranifsm.procedure import Procedure
 from cranifsm.recording.writer import Recorder
-from cranifsm.results.summary import summarize
+from cranifsm.results.summary import RunSummary, run_summary
 from cranifsm.results.table import RunRecord
 from cranifsm.runtime.devices import close_devices, open_devices
 from cranifsm.runtime.pipeline import PipelineHooks, TickHook, build_pipeline
@@ -28,12 +28,15 @@ from cranifsm.stages import StageTimer
 @dataclass
 class RunResult:
     summary: dict[str, Any]
+    """The JSON summary (DESIGN.md section 5, ``typed_summary.to_json_dict()``) with ``overruns``."""
     record: RunRecord
     procedure: Procedure
     overruns: int = 0
     extras: dict[str, Any] = field(default_factory=dict)
     wall_s: float = 0.0
     """Wall time from the start of ``execute`` to the summary, s."""
+    typed_summary: RunSummary | None = None
+    """The same summary, typed."""
 
 
 class Run:
@@ -125,10 +128,13 @@ class Run:
             loop.run()  # starts and stops the watchdog; holds the arm and stops the spindle at its end
         finally:
             close_devices(hardware)
-        summary = summarize(record, loop.procedure, prepared.config.setpoints)
+        typed = run_summary(record, loop.procedure, prepared.config.setpoints)
+        summary = typed.to_json_dict()
         summary["overruns"] = loop.clock.overruns
         wall_s = time.perf_counter() - started
-        return RunResult(summary, record, loop.procedure, overruns=loop.clock.overruns, wall_s=wall_s)
+        return RunResult(
+            summary, record, loop.procedure, overruns=loop.clock.overruns, wall_s=wall_s, typed_summary=typed
+        )
 
 
 def execute(

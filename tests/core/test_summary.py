@@ -159,3 +159,46 @@ def test_breaches_are_judged_on_the_true_forces(
     rows.append(("milling", 0.05, 2.0, -5.0, true_vertical_n, true_feed_n))
     summary = summarize(_record(rows), _Outcome(milling_started_s=0.0), SETPOINTS)
     assert (summary["dura_breach"], summary["feed_breach"]) == (dura, feed)
+
+
+DESIGN_KEYS = [
+    "final_state",
+    "states_visited",
+    "faults",
+    "duration_s",
+    "ticks",
+    "milled_mm",
+    "vertical",
+    "feed",
+    "true_min_vertical_n",
+    "true_max_abs_feed_n",
+    "dura_breach",
+    "feed_breach",
+]
+AXIS_KEYS = [
+    "desired_n",
+    "rmse_n",
+    "rmse_pct",
+    "true_rmse_n",
+    "true_rmse_pct",
+    "settle_s",
+    "min_n",
+    "max_n",
+    "settle_initial_s",
+    "in_band_pct",
+]
+
+
+def test_the_typed_summary_gives_the_contracts_json_in_its_order() -> None:
+    from cranifsm.results.summary import run_summary
+
+    rows = [("milling", 1.0 + 0.005 * i, 2.0, -5.0, 2.0, -5.0) for i in range(1400)]
+    outcome = _Outcome(state="fault", faults=(_Fault("estop", "milling", 3.1234567, "pressed"),))
+    typed = run_summary(_record(rows), outcome, SETPOINTS)
+    assert typed.faults[0].t_s == 3.123457 and typed.vertical.desired_n == 2.0
+    as_json = typed.to_json_dict()
+    assert list(as_json) == DESIGN_KEYS
+    assert list(as_json["vertical"]) == AXIS_KEYS and list(as_json["feed"]) == AXIS_KEYS
+    assert as_json["faults"] == [{"code": "estop", "state": "milling", "t_s": 3.123457, "detail": "pressed"}]
+    assert as_json["states_visited"] == list(outcome.states_visited)
+    assert as_json == summarize(_record(rows), outcome, SETPOINTS)
