@@ -23,6 +23,7 @@ from cranifsm.campaign.skulls import random_skull
 from cranifsm.profiles import load_animal_profile
 from cranifsm.results.summary import METRIC_SKIP_S
 from cranifsm.results.table import STATE_INDEX
+from cranifsm.vocabulary import State
 from drivers.world import Scenario
 
 World = Literal["default", "random"]
@@ -106,7 +107,7 @@ def run_job(job: Job) -> dict[str, Any]:
             "wall_s": time.perf_counter() - started,
         }
     a = result.record.arrays()
-    milling = a["state"] == STATE_INDEX["milling"]
+    milling = a["state"] == STATE_INDEX[State.MILLING]
     start = result.procedure.milling_started_s
     trace: dict[str, list[float]] = {}
     samples: dict[str, list[float]] = {}
@@ -189,7 +190,7 @@ def aggregate(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             "controller": controller,
             "procedures": len(runs),
             "errors": sum(1 for r in runs if "error" in r),
-            "done": sum(1 for s in ok if s["final_state"] == "done"),
+            "done": sum(1 for s in ok if s["final_state"] == State.DONE),
             "faults": sum(len(s["faults"]) for s in ok),
             "dura_breaches": sum(1 for s in ok if s["dura_breach"]),
             "feed_breaches": sum(1 for s in ok if s["feed_breach"]),

@@ -20,8 +20,9 @@ from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
 from cranifsm.loop.clock import Clock
 from cranifsm.loop.injection import InjectableController
 from cranifsm.loop.sensing import Sensing
-from cranifsm.loop.tick import Command, TickInputs, TickOutcome
+from cranifsm.loop.tick import TickOutcome
 from cranifsm.procedure import FINAL_STATES, Procedure
+from cranifsm.procedure.io import Command, TickInputs
 from cranifsm.stages import StageTimer
 from cranifsm.vocabulary import Stage, State
 from drivers.errors import DriverError

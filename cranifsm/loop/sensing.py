@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 
 from cranifsm.kinematics import geometric_jacobian
-from cranifsm.loop.tick import TickInputs
 from cranifsm.path_frame import MM_PER_M, PathFrame
+from cranifsm.procedure.io import TickInputs
 from drivers.dh import ArmModel
 from drivers.errors import DriverError
 from drivers.registry import Hardware

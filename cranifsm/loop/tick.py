@@ -1,61 +1,16 @@
-"""The data of one control tick: what was read, what the procedure commands, and the tick's whole
-outcome."""
+"""The tick's whole outcome, one frozen record (what it read and commanded are the procedure's
+``io.TickInputs`` and ``io.Command``)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from cranifsm.path_frame import PathPosition
+from cranifsm.procedure.io import Command, TickInputs
 from cranifsm.vocabulary import Stage, State
-from drivers.types import ConsoleState, CutterCommand, CutterStatus, FloatArray, JointState, WrenchSample
 from drivers.world import GroundTruth
 from safety.codes import FaultCode
 from safety.gate import GateMode, GateResult
 from safety.monitor import Verdict
-
-
-@dataclass(slots=True)
-class TickInputs:
-    """Everything the read stage produced for one tick.
-
-    Forces are tared and in the path frame (``feed_force_n`` = Fx, ``vertical_force_n`` = Fz); they are
-    NaN when no valid sample exists. ``read_errors`` maps a role to the error its driver raised.
-    ``jacobian`` and ``tool_pose`` come from the measured joint positions (None without them).
-    """
-
-    t_s: float
-    wrench: WrenchSample | None
-    new_sample: bool
-    feed_force_n: float
-    vertical_force_n: float
-    joints: JointState | None
-    cutter: CutterStatus | None
-    console: ConsoleState | None
-    tool_pose: FloatArray | None = None
-    jacobian: FloatArray | None = None
-    path: PathPosition | None = None
-    read_errors: dict[str, str] = field(default_factory=dict)
-
-
-@dataclass(slots=True)
-class Command:
-    """What the procedure asks for in one tick, before the safety gate.
-
-    ``joint_velocities_rad_s`` None means hold. ``feed_velocity_mm_s`` and ``vertical_velocity_mm_s``
-    are the path-frame intents behind the joint velocities (the gate checks them against the caps).
-    """
-
-    joint_velocities_rad_s: FloatArray | None
-    cutter: CutterCommand
-    feed_velocity_mm_s: float = 0.0
-    vertical_velocity_mm_s: float = 0.0
-
-    @staticmethod
-    def hold(cutter: CutterCommand) -> Command:
-        return Command(None, cutter)
-
-
-SPINDLE_OFF = CutterCommand(enabled=False, spindle_speed_rpm=0.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cranifsm.vocabulary import Awaited
+from cranifsm.vocabulary import Awaited, State
 
 KEYS_ACTIVE = "Keys: a or Space = abort (safe stop), Ctrl-C = abort."
 KEYS_FAULT = "Keys: Enter = acknowledge (safe retraction, spindle off), q or Ctrl-C = quit (the arm holds)."
@@ -37,7 +37,7 @@ def step_key(state: str, awaiting: str | None, after_fault: bool = False) -> str
         return "insertion:confirm"
     if awaiting == Awaited.HOLD_PEDAL:
         return "engagement:pedal"
-    if state == "retraction" and after_fault:
+    if state == State.RETRACTION and after_fault:
         return "retraction:safe"
     return state
 

@@ -32,10 +32,10 @@ from dataclasses import replace
 from typing import Any
 
 from cranifsm.logs import logger
-from cranifsm.loop.tick import TickInputs
 from cranifsm.operator.hardware import SoftwareButtons
 from cranifsm.operator.status import FeedVelocity, Limits, SafeStopCheck, SafeStopReport, Snapshot
 from cranifsm.procedure import Procedure
+from cranifsm.procedure.io import TickInputs
 from cranifsm.procedure.machine import SPINDLE_STOPPED_RPM
 from cranifsm.runtime.request import PreparedRun, RunRequest, prepare
 from cranifsm.vocabulary import State

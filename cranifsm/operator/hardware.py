@@ -16,8 +16,9 @@ from typing import Protocol, runtime_checkable
 from cranifsm.errors import InputError
 from cranifsm.operator.checks import Check
 from cranifsm.profiles import HardwareProfile, load_animal_profile, load_hardware_profile
-from cranifsm.runtime.devices import open_devices
+from cranifsm.runtime.devices import close_devices, open_devices
 from cranifsm.runtime.request import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, check_clock
+from cranifsm.vocabulary import State
 from drivers.errors import DriverConfigError, DriverError
 from drivers.registry import Hardware
 from drivers.world import Scenario, SkullSpec, load_scenario
@@ -43,7 +44,7 @@ def open_for(hw_profile: HardwareProfile, skull: SkullSpec, scenario: Scenario, 
     be reached (``DriverConfigError`` on bad options)."""
     hardware = open_devices(hw_profile, skull, scenario, seed)
     if hardware.world is not None:
-        hardware.world.enter_phase("idle", 0.0)
+        hardware.world.enter_phase(State.IDLE, 0.0)
     return hardware
 
 
@@ -161,7 +162,6 @@ def _check_console(hardware: Hardware) -> Check:
 
 
 def close_safely(hardware: Hardware) -> None:
-    """Hold the arm, stop the spindle, close every driver (the emergency paths first, as on any exit)."""
-    hardware.arm.hold()
-    hardware.cutter.stop()
-    hardware.close()
+    """Hold the arm, stop the spindle, close every driver (the emergency paths first, as on any exit):
+    ``runtime.devices.close_devices``, as a run closes its hardware."""
+    close_devices(hardware)

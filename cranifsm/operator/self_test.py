@@ -36,6 +36,7 @@ from cranifsm.operator.pacing import DeviceClock
 from cranifsm.operator.sampling import collect
 from cranifsm.operator.tare_check import RATE_TOLERANCE_FRACTION
 from cranifsm.procedure.machine import ARM_AT_REST_RAD_S, SPINDLE_STOPPED_RPM
+from cranifsm.vocabulary import State
 from drivers.errors import DriverError
 from drivers.types import ArmCommand, CutterCommand
 from safety.limits import JOINT_VELOCITY_LIMIT_RAD_S
@@ -216,7 +217,7 @@ def _spindle(clock: DeviceClock, notify: Notify) -> Check:
         f"(the spindle runs at {SPINDLE_TEST_RPM:.0f} rpm, well below cutting speed)."
     )
     if world is not None:
-        world.enter_phase("engagement", clock.t_s)  # the simulated supervisor presses the pedal
+        world.enter_phase(State.ENGAGEMENT, clock.t_s)  # the simulated supervisor presses the pedal
     try:
         end_s = clock.t_s + PEDAL_WAIT_S
         while not cutter.read_status().pedal_held:
@@ -233,7 +234,7 @@ def _spindle(clock: DeviceClock, notify: Notify) -> Check:
     finally:
         cutter.stop()
         if world is not None:
-            world.enter_phase("done", clock.t_s)  # the simulated supervisor lets go
+            world.enter_phase(State.DONE, clock.t_s)  # the simulated supervisor lets go
     if reached_s is None:
         reason = f"not at {SPINDLE_TEST_RPM:.0f} rpm within {SPINDLE_TIMEOUT_S} s, or a drive fault"
         return Check.of("cutter.spindle", False, reason)

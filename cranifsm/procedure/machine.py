@@ -13,17 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from transitions import Machine
 from transitions import State as MachineState
 
 from cranifsm.control.base import ForceSetpoints, MillingController
-from cranifsm.loop.sensing import ForceTare
-from cranifsm.loop.tick import SPINDLE_OFF, Command, TickInputs
 from cranifsm.motion import Motion
 from cranifsm.path_frame import PathPosition
+from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
 from cranifsm.profiles import AnimalProfile
 from cranifsm.trajectory import LinearMove
@@ -45,6 +44,19 @@ SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.SETTLING})
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
 EventSink = Callable[[str, float, dict[str, Any]], None]
+
+
+class Tare(Protocol):
+    """The force sensor's software tare as the procedure drives it (``loop.sensing.ForceTare``): begun
+    at rest in positioning, ``done`` once it holds, ``rejected`` with the reason it was refused."""
+
+    done: bool
+    active: bool
+    rejected: str | None
+
+    def begin(self, samples: int) -> None: ...
+
+
 PhaseStep = Callable[["ProcedureModel"], Command]
 PhaseEntry = Callable[["ProcedureModel"], None]
 
@@ -99,7 +111,7 @@ class ProcedureModel:
         config: ProcedureConfig,
         controller: MillingController,
         motion: Motion,
-        tare: ForceTare,
+        tare: Tare,
         period_s: float,
         emit: EventSink,
     ) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from cranifsm.loop.tick import SPINDLE_OFF, Command
+from cranifsm.procedure.io import SPINDLE_OFF, Command
 from cranifsm.procedure.machine import PhaseEntry, PhaseStep, ProcedureModel
 from cranifsm.procedure.phases import engagement, insertion, milling, positioning, retraction
 from cranifsm.vocabulary import Stage, State

@@ -33,6 +33,7 @@ from cranifsm.recording.errors import (
 )
 from cranifsm.recording.tick_message import record_row
 from cranifsm.results.table import RunRecord
+from cranifsm.vocabulary import State
 
 OP_FOOTER: Final = 0x02
 RECORD_PREFIX: Final = struct.Struct("<BQ")
@@ -178,8 +179,8 @@ class Recording:
     end: dict[str, Any] | None
     record: RunRecord
     metadata: dict[str, dict[str, str]]
-    state: str = "idle"
-    states_visited: list[str] = field(default_factory=lambda: ["idle"])
+    state: str = State.IDLE.value
+    states_visited: list[str] = field(default_factory=lambda: [State.IDLE.value])
     faults: list[RecordedFault] = field(default_factory=list)
     milling_started_s: float | None = None
 
@@ -260,7 +261,7 @@ def _replay_events(recording: Recording, events: list[dict[str, Any]]) -> None:
             state = values["state"]
             recording.state = state
             recording.states_visited.append(state)
-            if state == "milling":
+            if state == State.MILLING:
                 recording.milling_started_s = t_s
         elif event == "fault_latched":
             recording.faults.append(RecordedFault(values["code"], values["state"], t_s, values["detail"]))

@@ -22,10 +22,10 @@ from cranifsm.loop.clock import Clock, SimClock, WallClock
 from cranifsm.loop.injection import InjectableController
 from cranifsm.loop.loop import ControlLoop, LoopOptions, TickRecorder
 from cranifsm.loop.sensing import ForceTare, Sensing
-from cranifsm.loop.tick import TickInputs
 from cranifsm.motion import Motion
 from cranifsm.path_frame import PathFrame
 from cranifsm.procedure import Procedure
+from cranifsm.procedure.io import TickInputs
 from cranifsm.results.table import RunRecord
 from cranifsm.runtime.request import PreparedRun
 from cranifsm.stages import StageTimer

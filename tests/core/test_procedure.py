@@ -17,10 +17,10 @@ from cranifsm.control.base import MillingOutput
 from cranifsm.errors import ProcedureError
 from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian
 from cranifsm.loop.sensing import ForceTare
-from cranifsm.loop.tick import TickInputs
 from cranifsm.motion import Motion
 from cranifsm.path_frame import PathFrame, PathPosition
 from cranifsm.procedure import Procedure, ProcedureConfig
+from cranifsm.procedure.io import TickInputs
 from cranifsm.profiles import load_animal_profile, load_hardware_profile
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
 

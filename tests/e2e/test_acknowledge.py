@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from cranifsm.loop.loop import LoopOptions
-from cranifsm.loop.tick import TickInputs
 from cranifsm.procedure import Procedure
+from cranifsm.procedure.io import TickInputs
 from cranifsm.recording.reader import load
 from cranifsm.results.table import STATE_INDEX
 from cranifsm.runtime.execute import execute

@@ -14,7 +14,7 @@ from mcap.records import Chunk, Message, MessageIndex
 from recrig import DOG, PERIOD_S
 
 from cranifsm.loop.loop import LoopOptions
-from cranifsm.loop.tick import SPINDLE_OFF, Command, TickInputs
+from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.recording import mcap_file, schemas
 from cranifsm.recording.chunk_builder import ChunkBuilder, chunk_record_prefix, message_index_record
 from cranifsm.recording.chunking import ChunkPolicy

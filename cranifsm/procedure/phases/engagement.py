@@ -5,7 +5,7 @@ its set-point, the feed stopped."""
 from __future__ import annotations
 
 from cranifsm.errors import ProcedureError
-from cranifsm.loop.tick import Command
+from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
 from cranifsm.vocabulary import Stage
 from drivers.types import CutterCommand

@@ -5,7 +5,7 @@ depth for the operator's confirm."""
 from __future__ import annotations
 
 from cranifsm.errors import ProcedureError
-from cranifsm.loop.tick import Command, TickInputs
+from cranifsm.procedure.io import Command, TickInputs
 from cranifsm.procedure.machine import ProcedureModel
 from cranifsm.vocabulary import Stage
 from safety.codes import FaultCode

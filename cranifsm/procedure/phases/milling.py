@@ -3,7 +3,7 @@ from the measured forces) until the path's end."""
 
 from __future__ import annotations
 
-from cranifsm.loop.tick import Command
+from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
 
 

@@ -4,7 +4,7 @@ trapezoidal straight-line move, come to rest there, and tare the force sensor.""
 from __future__ import annotations
 
 from cranifsm.errors import ProcedureError
-from cranifsm.loop.tick import Command
+from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
 from cranifsm.trajectory import LinearMove
 from cranifsm.vocabulary import Stage

@@ -4,7 +4,7 @@ lift out to the approach height."""
 
 from __future__ import annotations
 
-from cranifsm.loop.tick import SPINDLE_OFF, Command
+from cranifsm.procedure.io import SPINDLE_OFF, Command
 from cranifsm.procedure.machine import PATH_END_MARGIN_MM, ProcedureModel
 from cranifsm.vocabulary import Stage
 
