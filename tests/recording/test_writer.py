@@ -14,6 +14,7 @@ from mcap.records import Chunk, Message, MessageIndex
 from recrig import DOG, PERIOD_S
 
 from cranifsm.loop.loop import LoopOptions
+from cranifsm.loop.tick import TickOutcome
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.recording import mcap_file, schemas
 from cranifsm.recording.chunk_builder import ChunkBuilder, chunk_record_prefix, message_index_record
@@ -25,7 +26,10 @@ from cranifsm.recording.writer import Recorder, encode, log_level
 from cranifsm.results.table import STATE_INDEX
 from cranifsm.runtime.execute import execute
 from cranifsm.runtime.request import RunRequest, prepare
+from cranifsm.vocabulary import Stage, State
+from safety.codes import FaultCode
 from safety.gate import GateMode, GateResult
+from safety.monitor import CLEAR
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -169,17 +173,18 @@ def test_a_tick_without_readings_records_nulls_and_the_read_errors() -> None:
     message = orjson.loads(
         encode(
             tick_message(
-                250,
-                inputs,
-                "fault",
-                "holding",
-                Command.hold(SPINDLE_OFF),
-                result,
-                False,
-                GateMode.LATCHED,
-                None,
-                "arm_comm_lost",
-                None,
+                TickOutcome(
+                    250,
+                    inputs,
+                    Command.hold(SPINDLE_OFF),
+                    GateMode.LATCHED,
+                    result,
+                    CLEAR,
+                    State.FAULT,
+                    Stage.HOLDING,
+                    FaultCode.ARM_COMM_LOST,
+                    None,
+                )
             )
         )
     )
