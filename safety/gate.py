@@ -20,6 +20,7 @@ quick-stops the spindle: a stop is never half a stop.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -137,7 +138,9 @@ class CommandGate:
         if cap_vertical:
             if vertical_row_mm_per_rad is None:
                 return _stop("no Jacobian to bound the vertical speed")
-            vertical = abs(sum(r * q for r, q in zip(vertical_row_mm_per_rad, velocities, strict=True)))
+            if len(vertical_row_mm_per_rad) != len(velocities):
+                return _stop("Jacobian row and command differ in length")
+            vertical = abs(sum(map(operator.mul, vertical_row_mm_per_rad, velocities)))
             if not math.isfinite(vertical):
                 return _stop("non-finite motion command")
             if vertical * scale > self.vertical_velocity_limit_mm_s:

@@ -24,7 +24,7 @@ from cranifsm.loop.tick import TickOutcome
 from cranifsm.procedure import FINAL_STATES, Procedure
 from cranifsm.procedure.io import Command, TickInputs
 from cranifsm.stages import StageTimer
-from cranifsm.vocabulary import Stage, State
+from cranifsm.vocabulary import State
 from drivers.errors import DriverError
 from drivers.registry import Hardware
 from drivers.types import ArmCommand, CutterCommand, Role
@@ -265,8 +265,8 @@ class ControlLoop:
             mode,
             result,
             verdict,
-            State(proc.state),
-            Stage(proc.stage),
+            proc.state,
+            proc.stage,
             self.monitor.latched,  # after the step: its own reported faults too
             world.truth() if world is not None else None,
         )

@@ -78,6 +78,8 @@ class Sensing:
     def __init__(self, hardware: Hardware, model: ArmModel, frame: PathFrame, tare: ForceTare) -> None:
         self._hw = hardware
         self._model = model
+        if frame.z.tolist() != [0.0, 0.0, 1.0]:
+            raise ValueError("the path frame's z must be the base frame's (vertical_row_mm_per_rad)")
         self._frame = frame
         self.tare = tare
         self._last_sequence = -1
@@ -88,12 +90,13 @@ class Sensing:
 
     def vertical_row_mm_per_rad(self, inputs: TickInputs) -> list[float] | None:
         """The path-frame z row of the Jacobian at the measured joints: the tool tip's speed along the
-        cutter's axis (mm/s, up positive) per rad/s of each joint; None without a joint state."""
+        cutter's axis (mm/s, up positive) per rad/s of each joint; None without a joint state. The
+        path frame's z is the base frame's by construction (``PathFrame``: z up), so the row is the
+        Jacobian's third, taken as Python floats (cheaper here than a numpy product)."""
         jacobian = inputs.jacobian
         if jacobian is None:
             return None
-        row: list[float] = (self._frame.z @ jacobian[:3] * MM_PER_M).tolist()
-        return row
+        return [MM_PER_M * x for x in jacobian[2].tolist()]
 
     def read(self, t_s: float) -> TickInputs:
         errors: dict[str, str] = {}

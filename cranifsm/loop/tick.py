@@ -3,18 +3,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from cranifsm.procedure.io import Command, TickInputs
-from cranifsm.vocabulary import Stage, State
 from drivers.world import GroundTruth
 from safety.codes import FaultCode
 from safety.gate import GateMode, GateResult
 from safety.monitor import Verdict
 
 
-@dataclass(frozen=True, slots=True)
-class TickOutcome:
+class TickOutcome(NamedTuple):
     """One tick's whole outcome, frozen: what was read, what the procedure commanded, what the gate
     let through and wrote, and what state the procedure and the safety monitor were in after it. The
     run's table (``results.table.RunRecord``), the recording's tick message
@@ -23,7 +21,8 @@ class TickOutcome:
     ``state`` and ``stage`` are the procedure's after the tick's step; ``verdict`` is the monitor's
     check of this tick's inputs (stage 2); ``latched`` the monitor's latched code after the step (its
     own reported faults included); ``truth`` the simulated world's ground truth (None with real
-    hardware).
+    hardware). A ``NamedTuple``: immutable, and built in the tick for a fraction of a frozen
+    dataclass's cost (measured: the record stage 19.7 -> 23.7 µs p50 with a frozen dataclass).
     """
 
     tick: int
@@ -32,7 +31,9 @@ class TickOutcome:
     mode: GateMode
     result: GateResult
     verdict: Verdict
-    state: State
-    stage: Stage
+    state: str
+    """A ``State``'s text (the machine's own ``state``: no conversion in the tick)."""
+    stage: str
+    """A ``Stage``'s text."""
     latched: FaultCode | None
     truth: GroundTruth | None

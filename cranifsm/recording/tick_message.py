@@ -39,24 +39,21 @@ ABSENT = _Absent()
 def tick_message(outcome: TickOutcome) -> dict[str, Any]:
     """The ``cranifsm.Tick`` message of one tick's outcome (see ``schemas.TICK_FIELDS`` for every
     field, ``TickOutcome`` for what each part means)."""
-    i = outcome.inputs
-    command = outcome.command
-    result = outcome.result
-    verdict = outcome.verdict
+    tick, i, command, mode, result, verdict, state, stage, latched, truth = outcome
     # A device that gave no reading reads as ABSENT: every field None, without a test per field.
     w: Any = i.wrench or ABSENT
     j: Any = i.joints or ABSENT
     p: Any = i.path or ABSENT
     c: Any = i.cutter or ABSENT
     k: Any = i.console or ABSENT
-    t: Any = outcome.truth or ABSENT
+    t: Any = truth or ABSENT
     cmd_q = command.joint_velocities_rad_s
     out_q = result.joint_velocities_rad_s
     return {
         "t_s": i.t_s,
-        "tick": outcome.tick,
-        "state": outcome.state,
-        "stage": outcome.stage,
+        "tick": tick,
+        "state": state,
+        "stage": stage,
         "sample_new": i.new_sample,
         "sample_t_s": w.t_s,
         "sample_sequence": w.sequence,
@@ -89,7 +86,7 @@ def tick_message(outcome: TickOutcome) -> dict[str, Any]:
         "cmd_vertical_velocity_mm_s": command.vertical_velocity_mm_s,
         "cmd_spindle_enabled": command.cutter.enabled,
         "cmd_spindle_rpm": command.cutter.spindle_speed_rpm,
-        "gate_mode": outcome.mode._value_,  # the plain attribute: Enum.value is a slow descriptor
+        "gate_mode": mode._value_,  # the plain attribute: Enum.value is a slow descriptor
         "gate_qd_rad_s": out_q.tolist() if out_q is not None else None,
         "gate_vetoed": result.vetoed,
         "gate_clamped": result.clamped,
@@ -97,7 +94,7 @@ def tick_message(outcome: TickOutcome) -> dict[str, Any]:
         "gate_spindle_rpm": result.spindle_speed_rpm,
         "spindle_on": result.spindle_on,
         "trips": [trip.code for trip in verdict.trips] if verdict.trips else [],
-        "latched": outcome.latched,
+        "latched": latched,
         "true_feed_n": t.feed_force_n,
         "true_vertical_n": t.vertical_force_n,
         "true_s_mm": t.path_position_mm,

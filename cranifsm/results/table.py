@@ -53,15 +53,12 @@ class RunRecord:
 
     def tick(self, outcome: TickOutcome) -> None:
         """Append the row of one tick's outcome."""
-        i = outcome.inputs
-        truth = outcome.truth
+        _, i, command, _, result, _, state, _, latched, truth = outcome  # unpacked: cheaper per tick
         path = i.path
-        command = outcome.command
-        result = outcome.result
         self.add_row(
             (
                 i.t_s,
-                STATE_INDEX[outcome.state],
+                STATE_INDEX[state],
                 i.feed_force_n,
                 i.vertical_force_n,
                 truth.feed_force_n if truth else NAN,
@@ -73,7 +70,7 @@ class RunRecord:
                 command.feed_velocity_mm_s,
                 command.vertical_velocity_mm_s,
                 i.cutter.spindle_speed_rpm if i.cutter else NAN,
-                1.0 if outcome.latched is not None else 0.0,
+                1.0 if latched is not None else 0.0,
                 1.0 if result.joint_velocities_rad_s is None else 0.0,
                 1.0 if result.spindle_on else 0.0,
             )
