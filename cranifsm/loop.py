@@ -16,13 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from cranifsm.bench.timer import PipelineTimer
 from cranifsm.clock import Clock
 from cranifsm.control.base import MillingController, MillingOutput
 from cranifsm.errors import CranifsmError, ProcedureError
 from cranifsm.procedure import FINAL_STATES, Procedure
 from cranifsm.record import STATE_INDEX, RunRecord
 from cranifsm.sensing import Sensing
-from cranifsm.stages import StageTimer
 from cranifsm.tick import Command, TickInputs
 from drivers.errors import DriverError
 from drivers.registry import Hardware
@@ -120,7 +120,7 @@ class ControlLoop:
         self._overrun_s = 0.0
         self._write_errors: dict[str, str] = {}
         self._fault_entered_s: float | None = None
-        self.stage_timer: StageTimer | None = None
+        self.stage_timer: PipelineTimer | None = None
         """Set by the benchmark to time each stage of every tick."""
 
     @property

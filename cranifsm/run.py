@@ -12,19 +12,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cranifsm.bench.timer import PipelineTimer
 from cranifsm.clock import Clock, SimClock, WallClock
 from cranifsm.control import registry as controllers
 from cranifsm.errors import InputError
-from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
 from cranifsm.logs import logger
 from cranifsm.loop import ControlLoop, InjectableController, LoopOptions
-from cranifsm.motion import Motion
-from cranifsm.path_frame import PathFrame
+from cranifsm.motion.frame import PathFrame
+from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s
+from cranifsm.motion.reference import Motion
 from cranifsm.procedure import Procedure, ProcedureConfig
 from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
 from cranifsm.record import RunRecord
 from cranifsm.sensing import ForceTare, Sensing
-from cranifsm.stages import StageTimer
 from cranifsm.summary import summarize
 from cranifsm.tick import TickInputs
 from drivers.errors import DriverConfigError
@@ -158,7 +158,7 @@ def execute(
     *,
     options: LoopOptions | None = None,
     on_tick: TickHook | None = None,
-    stage_timer: StageTimer | None = None,
+    stage_timer: PipelineTimer | None = None,
     tick_starts_s: list[float] | None = None,
     record_path: Path | None = None,
 ) -> RunResult:
@@ -241,7 +241,7 @@ def _execute(
     prepared: PreparedRun,
     options: LoopOptions | None,
     on_tick: TickHook | None,
-    stage_timer: StageTimer | None,
+    stage_timer: PipelineTimer | None,
     tick_starts_s: list[float] | None,
     recorder: Recorder | None,
     started: float,

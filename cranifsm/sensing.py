@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from cranifsm.kinematics import geometric_jacobian
-from cranifsm.path_frame import PathFrame
+from cranifsm.motion.frame import PathFrame
+from cranifsm.motion.kinematics import geometric_jacobian
 from cranifsm.tick import TickInputs
 from drivers.dh import ArmModel
 from drivers.errors import DriverError

@@ -44,7 +44,7 @@ import numpy as np
 
 from cranifsm.campaign.paper import WORST_FEED_PCT, WORST_VERTICAL_PCT
 from cranifsm.campaign.runner import Condition, Job, World, aggregate, run_jobs
-from cranifsm.cli import EVALUATION_FIRST_SEED
+from cranifsm.campaign.seeds import EVALUATION_FIRST_SEED
 from cranifsm.control import registry
 from cranifsm.errors import InputError
 from cranifsm.profiles import load_animal_profile

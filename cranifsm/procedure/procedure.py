@@ -18,12 +18,12 @@ from transitions import Machine, State
 
 from cranifsm.control.base import ForceSetpoints, MillingController
 from cranifsm.errors import ProcedureError
-from cranifsm.motion import Motion
+from cranifsm.motion.reference import Motion
+from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
 from cranifsm.profiles import AnimalProfile
 from cranifsm.sensing import ForceTare
 from cranifsm.tick import SPINDLE_OFF, Command, TickInputs
-from cranifsm.trajectory import LinearMove
 from drivers.types import CutterCommand
 
 ARM_AT_REST_RAD_S = 0.005

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cranifsm.bench_ab import (
+from cranifsm.bench.ab import (
     BEFORE,
     NOW,
     AbRunError,
@@ -26,9 +26,9 @@ from cranifsm.bench_ab import (
     run_pairs,
     run_procedure,
 )
-from cranifsm.bench_compare import BETTER, UNKNOWN_NOISE, WITHIN_NOISE, WORSE
+from cranifsm.bench.compare import BETTER, UNKNOWN_NOISE, WITHIN_NOISE, WORSE
+from cranifsm.bench.timer import PIPELINE_PARTS
 from cranifsm.errors import InputError
-from cranifsm.stages import STAGES
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -39,7 +39,7 @@ def run(tick_p50_us: float, speedup: float = 20.0, seed: int = 0) -> dict[str, A
         "seed": seed,
         "source": "/nowhere",
         "tick_us": {"p50": tick_p50_us, "p99": 2.5 * tick_p50_us},
-        "stages_us": {stage: {"p50": tick_p50_us / len(STAGES)} for stage in STAGES},
+        "stages_us": {stage: {"p50": tick_p50_us / len(PIPELINE_PARTS)} for stage in PIPELINE_PARTS},
         "world_us": {"p50": tick_p50_us / 8},
         "speedup": speedup,
     }

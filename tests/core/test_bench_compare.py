@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from cranifsm.bench_compare import (
+from cranifsm.bench.compare import (
     BETTER,
     CHANGED,
     SAME,
@@ -22,8 +22,8 @@ from cranifsm.bench_compare import (
     load_report,
     noise_band,
 )
+from cranifsm.bench.timer import PIPELINE_PARTS
 from cranifsm.errors import InputError
-from cranifsm.stages import STAGES
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -38,7 +38,9 @@ def report(
         "tick_us_runs": [
             {"seed": k, "milling_ticks": 1000, "p50": p50, "p99": p99} for k, (p50, p99) in enumerate(runs)
         ],
-        "stages_us": {stage: {"p50": p50_us / len(STAGES), "p99": p50_us} for stage in STAGES},
+        "stages_us": {
+            stage: {"p50": p50_us / len(PIPELINE_PARTS), "p99": p50_us} for stage in PIPELINE_PARTS
+        },
         "world_us": {"p50": 20.0, "p99": 50.0},
         "speedup": 1000.0 / p50_us,
         "realtime": {"200": {"missed_pct": 0.0}, "1000": {"missed_pct": 0.5}},

@@ -1,4 +1,4 @@
-"""Resolved-rate control (cranifsm.kinematics) on the iiwa-like arm of profiles/hardware/sim.toml."""
+"""Resolved-rate control (cranifsm.motion.kinematics) on the iiwa-like arm of profiles/hardware/sim.toml."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranifsm.kinematics import (
+from cranifsm.motion.kinematics import (
     MAX_DAMPING,
     SINGULAR_REGION_SIGMA,
     ResolvedRateController,

@@ -15,9 +15,9 @@ import pytest
 
 from cranifsm.control.base import MillingOutput
 from cranifsm.errors import ProcedureError
-from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian
-from cranifsm.motion import Motion
-from cranifsm.path_frame import PathFrame
+from cranifsm.motion.frame import PathFrame
+from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian
+from cranifsm.motion.reference import Motion
 from cranifsm.procedure import Procedure, ProcedureConfig
 from cranifsm.profiles import load_animal_profile, load_hardware_profile
 from cranifsm.sensing import ForceTare

@@ -1,4 +1,4 @@
-"""The positioning move (cranifsm.trajectory): hand-worked profiles and properties over random moves."""
+"""The positioning move (cranifsm.motion.trajectory): hand-worked profiles, properties over random moves."""
 
 from __future__ import annotations
 
@@ -12,8 +12,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian, pose_error
-from cranifsm.trajectory import MIN_MOVE_LENGTH_M, LinearMove
+from cranifsm.motion.kinematics import (
+    ResolvedRateController,
+    diagonal_gain_1_s,
+    geometric_jacobian,
+    pose_error,
+)
+from cranifsm.motion.trajectory import MIN_MOVE_LENGTH_M, LinearMove
 from drivers.dh import ArmModel, DHJoint, tool_pose
 from drivers.types import FloatArray
 

@@ -16,9 +16,9 @@ from typing import Any
 
 import pytest
 
-from cranifsm.bench import SAFETY_CASES, percentiles_us
-from cranifsm.bench_ab import ab_specs
-from cranifsm.stages import STAGES, StageTimer
+from cranifsm.bench.measure import SAFETY_CASES, percentiles_us
+from cranifsm.bench.ab import ab_specs
+from cranifsm.bench.timer import PIPELINE_PARTS, PipelineTimer
 
 REPO = Path(__file__).resolve().parents[2]
 BASELINE = REPO / "docs" / "bench" / "bench_2026-12-14.json"
@@ -49,8 +49,8 @@ def quick_report() -> dict[str, Any]:
 def test_json_carries_every_figure(quick_report: dict[str, Any]) -> None:
     r = quick_report
     assert set(r["tick_us"]) == {"p50", "p99", "p999", "max"}
-    assert set(r["stages_us"]) == set(STAGES)
-    for stage in STAGES:
+    assert set(r["stages_us"]) == set(PIPELINE_PARTS)
+    for stage in PIPELINE_PARTS:
         assert set(r["stages_us"][stage]) == {"p50", "p99"}
     assert r["tick_us"]["p50"] <= r["tick_us"]["p99"] <= r["tick_us"]["p999"] <= r["tick_us"]["max"]
     runs = r["tick_us_runs"]
@@ -107,14 +107,14 @@ def test_percentiles_are_in_microseconds() -> None:
     assert math.isclose(p["p99"], 990.01, abs_tol=0.1) and math.isclose(p["p999"], 999.0, abs_tol=0.1)
 
 
-def test_stage_timer_splits_a_tick_into_its_stages() -> None:
-    timer = StageTimer()
+def test_pipeline_timer_splits_a_tick_into_its_parts() -> None:
+    timer = PipelineTimer()
     timer.start()
-    for _ in STAGES:
+    for _ in PIPELINE_PARTS:
         timer.mark()
     timer.finish("milling")
     assert timer.states == ["milling"]
-    assert sum(timer.stage_ns[s][0] for s in STAGES) == timer.tick_ns[0]
+    assert sum(timer.part_ns[s][0] for s in PIPELINE_PARTS) == timer.tick_ns[0]
 
 
 @pytest.mark.timeout(300)

@@ -22,8 +22,8 @@ from cranifsm.recording.errors import (
     UnsupportedRecordingError,
 )
 from cranifsm.recording.reader import load, scan
-from cranifsm.recording.report import summary_of
 from cranifsm.recording.writer import Recorder
+from cranifsm.reports.report import summary_of
 from cranifsm.run import RunResult
 
 pytestmark = pytest.mark.timeout(120)

@@ -316,10 +316,10 @@ def build_pipeline(block_at_mill_call: int, timeout_s: float = PIPELINE_TIMEOUT_
     ``hold`` and the cutter box's ``stop``, as in ``execute``) wrapped in recorders."""
     from cranifsm.clock import SimClock
     from cranifsm.control import registry as controllers
-    from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
     from cranifsm.loop import ControlLoop, InjectableController, LoopOptions
-    from cranifsm.motion import Motion
-    from cranifsm.path_frame import PathFrame
+    from cranifsm.motion.frame import PathFrame
+    from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s
+    from cranifsm.motion.reference import Motion
     from cranifsm.procedure import Procedure
     from cranifsm.record import RunRecord
     from cranifsm.run import RunRequest, prepare

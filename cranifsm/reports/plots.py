@@ -15,7 +15,7 @@ matplotlib.use("Agg")  # no screen: files only
 import matplotlib.pyplot as plt
 
 if TYPE_CHECKING:
-    from cranifsm.recording.traces import ForceTrace
+    from cranifsm.reports.traces import ForceTrace
 
 COLOURS = {
     ("hybrid", "vertical"): "tab:orange",

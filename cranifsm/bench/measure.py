@@ -39,10 +39,10 @@ import numpy as np
 
 import cranifsm
 from cranifsm import __version__
+from cranifsm.bench.timer import PIPELINE_PARTS, PipelineTimer
 from cranifsm.loop import LoopOptions
 from cranifsm.profiles import Loop
 from cranifsm.run import REPO_ROOT, PreparedRun, RunRequest, RunResult, execute, prepare
-from cranifsm.stages import STAGES, StageTimer
 from drivers.world import FaultSpec, Scenario
 from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
 
@@ -98,9 +98,9 @@ def _recording(directory: Path, name: str) -> Path:
 
 def _timed_procedure(
     seed: int, directory: Path, options: LoopOptions | None = None
-) -> tuple[StageTimer, list[int], RunResult]:
+) -> tuple[PipelineTimer, list[int], RunResult]:
     """One default procedure with every stage timed; also the indices of its milling ticks."""
-    timer = StageTimer()
+    timer = PipelineTimer()
     result = execute(
         _prepared(seed=seed),
         options=options,
@@ -113,7 +113,7 @@ def _timed_procedure(
 
 def measure_procedure(seed: int, directory: Path) -> dict[str, Any]:
     """One timed short default procedure's figures: what ``cranifsm bench --procedure SEED`` prints,
-    and what each run of ``cranifsm bench --ab`` reads (``cranifsm.bench_ab``).
+    and what each run of ``cranifsm bench --ab`` reads (``cranifsm.bench.ab``).
 
     The procedure ends at ``SHORT_PROCEDURE_END_S``: short, so that the two runs of a pair are measured
     seconds apart (the machine's speed drifts over tens of seconds here). The keys mirror the full
@@ -135,8 +135,8 @@ def measure_procedure(seed: int, directory: Path) -> dict[str, Any]:
         "milling_ticks": len(milling),
         "tick_us": percentiles_us([timer.tick_ns[i] for i in milling], extremes=False),
         "stages_us": {
-            stage: {"p50": percentiles_us([timer.stage_ns[stage][i] for i in milling], extremes=False)["p50"]}
-            for stage in STAGES
+            stage: {"p50": percentiles_us([timer.part_ns[stage][i] for i in milling], extremes=False)["p50"]}
+            for stage in PIPELINE_PARTS
         },
         "world_us": {"p50": percentiles_us([timer.world_ns[i] for i in milling], extremes=False)["p50"]},
         "speedup": round(result.summary["duration_s"] / result.wall_s, 2),
@@ -146,7 +146,7 @@ def measure_procedure(seed: int, directory: Path) -> dict[str, Any]:
 def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[str, Any]:
     """Tick and stage compute times over at least ``min_ticks`` milling ticks (seeds 0, 1, ...)."""
     ticks: list[int] = []
-    stages: dict[str, list[int]] = {stage: [] for stage in STAGES}
+    stages: dict[str, list[int]] = {stage: [] for stage in PIPELINE_PARTS}
     world_ns: list[int] = []
     runs: list[dict[str, Any]] = []
     seed = 0
@@ -158,12 +158,12 @@ def measure_ticks(min_ticks: int, progress: Progress, directory: Path) -> dict[s
         run_us = percentiles_us(run_ticks, extremes=False)
         runs.append({"seed": seed, "milling_ticks": len(run_ticks)} | run_us)
         ticks += run_ticks
-        for stage in STAGES:
-            stages[stage] += [timer.stage_ns[stage][i] for i in milling]
+        for stage in PIPELINE_PARTS:
+            stages[stage] += [timer.part_ns[stage][i] for i in milling]
         world_ns += [timer.world_ns[i] for i in milling]
         progress(f"tick cost: {len(ticks)}/{min_ticks} milling ticks (seed {seed})")
         seed += 1
-    stages_us = {stage: percentiles_us(stages[stage], extremes=False) for stage in STAGES}
+    stages_us = {stage: percentiles_us(stages[stage], extremes=False) for stage in PIPELINE_PARTS}
     return {
         "milling_ticks": len(ticks),
         "tick_us": percentiles_us(ticks),

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cranifsm.kinematics import ResolvedRateController
-from cranifsm.path_frame import PathFrame
+from cranifsm.motion.frame import PathFrame
+from cranifsm.motion.kinematics import ResolvedRateController
 from drivers.types import FloatArray
 
 

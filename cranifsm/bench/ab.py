@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Final
 
-from cranifsm.bench_compare import (
+from cranifsm.bench.compare import (
     BETTER,
     TIMING,
     UNKNOWN_NOISE,

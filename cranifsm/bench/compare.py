@@ -19,8 +19,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from cranifsm.bench.timer import PIPELINE_PARTS
 from cranifsm.errors import InputError
-from cranifsm.stages import STAGES
 
 REQUIRED_KEYS = ("tick_us", "stages_us", "speedup", "realtime", "safety_reaction_ticks", "peak_rss_mb")
 """What a file needs to be read as a ``cranifsm bench --json`` report."""
@@ -78,7 +78,9 @@ def figure_specs() -> list[FigureSpec]:
     specs = [
         FigureSpec(f"tick {key} µs", _tick_percentile(key), True, TIMING, band) for key, band in bands.items()
     ]
-    specs += [FigureSpec(f"{stage} p50 µs", _stage_p50(stage), True, TIMING, "p50") for stage in STAGES]
+    specs += [
+        FigureSpec(f"{stage} p50 µs", _stage_p50(stage), True, TIMING, "p50") for stage in PIPELINE_PARTS
+    ]
     specs += [
         FigureSpec("world p50 µs", lambda r: (r.get("world_us") or {}).get("p50"), True, TIMING, "p50"),
         FigureSpec("speed-up ×", lambda r: r["speedup"], False, TIMING, "p50"),

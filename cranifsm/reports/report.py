@@ -18,7 +18,7 @@ from typing import Any
 
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.recording.reader import Recording, load
-from cranifsm.recording.traces import ForceTrace, force_trace, milling_samples
+from cranifsm.reports.traces import ForceTrace, force_trace, milling_samples
 from cranifsm.summary import summarize, with_timing
 
 
@@ -130,7 +130,7 @@ def markdown_table(reports: Sequence[RunReport]) -> str:
 def plot_all(reports: Sequence[RunReport], out_dir: Path) -> list[Path]:
     """A Fig. 4-style PNG per recording (``<name>.png``, numbered when names repeat) and, for several
     recordings, Fig. 5-style box plots by V_ref (``fig5_vref_<v>.png``)."""
-    from cranifsm.campaign.plots import BoxSamples, boxplots_by_vref, force_figure  # matplotlib: late
+    from cranifsm.reports.plots import BoxSamples, boxplots_by_vref, force_figure  # matplotlib: late
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []

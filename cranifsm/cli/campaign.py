@@ -1,0 +1,119 @@
+"""``cranifsm campaign``: the paper's experiment matrix on evaluation seeds, Tables III and IV, Fig. 4-5."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from cranifsm.campaign.seeds import EVALUATION_FIRST_SEED
+from cranifsm.cli.output import check_output, fmt, split_items
+from cranifsm.errors import InputError
+from cranifsm.exits import EXIT_DONE, EXIT_ERROR
+
+NAME = "campaign"
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    camp = sub.add_parser(NAME, help="run the paper's experiment matrix and print Tables III and IV")
+    camp.add_argument(
+        "--procedures", type=int, default=42, help="procedures in all (default 42, the paper's)"
+    )
+    camp.add_argument(
+        "--first-seed",
+        type=int,
+        default=EVALUATION_FIRST_SEED,
+        help=f"first seed (default {EVALUATION_FIRST_SEED}: evaluation seeds, never used in tuning)",
+    )
+    camp.add_argument(
+        "--world",
+        choices=("random", "default"),
+        default="random",
+        help="random skulls within each profile's ranges (default) or each profile's default skull",
+    )
+    camp.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
+    camp.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")
+    camp.add_argument("--controllers", default="hybrid,pid", help="comma-separated (default hybrid,pid)")
+    camp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    camp.add_argument("--json", metavar="PATH", help="write every run and the tables as JSON (- for stdout)")
+    camp.add_argument("--plot", metavar="DIR", type=Path, help="draw Fig. 4 and Fig. 5 as PNG into DIR")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cranifsm.campaign.runner import aggregate, matrix, run_jobs
+    from cranifsm.campaign.tables import table
+    from cranifsm.control.registry import CONTROLLERS
+    from cranifsm.profiles import load_animal_profile
+    from cranifsm.reports.plots import figure4, figure5
+    from cranifsm.run import REPO_ROOT
+
+    species = split_items(args.species, "--species")
+    profiles = {}
+    for name in species:
+        path = REPO_ROOT / "profiles" / f"{name}.toml"
+        if not path.is_file():
+            raise InputError("--species", name, f"no profile {path}")
+        load_animal_profile(path)  # validate before anything starts
+        profiles[name] = path
+    try:
+        vrefs = [float(v) for v in split_items(args.vrefs, "--vrefs")]
+    except ValueError:
+        raise InputError("--vrefs", args.vrefs, "must be comma-separated numbers in mm/s") from None
+    controllers = split_items(args.controllers, "--controllers")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise InputError("--controllers", c, f"unknown controller; choose from {', '.join(CONTROLLERS)}")
+    if args.procedures < 1:
+        raise InputError("--procedures", str(args.procedures), "must be at least 1")
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError("--jobs", str(args.jobs), "must be at least 1")
+    json_path = check_output(args.json)
+    if args.plot is not None:
+        args.plot.mkdir(parents=True, exist_ok=True)
+    jobs = matrix(profiles, vrefs, controllers, args.procedures, args.first_seed, args.world)
+    started = time.perf_counter()
+
+    def progress(done: int, total: int, r: dict[str, Any]) -> None:
+        c = r["job"]["condition"]
+        what = f"{c['species']} {c['vref_mm_s']} mm/s {c['controller']:<6} seed {r['job']['seed']}"
+        if "error" in r:
+            outcome = f"ERROR {r['error']}"
+        else:
+            s = r["summary"]
+            outcome = (
+                f"{s['final_state']:<5} vertical {fmt(s['vertical']['true_rmse_pct'], ' %', 2)} "
+                f"feed {fmt(s['feed']['true_rmse_pct'], ' %', 2)} (true RMSE)"
+            )
+        elapsed = time.perf_counter() - started
+        print(f"[{done:>3}/{total}] {what}: {outcome}  {elapsed:6.1f} s", file=sys.stderr, flush=True)
+
+    results = run_jobs(jobs, args.jobs, progress)
+    rows = aggregate(results)
+    wall_s = time.perf_counter() - started
+    text = "\n\n".join((table(rows, "vertical"), table(rows, "feed")))
+    report = {
+        "procedures": len(jobs),
+        "world": args.world,
+        "first_seed": args.first_seed,
+        "wall_s": round(wall_s, 2),
+        "conditions": rows,
+        "runs": results,
+    }
+    plots = []
+    if args.plot is not None:
+        plots = [str(p) for p in (*figure4(results, args.plot), *figure5(results, args.plot))]
+        report["plots"] = plots
+    if json_path == "-":
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        if json_path is not None:
+            Path(json_path).write_text(json.dumps(report) + "\n")
+        print(text)
+        print(
+            f"\n{len(jobs)} procedures in {wall_s:.1f} s" + (f"; plots: {', '.join(plots)}" if plots else "")
+        )
+    return EXIT_ERROR if any("error" in r for r in results) else EXIT_DONE
