@@ -1,8 +1,9 @@
 """Run a matrix of simulated procedures, in parallel worker processes, with progress.
 
 Every procedure is ``prepare`` + ``execute`` of one ``RunRequest``: the same code path as
-``cranifsm simulate``. A worker returns the summary plus a thinned force trace (for Fig. 4) and thinned
-force samples after the first 3 s of milling (for Fig. 5).
+``cranifsm simulate``. A worker returns a ``JobResult``: the summary plus a thinned force trace (for
+Fig. 4) and thinned force samples after the first 3 s of milling (for Fig. 5), or the error that
+stopped the run.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -78,8 +79,40 @@ def matrix(
     ]
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """Run one procedure (in a worker process) and return its result record."""
+@dataclass(frozen=True)
+class JobResult:
+    """One procedure's outcome in a campaign or a tuning trial: its summary, or the error that stopped
+    it (exactly one of the two), with the thinned forces the figures draw and the run's wall time."""
+
+    job: Job
+    wall_s: float
+    summary: dict[str, Any] | None = None
+    """The run's summary (DESIGN.md section 5); None when the run raised."""
+    error: str | None = None
+    """``"<ExceptionName>: <message>"`` of the exception that stopped the run; None when it ran."""
+    trace: dict[str, list[float]] = field(default_factory=dict)
+    """Fig. 4: milling time (``t_s``), ``vertical_n`` and ``feed_n``, one tick in ``TRACE_EVERY_TICKS``."""
+    samples: dict[str, list[float]] = field(default_factory=dict)
+    """Fig. 5: ``vertical_n`` and ``feed_n`` after the first ``METRIC_SKIP_S`` of milling, thinned."""
+
+    def __post_init__(self) -> None:
+        if (self.summary is None) == (self.error is None):
+            raise ValueError("a job result holds either a summary or an error")
+
+    def to_json(self, *, forces: bool = True) -> dict[str, Any]:
+        """The run as the campaign's JSON writes it (``runs``); ``forces`` False leaves out the trace
+        and the samples (a tuning trial's runs)."""
+        if self.error is not None:
+            return {"job": _job_dict(self.job), "error": self.error, "wall_s": self.wall_s}
+        document: dict[str, Any] = {"job": _job_dict(self.job), "summary": self.summary}
+        if forces:
+            document |= {"trace": self.trace, "samples": self.samples}
+        document["wall_s"] = self.wall_s
+        return document
+
+
+def run_job(job: Job) -> JobResult:
+    """Run one procedure (in a worker process) and return its result."""
     from cranifsm.logs import configure
     from cranifsm.run import RunRequest, execute, prepare
 
@@ -99,11 +132,7 @@ def run_job(job: Job) -> dict[str, Any]:
             prepared = _with_overrides(prepared, dict(job.overrides))
         result = execute(prepared)
     except Exception as exc:
-        return {
-            "job": _job_dict(job),
-            "error": f"{type(exc).__name__}: {exc}",
-            "wall_s": time.perf_counter() - started,
-        }
+        return JobResult(job, time.perf_counter() - started, error=f"{type(exc).__name__}: {exc}")
     a = result.record.arrays()
     milling = a["state"] == STATE_INDEX["milling"]
     start = result.procedure.milling_started_s
@@ -123,13 +152,7 @@ def run_job(job: Job) -> dict[str, Any]:
             "vertical_n": a["vertical_n"][milling][late][thin].round(4).tolist(),
             "feed_n": a["feed_n"][milling][late][thin].round(4).tolist(),
         }
-    return {
-        "job": _job_dict(job),
-        "summary": result.summary,
-        "trace": trace,
-        "samples": samples,
-        "wall_s": time.perf_counter() - started,
-    }
+    return JobResult(job, time.perf_counter() - started, result.summary, trace=trace, samples=samples)
 
 
 def _with_overrides(prepared: Any, overrides: dict[str, Any]) -> Any:
@@ -148,15 +171,16 @@ def _job_dict(job: Job) -> dict[str, Any]:
     return d
 
 
-Progress = Callable[[int, int, dict[str, Any]], None]
+Progress = Callable[[int, int, JobResult], None]
+"""Called as each job finishes, in the order they finish: (jobs done, jobs in all, its result)."""
 
 
 def run_jobs(
     jobs: Sequence[Job], workers: int | None = None, progress: Progress | None = None
-) -> list[dict[str, Any]]:
+) -> list[JobResult]:
     """Run every job; results come back in job order. ``workers`` 1 runs in this process."""
     workers = workers or os.cpu_count() or 1
-    results: dict[int, dict[str, Any]] = {}
+    results: dict[int, JobResult] = {}
     if workers == 1:
         for done, job in enumerate(jobs, start=1):
             results[job.index] = run_job(job)
@@ -173,21 +197,20 @@ def run_jobs(
     return [results[job.index] for job in jobs]
 
 
-def aggregate(results: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+def aggregate(results: Iterable[JobResult]) -> list[dict[str, Any]]:
     """Per condition: mean and worst of each figure over its procedures, breach and fault counts."""
-    groups: dict[tuple[str, float, str], list[dict[str, Any]]] = {}
+    groups: dict[tuple[str, float, str], list[JobResult]] = {}
     for r in results:
-        c = r["job"]["condition"]
-        groups.setdefault((c["species"], c["vref_mm_s"], c["controller"]), []).append(r)
+        groups.setdefault(r.job.condition.key, []).append(r)
     rows = []
     for (species, vref, controller), runs in groups.items():
-        ok = [r["summary"] for r in runs if "summary" in r]
+        ok = [r.summary for r in runs if r.summary is not None]
         row: dict[str, Any] = {
             "species": species,
             "vref_mm_s": vref,
             "controller": controller,
             "procedures": len(runs),
-            "errors": sum(1 for r in runs if "error" in r),
+            "errors": sum(1 for r in runs if r.error is not None),
             "done": sum(1 for s in ok if s["final_state"] == "done"),
             "faults": sum(len(s["faults"]) for s in ok),
             "dura_breaches": sum(1 for s in ok if s["dura_breach"]),

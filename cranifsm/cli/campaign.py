@@ -7,12 +7,15 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cranifsm.campaign.seeds import EVALUATION_FIRST_SEED
 from cranifsm.cli.output import check_output, fmt, split_items
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_DONE, EXIT_ERROR
+
+if TYPE_CHECKING:
+    from cranifsm.campaign.runner import JobResult
 
 NAME = "campaign"
 
@@ -43,11 +46,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace) -> int:
+    from cranifsm.campaign.figures import figure4, figure5
     from cranifsm.campaign.runner import aggregate, matrix, run_jobs
     from cranifsm.campaign.tables import table
     from cranifsm.control.registry import CONTROLLERS
     from cranifsm.profiles import load_animal_profile
-    from cranifsm.reports.plots import figure4, figure5
     from cranifsm.run import REPO_ROOT
 
     species = split_items(args.species, "--species")
@@ -76,13 +79,13 @@ def run(args: argparse.Namespace) -> int:
     jobs = matrix(profiles, vrefs, controllers, args.procedures, args.first_seed, args.world)
     started = time.perf_counter()
 
-    def progress(done: int, total: int, r: dict[str, Any]) -> None:
-        c = r["job"]["condition"]
-        what = f"{c['species']} {c['vref_mm_s']} mm/s {c['controller']:<6} seed {r['job']['seed']}"
-        if "error" in r:
-            outcome = f"ERROR {r['error']}"
+    def progress(done: int, total: int, r: JobResult) -> None:
+        c = r.job.condition
+        what = f"{c.species} {c.vref_mm_s} mm/s {c.controller:<6} seed {r.job.seed}"
+        if r.summary is None:
+            outcome = f"ERROR {r.error}"
         else:
-            s = r["summary"]
+            s = r.summary
             outcome = (
                 f"{s['final_state']:<5} vertical {fmt(s['vertical']['true_rmse_pct'], ' %', 2)} "
                 f"feed {fmt(s['feed']['true_rmse_pct'], ' %', 2)} (true RMSE)"
@@ -94,13 +97,13 @@ def run(args: argparse.Namespace) -> int:
     rows = aggregate(results)
     wall_s = time.perf_counter() - started
     text = "\n\n".join((table(rows, "vertical"), table(rows, "feed")))
-    report = {
+    report: dict[str, Any] = {
         "procedures": len(jobs),
         "world": args.world,
         "first_seed": args.first_seed,
         "wall_s": round(wall_s, 2),
         "conditions": rows,
-        "runs": results,
+        "runs": [r.to_json() for r in results],
     }
     plots = []
     if args.plot is not None:
@@ -116,4 +119,4 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"\n{len(jobs)} procedures in {wall_s:.1f} s" + (f"; plots: {', '.join(plots)}" if plots else "")
         )
-    return EXIT_ERROR if any("error" in r for r in results) else EXIT_DONE
+    return EXIT_ERROR if any(r.error is not None for r in results) else EXIT_DONE

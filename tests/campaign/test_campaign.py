@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cranifsm.campaign import paper
-from cranifsm.campaign.runner import aggregate, matrix
+from cranifsm.campaign.runner import Condition, Job, JobResult, aggregate, matrix
 from cranifsm.campaign.skulls import MIN_UNEVENNESS_MM, random_skull
 from cranifsm.campaign.tables import table
 from cranifsm.profiles import load_animal_profile
@@ -46,7 +46,7 @@ def test_matrix_is_round_robin_over_conditions() -> None:
     assert sorted(counts.values()) == [5] * 6 + [6] * 2
 
 
-def _run(species: str, vref: float, controller: str, rmse: float) -> dict:
+def _run(species: str, vref: float, controller: str, rmse: float) -> JobResult:
     axis = {
         "rmse_n": rmse,
         "rmse_pct": rmse * 50,
@@ -54,17 +54,18 @@ def _run(species: str, vref: float, controller: str, rmse: float) -> dict:
         "true_rmse_pct": rmse * 50,
         "settle_s": 1.0,
     }
-    return {
-        "job": {"condition": {"species": species, "vref_mm_s": vref, "controller": controller}, "seed": 1},
-        "summary": {
-            "final_state": "done",
-            "faults": [],
-            "dura_breach": False,
-            "feed_breach": False,
-            "vertical": axis,
-            "feed": axis,
-        },
+    job = Job(
+        0, Condition(species, str(REPO / "profiles" / f"{species}.toml"), vref, controller), 1, "random"
+    )
+    summary = {
+        "final_state": "done",
+        "faults": [],
+        "dura_breach": False,
+        "feed_breach": False,
+        "vertical": axis,
+        "feed": axis,
     }
+    return JobResult(job, 0.0, summary)
 
 
 def test_tables_show_ours_beside_the_papers_and_the_ratio() -> None:
@@ -128,3 +129,28 @@ def test_campaign_bad_input_exits_2() -> None:
         check=False,
     )
     assert done.returncode == 2 and "--controllers: lqr: unknown controller" in done.stderr
+
+
+def test_a_job_result_holds_a_summary_or_an_error_and_writes_the_campaign_json() -> None:
+    job = Job(3, Condition("dog", "profiles/dog.toml", 0.1, "pid"), 1001, "random", (("kp", 1.5),))
+    ran = JobResult(job, 1.5, {"final_state": "done"}, trace={"t_s": [0.0]}, samples={"feed_n": [-5.0]})
+    assert list(ran.to_json()) == ["job", "summary", "trace", "samples", "wall_s"]
+    assert list(ran.to_json(forces=False)) == ["job", "summary", "wall_s"]
+    assert ran.to_json()["job"] == {
+        "index": 3,
+        "condition": {
+            "species": "dog",
+            "profile_path": "profiles/dog.toml",
+            "vref_mm_s": 0.1,
+            "controller": "pid",
+        },
+        "seed": 1001,
+        "world": "random",
+        "overrides": {"kp": 1.5},
+    }
+    failed = JobResult(job, 0.5, error="RuntimeError: boom")
+    assert failed.to_json() == {"job": ran.to_json()["job"], "error": "RuntimeError: boom", "wall_s": 0.5}
+    with pytest.raises(ValueError, match="either a summary or an error"):
+        JobResult(job, 0.0)
+    with pytest.raises(ValueError, match="either a summary or an error"):
+        JobResult(job, 0.0, {"final_state": "done"}, error="RuntimeError: boom")

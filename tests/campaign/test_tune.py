@@ -16,6 +16,8 @@ from pydantic import BaseModel
 
 from cranifsm import cli
 from cranifsm.campaign import tune
+from cranifsm.campaign.runner import Condition, Job, JobResult
+from cranifsm.cli import app as cli_app
 from cranifsm.control import registry
 from cranifsm.control.baseline import PidSettings
 from cranifsm.control.hybrid import HybridSettings
@@ -149,7 +151,7 @@ def test_bad_input_exits_2(
 ) -> None:
     # main() would point the process-wide structlog output at pytest's captured stderr, which is closed
     # after this test: later tests that log would fail. Bad input is refused before anything logs.
-    monkeypatch.setattr(cli, "configure", lambda **_: None)
+    monkeypatch.setattr(cli_app, "configure", lambda **_: None)
     try:
         status = cli.main(["tune", *argv])
     except SystemExit as exc:  # argparse's own errors (a bad choice)
@@ -159,24 +161,21 @@ def test_bad_input_exits_2(
     assert expected in err and len(err.strip().splitlines()) == 1
 
 
+_JOB = Job(0, Condition("dog", str(PROFILES["dog"]), 0.1, "hybrid"), 0, "random")
+
+
 def _result(
     v_pct: float | None = 1.0, f_pct: float | None = 1.0, state: str = "done", **flags: Any
-) -> dict[str, Any]:
-    return {
-        "job": {
-            "index": 0,
-            "condition": {"species": "dog", "vref_mm_s": 0.1, "controller": "hybrid"},
-            "seed": 0,
-        },
-        "summary": {
-            "final_state": state,
-            "faults": flags.get("faults", []),
-            "dura_breach": flags.get("dura_breach", False),
-            "feed_breach": flags.get("feed_breach", False),
-            "vertical": {"true_rmse_pct": v_pct},
-            "feed": {"true_rmse_pct": f_pct},
-        },
+) -> JobResult:
+    summary = {
+        "final_state": state,
+        "faults": flags.get("faults", []),
+        "dura_breach": flags.get("dura_breach", False),
+        "feed_breach": flags.get("feed_breach", False),
+        "vertical": {"true_rmse_pct": v_pct},
+        "feed": {"true_rmse_pct": f_pct},
     }
+    return JobResult(_JOB, 0.0, summary)
 
 
 def test_score_is_the_mean_normalised_rmse_plus_penalties() -> None:
@@ -190,7 +189,7 @@ def test_score_is_the_mean_normalised_rmse_plus_penalties() -> None:
         _result(dura_breach=True),
         _result(feed_breach=True),
         _result(None, None, state="aborted"),
-        {"job": clean[0]["job"], "error": "RuntimeError: boom"},
+        JobResult(clean[0].job, 0.0, error="RuntimeError: boom"),
     ]
     score, _, bad = tune.score_runs(unclean)
     assert bad == 5 and score == pytest.approx(1.0 / 1.85 + 5 * tune.PENALTY)

@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-from cranifsm.bench.measure import SAFETY_CASES, percentiles_us
 from cranifsm.bench.ab import ab_specs
+from cranifsm.bench.measure import SAFETY_CASES, percentiles_us
 from cranifsm.bench.timer import PIPELINE_PARTS, PipelineTimer
 
 REPO = Path(__file__).resolve().parents[2]
