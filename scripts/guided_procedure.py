@@ -39,30 +39,42 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
 
-from cranifsm.control.registry import DEFAULT_CONTROLLER
-from cranifsm.errors import InputError
-from cranifsm.logs import configure, logger
-from cranifsm.loop import LoopOptions
-from cranifsm.operator.checks import Check
-from cranifsm.operator.guide import KEYS_FAULT, Plan, step_key, step_text
-from cranifsm.operator.guided import GuidedRun, limits_of, prepare_guided
-from cranifsm.operator.hardware import (
-    SoftwareButtons,
-    close_safely,
-    open_run_hardware,
-    read_once,
-)
-from cranifsm.operator.script import (
+from cranifsm.api import (
+    DEFAULT_CONTROLLER,
+    DEFAULT_HARDWARE,
     EXIT_BAD_INPUT,
     EXIT_DONE,
     EXIT_ERROR,
     EXIT_FAULT,
+    KEY_CTRL_C,
+    KEY_ENTER,
+    KEY_EOF,
+    KEY_SPACE,
+    KEYS_FAULT,
+    Check,
+    GuidedRun,
+    InputError,
+    LoopOptions,
     OneLineParser,
+    Plan,
+    PreparedRun,
+    RunRequest,
+    RunResult,
+    SoftwareButtons,
+    Terminal,
     add_realtime_option,
+    close_safely,
+    configure,
+    execute,
+    format_status,
+    limits_of,
+    logger,
+    open_run_hardware,
+    prepare_guided,
+    read_once,
+    step_key,
+    step_text,
 )
-from cranifsm.operator.status import format_status
-from cranifsm.operator.terminal import KEY_CTRL_C, KEY_ENTER, KEY_EOF, KEY_SPACE, Terminal
-from cranifsm.run import DEFAULT_HARDWARE, PreparedRun, RunRequest, RunResult, execute
 
 PROG = "guided_procedure"
 UI_POLL_S = 0.05

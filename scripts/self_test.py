@@ -16,12 +16,21 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from cranifsm.errors import InputError
-from cranifsm.operator.checks import exit_status, verdict_line
-from cranifsm.operator.hardware import close_safely, load_devices, open_for
-from cranifsm.operator.pacing import DeviceClock
-from cranifsm.operator.script import OneLineParser, add_device_options, device_request, run_main
-from cranifsm.operator.self_test import SelfTestSettings, run_self_test
+from cranifsm.api import (
+    DeviceClock,
+    InputError,
+    OneLineParser,
+    SelfTestSettings,
+    add_device_options,
+    close_safely,
+    device_request,
+    exit_status,
+    load_devices,
+    open_for,
+    run_main,
+    run_self_test,
+    verdict_line,
+)
 
 PROG = "self_test"
 

@@ -14,12 +14,26 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from cranifsm.errors import InputError
-from cranifsm.operator import tare_check
-from cranifsm.operator.checks import exit_status, verdict_line
-from cranifsm.operator.hardware import close_safely, load_devices, open_for
-from cranifsm.operator.pacing import DeviceClock
-from cranifsm.operator.script import OneLineParser, add_device_options, device_request, run_main
+from cranifsm.api import (
+    CHECK_SAMPLES,
+    MAX_NOISE_N,
+    MAX_RESIDUAL_OFFSET_N,
+    TARE_AXES,
+    TARE_SAMPLES,
+    DeviceClock,
+    InputError,
+    OneLineParser,
+    TareSettings,
+    add_device_options,
+    close_safely,
+    device_request,
+    exit_status,
+    load_devices,
+    open_for,
+    run_main,
+    run_tare_check,
+    verdict_line,
+)
 
 PROG = "tare_check"
 
@@ -28,15 +42,13 @@ def _parser() -> OneLineParser:
     parser = OneLineParser(prog=PROG, description="Tare the force sensor at rest and check the tare.")
     add_device_options(parser)
     parser.add_argument(
-        "--tare-samples", type=int, default=tare_check.TARE_SAMPLES, help="samples averaged for the tare"
+        "--tare-samples", type=int, default=TARE_SAMPLES, help="samples averaged for the tare"
     )
+    parser.add_argument("--check-samples", type=int, default=CHECK_SAMPLES, help="samples checked after it")
     parser.add_argument(
-        "--check-samples", type=int, default=tare_check.CHECK_SAMPLES, help="samples checked after it"
+        "--max-offset-n", type=float, default=MAX_RESIDUAL_OFFSET_N, help="residual offset limit"
     )
-    parser.add_argument(
-        "--max-offset-n", type=float, default=tare_check.MAX_RESIDUAL_OFFSET_N, help="residual offset limit"
-    )
-    parser.add_argument("--max-noise-n", type=float, default=tare_check.MAX_NOISE_N, help="noise std limit")
+    parser.add_argument("--max-noise-n", type=float, default=MAX_NOISE_N, help="noise std limit")
     return parser
 
 
@@ -50,20 +62,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         for option, value in (("--max-offset-n", args.max_offset_n), ("--max-noise-n", args.max_noise_n)):
             if not value > 0.0:
                 raise InputError(option, str(value), "must be a positive force in N")
-        settings = tare_check.TareSettings(
-            args.tare_samples, args.check_samples, args.max_offset_n, args.max_noise_n
-        )
+        settings = TareSettings(args.tare_samples, args.check_samples, args.max_offset_n, args.max_noise_n)
         request = device_request(args)
         hw_profile, skull, scenario = load_devices(request)
         print(f"Tare check on {hw_profile.name or request.hardware_path}: keep the arm and the cutter still.")
         hardware = open_for(hw_profile, skull, scenario, request.seed)
         try:
             with DeviceClock(hardware, hw_profile.loop.rate_hz, request.realtime) as clock:
-                report = tare_check.run_tare_check(clock, settings)
+                report = run_tare_check(clock, settings)
         finally:
             close_safely(hardware)
         tare = "  ".join(
-            f"{axis} {value:+.3f} N" for axis, value in zip(tare_check.AXES, report.offset_n, strict=True)
+            f"{axis} {value:+.3f} N" for axis, value in zip(TARE_AXES, report.offset_n, strict=True)
         )
         print(f"Tare (mean of {settings.tare_samples} samples at rest): {tare}")
         for check in report.checks:

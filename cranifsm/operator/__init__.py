@@ -2,6 +2,6 @@
 run, pacing device time, the tare check and the self-test, and the guided procedure's terminal, status
 line, step texts and operator hook.
 
-Everything here uses the core's public API and the driver interfaces only; the scripts use this package
-(and ``cranifsm.run``, ``cranifsm.loop``, ``cranifsm.logs``) only.
+Everything here uses the run's wiring and the driver interfaces only; the scripts reach this package
+through the public API, ``cranifsm.api``, alone.
 """

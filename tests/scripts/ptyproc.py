@@ -20,6 +20,16 @@ from collections.abc import Callable, Sequence
 
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
 ROWS, COLUMNS = 50, 160
+TREE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+"""The source tree these tests belong to."""
+
+
+def tree_env() -> dict[str, str]:
+    """This environment with the tree first on ``PYTHONPATH``: a script started as a file (its own
+    directory first on ``sys.path``) imports this tree's ``cranifsm``, not whichever one is installed."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (TREE, env.get("PYTHONPATH")) if p)
+    return env
 
 
 class PtyProcess:
@@ -27,7 +37,7 @@ class PtyProcess:
         pid, fd = pty.fork()
         if pid == 0:  # the child
             try:
-                os.execve(argv[0], list(argv), env if env is not None else dict(os.environ))
+                os.execve(argv[0], list(argv), env if env is not None else tree_env())
             finally:
                 os._exit(127)
         self.pid = pid

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from ptyproc import tree_env
 
 REPO = Path(__file__).resolve().parents[2]
 TARE = REPO / "scripts" / "tare_check.py"
@@ -20,6 +21,7 @@ pytestmark = pytest.mark.timeout(60)
 def run(script: Path, *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, str(script), "--no-realtime", *args],
+        env=tree_env(),
         capture_output=True,
         text=True,
         timeout=50,
