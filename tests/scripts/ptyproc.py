@@ -26,8 +26,10 @@ TREE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def tree_env() -> dict[str, str]:
     """This environment with the tree first on ``PYTHONPATH``: a script started as a file (its own
-    directory first on ``sys.path``) imports this tree's ``cranifsm``, not whichever one is installed."""
-    env = dict(os.environ)
+    directory first on ``sys.path``) imports this tree's ``cranifsm``, not whichever one is installed.
+    Without ``COLUMNS`` and ``LINES`` (pytest-xdist's workers set them to 80 × 24), so that a script on
+    the pty reads the pty's own size, as on a person's terminal."""
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
     env["PYTHONPATH"] = os.pathsep.join(p for p in (TREE, env.get("PYTHONPATH")) if p)
     return env
 
