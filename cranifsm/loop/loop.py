@@ -21,9 +21,9 @@ from cranifsm.loop.clock import Clock
 from cranifsm.loop.injection import InjectableController
 from cranifsm.loop.sensing import Sensing
 from cranifsm.loop.tick import TickOutcome
+from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import FINAL_STATES, Procedure
 from cranifsm.procedure.io import Command, TickInputs
-from cranifsm.stages import StageTimer
 from cranifsm.vocabulary import State
 from drivers.errors import DriverError
 from drivers.registry import Hardware
@@ -116,7 +116,7 @@ class ControlLoop:
         self._fault_entered_s: float | None = None
         self._watchdog_reported = False
         self._stop_requested = False
-        self.stage_timer: StageTimer | None = None
+        self.stage_timer: TickTimer | None = None
         """Set by the benchmark to time each stage of every tick."""
 
     @property

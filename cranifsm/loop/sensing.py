@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from cranifsm.kinematics import geometric_jacobian
-from cranifsm.path_frame import MM_PER_M, PathFrame
+from cranifsm.motion.frame import MM_PER_M, PathFrame
+from cranifsm.motion.kinematics import geometric_jacobian
 from cranifsm.procedure.io import TickInputs
 from drivers.dh import ArmModel
 from drivers.errors import DriverError

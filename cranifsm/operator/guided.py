@@ -45,8 +45,9 @@ OPERATOR_LOGGER = "cranifsm.operator"
 
 
 def prepare_guided(request: RunRequest) -> PreparedRun:
-    """``cranifsm.run.prepare`` for a guided run: the procedure waits for the operator's confirm at
-    insertion depth (``ProcedureConfig.operator_confirms``). Raises ``InputError``; starts nothing."""
+    """``cranifsm.runtime.request.prepare`` for a guided run: the procedure waits for the operator's
+    confirm at insertion depth (``ProcedureConfig.operator_confirms``). Raises ``InputError``; starts
+    nothing."""
     prepared = prepare(request)
     prepared.config = replace(prepared.config, operator_confirms=True)
     return prepared

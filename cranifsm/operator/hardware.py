@@ -1,7 +1,7 @@
 """Open a hardware profile's drivers outside a run, and read every device once.
 
-``open_run_hardware`` opens exactly what ``cranifsm.run.execute`` opens for a prepared run (the same
-driver session, and for simulated hardware the same world: skull, scenario, seed); ``open_devices``
+``open_run_hardware`` opens exactly what ``cranifsm.runtime.execute.execute`` opens for a prepared run
+(the same driver session, and for simulated hardware the same world: skull, scenario, seed); ``open_devices``
 does it from file paths for the scripts that run no procedure (tare check, self-test). The caller
 closes the result (``Hardware.close()``), after ``arm.hold()`` and ``cutter.stop()``.
 """
@@ -39,7 +39,7 @@ class SoftwareButtons(Protocol):
 
 
 def open_for(hw_profile: HardwareProfile, skull: SkullSpec, scenario: Scenario, seed: int) -> Hardware:
-    """Open every role of ``hw_profile`` as ``execute`` does (``cranifsm.run.open_devices``), the
+    """Open every role of ``hw_profile`` as ``execute`` does (``cranifsm.runtime.devices.open_devices``), the
     simulated world, if any, in phase ``idle``. Raises ``DriverError`` subclasses when a device cannot
     be reached (``DriverConfigError`` on bad options)."""
     hardware = open_devices(hw_profile, skull, scenario, seed)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cranifsm.path_frame import PathPosition
+from cranifsm.motion.frame import PathPosition
 from drivers.types import ConsoleState, CutterCommand, CutterStatus, FloatArray, JointState, WrenchSample
 
 

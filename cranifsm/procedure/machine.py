@@ -20,12 +20,12 @@ from transitions import Machine
 from transitions import State as MachineState
 
 from cranifsm.control.base import ForceSetpoints, MillingController
-from cranifsm.motion import Motion
-from cranifsm.path_frame import PathPosition
+from cranifsm.motion.frame import PathPosition
+from cranifsm.motion.reference import Motion
+from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
 from cranifsm.profiles import AnimalProfile
-from cranifsm.trajectory import LinearMove
 from cranifsm.vocabulary import Awaited, Stage, State
 from drivers.types import Role
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from cranifsm.loop.loop import ControlLoop, LoopOptions
+from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import Procedure
 from cranifsm.recording.writer import Recorder
 from cranifsm.results.summary import RunSummary, run_summary
@@ -22,7 +23,6 @@ from cranifsm.runtime.devices import close_devices, open_devices
 from cranifsm.runtime.pipeline import PipelineHooks, TickHook, build_pipeline
 from cranifsm.runtime.request import PreparedRun
 from cranifsm.runtime.run_info import run_metadata, run_start
-from cranifsm.stages import StageTimer
 
 
 @dataclass
@@ -49,7 +49,7 @@ class Run:
         *,
         options: LoopOptions | None = None,
         on_tick: TickHook | None = None,
-        stage_timer: StageTimer | None = None,
+        stage_timer: TickTimer | None = None,
         tick_starts_s: list[float] | None = None,
         record_path: Path | None = None,
     ) -> None:
@@ -142,7 +142,7 @@ def execute(
     *,
     options: LoopOptions | None = None,
     on_tick: TickHook | None = None,
-    stage_timer: StageTimer | None = None,
+    stage_timer: TickTimer | None = None,
     tick_starts_s: list[float] | None = None,
     record_path: Path | None = None,
 ) -> RunResult:

@@ -16,19 +16,19 @@ import numpy as np
 from cranifsm.control import registry as controllers
 from cranifsm.control.base import MillingController
 from cranifsm.control.guard import GuardedController
-from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
 from cranifsm.logs import logger
 from cranifsm.loop.clock import Clock, SimClock, WallClock
 from cranifsm.loop.injection import InjectableController
 from cranifsm.loop.loop import ControlLoop, LoopOptions, TickRecorder
 from cranifsm.loop.sensing import ForceTare, Sensing
-from cranifsm.motion import Motion
-from cranifsm.path_frame import PathFrame
+from cranifsm.loop.timing import TickTimer
+from cranifsm.motion.frame import PathFrame
+from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s
+from cranifsm.motion.reference import Motion
 from cranifsm.procedure import Procedure
 from cranifsm.procedure.io import TickInputs
 from cranifsm.results.table import RunRecord
 from cranifsm.runtime.request import PreparedRun
-from cranifsm.stages import StageTimer
 from cranifsm.vocabulary import State
 from drivers.registry import Hardware
 from safety.gate import CommandGate
@@ -57,7 +57,7 @@ class PipelineHooks:
 
     on_tick: TickHook | None = None
     recorder: TickRecorder | None = None
-    stage_timer: StageTimer | None = None
+    stage_timer: TickTimer | None = None
     tick_starts_s: list[float] | None = None
     wrap_controller: Callable[[MillingController], MillingController] | None = None
     watchdog: WatchdogFactory | None = None

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from cranifsm.kinematics import geometric_jacobian
+from cranifsm.motion.kinematics import geometric_jacobian
 from cranifsm.profiles import load_hardware_profile
 from cranifsm.recording.reader import load
 from cranifsm.runtime.execute import execute

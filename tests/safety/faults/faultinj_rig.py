@@ -1,9 +1,10 @@
 """Fault-injection rig: write a scenario, run a whole simulated procedure, and read the run back as the
 safety layer's reaction to the fault (PX4 failsafe-test style: set a fault, run, expect an action).
 
-Every run goes through the public API (``cranifsm.run.prepare`` / ``execute``) with a scenario file of
-the DESIGN.md section 4 contract written to the test's ``tmp_path``. Runs are deterministic (seeded), so
-a run is cached by its inputs (profile, V_ref, scenario text, seed): two tests that inject the same
+Every run goes through the public API (``cranifsm.runtime.request.prepare`` / ``execute``) with a
+scenario file of the DESIGN.md section 4 contract written to the test's ``tmp_path``. Runs are
+deterministic (seeded), so a run is cached by its inputs (profile, V_ref, scenario text, seed): two
+tests that inject the same
 fault share one run. To keep the suite within its time budget on a 2-core machine, each test module
 starts its selected tests' runs ahead in two spawned worker processes (``prefetch_selected``); a test
 then picks its run up by the same key, or computes it itself if nothing was started for it.
@@ -146,7 +147,7 @@ def write_scenario(
 @dataclass(frozen=True)
 class RunData:
     """What a test reads from one run: the JSON summary, the record's per-tick columns and its events
-    (the parts of ``cranifsm.run.RunResult`` that cross a process boundary)."""
+    (the parts of ``cranifsm.runtime.execute.RunResult`` that cross a process boundary)."""
 
     summary: dict[str, Any]
     arrays: dict[str, np.ndarray]
