@@ -217,6 +217,12 @@ class CiA402CutterBox(CutterBox):
             log.warning("cia402 cutter: %s", problem)
         raise CutterCommunicationError(f"cia402 cutter: {problem}")
 
+    @property
+    def drive_state(self) -> State:
+        """The power state the latest statusword codes (``UNKNOWN`` before the first)."""
+        tpdo1 = self._tpdo1
+        return State.UNKNOWN if tpdo1 is None else decode_statusword(tpdo1[1])
+
     # ---- the CutterBox contract ---------------------------------------------------------------------
 
     def read_status(self) -> CutterStatus:

@@ -1,10 +1,11 @@
 """The cutter drive's emulator: a canopen ``LocalNode`` with our EDS over the simulated spindle.
 
-It is the drive side of the bus: an SDO server (canopen's), NMT slave with heartbeat producer
-(canopen's, period from 0x1017), RPDO1 (controlword + target velocity) taken at reception, and every
-``step`` one drive cycle: the CiA 402 power state machine (``statemachine.drive_transition``), the
-``SpindleDrive`` ramp (profile acceleration/deceleration 0x6083/0x6084, quick-stop deceleration 0x6085
-in QUICK STOP ACTIVE and during a fault reaction), then TPDO1 and TPDO2 while OPERATIONAL.
+It is the drive side of the bus: an SDO server (canopen's), NMT slave (canopen's) whose heartbeat it
+produces itself from its cycle (period from 0x1017), RPDO1 (controlword + target velocity) taken at
+reception, and every ``step`` one drive cycle: the CiA 402 power state machine
+(``statemachine.drive_transition``), the ``SpindleDrive`` ramp (profile acceleration/deceleration
+0x6083/0x6084, quick-stop deceleration 0x6085 in QUICK STOP ACTIVE and during a fault reaction), then
+TPDO1 and TPDO2 while OPERATIONAL.
 
 The pedal is bit ``pedal_bit`` of the digital inputs (0x60FD), set by ``set_pedal`` or read each cycle
 from ``pedal_source`` (the simulated supervisor). Faults at the protocol level: ``stop_heartbeat``
@@ -12,6 +13,11 @@ from ``pedal_source`` (the simulated supervisor). Faults at the protocol level: 
 code 0x603F and an EMCY; the master must reset it), ``go_silent`` (no heartbeat, no PDO, no SDO).
 
 ``step`` is for callers that own the clock; ``start(rate_hz)`` runs it on the wall clock in a thread.
+
+Why the heartbeat is not canopen's own producer: that one is a python-can periodic task whose data is
+modified on every NMT state change, and python-can-remote 0.3.0's ``CyclicSendTask.modify_data`` calls
+``super(self)`` (a TypeError), which stops the heartbeat over a remote bus. Produced here, it is the
+same frame on every bus, timed by the drive's own cycle.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ DEFAULT_SPIN_UP_S = 1.0
 DEFAULT_SPIN_DOWN_S = 1.0
 SDO_VALUE_RANGE_EXCEEDED = 0x06090030
 SDO_GENERAL_PARAMETER_INCOMPATIBLE = 0x06040043
+NMT_STATE_CODES = {"OPERATIONAL": 0x05, "STOPPED": 0x04, "PRE-OPERATIONAL": 0x7F, "INITIALISING": 0x00}
 _RAMP_OBJECTS = (objects.PROFILE_ACCELERATION, objects.PROFILE_DECELERATION, objects.QUICK_STOP_DECELERATION)
 
 
@@ -82,6 +89,8 @@ class CutterDriveEmulator:
         self._fault_active = False
         self._silent = False
         self._heartbeat_stopped = False
+        self._heartbeat_period_s = 0.0
+        self._since_heartbeat_s = 0.0
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
 
@@ -111,10 +120,14 @@ class CutterDriveEmulator:
         self.node.add_read_callback(self._on_sdo_read)
         self.node.add_write_callback(self._on_sdo_write)
         self.network.subscribe(self._cob_rpdo1, self._on_rpdo1)
+        nmt = self.node.nmt
+        setattr(nmt, "start_heartbeat", self._start_heartbeat)  # noqa: B010 - see the module docstring
+        setattr(nmt, "stop_heartbeat", self._stop_heartbeat)  # noqa: B010
+        setattr(nmt, "update_heartbeat", lambda: None)  # noqa: B010
         self.network.connect()
         # Boot: the boot-up message, then PRE-OPERATIONAL, which starts the heartbeat (0x1017).
-        self.node.nmt.send_command(0x81)
-        self.node.nmt.send_command(0x80)
+        nmt.send_command(0x81)
+        nmt.send_command(0x80)
 
     # ---- the test's and the simulated world's controls ------------------------------------------
 
@@ -138,7 +151,13 @@ class CutterDriveEmulator:
     def stop_heartbeat(self) -> None:
         """The heartbeat stops; PDOs and SDO go on (a heartbeat producer that died)."""
         self._heartbeat_stopped = True
-        self.node.nmt.stop_heartbeat()
+
+    def _start_heartbeat(self, heartbeat_time_ms: int) -> None:
+        self._heartbeat_period_s = heartbeat_time_ms / 1000.0
+        self._since_heartbeat_s = self._heartbeat_period_s  # the first one goes out on the next cycle
+
+    def _stop_heartbeat(self) -> None:
+        self._heartbeat_period_s = 0.0
 
     def go_silent(self) -> None:
         """The node says nothing more: no heartbeat, no TPDO, no SDO answer."""
@@ -192,10 +211,20 @@ class CutterDriveEmulator:
             no_start=self.no_start,
             stalled=self.stalled,
         )
+        self._heartbeat(dt_s)
         if self._silent or self.node.nmt.state != "OPERATIONAL":
             return
         self._send(self._cob_tpdo1, self._tpdo1.encode(self._tpdo1_values(pedal)))
         self._send(self._cob_tpdo2, self._tpdo2.encode(self._tpdo2_values()))
+
+    def _heartbeat(self, dt_s: float) -> None:
+        if self._heartbeat_stopped or self._heartbeat_period_s <= 0.0:
+            return
+        self._since_heartbeat_s += dt_s
+        if self._since_heartbeat_s >= self._heartbeat_period_s:
+            self._since_heartbeat_s = 0.0
+            state = NMT_STATE_CODES.get(self.node.nmt.state, objects.NMT_PRE_OPERATIONAL)
+            self._send(objects.COB_HEARTBEAT + self.node_id, bytes([state]), count=False)
 
     def _statusword(self) -> int:
         speed = self.spindle.speed_rpm
@@ -219,10 +248,11 @@ class CutterDriveEmulator:
     def _tpdo2_values(self) -> dict[int, int]:
         return {objects.VELOCITY_ACTUAL: self._velocity_units(), objects.ERROR_CODE: self._fault_code}
 
-    def _send(self, cob_id: int, data: bytes) -> None:
+    def _send(self, cob_id: int, data: bytes, count: bool = True) -> None:
         try:
             self.network.send_message(cob_id, data)
-            self.counters["tpdo_frames"] += 1
+            if count:
+                self.counters["tpdo_frames"] += 1
         except (can.CanError, RuntimeError):
             self.counters["send_errors"] += 1
 
@@ -315,7 +345,6 @@ class CutterDriveEmulator:
         if self._thread is not None:
             self._thread.join(timeout=1.0)
             self._thread = None
-        with contextlib.suppress(Exception):
-            self.node.nmt.stop_heartbeat()
+        self._heartbeat_stopped = True
         with contextlib.suppress(Exception):
             self.network.disconnect()
