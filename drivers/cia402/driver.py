@@ -55,6 +55,7 @@ SEND_TIMEOUT_S = 0.002
 """A frame the CAN controller cannot queue within this is dropped and counted: well inside a tick."""
 STOP_LOCK_TIMEOUT_S = 0.002
 """``stop()`` sends even if a command holds the lock longer than this (its frame is the later one)."""
+EMCY_LENGTH = 8
 UNDECODABLE_STATUSWORD_CODE = 0xFF01
 """The status's fault code for a statusword that codes no CiA 402 state (manufacturer range)."""
 
@@ -129,6 +130,10 @@ class CiA402CutterBox(CutterBox):
 
     def _subscribe(self) -> None:
         link, node_id = self._link, self._o.node_id
+        # Our handlers replace canopen's heartbeat and EMCY consumers for this node: theirs raise on a
+        # short frame, which stops the callbacks after them, so a bad frame would go uncounted.
+        self._network.unsubscribe(objects.COB_HEARTBEAT + node_id, self._node.nmt.on_heartbeat)
+        self._network.unsubscribe(objects.COB_EMCY + node_id, self._node.emcy.on_emcy)
         self._network.subscribe(link.cob_tpdo1, self._on_tpdo1)
         self._network.subscribe(link.cob_tpdo2, self._on_tpdo2)
         self._network.subscribe(objects.COB_HEARTBEAT + node_id, self._on_heartbeat)
@@ -171,7 +176,13 @@ class CiA402CutterBox(CutterBox):
         self._heartbeat = (self._clock(), data[0] & 0x7F)
 
     def _on_emcy(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        if len(data) != EMCY_LENGTH:
+            self.counters["bad_frames"] += 1
+            return
         self.counters["emcy_frames"] += 1
+        code = data[0] | data[1] << 8
+        if code:
+            log.warning("cia402 cutter: node %d reports emergency 0x%04X", self._o.node_id, code)
 
     def _missing(self) -> str | None:
         """What set-up still waits for after NMT start, or None."""

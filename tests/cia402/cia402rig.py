@@ -58,6 +58,7 @@ class Rig:
     driver: CiA402CutterBox
     emulator: CutterDriveEmulator | None
     closers: list[Callable[[], None]] = field(default_factory=list)
+    channel: str = ""
 
     def require_emulator(self) -> CutterDriveEmulator:
         if self.emulator is None:
@@ -122,7 +123,7 @@ def virtual_rig(node_id: int = NODE_ID, **options: Any) -> Rig:
     except BaseException:
         emulator.close()
         raise
-    return Rig(driver, emulator, [emulator.close])
+    return Rig(driver, emulator, [emulator.close], channel)
 
 
 def free_port() -> int:
