@@ -222,7 +222,11 @@ class CutterDriveEmulator:
             return
         self._since_heartbeat_s += dt_s
         if self._since_heartbeat_s >= self._heartbeat_period_s:
-            self._since_heartbeat_s = 0.0
+            # keep the remainder so the rate holds on a cycle that is not a multiple of the period; a
+            # late cycle sends one heartbeat, not a burst
+            self._since_heartbeat_s = min(
+                self._since_heartbeat_s - self._heartbeat_period_s, self._heartbeat_period_s
+            )
             state = NMT_STATE_CODES.get(self.node.nmt.state, objects.NMT_PRE_OPERATIONAL)
             self._send(objects.COB_HEARTBEAT + self.node_id, bytes([state]), count=False)
 
