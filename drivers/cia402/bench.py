@@ -13,13 +13,17 @@ Default supervision (100 ms heartbeat, 50 ms PDO timeouts).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
+import socket
 import statistics
+import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 import can
 
@@ -43,15 +47,77 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m drivers.cia402.bench", description=__doc__)
     parser.add_argument("--duration-s", type=float, default=60.0)
     parser.add_argument("--rate-hz", type=float, default=200.0)
+    parser.add_argument(
+        "--remote",
+        action="store_true",
+        help="the emulator in its own process behind a python -m can_remote server on 127.0.0.1",
+    )
     args = parser.parse_args(argv)
     logging.getLogger("drivers.cia402").setLevel(logging.ERROR)  # lost links are counted in the report
-    channel = f"cia402-bench-{time.monotonic_ns()}"
-    emulator = CutterDriveEmulator(can.Bus(interface="virtual", channel=channel), NODE_ID)
-    emulator.set_pedal(True)
-    emulator.start(args.rate_hz)
-    driver = CiA402CutterBox(parse_options({"interface": "virtual", "channel": channel, "node_id": NODE_ID}))
-    period_s = 1.0 / args.rate_hz
-    ticks = round(args.duration_s * args.rate_hz)
+    with contextlib.ExitStack() as stack:
+        if args.remote:
+            interface, channel = "remote", stack.enter_context(_remote_emulator(args.rate_hz))
+            emulator = None
+        else:
+            interface, channel = "virtual", f"cia402-bench-{time.monotonic_ns()}"
+            emulator = CutterDriveEmulator(can.Bus(interface="virtual", channel=channel), NODE_ID)
+            emulator.set_pedal(True)
+            emulator.start(args.rate_hz)
+            stack.callback(emulator.close)
+        options = parse_options({"interface": interface, "channel": channel, "node_id": NODE_ID})
+        report = _measure(CiA402CutterBox(options), args.duration_s, args.rate_hz)
+        report["transport"] = interface
+        report["emulator_counters"] = emulator.counters if emulator is not None else None
+    print(json.dumps(report))
+    return 0
+
+
+@contextlib.contextmanager
+def _remote_emulator(rate_hz: float) -> Iterator[str]:
+    """A can_remote server and ``python -m drivers.cia402.serve`` behind it; yields the address."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"ws://127.0.0.1:{port}/"
+    server = subprocess.Popen(
+        [sys.executable, "-m", "can_remote", "-i", "virtual", "-H", "127.0.0.1", "-p", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    serve = None
+    try:
+        for _ in range(200):
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.05)
+        command = [
+            sys.executable,
+            "-m",
+            "drivers.cia402.serve",
+            "--interface",
+            "remote",
+            "--channel",
+            address,
+        ]
+        serve = subprocess.Popen(
+            [*command, "--node-id", str(NODE_ID), "--rate-hz", str(rate_hz), "--pedal-held"],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert serve.stdout is not None
+        serve.stdout.readline()  # its ready line
+        yield address
+    finally:
+        for process in (serve, server):
+            if process is not None:
+                process.terminate()
+                process.wait(timeout=10)
+
+
+def _measure(driver: CiA402CutterBox, duration_s: float, rate_hz: float) -> dict[str, Any]:
+    period_s = 1.0 / rate_hz
+    ticks = round(duration_s * rate_hz)
     tick_us: list[float] = []
     read_errors: list[str] = []
     load_start = os.getloadavg()[0]
@@ -74,7 +140,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         status = driver.read_status()
     finally:
         driver.close()
-        emulator.close()
     ordered = sorted(tick_us)
     first = sorted(tick_us[:10_000])
     kinds: dict[str, int] = {}
@@ -101,10 +166,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             "fault": status.fault,
         },
         "driver_counters": driver.counters,
-        "emulator_counters": emulator.counters,
     }
-    print(json.dumps(report))
-    return 0
+    return report
 
 
 if __name__ == "__main__":
