@@ -234,10 +234,40 @@ class CiA402CutterBox(CutterBox):
         tpdo1 = self._tpdo1
         return State.UNKNOWN if tpdo1 is None else decode_statusword(tpdo1[1])
 
-    # ---- the CutterBox contract ---------------------------------------------------------------------
+    # ---- the CutterBox contract: thin public methods over private steps, so that they map onto the
+    # interface's hooks when the contract moves into drivers/interfaces.py ----------------------------
 
     def read_status(self) -> CutterStatus:
         self._check_link()
+        return self._status()
+
+    def command(self, command: CutterCommand) -> None:
+        """Step toward the command. Raises ``CutterCommunicationError`` on a lost link (nothing sent)
+        and ``ValueError`` for a non-finite or negative speed."""
+        speed_rpm = float(command.spindle_speed_rpm)
+        if not (math.isfinite(speed_rpm) and speed_rpm >= 0.0):
+            raise ValueError(f"spindle speed must be finite and ≥ 0 rpm, got {speed_rpm}")
+        self._check_link()
+        self._step_toward(command.enabled, speed_rpm)
+
+    def stop(self) -> None:
+        try:
+            self._quick_stop()
+        except Exception:
+            log.exception("cia402 cutter: quick stop could not be sent")
+
+    def close(self) -> None:
+        """Quick stop, then release the bus (the drive brakes and disables itself)."""
+        if self._closed:
+            return
+        self.stop()
+        self._closed = True
+        self._shutdown()
+
+    # ---- the steps ---------------------------------------------------------------------------------
+
+    def _status(self) -> CutterStatus:
+        """The status the latest TPDOs give (the link was checked)."""
         tpdo1, tpdo2 = self._tpdo1, self._tpdo2
         assert tpdo1 is not None and tpdo2 is not None  # _check_link saw both
         _, statusword, _mode, inputs = tpdo1
@@ -256,52 +286,39 @@ class CiA402CutterBox(CutterBox):
             fault_code=error_code if fault else 0,
         )
 
-    def command(self, command: CutterCommand) -> None:
-        """Step toward the command. Raises ``CutterCommunicationError`` on a lost link (nothing sent)
-        and ``ValueError`` for a non-finite or negative speed."""
-        speed_rpm = float(command.spindle_speed_rpm)
-        if not (math.isfinite(speed_rpm) and speed_rpm >= 0.0):
-            raise ValueError(f"spindle speed must be finite and ≥ 0 rpm, got {speed_rpm}")
-        self._check_link()
+    def _step_toward(self, enabled: bool, speed_rpm: float) -> None:
+        """One controlword toward running at ``speed_rpm`` (``enabled``) or SWITCHED ON, with the
+        target velocity, in one RPDO."""
         tpdo1 = self._tpdo1
-        assert tpdo1 is not None
+        assert tpdo1 is not None  # the link was checked
         now = self._clock()
         with self._lock:
-            target = Target.OPERATION_ENABLED if command.enabled else Target.SWITCHED_ON
+            target = Target.OPERATION_ENABLED if enabled else Target.SWITCHED_ON
             state = decode_statusword(tpdo1[1])
             due = now - self._last_reset_s >= FAULT_RESET_RETRY_S
-            reset = not command.enabled and state is State.FAULT and due
+            reset = not enabled and state is State.FAULT and due
             controlword = next_controlword(state, target, self._last_controlword, reset)
             if controlword & 0x80 and not self._last_controlword & 0x80:
                 self._last_reset_s = now
                 self.counters["fault_resets"] += 1
-            setpoint = min(speed_rpm, self._o.max_speed_rpm) if command.enabled else 0.0
+            setpoint = min(speed_rpm, self._o.max_speed_rpm) if enabled else 0.0
             self._setpoint_rpm = setpoint
             self._last_controlword = controlword
             self._send_rpdo(controlword, round(setpoint * self._units_per_rpm))
             self.counters["commands"] += 1
 
-    def stop(self) -> None:
+    def _quick_stop(self) -> None:
+        """The quick-stop command, whatever the state; it waits at most ``STOP_LOCK_TIMEOUT_S`` for a
+        command in progress. Raises what the send raises (``stop()`` catches it)."""
+        locked = self._lock.acquire(timeout=STOP_LOCK_TIMEOUT_S)
         try:
-            locked = self._lock.acquire(timeout=STOP_LOCK_TIMEOUT_S)
-            try:
-                self._last_controlword = CW_QUICK_STOP
-                self._setpoint_rpm = 0.0
-                self._send_rpdo(CW_QUICK_STOP, 0)
-                self.counters["quick_stops"] += 1
-            finally:
-                if locked:
-                    self._lock.release()
-        except Exception:
-            log.exception("cia402 cutter: quick stop could not be sent")
-
-    def close(self) -> None:
-        """Quick stop, then release the bus (the drive brakes and disables itself)."""
-        if self._closed:
-            return
-        self.stop()
-        self._closed = True
-        self._shutdown()
+            self._last_controlword = CW_QUICK_STOP
+            self._setpoint_rpm = 0.0
+            self._send_rpdo(CW_QUICK_STOP, 0)
+            self.counters["quick_stops"] += 1
+        finally:
+            if locked:
+                self._lock.release()
 
     # ---- internals ---------------------------------------------------------------------------------
 
