@@ -23,6 +23,8 @@ from drivers.cia402.pdo_codec import PdoLayout, PdoMappingError
 from drivers.errors import CutterCommunicationError
 
 PDO_NOT_VALID = 1 << 31
+RPDO_EVENT_TIMER = 5
+"""Sub-index of an RPDO's event timer: its deadline monitoring (CiA 301)."""
 COB_ID_MASK = 0x7FF
 SETUP_POLL_S = 0.005
 NMT_START_REMOTE_NODE = 0x01
@@ -145,6 +147,14 @@ def configure(node: canopen.RemoteNode, network: canopen.Network, o: CiA402Optio
             f"cia402 cutter: {o.describe()} stays in mode {mode} after 0x6060 = 3 (profile velocity)"
         )
     sdo.write(objects.PRODUCER_HEARTBEAT_TIME, o.heartbeat_producer_ms)
+    if o.rpdo_deadline_ms:
+        try:
+            sdo.write(objects.RPDO1_COMMUNICATION, o.rpdo_deadline_ms, subindex=RPDO_EVENT_TIMER)
+        except CutterCommunicationError as exc:
+            raise CutterCommunicationError(
+                f"{exc} (no RPDO deadline monitoring? set rpdo_deadline_ms = 0 and supervise the "
+                "master by heartbeat consumer or node guarding on the drive)"
+            ) from None
     return link
 
 

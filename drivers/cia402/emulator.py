@@ -11,6 +11,8 @@ The pedal is bit ``pedal_bit`` of the digital inputs (0x60FD), set by ``set_peda
 from ``pedal_source`` (the simulated supervisor). Faults at the protocol level: ``stop_heartbeat``
 (the heartbeat stops, PDOs go on), ``inject_drive_fault``/``clear_drive_fault`` (FAULT with its error
 code 0x603F and an EMCY; the master must reset it), ``go_silent`` (no heartbeat, no PDO, no SDO).
+It supervises its master too: with an RPDO1 event timer (0x1400 sub 5) it quick-stops when RPDO1
+stops coming (deadline monitoring, CiA 301), so a controller that dies leaves the spindle stopped.
 
 ``step`` is for callers that own the clock; ``start(rate_hz)`` runs it on the wall clock in a thread.
 
@@ -37,6 +39,7 @@ from drivers.cia402 import objects
 from drivers.cia402.pdo_codec import PdoFrameError, PdoLayout
 from drivers.cia402.statemachine import (
     CW_FAULT_RESET_BIT,
+    CW_QUICK_STOP,
     State,
     drive_transition,
     statusword_for,
@@ -49,6 +52,9 @@ TARGET_REACHED_FRACTION = 0.01
 """Statusword bit 10 (target reached) within this fraction of the target velocity."""
 DEFAULT_SPIN_UP_S = 1.0
 DEFAULT_SPIN_DOWN_S = 1.0
+EMCY_RPDO_TIMEOUT = 0x8250
+"""CiA 301 emergency code: RPDO timeout."""
+RPDO_EVENT_TIMER = 5
 SDO_VALUE_RANGE_EXCEEDED = 0x06090030
 SDO_GENERAL_PARAMETER_INCOMPATIBLE = 0x06040043
 NMT_STATE_CODES = {"OPERATIONAL": 0x05, "STOPPED": 0x04, "PRE-OPERATIONAL": 0x7F, "INITIALISING": 0x00}
@@ -76,7 +82,13 @@ class CutterDriveEmulator:
         self.pedal_source = pedal_source
         self.stalled = False
         self.no_start = False
-        self.counters = {"rpdo_frames": 0, "bad_frames": 0, "tpdo_frames": 0, "send_errors": 0}
+        self.counters = {
+            "rpdo_frames": 0,
+            "bad_frames": 0,
+            "tpdo_frames": 0,
+            "send_errors": 0,
+            "rpdo_deadline_trips": 0,
+        }
         self._lock = threading.Lock()
         self._pedal = False
         self._state = State.NOT_READY_TO_SWITCH_ON
@@ -91,6 +103,8 @@ class CutterDriveEmulator:
         self._heartbeat_stopped = False
         self._heartbeat_period_s = 0.0
         self._since_heartbeat_s = 0.0
+        self._rpdo_deadline_s = 0.0
+        self._since_rpdo_s: float | None = None  # None until the first RPDO1 (monitoring starts then)
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
 
@@ -177,10 +191,11 @@ class CutterDriveEmulator:
     # ---- one drive cycle --------------------------------------------------------------------------
 
     def step(self, dt_s: float) -> None:
-        """One drive cycle of ``dt_s``: state machine, spindle ramp, then the TPDOs."""
+        """One drive cycle of ``dt_s``: RPDO deadline, state machine, spindle ramp, then the TPDOs."""
         spindle = self.spindle
         pedal = self.pedal_source() if self.pedal_source is not None else self._pedal
         with self._lock:
+            self._watch_rpdo_deadline(dt_s)
             previous = self._previous_controlword
             if self._reset_edge:
                 previous &= ~CW_FAULT_RESET_BIT
@@ -216,6 +231,19 @@ class CutterDriveEmulator:
             return
         self._send(self._cob_tpdo1, self._tpdo1.encode(self._tpdo1_values(pedal)))
         self._send(self._cob_tpdo2, self._tpdo2.encode(self._tpdo2_values()))
+
+    def _watch_rpdo_deadline(self, dt_s: float) -> None:
+        """RPDO1 deadline monitoring (0x1400 sub 5): a master gone quiet gets the abort-connection
+        reaction, a quick stop (0x6007 = 3), once per silence; EMCY 0x8250 says why."""
+        if self._since_rpdo_s is None or self._rpdo_deadline_s <= 0.0:
+            return
+        before = self._since_rpdo_s
+        self._since_rpdo_s += dt_s
+        if before <= self._rpdo_deadline_s < self._since_rpdo_s:
+            self._take_controlword(CW_QUICK_STOP)
+            self.counters["rpdo_deadline_trips"] += 1
+            with contextlib.suppress(can.CanError, RuntimeError):
+                self.node.emcy.send(EMCY_RPDO_TIMEOUT)
 
     def _heartbeat(self, dt_s: float) -> None:
         if self._heartbeat_stopped or self._heartbeat_period_s <= 0.0:
@@ -280,6 +308,7 @@ class CutterDriveEmulator:
         with self._lock:
             self._take_controlword(by_index[objects.CONTROLWORD])
             self._target_units = by_index[objects.TARGET_VELOCITY]
+            self._since_rpdo_s = 0.0
 
     def _on_sdo_read(self, index: int, subindex: int, od: Any) -> int | None:
         pedal = self.pedal_source() if self.pedal_source is not None else self._pedal
@@ -298,7 +327,9 @@ class CutterDriveEmulator:
     def _on_sdo_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
         value = od.decode_raw(data)
         with self._lock:
-            if index == objects.CONTROLWORD:
+            if index == objects.RPDO1_COMMUNICATION and subindex == RPDO_EVENT_TIMER:
+                self._rpdo_deadline_s = int(value) / 1000.0
+            elif index == objects.CONTROLWORD:
                 self._take_controlword(int(value))
             elif index == objects.TARGET_VELOCITY:
                 self._target_units = int(value)

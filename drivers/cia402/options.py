@@ -11,6 +11,11 @@ key is one too. The defaults and their reasons:
   CiA 301 has the consumer time above the producer time; it must be at least twice it here.
 - ``pdo_timeout_ms`` 50: TPDOs come every drive cycle (5 ms at 200 Hz), so ten missing cycles mean
   the speed, pedal and state the driver reports are stale even while the heartbeat goes on.
+- ``rpdo_deadline_ms`` 100: written to the drive's RPDO1 event timer (0x1400 sub 5), the drive's
+  supervision of the controller. The driver sends RPDO1 every tick (5 ms); the loop's own watchdog
+  stops the spindle after 100 ms without a tick when the process lives; this is the backstop when
+  it does not: a dead controller leaves the spindle quick-stopping after 100 ms. 0: not written (a
+  drive without RPDO deadline monitoring; then set its heartbeat consumer or node guarding instead).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ HEARTBEAT_TIMEOUT_FACTOR = 2.0
 MAX_TIMEOUT_MS = 1000.0
 """A drive silent for longer than a second must not still count as answering."""
 MAX_SETUP_TIMEOUT_S = 30.0
+MIN_RPDO_DEADLINE_MS = 10
 DEFAULT_MAX_SPEED_RPM = 80_000.0
 MAX_SPEED_LIMIT_RPM = 200_000.0
 """Above any craniotome motor: a larger value is a typo (e.g. a factor applied twice)."""
@@ -50,6 +56,7 @@ class CiA402Options:
     heartbeat_producer_ms: int = 20
     heartbeat_timeout_ms: float = 100.0
     pdo_timeout_ms: float = 50.0
+    rpdo_deadline_ms: int = 100
     velocity_units_per_rpm: float = 1.0
     pedal_bit: int = objects.DEFAULT_PEDAL_BIT
     max_speed_rpm: float = DEFAULT_MAX_SPEED_RPM
@@ -104,6 +111,17 @@ def _text(options: Mapping[str, Any], key: str, default: str) -> str:
     return value
 
 
+def _rpdo_deadline(options: Mapping[str, Any]) -> int:
+    value = _integer(options, "rpdo_deadline_ms", 100, 0, int(MAX_TIMEOUT_MS))
+    if 0 < value < MIN_RPDO_DEADLINE_MS:
+        raise _bad(
+            "rpdo_deadline_ms",
+            f"{value} ms is under {MIN_RPDO_DEADLINE_MS} ms (two ticks at 200 Hz): "
+            "one late tick would stop the spindle",
+        )
+    return value
+
+
 def parse_options(options: Mapping[str, Any]) -> CiA402Options:
     """The checked options. Raises ``DriverConfigError``."""
     for key in options:
@@ -133,6 +151,7 @@ def parse_options(options: Mapping[str, Any]) -> CiA402Options:
         heartbeat_producer_ms=producer_ms,
         heartbeat_timeout_ms=timeout_ms,
         pdo_timeout_ms=_number(options, "pdo_timeout_ms", 50.0, 0.0, MAX_TIMEOUT_MS),
+        rpdo_deadline_ms=_rpdo_deadline(options),
         velocity_units_per_rpm=_number(options, "velocity_units_per_rpm", 1.0, 0.0, MAX_UNITS_PER_RPM),
         pedal_bit=_integer(options, "pedal_bit", objects.DEFAULT_PEDAL_BIT, 0, 31),
         max_speed_rpm=_number(options, "max_speed_rpm", DEFAULT_MAX_SPEED_RPM, 0.0, MAX_SPEED_LIMIT_RPM),

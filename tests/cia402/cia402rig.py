@@ -35,7 +35,12 @@ RATE_HZ = 200.0
 TICK_S = 1.0 / RATE_HZ
 WAIT_S = 5.0
 """Upper bound of every wait: generous for a loaded 2-core machine; a hang fails instead of blocking."""
-RELAXED = {"heartbeat_timeout_ms": 500.0, "pdo_timeout_ms": 300.0, "setup_timeout_s": 5.0}
+RELAXED = {
+    "heartbeat_timeout_ms": 500.0,
+    "pdo_timeout_ms": 300.0,
+    "rpdo_deadline_ms": 500,
+    "setup_timeout_s": 5.0,
+}
 """Supervision for tests that are not about it: a loaded CI machine must not trip it by scheduling."""
 REAL_ENV = "CRANIFSM_CIA402_CHANNEL"
 

@@ -9,6 +9,7 @@ import time
 
 import can
 import pytest
+from canopen.sdo import SdoAbortedError
 from cia402rig import (
     RATE_HZ,
     free_port,
@@ -91,6 +92,22 @@ def test_a_drive_whose_tpdo_lacks_the_digital_inputs(emulator_on) -> None:  # ty
     with pytest.raises(CutterCommunicationError) as info:
         open_driver("virtual", channel)
     assert "TPDO1 does not map 0x60FD" in _one_line_error(info)
+
+
+def test_a_drive_without_rpdo_deadline_monitoring_says_what_to_set(emulator_on) -> None:  # type: ignore[no-untyped-def]
+    channel = virtual_channel()
+    emulator = emulator_on(channel, 3)
+
+    def refuse(index: int, subindex: int, od: object, data: bytes) -> None:
+        if (index, subindex) == (0x1400, 5):
+            raise SdoAbortedError(0x06090011)  # sub-index does not exist
+
+    emulator.node.add_write_callback(refuse)
+    with pytest.raises(CutterCommunicationError) as info:
+        open_driver("virtual", channel)
+    text = _one_line_error(info)
+    assert "refused to write 0x1400:05" in text and "set rpdo_deadline_ms = 0" in text
+    open_driver("virtual", channel, rpdo_deadline_ms=0).close()  # and with it set, it comes up
 
 
 def test_an_interface_that_does_not_exist() -> None:

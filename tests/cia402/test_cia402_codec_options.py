@@ -78,6 +78,7 @@ def test_options_defaults_and_profile_values() -> None:
     assert parsed.node_id == 3 and parsed.bitrate is None
     assert parsed.heartbeat_timeout_s == pytest.approx(0.1)
     assert parse_options({}) == CiA402Options()
+    assert parse_options({"rpdo_deadline_ms": 0}).rpdo_deadline_ms == 0  # 0: not written
 
 
 @pytest.mark.parametrize(
@@ -92,6 +93,8 @@ def test_options_defaults_and_profile_values() -> None:
         ({"heartbeat_timeout_ms": float("nan")}, "cutter.heartbeat_timeout_ms", "must be a number"),
         ({"heartbeat_producer_ms": 0}, "cutter.heartbeat_producer_ms", "outside"),
         ({"pdo_timeout_ms": 0}, "cutter.pdo_timeout_ms", "outside"),
+        ({"rpdo_deadline_ms": 5}, "cutter.rpdo_deadline_ms", "one late tick would stop the spindle"),
+        ({"rpdo_deadline_ms": -1}, "cutter.rpdo_deadline_ms", "outside"),
         ({"velocity_units_per_rpm": 0}, "cutter.velocity_units_per_rpm", "outside"),
         ({"velocity_units_per_rpm": 1e5}, "cutter.velocity_units_per_rpm", "outside"),
         ({"pedal_bit": 32}, "cutter.pedal_bit", "outside [0, 31]"),

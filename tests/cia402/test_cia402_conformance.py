@@ -160,6 +160,21 @@ class CutterDriveConformance:
         message = wait_for_comm_loss(rig.driver)
         assert "left OPERATIONAL" in message and "PRE-OPERATIONAL" in message
 
+    def test_a_master_that_goes_quiet_is_quick_stopped_by_the_drive(self, rig: Rig) -> None:
+        emulator = rig.require_emulator()
+        emulator.set_pedal(True)
+        tick_until(rig.driver, RUN, lambda s: s.spindle_speed_rpm >= AT_SPEED * TEST_RPM)
+        # the controller stops sending (a dead process): only reads from here on
+        deadline = time.monotonic() + 5.0
+        while emulator.counters["rpdo_deadline_trips"] == 0 or emulator.spindle.speed_rpm > 0.0:
+            assert time.monotonic() < deadline, "the drive did not stop by itself"
+            time.sleep(0.01)
+        assert emulator.counters["rpdo_deadline_trips"] == 1
+        status = rig.driver.read_status()
+        assert not status.enabled and status.spindle_speed_rpm == 0.0
+        assert rig.driver.counters["emcy_frames"] >= 1  # 0x8250, RPDO timeout
+        tick_until(rig.driver, RUN, lambda s: s.spindle_speed_rpm >= AT_SPEED * TEST_RPM)  # it obeys again
+
     def test_counters_after_a_run(self, rig: Rig) -> None:
         tick_until(rig.driver, IDLE, lambda s: rig.driver.drive_state is State.SWITCHED_ON)
         counters = rig.driver.counters

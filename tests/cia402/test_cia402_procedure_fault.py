@@ -56,7 +56,7 @@ def _hardware_profile(tmp_path: Path, channel: str) -> Path:
         "[cutter]\nmax_speed_rpm = 80000.0",
         f'[cutter]\ninterface = "virtual"\nchannel = "{channel}"\nnode_id = 1\n'
         # relaxed supervision: the emulator shares this process, and a loaded machine must not trip it
-        "heartbeat_timeout_ms = 500.0\npdo_timeout_ms = 300.0\n",
+        "heartbeat_timeout_ms = 500.0\npdo_timeout_ms = 300.0\nrpdo_deadline_ms = 500\n",
     )
     assert 'cutter = "cia402"' in text and channel in text
     path = tmp_path / "cia402-sim.toml"
