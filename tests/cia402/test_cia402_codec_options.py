@@ -133,3 +133,11 @@ def test_the_example_profile_loads_and_its_cutter_options_parse() -> None:
         1,
     )
     assert isinstance(profile.arm.model(), ArmModel)
+
+
+def test_the_entry_point_names_the_family() -> None:
+    from drivers.registry import available_families, load_family
+
+    if "cia402" not in available_families():
+        pytest.skip("the installed package metadata predates the cia402 entry point (pip install -e . again)")
+    assert load_family("cia402") is CiA402Family
