@@ -105,6 +105,7 @@ class CiA402CutterBox(CutterBox):
         self._tpdo2: tuple[float, int, int] | None = None  # (time, velocity units, error code)
         self._heartbeat: tuple[float, int] | None = None  # (time, NMT state)
         self._link_lost = False
+        self._heartbeat_lost = False
         self._last_controlword = 0
         self._setpoint_rpm = 0.0
         self._last_reset_s = -math.inf
@@ -198,35 +199,44 @@ class CiA402CutterBox(CutterBox):
 
     # ---- supervision -------------------------------------------------------------------------------
 
-    def _link_problem(self, now: float) -> str | None:
+    def _link_problem(self, now: float) -> tuple[str, str] | None:
+        """``(kind, text)`` of what is wrong with the link, or None; kinds: closed, reception,
+        heartbeat, nmt, pdo (in this order of precedence)."""
         heartbeat, tpdo1, tpdo2 = self._heartbeat, self._tpdo1, self._tpdo2
         o = self._o
         if self._closed:
-            return "the driver is closed"
+            return "closed", "the driver is closed"
         if self._network.notifier is not None and self._network.notifier.exception is not None:
-            return f"CAN reception stopped: {self._network.notifier.exception}"
+            return "reception", f"CAN reception stopped: {self._network.notifier.exception}"
         if heartbeat is None or now - heartbeat[0] > o.heartbeat_timeout_s:
             age = "never" if heartbeat is None else f"{(now - heartbeat[0]) * 1000.0:.0f} ms ago"
-            return f"no heartbeat from node {o.node_id} (last {age}, timeout {o.heartbeat_timeout_ms:g} ms)"
+            text = f"no heartbeat from node {o.node_id} (last {age}, timeout {o.heartbeat_timeout_ms:g} ms)"
+            return "heartbeat", text
         if heartbeat[1] != objects.NMT_OPERATIONAL:
             name = objects.NMT_STATE_NAMES.get(heartbeat[1], f"state 0x{heartbeat[1]:02X}")
-            return f"node {o.node_id} left OPERATIONAL (heartbeat says {name}); its PDOs are off"
+            return "nmt", f"node {o.node_id} left OPERATIONAL (heartbeat says {name}); its PDOs are off"
         if tpdo1 is None or tpdo2 is None or now - min(tpdo1[0], tpdo2[0]) > o.pdo_timeout_s:
-            self.counters["stale_reads"] += 1
-            return f"no TPDO from node {o.node_id} within {o.pdo_timeout_ms:g} ms (status stale)"
+            return "pdo", f"no TPDO from node {o.node_id} within {o.pdo_timeout_ms:g} ms (status stale)"
         return None
 
     def _check_link(self) -> None:
+        """Raise ``CutterCommunicationError`` if the link is not good now. Counts each heartbeat loss
+        once (``heartbeat_timeouts``) and each check that found the status stale (``stale_reads``)."""
         problem = self._link_problem(self._clock())
+        kind = problem[0] if problem is not None else None
+        if (kind == "heartbeat") != self._heartbeat_lost:
+            self._heartbeat_lost = kind == "heartbeat"
+            if self._heartbeat_lost:
+                self.counters["heartbeat_timeouts"] += 1
         if problem is None:
             self._link_lost = False
             return
+        if kind == "pdo":
+            self.counters["stale_reads"] += 1
         if not self._link_lost:
             self._link_lost = True
-            if "heartbeat" in problem:
-                self.counters["heartbeat_timeouts"] += 1
-            log.warning("cia402 cutter: %s", problem)
-        raise CutterCommunicationError(f"cia402 cutter: {problem}")
+            log.warning("cia402 cutter: %s", problem[1])
+        raise CutterCommunicationError(f"cia402 cutter: {problem[1]}")
 
     @property
     def drive_state(self) -> State:
