@@ -112,6 +112,8 @@ class CiA402CutterBox(CutterBox):
         self._closed = False
         bus = open_bus(options)
         self._network = canopen.Network(bus)
+        # close() waits up to one receive cycle for canopen's notifier thread
+        self._network.NOTIFIER_CYCLE = objects.NOTIFIER_CYCLE_S
         listeners: list[Any] = self._network.listeners  # canopen types it as its own listener only
         listeners.append(_FrameCounter(options.node_id, self.counters))
         try:

@@ -129,6 +129,8 @@ class CutterDriveEmulator:
         self._cob_rpdo1 = int(dictionary[objects.RPDO1_COMMUNICATION][1].default)
 
         self.network = canopen.Network(bus)
+        # close() waits up to one receive cycle for canopen's notifier thread
+        self.network.NOTIFIER_CYCLE = objects.NOTIFIER_CYCLE_S
         self.node = canopen.LocalNode(node_id, dictionary)
         self.network.add_node(self.node)
         self.node.add_read_callback(self._on_sdo_read)

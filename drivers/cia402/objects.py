@@ -63,6 +63,10 @@ TPDO1_OBJECTS = (STATUSWORD, MODES_OF_OPERATION_DISPLAY, DIGITAL_INPUTS)
 TPDO2_OBJECTS = (VELOCITY_ACTUAL, ERROR_CODE)
 RPDO1_OBJECTS = (CONTROLWORD, TARGET_VELOCITY)
 
+NOTIFIER_CYCLE_S = 0.1
+"""How long python-can's receive thread blocks per wait (canopen's default is 1 s, which is also how long
+closing a network can take)."""
+
 NODE_ID_MIN = 1
 NODE_ID_MAX = 127
 

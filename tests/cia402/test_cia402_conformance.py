@@ -164,12 +164,14 @@ class CutterDriveConformance:
         emulator = rig.require_emulator()
         emulator.set_pedal(True)
         tick_until(rig.driver, RUN, lambda s: s.spindle_speed_rpm >= AT_SPEED * TEST_RPM)
+        trips = emulator.counters["rpdo_deadline_trips"]
         # the controller stops sending (a dead process): only reads from here on
         deadline = time.monotonic() + 5.0
-        while emulator.counters["rpdo_deadline_trips"] == 0 or emulator.spindle.speed_rpm > 0.0:
+        while emulator.counters["rpdo_deadline_trips"] == trips or emulator.spindle.speed_rpm > 0.0:
             assert time.monotonic() < deadline, "the drive did not stop by itself"
             time.sleep(0.01)
-        assert emulator.counters["rpdo_deadline_trips"] == 1
+        time.sleep(0.6)  # longer than the deadline: still one trip for the one silence
+        assert emulator.counters["rpdo_deadline_trips"] == trips + 1
         status = rig.driver.read_status()
         assert not status.enabled and status.spindle_speed_rpm == 0.0
         assert rig.driver.counters["emcy_frames"] >= 1  # 0x8250, RPDO timeout

@@ -83,6 +83,7 @@ def test_basenode402_sees_an_injected_fault_and_resets_it(
     pair: tuple[BaseNode402, CutterDriveEmulator],
 ) -> None:
     node, emulator = pair
+    node.nmt.state = "PRE-OPERATIONAL"  # canopen's setup_pdos asserts an NMT state it knows
     node.setup_402_state_machine(read_pdos=True)
     node.nmt.state = "OPERATIONAL"
     node.op_mode = "PROFILED VELOCITY"
