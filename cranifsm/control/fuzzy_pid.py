@@ -1,7 +1,13 @@
 """Fuzzy PID: a PID whose gains a two-input fuzzy rule base adjusts every tick, paper eqs. (13)–(15).
 
 Inputs (section III-B): the total force error E = F_total_e = F_feed_e + F_vertical_e (N) and its change
-between two adjacent samples ΔE = ΔF_total_e = E(k) − E(k−1) (N per sampling interval). Output: the
+ΔE = ΔF_total_e. The paper takes ΔE between two adjacent samples, E(k) − E(k−1) (N per sampling
+interval), which is what this class does by default (``change_window_s`` None). Given a period and a
+change window (the hybrid passes ``cranifsm.control.discrete.CHANGE_WINDOW_S``, 5 ms), ΔE is the change
+over the last n = round(window / T) ticks, rescaled to exactly the window: ΔE = (E(k) − E(k−n))·window /
+(n·T), in N per window. At 200 Hz (n = 1, window = T) that is the paper's adjacent-sample change, bit
+for bit; at 1 kHz it is the change over 5 samples, so the input range (N per 5 ms) and the share of it
+one quantisation step takes mean the same at both rates (see ``cranifsm.control.discrete``). Output: the
 gain increments (Δk_p, Δk_i, Δk_d) of Table I, added to the initial gains, eq. (15), of an inner PID
 (:class:`cranifsm.control.pid.Pid`) on the vertical force whose output is the cutter's vertical
 velocity (mm/s, up positive; integrated over a tick it is the vertical displacement increment
@@ -28,9 +34,11 @@ Pure: time and inputs in, output out; no I/O, no clock reads.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from cranifsm.control.discrete import window_ticks
 from cranifsm.control.pid import DEFAULT_INTEGRAL_LIMIT, DERIVATIVE_FILTER_TIME_CONSTANT_S, Pid, PidGains
 
 LABELS: tuple[str, ...] = ("NB", "NS", "ZO", "PS", "PB")
@@ -170,8 +178,9 @@ class FuzzyPidParameters:
     """The fuzzy PID's parameters: initial gains (eq. 15), input ranges (eq. 14) and output scales.
 
     ``error_range_n`` is [e_L, e_H] of F_total_e in N; ``error_change_range_n`` that of ΔF_total_e in N
-    per sampling interval. ``delta_kp_per_unit`` etc. scale a defuzzified increment (universe units) into
-    gain units, so |Δk_p| ≤ 2·``delta_kp_per_unit``.
+    per change window (per sampling interval without one, see the module docstring).
+    ``delta_kp_per_unit`` etc. scale a defuzzified increment (universe units) into gain units, so
+    |Δk_p| ≤ 2·``delta_kp_per_unit``.
     """
 
     initial_gains: PidGains
@@ -204,18 +213,23 @@ class FuzzyPid:
 
     ``update(t_s, desired_n, measured_n, total_error_n)`` runs the inner PID on the vertical force
     (``desired_n``, ``measured_n``) with gains scheduled from ``total_error_n`` = F_total_e and its change
-    since the previous update (ΔF_total_e; 0 at the first update and after :meth:`restart_change`), and
-    returns the vertical velocity in mm/s within [``output_min_mm_s``, ``output_max_mm_s``].
+    (ΔF_total_e; 0 at the first update and after :meth:`restart_change`), and returns the vertical
+    velocity in mm/s within [``output_min_mm_s``, ``output_max_mm_s``].
+
+    ``period_s`` and ``change_window_s`` (both or neither) take ΔF_total_e over a time window instead of
+    one update (module docstring); until the window has filled after a restart the change over the
+    m < n ticks there are is rescaled to the window the same way.
     """
 
     __slots__ = (
+        "_change_factors",
         "_change_scaling",
         "_error_scaling",
         "_last_gains",
         "_last_increments",
         "_params",
         "_pid",
-        "_previous_error_n",
+        "_previous_errors_n",
     )
 
     def __init__(
@@ -227,7 +241,19 @@ class FuzzyPid:
         output_max_mm_s: float,
         integral_limit: float = DEFAULT_INTEGRAL_LIMIT,
         derivative_filter_time_constant_s: float = DERIVATIVE_FILTER_TIME_CONSTANT_S,
+        period_s: float | None = None,
+        change_window_s: float | None = None,
     ) -> None:
+        if (period_s is None) != (change_window_s is None):
+            raise ValueError("period_s and change_window_s go together")
+        if period_s is None or change_window_s is None:
+            factors: tuple[float, ...] = (1.0,)
+        else:
+            ticks = window_ticks(change_window_s, period_s)
+            # ΔE over m ticks, in N per window: × window / (m·T). At 200 Hz with the 5 ms window this is
+            # (1.0,): the adjacent-sample change, unscaled.
+            factors = tuple(change_window_s / (m * period_s) for m in range(1, ticks + 1))
+        self._change_factors = factors
         self._params = params
         self._error_scaling = UniverseScaling(*params.error_range_n)
         self._change_scaling = UniverseScaling(*params.error_change_range_n)
@@ -239,9 +265,14 @@ class FuzzyPid:
             integral_limit=integral_limit,
             derivative_filter_time_constant_s=derivative_filter_time_constant_s,
         )
-        self._previous_error_n: float | None = None
+        self._previous_errors_n: deque[float] = deque(maxlen=len(factors))
         self._last_increments = GainIncrements(0.0, 0.0, 0.0)
         self._last_gains = params.initial_gains
+
+    @property
+    def change_window_ticks(self) -> int:
+        """n: the ticks ΔF_total_e spans once the window has filled (1 without a window)."""
+        return len(self._change_factors)
 
     @property
     def gains(self) -> PidGains:
@@ -257,13 +288,13 @@ class FuzzyPid:
         """Forget the inner PID's state and the previous total error."""
         self._pid.reset()
         self._pid.gains = self._params.initial_gains
-        self._previous_error_n = None
+        self._previous_errors_n.clear()
         self._last_increments = GainIncrements(0.0, 0.0, 0.0)
         self._last_gains = self._params.initial_gains
 
     def restart_change(self) -> None:
         """Make the next update's ΔF_total_e zero (for when the total error's make-up changes)."""
-        self._previous_error_n = None
+        self._previous_errors_n.clear()
 
     def scaled_increments(self, total_error_n: float, total_error_change_n: float) -> GainIncrements:
         """Eqs. (13)–(14) and Table I: the gain increments (gain units) for these inputs."""
@@ -282,8 +313,9 @@ class FuzzyPid:
         """The vertical velocity (mm/s) for this tick; see the class docstring."""
         if not math.isfinite(total_error_n):
             raise ValueError(f"non-finite total force error: {total_error_n!r}")
-        previous = self._previous_error_n
-        change_n = 0.0 if previous is None else total_error_n - previous
+        previous = self._previous_errors_n
+        spanned = len(previous)
+        change_n = 0.0 if spanned == 0 else (total_error_n - previous[0]) * self._change_factors[spanned - 1]
         increments = self.scaled_increments(total_error_n, change_n)
         gains = dynamic_gains(self._params.initial_gains, increments)
         self._pid.gains = gains
@@ -292,7 +324,7 @@ class FuzzyPid:
         except ValueError:
             self._pid.gains = self._last_gains  # the PID left its state as it was; so do the gains
             raise
-        self._previous_error_n = total_error_n
+        previous.append(total_error_n)
         self._last_increments = increments
         self._last_gains = gains
         return out

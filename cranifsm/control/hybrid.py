@@ -6,10 +6,11 @@ Block diagram (one tick; T = the loop period, 0.005 s at 200 Hz)::
   feed_n (N; sensor sign, < 0 while cutting)             vertical_n (N; > 0 = sheath pressed up)
     │                                                    │
     ├─► F_feed_e = −|F_feed,d| − feed_n (N, signed)      ├─► F_vertical_e = F_vertical,d − vertical_n (N)
-    │     │ and ΔF_feed_e (N per tick), both clamped     │     │
-    │     │ to ± mfac_error_limit_fraction·|F_feed,d|    │     ▼
-    │     ▼                                              │   F_total_e = F_feed_e + F_vertical_e (N),
-    │   ┌─────────────────────────┐                      │   ΔF_total_e (N per tick)
+    │     │ and ΔF_feed_e (N per tick), clamped to       │     │
+    │     │ ± mfac_error_limit_fraction·|F_feed,d|       │     ▼
+    │     │ (ΔF: per 5 ms, scaled to the tick)           │   F_total_e = F_feed_e + F_vertical_e (N),
+    │     ▼                                              │   ΔF_total_e (N per 5 ms window)
+    │   ┌─────────────────────────┐                      │
     │   │ PFDL-MFAC, (5)–(7),     │◄─ Δl_feed: the       │     ▼
     │   │ reset rule (6)          │   step change        │   ┌───────────────────────────────────┐
     │   └───────────┬─────────────┘   applied (mm)       │   │ fuzzy rule base, Table I,         │
@@ -56,6 +57,16 @@ Why this composition (the paper leaves the joins open):
 * ``engage()`` runs only the vertical part with the feed stopped: F_total_e = F_vertical_e there. The
   first ``mill()`` tick restarts ΔF_total_e (the feed term enters the sum) and ΔF_feed_e.
 
+**Any loop period.** The MFAC works per tick (u is the feed displacement over one tick), so λ, μ and ε
+are given at the reference period T_ref = 5 ms (``cranifsm.control.discrete``) and scaled to the loop's
+T at construction, each by the power of T that keeps its effect per *second* the same (derivations in
+:class:`HybridSettings`); the clamp on ΔF_feed_e is a rate (the error clamp per 5 ms) and the fuzzy
+PID's ΔF_total_e is taken over a 5 ms window. What stays per tick: the linearisation length L (ticks of
+input history, 10 ms at 200 Hz and 2 ms at 1 kHz for L = 2; the coupling it adds is ∝ T² relative to the
+main term and negligible at both rates), η and ρ (dimensionless step weights). φ̂ (N/mm) needs no
+scaling: a feed step of Δv for one tick is Δu = Δv·T mm and moves the force by about G·Δv·T/τ in that
+tick (G the force's sensitivity to feed velocity, τ the cut's lag), so Δy/Δu ≈ G/τ at any T.
+
 Pure: time and inputs in, velocities out; no I/O, no clock reads.
 """
 
@@ -67,6 +78,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cranifsm.control.admittance import AdmittanceGains, admittance_velocity, threshold_exceeded
 from cranifsm.control.base import ForceSetpoints, MillingOutput
+from cranifsm.control.discrete import CHANGE_WINDOW_S, REFERENCE_PERIOD_S, check_period, reference_ratio
 from cranifsm.control.fuzzy_pid import FuzzyPid, FuzzyPidParameters
 from cranifsm.control.mfac import Pfdl, PfdlParameters, PfdlStep
 from cranifsm.control.pid import PidGains
@@ -80,12 +92,24 @@ Range = tuple[float, float]
 MAX_LINEARISATION_LENGTH = 10
 """L above this buys nothing at 200 Hz and costs per-tick work."""
 
+PER_SECOND_SPELLINGS: tuple[tuple[str, str], ...] = (
+    ("mfac_lambda_n2_per_mm2", "mfac_lambda_n2_s2_per_mm2"),
+    ("mfac_mu_mm2", "mfac_mu_mm2_per_s2"),
+    ("mfac_epsilon", "mfac_epsilon_mm_per_s2"),
+    ("total_error_change_range_n", "total_error_rate_range_n_s"),
+)
+"""(per reference tick, per second) spellings of the same parameter: a section gives one of each pair."""
+
 
 class HybridSettings(BaseModel):
     """The hybrid controller's parameters (``[controller.hybrid]`` of an animal profile).
 
     Units: the MFAC's u is the feed displacement per tick in mm, forces in N, so φ̂ is in N/mm, λ in
-    N²/mm², μ in mm² and ε in N/mm and mm (one ε for both norms, as the paper writes it).
+    N²/mm², μ in mm² and ε in N/mm and mm (one ε for both norms, as the paper writes it). λ, μ, ε and
+    the ΔF_total_e range are given per *reference tick* (T_ref = 5 ms, the 200 Hz tick they were tuned
+    at) and scaled to the loop's period T (see each field); each has a per-second spelling as well
+    (``…_s2…``, ``total_error_rate_range_n_s``), mutually exclusive with its per-tick one. At 200 Hz a
+    per-tick value is used exactly as given.
 
     The paper gives none of these values ("chosen by a trial and error method"); the defaults were tuned
     by hand on the simulated world (dog and goat at 0.1 and 0.2 mm/s, and skulls of 4, 7, 6 and 20 mm)
@@ -101,23 +125,44 @@ class HybridSettings(BaseModel):
     """L, the control-input linearisation length: 2, the smallest that lets (7) weigh the previous
     step change (ρ_2·φ̂_2·Δu(k−1)) as well."""
     mfac_lambda_n2_per_mm2: Positive = 4.0e7
-    """λ of (7). λ ≫ φ̂_1², so (7) adds ≈ ρ_1·φ̂_1·F_feed_e/λ to the step each tick: with φ̂_1 = −300 N/mm
-    that is 7.5e−6 mm per N per tick, an integral gain of 0.3 (mm/s)/(N·s) on the feed velocity, which
-    settles the force in about a second at the nominal sensitivities and stays stable at ~300 N/(mm/s)."""
+    """λ of (7) at T_ref = 5 ms. λ ≫ φ̂_1², so (7) adds ≈ ρ_1·φ̂_1·F_feed_e/λ to the step each tick: with
+    φ̂_1 = −300 N/mm that is 7.5e−6 mm per N per tick, an integral gain of 0.3 (mm/s)/(N·s) on the feed
+    velocity, which settles the force in about a second at the nominal sensitivities and stays stable at
+    ~300 N/(mm/s). **Period:** the step's change per tick is a velocity change Δu/T, so the integral gain
+    is K_I = ρ_1·|φ̂_1|/((λ + φ̂_1²)·T²); φ̂ does not depend on T (module docstring), so K_I stays put when
+    λ ∝ 1/T²: λ(T) = λ·(T_ref/T)², 25× at 1 kHz (φ̂_1² is 0.2 % of λ at 200 Hz, 0.01 % at 1 kHz)."""
+    mfac_lambda_n2_s2_per_mm2: Positive | None = None
+    """λ·T² (N²·s²/mm²), the same λ for any period (λ(T) = this / T²); 1000 is the default λ. Give this or
+    ``mfac_lambda_n2_per_mm2``, not both."""
     mfac_mu_mm2: Positive = 1.0e-6
-    """μ of (5). The step changes are ~1e−6 mm per tick, so μ ≫ ‖ΔU_L‖² and (5) moves φ̂ by
-    η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run, so the noise cannot drive the gain."""
+    """μ of (5) at T_ref = 5 ms. The step changes are ~1e−6 mm per tick, so μ ≫ ‖ΔU_L‖² and (5) moves φ̂
+    by η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run, so the noise cannot drive the gain.
+    **Period:** a step change is Δu = T·Δv with Δv = K_I·e·T, so ΔU_L ∝ T², and the innovation's signal
+    part (a force change per tick) ∝ T: φ̂ moves by ∝ η·T³/μ per tick, ∝ η·T²/μ per second. That rate
+    stays put when μ ∝ T²: μ(T) = μ·(T/T_ref)², and μ ≫ ‖ΔU_L‖² (∝ T⁴) then holds better at 1 kHz. (The
+    noise part of the innovation is per sample, not ∝ T: its random walk in φ̂ grows by √(T_ref/T),
+    2.2× at 1 kHz, still a few per cent of φ̂ over a run.)"""
+    mfac_mu_mm2_per_s2: Positive | None = None
+    """μ/T² (mm²/s²), the same μ for any period (μ(T) = this · T²); 0.04 is the default μ. Give this or
+    ``mfac_mu_mm2``, not both."""
     mfac_eta: Annotated[float, Field(gt=0.0, le=2.0, allow_inf_nan=False)] = 0.5
     """η ∈ (0, 2] of (5); mid-range."""
     mfac_rho: tuple[UnitStep, ...] = (1.0, 1.0)
     """ρ_1 … ρ_L ∈ (0, 1] of (7); 1 (the integral gain is set by λ instead)."""
     mfac_epsilon: Positive = 1.0e-9
-    """ε of the reset rule (6), far below the smallest non-zero step change (~1e−7 mm): (6) resets when
-    the step has not changed for L ticks (the quantised force sat exactly on its set-point), never
-    because of the size of a real change; ‖φ̂‖ ≤ ε never happens at these magnitudes."""
+    """ε of the reset rule (6) at T_ref = 5 ms, far below the smallest non-zero step change (~1e−7 mm):
+    (6) resets when the step has not changed for L ticks (the quantised force sat exactly on its
+    set-point), never because of the size of a real change; ‖φ̂‖ ≤ ε never happens at these magnitudes.
+    **Period:** step changes are ∝ T² (see μ), so ε(T) = ε·(T/T_ref)² keeps it as far below them
+    (4e−11 mm at 1 kHz against changes of ~4e−9 mm); the same ε on ‖φ̂‖ (N/mm, which does not scale)
+    only gets smaller, and still never fires."""
+    mfac_epsilon_mm_per_s2: Positive | None = None
+    """ε/T² (mm/s², a feed acceleration), the same ε for any period (ε(T) = this · T²); 4e−5 is the
+    default ε. Give this or ``mfac_epsilon``, not both."""
     mfac_error_limit_fraction: Positive = 0.15
-    """F_feed_e and ΔF_feed_e reach the MFAC clamped to ± this fraction of |F_feed,d|. Not in the paper:
-    at the start of milling the error is the whole set-point for the 0.5 s the force takes to build, and
+    """F_feed_e reaches the MFAC clamped to ± this fraction of |F_feed,d|, and ΔF_feed_e to ± this
+    fraction per 5 ms (per tick: × T/5 ms, the same rate of change at any period). Not in the paper: at
+    the start of milling the error is the whole set-point for the 0.5 s the force takes to build, and
     the unclamped integral would overshoot (to 28 N in a 20 mm goat skull at 0.2 mm/s, near F_th)."""
     mfac_initial_pseudo_gradient_n_per_mm: tuple[float, ...] = (-300.0, 0.0)
     """φ̂_L(1); φ̂_1(1) < 0 because feeding further makes the (negative) feed force more negative. −300
@@ -137,7 +182,13 @@ class HybridSettings(BaseModel):
     """[e_L, e_H] of F_total_e for eq. (14): ± 4 N, twice the vertical set-point (the feed error
     dominates the sum; its hard-spot excursions are 1–3 N)."""
     total_error_change_range_n: Range = (-0.5, 0.5)
-    """[e_L, e_H] of ΔF_total_e (N per tick) for eq. (14): ± 0.5 N, a few quantisation steps (1/16 N)."""
+    """[e_L, e_H] of ΔF_total_e for eq. (14), in N per 5 ms window (N per tick at 200 Hz): ± 0.5 N, a few
+    quantisation steps (1/16 N). **Period:** ΔF_total_e is the change over 5 ms at any period
+    (``cranifsm.control.fuzzy_pid``), so the range needs no scaling and one quantisation step stays an
+    eighth of it; over one 1 ms tick the step would be 5× larger in N/s."""
+    total_error_rate_range_n_s: Range | None = None
+    """The same range as a rate, N/s (× 5 ms = the per-window range; ± 100 N/s is the default). Give
+    this or ``total_error_change_range_n``, not both."""
     delta_kp_per_unit: NonNegative = 0.25
     """Δk_p per universe unit: |Δk_p| ≤ 0.5, a sixth of k_p."""
     delta_ki_per_s_per_unit: NonNegative = 0.25
@@ -173,28 +224,55 @@ class HybridSettings(BaseModel):
                 "mfac_initial_pseudo_gradient_n_per_mm: phi_1(1) must be negative "
                 "(feeding further makes the feed force more negative)"
             )
-        for name in ("total_error_range_n", "total_error_change_range_n"):
-            low, high = getattr(self, name)
-            if not low < high:
+        for per_tick, per_second in PER_SECOND_SPELLINGS:
+            if per_tick in self.model_fields_set and getattr(self, per_second) is not None:
+                raise ValueError(f"give {per_tick} or {per_second}, not both (the same parameter)")
+        for name in ("total_error_range_n", "total_error_change_range_n", "total_error_rate_range_n_s"):
+            value = getattr(self, name)
+            if value is not None and not value[0] < value[1]:
                 raise ValueError(f"{name} must be (low, high) with low < high")
         return self
 
-    def pfdl_parameters(self) -> PfdlParameters:
+    def pfdl_parameters(self, period_s: float = REFERENCE_PERIOD_S) -> PfdlParameters:
+        """Eqs. (5)–(7)'s parameters for a loop of period ``period_s`` (λ, μ, ε scaled, see each field;
+        at the default 200 Hz they are the per-tick values as given)."""
+        ratio = reference_ratio(period_s)
+        period_s = float(period_s)
+        if self.mfac_lambda_n2_s2_per_mm2 is not None:
+            lambda_n2_per_mm2 = self.mfac_lambda_n2_s2_per_mm2 / (period_s * period_s)
+        else:
+            lambda_n2_per_mm2 = self.mfac_lambda_n2_per_mm2 * (ratio * ratio)
+        if self.mfac_mu_mm2_per_s2 is not None:
+            mu_mm2 = self.mfac_mu_mm2_per_s2 * (period_s * period_s)
+        else:
+            mu_mm2 = self.mfac_mu_mm2 / (ratio * ratio)
+        if self.mfac_epsilon_mm_per_s2 is not None:
+            epsilon = self.mfac_epsilon_mm_per_s2 * (period_s * period_s)
+        else:
+            epsilon = self.mfac_epsilon / (ratio * ratio)
         return PfdlParameters(
             linearisation_length=self.mfac_linearisation_length,
-            lambda_n2_per_mm2=self.mfac_lambda_n2_per_mm2,
-            mu_mm2=self.mfac_mu_mm2,
+            lambda_n2_per_mm2=lambda_n2_per_mm2,
+            mu_mm2=mu_mm2,
             eta=self.mfac_eta,
             rho=tuple(self.mfac_rho),
-            epsilon=self.mfac_epsilon,
+            epsilon=epsilon,
             initial_pseudo_gradient_n_per_mm=tuple(self.mfac_initial_pseudo_gradient_n_per_mm),
         )
+
+    @property
+    def change_range_per_window_n(self) -> Range:
+        """[e_L, e_H] of ΔF_total_e in N per ``CHANGE_WINDOW_S`` (from whichever spelling was given)."""
+        rate = self.total_error_rate_range_n_s
+        if rate is None:
+            return self.total_error_change_range_n
+        return (rate[0] * CHANGE_WINDOW_S, rate[1] * CHANGE_WINDOW_S)
 
     def fuzzy_parameters(self) -> FuzzyPidParameters:
         return FuzzyPidParameters(
             initial_gains=PidGains(self.kp_initial, self.ki_initial_per_s, self.kd_initial_s),
             error_range_n=self.total_error_range_n,
-            error_change_range_n=self.total_error_change_range_n,
+            error_change_range_n=self.change_range_per_window_n,
             delta_kp_per_unit=self.delta_kp_per_unit,
             delta_ki_per_s_per_unit=self.delta_ki_per_s_per_unit,
             delta_kd_s_per_unit=self.delta_kd_s_per_unit,
@@ -218,22 +296,24 @@ class HybridController:
     name = "hybrid"
 
     def __init__(self, settings: HybridSettings, setpoints: ForceSetpoints, period_s: float) -> None:
-        if not period_s > 0.0:
-            raise ValueError(f"period_s must be positive, got {period_s!r}")
         self.settings = settings
         self.setpoints = setpoints
-        self.period_s = float(period_s)
+        self.period_s = check_period(period_s)
         self._admittance = settings.admittance_gains()
         damping = 1.0 + settings.admittance_kd
         self._initial_step_mm = damping * setpoints.vref_mm_s * self.period_s
         self._max_step_mm = damping * FEED_VELOCITY_LIMIT_MM_S * self.period_s
-        self._mfac = Pfdl(settings.pfdl_parameters(), initial_u_mm=self._initial_step_mm)
+        # ΔF_feed_e's clamp is the error clamp per CHANGE_WINDOW_S; per tick × T/window (1.0 at 200 Hz).
+        self._change_limit_per_error_limit = self.period_s / CHANGE_WINDOW_S
+        self._mfac = Pfdl(settings.pfdl_parameters(self.period_s), initial_u_mm=self._initial_step_mm)
         self._vertical = FuzzyPid(
             settings.fuzzy_parameters(),
             output_scale_mm_s=settings.vertical_output_scale_mm_s,
             output_min_mm_s=-VERTICAL_VELOCITY_LIMIT_MM_S,
             output_max_mm_s=VERTICAL_VELOCITY_LIMIT_MM_S,
             derivative_filter_time_constant_s=settings.derivative_filter_s,
+            period_s=self.period_s,
+            change_window_s=CHANGE_WINDOW_S,
         )
         self._milling = False
         self._step_mm = self._initial_step_mm
@@ -303,9 +383,10 @@ class HybridController:
             feed_mm_s = 0.0
         else:
             limit_n = self.settings.mfac_error_limit_fraction * sp.feed_magnitude_n
+            change_limit_n = limit_n * self._change_limit_per_error_limit
             step = self._mfac.step(
                 min(max(feed_error_n, -limit_n), limit_n),
-                min(max(feed_error_change_n, -limit_n), limit_n),
+                min(max(feed_error_change_n, -change_limit_n), change_limit_n),
                 self._applied_change_mm,
             )
             self._last_step = step
