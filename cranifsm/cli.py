@@ -77,6 +77,7 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     camp.add_argument("--json", metavar="PATH", help="write every run and the tables as JSON (- for stdout)")
     camp.add_argument("--plot", metavar="DIR", type=Path, help="draw Fig. 4 and Fig. 5 as PNG into DIR")
+    camp.add_argument("--hardware", type=Path, help="simulated hardware profile (default: the 200 Hz world)")
 
     tune = sub.add_parser(
         "tune", help="tune a controller's gains by a seeded random search on tuning seeds (< 1000)"
@@ -305,7 +306,7 @@ def _campaign(args: argparse.Namespace) -> int:
     from cranifsm.campaign.runner import aggregate, matrix, run_jobs
     from cranifsm.campaign.tables import table
     from cranifsm.control.registry import CONTROLLERS
-    from cranifsm.profiles import load_animal_profile
+    from cranifsm.profiles import load_animal_profile, load_hardware_profile
     from cranifsm.run import REPO_ROOT
 
     species = _csv(args.species, "--species")
@@ -316,6 +317,8 @@ def _campaign(args: argparse.Namespace) -> int:
             raise InputError("--species", name, f"no profile {path}")
         load_animal_profile(path)  # validate before anything starts
         profiles[name] = path
+    if args.hardware is not None:
+        load_hardware_profile(args.hardware)  # likewise
     try:
         vrefs = [float(v) for v in _csv(args.vrefs, "--vrefs")]
     except ValueError:
@@ -331,7 +334,7 @@ def _campaign(args: argparse.Namespace) -> int:
     json_path = _check_output(args.json)
     if args.plot is not None:
         args.plot.mkdir(parents=True, exist_ok=True)
-    jobs = matrix(profiles, vrefs, controllers, args.procedures, args.first_seed, args.world)
+    jobs = matrix(profiles, vrefs, controllers, args.procedures, args.first_seed, args.world, args.hardware)
     started = time.perf_counter()
 
     def progress(done: int, total: int, r: dict[str, Any]) -> None:

@@ -13,7 +13,7 @@ import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -53,6 +53,8 @@ class Job:
     world: World
     overrides: tuple[tuple[str, Any], ...] = ()
     """Controller-section overrides (tuning): (key, value) pairs merged into ``[controller.<name>]``."""
+    hardware_path: str | None = None
+    """The hardware profile (``campaign --hardware``); None: the default simulated world."""
 
 
 def matrix(
@@ -62,10 +64,12 @@ def matrix(
     procedures: int,
     first_seed: int,
     world: World,
+    hardware_path: Path | None = None,
 ) -> list[Job]:
     """``procedures`` jobs spread round-robin over species × V_ref × controller; job i runs seed
     ``first_seed + i // conditions`` so the same seed (the same skull and noise) is run by every
-    condition before the next seed starts."""
+    condition before the next seed starts. ``hardware_path``: every job's hardware profile (None: the
+    default simulated world)."""
     conditions = [
         Condition(species, str(path), vref, controller)
         for species, path in profiles.items()
@@ -73,7 +77,13 @@ def matrix(
         for controller in controllers
     ]
     return [
-        Job(i, conditions[i % len(conditions)], first_seed + i // len(conditions), world)
+        Job(
+            i,
+            conditions[i % len(conditions)],
+            first_seed + i // len(conditions),
+            world,
+            hardware_path=None if hardware_path is None else str(hardware_path),
+        )
         for i in range(procedures)
     ]
 
@@ -93,6 +103,8 @@ def run_job(job: Job) -> dict[str, Any]:
     request = RunRequest(
         Path(c.profile_path), c.vref_mm_s, controller=c.controller, seed=job.seed, scenario=scenario
     )
+    if job.hardware_path is not None:
+        request = replace(request, hardware_path=Path(job.hardware_path))
     try:
         prepared = prepare(request)
         if job.overrides:
@@ -133,8 +145,6 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def _with_overrides(prepared: Any, overrides: dict[str, Any]) -> Any:
-    from dataclasses import replace
-
     from cranifsm.control import registry
 
     name = prepared.request.controller

@@ -4,8 +4,11 @@ One family instance builds one ``SimWorld`` from the session's ``WorldSetup`` an
 first ``open`` of any role, and attaches every device it opens to that same world.
 
 Options per role (from the hardware profile): ``cutter`` takes ``max_speed_rpm`` (default 80000);
-the other roles take none (the arm's kinematics come from the session's ``ArmModel``, the world's
-from its ``WorldSetup``). An unknown key is a ``DriverConfigError``.
+``force_sensor`` takes ``rate_hz`` (samples per second, default the scenario's, 200) and ``latency_s``
+(the sample's age, s, rounded to whole sample periods; default the scenario's one period), which a
+scenario's own ``[sensor]`` values override; the other roles take none (the arm's kinematics come from
+the session's ``ArmModel``, the world's from its ``WorldSetup``). An unknown key is a
+``DriverConfigError``.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ OPTIONS_SOURCE = "hardware profile"
 KNOWN_OPTIONS: dict[str, frozenset[str]] = {
     "world": frozenset(),
     "arm": frozenset(),
-    "force_sensor": frozenset(),
+    "force_sensor": frozenset({"rate_hz", "latency_s"}),
     "cutter": frozenset({"max_speed_rpm"}),
     "console": frozenset(),
 }
@@ -70,6 +73,12 @@ class SimFamily(DriverFamily):
         if role == "arm":
             return SimArm(world)
         if role == "force_sensor":
+            rate_hz = _number(options, "rate_hz", low=0.0)
+            latency_s = _number(options, "latency_s", low=0.0, inclusive=True)
+            try:
+                world.configure_sensor(rate_hz, latency_s)
+            except ValueError as exc:
+                raise DriverConfigError(OPTIONS_SOURCE, "force_sensor", str(exc).splitlines()[0]) from None
             return SimForceSensor(world)
         if role == "cutter":
             return SimCutterBox(world, _max_speed_rpm(options))
@@ -88,5 +97,20 @@ def _max_speed_rpm(options: Mapping[str, Any]) -> float:
     ):
         raise DriverConfigError(
             OPTIONS_SOURCE, "cutter.max_speed_rpm", f"must be a positive number (got {value!r})"
+        )
+    return float(value)
+
+
+def _number(options: Mapping[str, Any], key: str, *, low: float, inclusive: bool = False) -> float | None:
+    """The force sensor's option ``key`` as a float (None when absent); above ``low`` (or equal, if
+    ``inclusive``) and finite, else ``DriverConfigError``."""
+    if key not in options:
+        return None
+    value = options[key]
+    above = value >= low if inclusive else value > low
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and above):
+        bound = f"at least {low}" if inclusive else f"above {low}"
+        raise DriverConfigError(
+            OPTIONS_SOURCE, f"force_sensor.{key}", f"must be a finite number {bound} (got {value!r})"
         )
     return float(value)

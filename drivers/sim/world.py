@@ -46,7 +46,14 @@ from drivers.sim.skull import Skull
 from drivers.sim.spindle import SpindleDrive
 from drivers.sim.supervisor import Supervisor
 from drivers.sim.tables import PiecewiseLinear
-from drivers.world import NO_SOFTWARE_FAULTS, GroundTruth, SimulatedWorld, SoftwareFaults, WorldSetup
+from drivers.world import (
+    NO_SOFTWARE_FAULTS,
+    GroundTruth,
+    SensorParams,
+    SimulatedWorld,
+    SoftwareFaults,
+    WorldSetup,
+)
 
 MM_PER_M = 1000.0
 MS_PER_S = 1000.0
@@ -139,6 +146,28 @@ class SimWorld(SimulatedWorld):
         self._tool_m = self.kinematics.position_m(self.arm.positions_rad)
         self._s_mm = self._locate()[0]  # so the first step's feed velocity starts from rest
         self._update_contact(dt_s=0.0)
+        self.sensor.advance(0.0, self._feed_force_n, self._vertical_force_n, self.faults)
+
+    def configure_sensor(self, rate_hz: float | None, latency_s: float | None) -> None:
+        """The hardware profile's sensor: its sample rate (Hz) and latency (s, rounded to whole sample
+        periods). A scenario's ``[sensor] rate_hz`` / ``latency_ticks``, when it sets them, win (a
+        scenario is a test condition on top of the hardware). Before the first step only: the sensor is
+        rebuilt from the same seeded streams, so a configuration that changes nothing changes no sample.
+        Raises ``ValueError`` after the first step or for a latency beyond ``MAX_LATENCY_TICKS``."""
+        if self._step_index:
+            raise ValueError("the sensor can be configured only before the world's first step")
+        params = self.setup.scenario.sensor
+        explicit = params.model_fields_set
+        update: dict[str, float | int] = {}
+        if rate_hz is not None and "rate_hz" not in explicit:
+            update["rate_hz"] = float(rate_hz)
+        if latency_s is not None and "latency_ticks" not in explicit:
+            update["latency_ticks"] = round(latency_s * float(update.get("rate_hz", params.rate_hz)))
+        if not update:
+            return
+        new = SensorParams.model_validate({**params.model_dump(), **update})
+        setup_rng, noise_rng, _ = np.random.default_rng(self.setup.seed).spawn(3)
+        self.sensor = SensorModel(new, setup_rng, noise_rng)
         self.sensor.advance(0.0, self._feed_force_n, self._vertical_force_n, self.faults)
 
     # ----------------------------------------------------------------------------------------------
