@@ -12,6 +12,8 @@ import math
 import time
 from abc import ABC, abstractmethod
 
+from cranifsm.realtime import RealtimeReport, apply_realtime
+
 SPIN_BEFORE_DEADLINE_S = 0.0005
 """The wall clock sleeps until this close to a deadline and then spins, for sub-millisecond jitter."""
 
@@ -47,12 +49,20 @@ class SimClock(Clock):
 
 
 class WallClock(Clock):
-    def __init__(self, period_s: float) -> None:
+    """``realtime``: the hardware profile's ``[loop] realtime`` policy, applied to the loop's thread by
+    ``start()`` (``cranifsm.realtime``; ``RealtimeNotPermittedError`` under "enforce"). ``start()`` runs
+    after the watchdog's thread has started, so that thread keeps ordinary scheduling on every CPU."""
+
+    def __init__(self, period_s: float, realtime: str = "off") -> None:
         super().__init__(period_s)
         self.tick_starts_s: list[float] | None = None
         """Set to a list (the benchmark does) to collect the wall time (perf_counter, s) each tick starts."""
+        self.realtime = realtime
+        self.realtime_report: RealtimeReport | None = None
+        """What ``start()`` applied (None before it)."""
 
     def start(self) -> None:
+        self.realtime_report = apply_realtime(self.realtime)
         self._deadline = time.perf_counter() + self.period_s
         if self.tick_starts_s is not None:
             self.tick_starts_s.append(self._deadline - self.period_s)

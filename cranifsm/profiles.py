@@ -324,6 +324,8 @@ class ArmSection(Strict):
 
 class Loop(Strict):
     rate_hz: Annotated[float, Field(ge=50.0, le=1000.0)] = 200.0
+    realtime: Literal["enforce", "try", "off"] = "try"
+    """Real-time scheduling of the loop's thread under ``--realtime`` (``cranifsm.realtime``)."""
 
 
 RoleName = Literal["world", "arm", "force_sensor", "cutter", "console"]

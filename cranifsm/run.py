@@ -22,6 +22,7 @@ from cranifsm.motion import Motion
 from cranifsm.path_frame import PathFrame
 from cranifsm.procedure import Procedure, ProcedureConfig
 from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
+from cranifsm.realtime import restore as restore_realtime
 from cranifsm.record import RunRecord
 from cranifsm.sensing import ForceTare, Sensing
 from cranifsm.stages import StageTimer
@@ -303,7 +304,7 @@ def _execute(
         )
         clock: Clock = SimClock(period_s)
         if req.realtime:
-            clock = WallClock(period_s)
+            clock = WallClock(period_s, realtime=hw_profile.loop.realtime)
             clock.tick_starts_s = tick_starts_s
         if world is not None:
             world.enter_phase("idle", 0.0)
@@ -333,6 +334,7 @@ def _execute(
         hardware.arm.hold()
         hardware.cutter.stop()
         hardware.close()
+        restore_realtime()
     summary = summarize(record, procedure, prepared.config.setpoints)
     summary["overruns"] = clock.overruns
     wall_s = time.perf_counter() - started

@@ -1,0 +1,357 @@
+"""Real-time scheduling for the control loop's thread, where the OS permits it (as libfranka and
+ros2_control do): SCHED_FIFO, locked memory, one CPU. The garbage collector is frozen by the loop itself
+(``cranifsm.loop.ControlLoop.run``).
+
+``apply_realtime(policy)`` is called on the loop's thread at the loop's start (``WallClock.start``, so
+only ``--realtime`` runs, and after the watchdog's thread has started: a thread inherits its creator's
+scheduling and CPU set, and a watchdog pinned to the loop's CPU under the loop's SCHED_FIFO could not
+run while a hung loop spins). It applies three measures, each independently, and returns a
+:class:`RealtimeReport` of what was applied and why not:
+
+* **SCHED_FIFO at** ``LOOP_PRIORITY`` for the calling thread (``os.sched_setscheduler``). Needs root or
+  CAP_SYS_NICE, or an ``rtprio`` limit (``ulimit -r``) of at least the priority.
+* **Locked memory**, ``mlockall(MCL_CURRENT | MCL_FUTURE)`` through libc, so no page of the process is
+  paged out or faulted in lazily mid-tick. Attempted only with CAP_IPC_LOCK or an unlimited
+  RLIMIT_MEMLOCK (``ulimit -l unlimited``): under a finite limit MCL_FUTURE would make a later
+  allocation that crosses it fail mid-run (a MemoryError in the loop), which is worse than paging.
+* **CPU affinity** to one CPU (``os.sched_setaffinity``), chosen by :func:`choose_cpu`: the
+  highest-numbered CPU isolated from the scheduler (``isolcpus``) among those the process may use, else
+  the highest-numbered one it may use (CPU 0 takes most of the kernel's housekeeping interrupts, and
+  isolated CPUs are by convention the last). With a single usable CPU there is nothing to choose: the
+  measure is skipped, which is not a refusal.
+
+Policies (hardware profile ``[loop] realtime``): ``"off"`` does nothing; ``"try"`` (the default)
+applies what is permitted and logs one structlog warning naming what was refused and how to permit it;
+``"enforce"`` undoes what it applied and raises :class:`RealtimeNotPermittedError` when any measure
+was refused: an ``InputError`` (exit status 2) because it is a setting the operator can fix (run with
+the privileges, or choose ``"try"``), raised before the first tick, with the devices still at rest.
+
+:func:`restore` undoes the last ``apply_realtime`` (scheduling and CPU set of that thread back to what
+they were, memory unlocked); ``cranifsm.run`` calls it when the run ends, so a process that runs more
+(the benchmark, tests) does not keep a real-time main thread.
+
+The OS calls are injected (:class:`OsCalls`), so the policy logic is tested without privileges.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import errno
+import os
+import resource
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, get_args
+
+from cranifsm.errors import InputError
+from cranifsm.logs import logger
+
+RealtimePolicy = Literal["enforce", "try", "off"]
+POLICIES: tuple[str, ...] = get_args(RealtimePolicy)
+DEFAULT_POLICY: RealtimePolicy = "try"
+
+LOOP_PRIORITY = 49
+"""SCHED_FIFO priority of the loop's thread: just below PREEMPT_RT's threaded interrupt handlers (50 by
+default), so the network, CAN and USB interrupts that carry the loop's own sensor samples and arm
+commands are never starved by the loop (it spins the last 0.5 ms before each deadline), and above
+every ordinary (SCHED_OTHER) process. ros2_control's controller manager uses 50 on the same reasoning."""
+
+MCL_CURRENT = 1
+MCL_FUTURE = 2
+"""mlockall(2) flags (Linux): lock what is mapped now, and what is mapped later."""
+
+CAP_IPC_LOCK = 14
+"""The capability bit that exempts a process from RLIMIT_MEMLOCK (linux/capability.h)."""
+
+ISOLATED_CPUS_PATH = Path("/sys/devices/system/cpu/isolated")
+"""The kernel's list of CPUs isolated from the scheduler (``isolcpus=``), e.g. ``2-3``; empty if none."""
+
+PERMIT_SCHED_FIFO = "run as root, or grant CAP_SYS_NICE, or an rtprio limit >= 49 (limits.conf)"
+PERMIT_MLOCK = "run as root, or grant CAP_IPC_LOCK, or an unlimited memlock limit (ulimit -l unlimited)"
+
+
+class RealtimeNotPermittedError(InputError):
+    """``realtime = "enforce"`` and the OS refused a measure: one line naming the key, what was refused
+    and how to permit it."""
+
+    def __init__(self, report: RealtimeReport) -> None:
+        self.report = report
+        refused = "; ".join(f"{m.name}: {m.detail}" for m in report.refused)
+        super().__init__("hardware profile", "loop.realtime", f'"enforce" but not permitted: {refused}')
+
+
+@dataclass(frozen=True, slots=True)
+class Measure:
+    """One measure's outcome: ``applied``, or ``skipped`` (nothing to do), or refused (neither)."""
+
+    name: str
+    applied: bool
+    detail: str
+    skipped: bool = False
+
+    @property
+    def refused(self) -> bool:
+        return not (self.applied or self.skipped)
+
+
+@dataclass(frozen=True, slots=True)
+class RealtimeReport:
+    """What ``apply_realtime`` did: the policy and the three measures (``None`` each under "off")."""
+
+    policy: str
+    scheduling: Measure | None = None
+    memory: Measure | None = None
+    affinity: Measure | None = None
+
+    @property
+    def measures(self) -> tuple[Measure, ...]:
+        return tuple(m for m in (self.scheduling, self.memory, self.affinity) if m is not None)
+
+    @property
+    def refused(self) -> tuple[Measure, ...]:
+        return tuple(m for m in self.measures if m.refused)
+
+    def as_dict(self) -> dict[str, object]:
+        """For logs and JSON: each measure's name → ``"applied: …"``, ``"skipped: …"`` or ``"refused: …"``."""
+        out: dict[str, object] = {"policy": self.policy}
+        for m in self.measures:
+            state = "applied" if m.applied else "skipped" if m.skipped else "refused"
+            out[m.name] = f"{state}: {m.detail}"
+        return out
+
+
+@dataclass
+class OsCalls:
+    """The operating-system calls ``apply_realtime`` makes; tests replace them. Each raises ``OSError``
+    on refusal, as ``os`` does."""
+
+    get_scheduler: Callable[[int], int]
+    get_param: Callable[[int], int]
+    set_scheduler: Callable[[int, int, int], None]
+    get_affinity: Callable[[int], set[int]]
+    set_affinity: Callable[[int, set[int]], None]
+    mlockall: Callable[[int], None]
+    munlockall: Callable[[], None]
+    memlock_unrestricted: Callable[[], bool]
+    """CAP_IPC_LOCK held or RLIMIT_MEMLOCK unlimited (see the module docstring)."""
+    isolated_cpus: Callable[[], set[int]]
+    thread_id: Callable[[], int] = threading.get_native_id
+
+
+@dataclass
+class _Saved:
+    os_calls: OsCalls
+    tid: int
+    scheduler: tuple[int, int] | None = None
+    affinity: set[int] | None = None
+    locked: bool = False
+    log: list[str] = field(default_factory=list)
+
+
+_saved: _Saved | None = None
+
+
+def choose_cpu(allowed: set[int], isolated: set[int]) -> int | None:
+    """The CPU for the loop (module docstring's rule), or None when ``allowed`` has fewer than two."""
+    if len(allowed) < 2:
+        return None
+    candidates = allowed & isolated
+    return max(candidates) if candidates else max(allowed)
+
+
+def apply_realtime(policy: str, os_calls: OsCalls | None = None) -> RealtimeReport:
+    """Apply ``policy`` ("enforce", "try" or "off") to the calling thread; see the module docstring.
+    Raises ``RealtimeNotPermittedError`` under "enforce" when a measure was refused (having undone the
+    others), ``ValueError`` for an unknown policy."""
+    if policy not in POLICIES:
+        raise ValueError(f"realtime policy must be one of {', '.join(POLICIES)}, got {policy!r}")
+    if policy == "off":
+        return RealtimeReport(policy)
+    global _saved
+    restore()
+    calls = os_calls or system_calls()
+    saved = _Saved(calls, calls.thread_id())
+    _saved = saved
+    report = RealtimeReport(
+        policy,
+        scheduling=_fifo(saved),
+        memory=_lock_memory(saved),
+        affinity=_pin(saved),
+    )
+    log = logger("cranifsm.realtime")
+    if report.refused:
+        if policy == "enforce":
+            restore()
+            raise RealtimeNotPermittedError(report)
+        log.warning("realtime_not_permitted", **report.as_dict())
+    else:
+        log.info("realtime_applied", **report.as_dict())
+    return report
+
+
+def restore() -> None:
+    """Undo the last ``apply_realtime``: the thread's scheduling and CPU set as they were, memory
+    unlocked. Safe to call when nothing was applied; never raises (an undo the OS refuses is logged)."""
+    global _saved
+    saved, _saved = _saved, None
+    if saved is None:
+        return
+    calls = saved.os_calls
+    problems = []
+    if saved.scheduler is not None:
+        policy, priority = saved.scheduler
+        try:
+            calls.set_scheduler(saved.tid, policy, priority)
+        except OSError as exc:
+            problems.append(f"scheduling: {exc.strerror or exc}")
+    if saved.affinity is not None:
+        try:
+            calls.set_affinity(saved.tid, saved.affinity)
+        except OSError as exc:
+            problems.append(f"affinity: {exc.strerror or exc}")
+    if saved.locked:
+        try:
+            calls.munlockall()
+        except OSError as exc:
+            problems.append(f"munlockall: {exc.strerror or exc}")
+    if problems:
+        logger("cranifsm.realtime").warning("realtime_restore_failed", problems="; ".join(problems))
+
+
+def _refusal(exc: OSError, permit: str) -> str:
+    name = errno.errorcode.get(exc.errno or 0, "error")
+    return f"{name} ({exc.strerror or exc}); {permit}"
+
+
+def _fifo(saved: _Saved) -> Measure:
+    calls, tid = saved.os_calls, saved.tid
+    name = "sched_fifo"
+    try:
+        previous = (calls.get_scheduler(tid), calls.get_param(tid))
+        calls.set_scheduler(tid, os.SCHED_FIFO, LOOP_PRIORITY)
+    except OSError as exc:
+        return Measure(name, False, _refusal(exc, PERMIT_SCHED_FIFO))
+    saved.scheduler = previous
+    return Measure(name, True, f"priority {LOOP_PRIORITY}")
+
+
+def _lock_memory(saved: _Saved) -> Measure:
+    calls = saved.os_calls
+    name = "mlockall"
+    if not calls.memlock_unrestricted():
+        return Measure(name, False, f"the memlock limit is finite (locking would fail later); {PERMIT_MLOCK}")
+    try:
+        calls.mlockall(MCL_CURRENT | MCL_FUTURE)
+    except OSError as exc:
+        return Measure(name, False, _refusal(exc, PERMIT_MLOCK))
+    saved.locked = True
+    return Measure(name, True, "MCL_CURRENT|MCL_FUTURE")
+
+
+def _pin(saved: _Saved) -> Measure:
+    calls, tid = saved.os_calls, saved.tid
+    name = "affinity"
+    try:
+        allowed = set(calls.get_affinity(tid))
+        cpu = choose_cpu(allowed, calls.isolated_cpus())
+        if cpu is None:
+            return Measure(
+                name, False, f"one usable CPU ({sorted(allowed)}): nothing to pin to", skipped=True
+            )
+        calls.set_affinity(tid, {cpu})
+    except OSError as exc:
+        return Measure(name, False, _refusal(exc, "allow the process more than one CPU"))
+    saved.affinity = allowed
+    return Measure(name, True, f"CPU {cpu} of {sorted(allowed)}")
+
+
+# ------------------------------------------------------------------------------------------ the OS
+def system_calls() -> OsCalls:
+    """The real calls (Linux; elsewhere each refuses with ENOSYS)."""
+    return OsCalls(
+        get_scheduler=_os("sched_getscheduler"),
+        get_param=lambda tid: _os("sched_getparam")(tid).sched_priority,
+        set_scheduler=lambda tid, policy, priority: _os("sched_setscheduler")(
+            tid, policy, os.sched_param(priority)
+        ),
+        get_affinity=_os("sched_getaffinity"),
+        set_affinity=_os("sched_setaffinity"),
+        mlockall=_libc_mlockall,
+        munlockall=_libc_munlockall,
+        memlock_unrestricted=_memlock_unrestricted,
+        isolated_cpus=_isolated_cpus,
+    )
+
+
+def _os(name: str) -> Callable[..., Any]:
+    function = getattr(os, name, None)
+    if function is None:
+
+        def unsupported(*_args: object) -> Any:
+            raise OSError(errno.ENOSYS, f"os.{name} is not available on this system")
+
+        return unsupported
+    return function
+
+
+def _libc() -> ctypes.CDLL:
+    return ctypes.CDLL(None, use_errno=True)
+
+
+def _libc_mlockall(flags: int) -> None:
+    try:
+        libc = _libc()
+        mlockall = libc.mlockall
+    except (OSError, AttributeError):
+        raise OSError(errno.ENOSYS, "mlockall is not available on this system") from None
+    if mlockall(flags) != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code))
+
+
+def _libc_munlockall() -> None:
+    try:
+        libc = _libc()
+    except OSError:
+        return
+    if libc.munlockall() != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code))
+
+
+def _memlock_unrestricted() -> bool:
+    soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+    if soft == resource.RLIM_INFINITY:
+        return True
+    return bool(_effective_capabilities() >> CAP_IPC_LOCK & 1)
+
+
+def _effective_capabilities() -> int:
+    """CapEff of this process from /proc/self/status (0 when it cannot be read)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("CapEff:"):
+                return int(line.split()[1], 16)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+def _isolated_cpus() -> set[int]:
+    try:
+        return parse_cpu_list(ISOLATED_CPUS_PATH.read_text())
+    except (OSError, ValueError):
+        return set()
+
+
+def parse_cpu_list(text: str) -> set[int]:
+    """The kernel's CPU-list format, ``0-2,5`` → {0, 1, 2, 5}; empty text → the empty set."""
+    cpus: set[int] = set()
+    for part in text.strip().split(","):
+        if not part:
+            continue
+        low, _, high = part.partition("-")
+        cpus.update(range(int(low), int(high or low) + 1))
+    return cpus
