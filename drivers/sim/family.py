@@ -107,8 +107,8 @@ def _number(options: Mapping[str, Any], key: str, *, low: float, inclusive: bool
     if key not in options:
         return None
     value = options[key]
-    above = value >= low if inclusive else value > low
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and above):
+    number = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    if not number or not (value >= low if inclusive else value > low):
         bound = f"at least {low}" if inclusive else f"above {low}"
         raise DriverConfigError(
             OPTIONS_SOURCE, f"force_sensor.{key}", f"must be a finite number {bound} (got {value!r})"

@@ -6,12 +6,17 @@
 * Sheath: z = cutter height − lower-surface height(s); F_vertical = k_c(z)·z for z ≥ 0 with k_c linear
   from 2 N/mm at z = 0 to 5 N/mm at z = 1.5 mm (held beyond), and 2 N/mm·z on the dura for z < 0.
 * Arm: the commanded feed and vertical velocities are followed through a 0.02 s first-order lag.
-* Sensor: the true forces one tick ago + Gaussian noise (0.02 N) quantised to 1/16 N.
+* Sensor: the true forces ``latency_ticks`` ticks ago (one by default) + Gaussian noise (0.02 N)
+  quantised to 1/16 N.
+
+``tick_s`` is the plant's step (the loop period, 5 ms by default); the lags are discretised as
+x += T/(τ + T)·(target − x) (backward Euler), the cutting noise exactly.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,18 +47,20 @@ class MillPlant:
     surface_mm: tuple[tuple[float, float], ...] = ((0.0, 0.0), (2.0, 0.2), (4.0, 0.35), (6.0, 0.1))
     noise_fraction: float = 0.01
     seed: int = 1
+    tick_s: float = TICK_S
+    latency_ticks: int = 1
     s_mm: float = 0.0
     height_mm: float = 0.0
     feed_mm_s: float = 0.0
     vertical_mm_s: float = 0.0
     cutting_n: float = 0.0
     noise_state: float = 0.0
-    _previous_true: tuple[float, float] = (0.0, 0.0)
+    _delayed_true: deque[tuple[float, float]] = field(init=False)
     _rng: np.random.Generator = field(init=False)
 
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.seed)
-        self._previous_true = self.true_forces()
+        self._delayed_true = deque([self.true_forces()] * self.latency_ticks, maxlen=self.latency_ticks)
 
     def hardness(self) -> float:
         factor = 1.0
@@ -71,28 +78,29 @@ class MillPlant:
         return feed_n, vertical_n
 
     def measure(self) -> tuple[float, float]:
-        """The sample the controller sees this tick: last tick's truth, noisy and quantised."""
+        """The sample the controller sees this tick: the truth ``latency_ticks`` ago, noisy and quantised."""
 
         def q(x: float) -> float:
             noisy = x + float(self._rng.normal(0.0, SENSOR_NOISE_N))
             return round(noisy / SENSOR_RESOLUTION_N) * SENSOR_RESOLUTION_N
 
-        feed, vertical = self._previous_true
+        feed, vertical = self._delayed_true[0]
         return q(feed), q(vertical)
 
     def step(self, feed_cmd_mm_s: float, vertical_cmd_mm_s: float) -> None:
-        self._previous_true = self.true_forces()
-        a_arm = TICK_S / (ARM_LAG_S + TICK_S)
+        self._delayed_true.append(self.true_forces())
+        tick_s = self.tick_s
+        a_arm = tick_s / (ARM_LAG_S + tick_s)
         self.feed_mm_s += a_arm * (feed_cmd_mm_s - self.feed_mm_s)
         self.vertical_mm_s += a_arm * (vertical_cmd_mm_s - self.vertical_mm_s)
-        self.s_mm += self.feed_mm_s * TICK_S
-        self.height_mm += self.vertical_mm_s * TICK_S
+        self.s_mm += self.feed_mm_s * tick_s
+        self.height_mm += self.vertical_mm_s * tick_s
         target = (
             -CUTTING_K_N_PER_MM
             * self.thickness_mm
             * self.hardness()
             * max(self.feed_mm_s, 0.0) ** CUTTING_EXPONENT
         )
-        self.cutting_n += TICK_S / (CUTTING_LAG_S + TICK_S) * (target - self.cutting_n)
-        rho = math.exp(-TICK_S / NOISE_CORRELATION_S)
+        self.cutting_n += tick_s / (CUTTING_LAG_S + tick_s) * (target - self.cutting_n)
+        rho = math.exp(-tick_s / NOISE_CORRELATION_S)
         self.noise_state = rho * self.noise_state + math.sqrt(1 - rho * rho) * float(self._rng.normal())

@@ -88,7 +88,7 @@ def test_no_world_setup_is_a_config_error() -> None:
         ("cutter", {"max_speed_rpm": -5.0}, "cutter.max_speed_rpm"),
         ("cutter", {"max_speed_rpm": "fast"}, "cutter.max_speed_rpm"),
         ("cutter", {"max_speed": 80000.0}, "cutter.max_speed"),
-        ("force_sensor", {"rate_hz": 1000.0}, "force_sensor.rate_hz"),
+        ("force_sensor", {"noise_n": 0.1}, "force_sensor.noise_n"),  # rate_hz, latency_s only
         ("arm", {"dh": []}, "arm.dh"),
     ],
 )

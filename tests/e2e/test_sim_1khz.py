@@ -1,0 +1,42 @@
+"""The simulated 1 kHz hardware (profiles/hardware/sim-1khz.toml): it loads as written, and a default
+dog procedure on it reaches ``done`` within the paper's worst RMSE (Tables III/IV: 1.85 % vertical,
+1.94 % feed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cranifsm.profiles import load_hardware_profile
+from cranifsm.run import RunRequest, execute, prepare
+
+REPO = Path(__file__).resolve().parents[2]
+PROFILE_1KHZ = REPO / "profiles" / "hardware" / "sim-1khz.toml"
+PAPER_WORST_VERTICAL_PCT = 1.85
+PAPER_WORST_FEED_PCT = 1.94
+
+
+def test_the_1_khz_profile_loads_with_loop_and_sensor_at_1_khz() -> None:
+    hardware = load_hardware_profile(PROFILE_1KHZ)
+    assert hardware.simulated
+    assert hardware.loop.rate_hz == 1000.0
+    assert hardware.loop.realtime == "try"
+    assert dict(hardware.force_sensor) == {"rate_hz": 1000.0, "latency_s": 0.005}
+    # Everything else is the default simulated hardware's.
+    default = load_hardware_profile(REPO / "profiles" / "hardware" / "sim.toml")
+    assert (hardware.arm, hardware.setup, hardware.cutter) == (default.arm, default.setup, default.cutter)
+
+
+@pytest.mark.timeout(600)  # 30 s of milling at 1 kHz: ~40,000 ticks, slow on a busy machine
+def test_a_default_dog_procedure_at_1_khz_is_done_within_the_papers_worst_rmse() -> None:
+    prepared = prepare(RunRequest(REPO / "profiles" / "dog.toml", 0.2, hardware_path=PROFILE_1KHZ, seed=3))
+    result = execute(prepared)
+    s = result.summary
+    assert s["final_state"] == "done", s["faults"]
+    assert s["faults"] == [] and not s["dura_breach"] and not s["feed_breach"]
+    # 1 kHz ticks: the record holds one row per millisecond.
+    t_s = result.record.columns["t_s"]
+    assert t_s[1] - t_s[0] == pytest.approx(0.001)
+    assert s["vertical"]["true_rmse_pct"] <= PAPER_WORST_VERTICAL_PCT
+    assert s["feed"]["true_rmse_pct"] <= PAPER_WORST_FEED_PCT
