@@ -12,7 +12,7 @@ import math
 import time
 from abc import ABC, abstractmethod
 
-from cranifsm.realtime import RealtimeReport, apply_realtime
+from cranifsm.realtime import RealtimeReport, apply_realtime, lock_memory
 
 SPIN_BEFORE_DEADLINE_S = 0.0005
 """The wall clock sleeps until this close to a deadline and then spins, for sub-millisecond jitter."""
@@ -49,9 +49,10 @@ class SimClock(Clock):
 
 
 class WallClock(Clock):
-    """``realtime``: the hardware profile's ``[loop] realtime`` policy, applied to the loop's thread by
-    ``start()`` (``cranifsm.realtime``; ``RealtimeNotPermittedError`` under "enforce"). ``start()`` runs
-    after the watchdog's thread has started, so that thread keeps ordinary scheduling on every CPU."""
+    """``realtime``: the hardware profile's ``[loop] realtime`` policy (``cranifsm.realtime``;
+    ``RealtimeNotPermittedError`` under "enforce"). The constructor locks the memory (slow, process-wide:
+    before the loop starts its watchdog), ``start()`` applies the thread's measures (after the watchdog's
+    thread has started, so that it keeps ordinary scheduling on every CPU)."""
 
     def __init__(self, period_s: float, realtime: str = "off") -> None:
         super().__init__(period_s)
@@ -60,6 +61,7 @@ class WallClock(Clock):
         self.realtime = realtime
         self.realtime_report: RealtimeReport | None = None
         """What ``start()`` applied (None before it)."""
+        lock_memory(realtime)
 
     def start(self) -> None:
         self.realtime_report = apply_realtime(self.realtime)

@@ -5,8 +5,10 @@ ros2_control do): SCHED_FIFO, locked memory, one CPU. The garbage collector is f
 ``apply_realtime(policy)`` is called on the loop's thread at the loop's start (``WallClock.start``, so
 only ``--realtime`` runs, and after the watchdog's thread has started: a thread inherits its creator's
 scheduling and CPU set, and a watchdog pinned to the loop's CPU under the loop's SCHED_FIFO could not
-run while a hung loop spins). It applies three measures, each independently, and returns a
-:class:`RealtimeReport` of what was applied and why not:
+run while a hung loop spins). The memory lock, process-wide and slow, is taken earlier by
+``lock_memory(policy)`` (``WallClock``'s constructor, before the watchdog starts; see there). Three
+measures, each independent; ``apply_realtime`` returns a :class:`RealtimeReport` of what was applied
+and why not:
 
 * **SCHED_FIFO at** ``LOOP_PRIORITY`` for the calling thread (``os.sched_setscheduler``). Needs root or
   CAP_SYS_NICE, or an ``rtprio`` limit (``ulimit -r``) of at least the priority.
@@ -41,7 +43,7 @@ import os
 import resource
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -142,12 +144,15 @@ class OsCalls:
 
 @dataclass
 class _Saved:
+    """What was applied, so that ``restore`` can undo it: the memory lock (process-wide) and the
+    thread's scheduling and CPU set (``tid``, set once the thread's measures are applied)."""
+
     os_calls: OsCalls
-    tid: int
+    tid: int | None = None
     scheduler: tuple[int, int] | None = None
     affinity: set[int] | None = None
     locked: bool = False
-    log: list[str] = field(default_factory=list)
+    memory: Measure | None = None
 
 
 _saved: _Saved | None = None
@@ -161,23 +166,52 @@ def choose_cpu(allowed: set[int], isolated: set[int]) -> int | None:
     return max(candidates) if candidates else max(allowed)
 
 
-def apply_realtime(policy: str, os_calls: OsCalls | None = None) -> RealtimeReport:
-    """Apply ``policy`` ("enforce", "try" or "off") to the calling thread; see the module docstring.
-    Raises ``RealtimeNotPermittedError`` under "enforce" when a measure was refused (having undone the
-    others), ``ValueError`` for an unknown policy."""
+def _check_policy(policy: str) -> None:
     if policy not in POLICIES:
         raise ValueError(f"realtime policy must be one of {', '.join(POLICIES)}, got {policy!r}")
+
+
+def lock_memory(policy: str, os_calls: OsCalls | None = None) -> Measure | None:
+    """The process-wide measure alone, ahead of the loop's start: ``mlockall`` faults in every page of
+    the process, which took 0.77–0.95 s here (164 MB resident, a 2-vCPU VM at load 24; the thread's
+    measures took 1–1.4 ms), far longer than the real-time watchdog's 100 ms, so it must come before
+    the watchdog starts (as the loop's garbage collection does); the
+    thread's measures must come after. ``WallClock`` calls this on construction; a later
+    ``apply_realtime`` reports it and does not lock again. None under "off". Raises as
+    ``apply_realtime`` does (under "enforce", the refusal)."""
+    _check_policy(policy)
     if policy == "off":
-        return RealtimeReport(policy)
+        return None
     global _saved
     restore()
-    calls = os_calls or system_calls()
-    saved = _Saved(calls, calls.thread_id())
+    saved = _Saved(os_calls or system_calls())
     _saved = saved
+    saved.memory = _lock_memory(saved)
+    if saved.memory.refused and policy == "enforce":
+        restore()
+        raise RealtimeNotPermittedError(RealtimeReport(policy, memory=saved.memory))
+    return saved.memory
+
+
+def apply_realtime(policy: str, os_calls: OsCalls | None = None) -> RealtimeReport:
+    """Apply ``policy`` ("enforce", "try" or "off") to the calling thread; see the module docstring.
+    The memory lock is the one ``lock_memory`` applied before, if it was called (with the same
+    policy), else it is applied here. Raises ``RealtimeNotPermittedError`` under "enforce" when a
+    measure was refused (having undone the others), ``ValueError`` for an unknown policy."""
+    _check_policy(policy)
+    if policy == "off":
+        return RealtimeReport(policy)
+    if _saved is None or _saved.memory is None or _saved.tid is not None:
+        lock_memory(policy, os_calls)
+    saved = _saved
+    assert saved is not None  # set by lock_memory
+    if os_calls is not None:
+        saved.os_calls = os_calls
+    saved.tid = saved.os_calls.thread_id()
     report = RealtimeReport(
         policy,
         scheduling=_fifo(saved),
-        memory=_lock_memory(saved),
+        memory=saved.memory,
         affinity=_pin(saved),
     )
     log = logger("cranifsm.realtime")
@@ -200,13 +234,13 @@ def restore() -> None:
         return
     calls = saved.os_calls
     problems = []
-    if saved.scheduler is not None:
+    if saved.scheduler is not None and saved.tid is not None:
         policy, priority = saved.scheduler
         try:
             calls.set_scheduler(saved.tid, policy, priority)
         except OSError as exc:
             problems.append(f"scheduling: {exc.strerror or exc}")
-    if saved.affinity is not None:
+    if saved.affinity is not None and saved.tid is not None:
         try:
             calls.set_affinity(saved.tid, saved.affinity)
         except OSError as exc:
@@ -227,6 +261,7 @@ def _refusal(exc: OSError, permit: str) -> str:
 
 def _fifo(saved: _Saved) -> Measure:
     calls, tid = saved.os_calls, saved.tid
+    assert tid is not None
     name = "sched_fifo"
     try:
         previous = (calls.get_scheduler(tid), calls.get_param(tid))
@@ -252,6 +287,7 @@ def _lock_memory(saved: _Saved) -> Measure:
 
 def _pin(saved: _Saved) -> Measure:
     calls, tid = saved.os_calls, saved.tid
+    assert tid is not None
     name = "affinity"
     try:
         allowed = set(calls.get_affinity(tid))

@@ -129,16 +129,34 @@ def test_try_goes_on_without_what_was_refused_and_logs_one_warning() -> None:
 
 
 def test_enforce_raises_one_line_naming_the_key_and_undoes_what_it_applied() -> None:
-    fake = FakeOs(refuse_mlock=True)
+    fake = FakeOs(refuse_affinity=True)
     with pytest.raises(RealtimeNotPermittedError) as err:
         apply_realtime("enforce", fake.os_calls())
     message = str(err.value)
     assert isinstance(err.value, InputError)  # exit status 2 (cranifsm.cli)
-    assert "\n" not in message and "loop.realtime" in message and "mlockall" in message
-    assert "ENOMEM" in message
-    # SCHED_FIFO and the affinity had been applied: both are undone.
-    assert (fake.policy, fake.affinity) == (os.SCHED_OTHER, {0, 1, 2, 3})
-    assert fake.calls[-2:] == ["sched 0 0", "affinity [0, 1, 2, 3]"]
+    assert "\n" not in message and "loop.realtime" in message and "affinity: EINVAL" in message
+    # The memory lock and SCHED_FIFO had been applied: both are undone.
+    assert (fake.policy, fake.priority, fake.locked_flags) == (os.SCHED_OTHER, 0, 0)
+    assert fake.calls[-2:] == ["sched 0 0", "munlockall"]
+
+
+def test_enforce_refuses_an_unlocked_memory_before_touching_the_thread() -> None:
+    """The memory lock comes first (``lock_memory``, before the watchdog starts); refused under
+    "enforce", nothing else is tried."""
+    fake = FakeOs(refuse_mlock=True)
+    with pytest.raises(RealtimeNotPermittedError, match="mlockall: ENOMEM"):
+        realtime.lock_memory("enforce", fake.os_calls())
+    assert fake.calls == ["mlockall 3"]
+
+
+def test_the_memory_locked_ahead_is_reported_and_not_locked_twice() -> None:
+    fake = FakeOs()
+    ahead = realtime.lock_memory("try", fake.os_calls())
+    assert ahead is not None and ahead.applied and fake.calls == ["mlockall 3"]
+    report = apply_realtime("try", fake.os_calls())
+    assert report.memory is ahead
+    assert [c for c in fake.calls if c.startswith("mlockall")] == ["mlockall 3"]
+    assert report.refused == () and fake.policy == os.SCHED_FIFO
 
 
 def test_enforce_passes_when_everything_is_permitted() -> None:
@@ -200,25 +218,35 @@ def test_the_hardware_profile_key_defaults_to_try_and_takes_only_the_three() -> 
         Loop(realtime="always")  # type: ignore[arg-type]
 
 
-def test_the_wall_clock_applies_its_policy_at_start() -> None:
-    fake_report = []
+def test_the_wall_clock_locks_memory_when_built_and_applies_the_rest_at_start(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import cranifsm.clock as clock_module
 
-    def spy(policy: str) -> realtime.RealtimeReport:
-        fake_report.append(policy)
-        return realtime.RealtimeReport(policy)
-
-    clock = WallClock(0.005, realtime="off")
+    calls: list[str] = []
+    monkeypatch.setattr(clock_module, "lock_memory", lambda policy: calls.append(f"lock {policy}"))
+    monkeypatch.setattr(
+        clock_module,
+        "apply_realtime",
+        lambda policy: calls.append(f"apply {policy}") or realtime.RealtimeReport(policy),
+    )
+    clock = WallClock(0.005, realtime="try")
+    assert calls == ["lock try"]  # before the loop starts (and its watchdog)
     clock.start()
-    assert clock.realtime_report is not None and clock.realtime_report.policy == "off"
-    original = realtime.apply_realtime
-    try:
-        import cranifsm.clock as clock_module
+    assert calls == ["lock try", "apply try"]
+    assert clock.realtime_report is not None and clock.realtime_report.policy == "try"
 
-        clock_module.apply_realtime = spy  # type: ignore[assignment]
-        WallClock(0.005, realtime="try").start()
+
+def test_a_wall_clock_without_a_policy_does_nothing() -> None:
+    fake = FakeOs()
+    original = realtime.system_calls
+    realtime.system_calls = fake.os_calls  # type: ignore[assignment]
+    try:
+        clock = WallClock(0.005)
+        clock.start()
     finally:
-        clock_module.apply_realtime = original  # type: ignore[assignment]
-    assert fake_report == ["try"]
+        realtime.system_calls = original  # type: ignore[assignment]
+    assert fake.calls == [] and clock.realtime_report == realtime.RealtimeReport("off")
 
 
 # ----------------------------------------------------------------------------- this machine, for real
