@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from cranifsm.loop.loop import ControlLoop, LoopOptions
+from cranifsm.loop.realtime import restore as restore_realtime
 from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import Procedure
 from cranifsm.recording.writer import Recorder
@@ -128,6 +129,7 @@ class Run:
             loop.run()  # starts and stops the watchdog; holds the arm and stops the spindle at its end
         finally:
             close_devices(hardware)
+            restore_realtime()
         typed = run_summary(record, loop.procedure, prepared.config.setpoints)
         summary = typed.to_json_dict()
         summary["overruns"] = loop.clock.overruns

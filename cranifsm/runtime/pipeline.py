@@ -146,7 +146,7 @@ def build_pipeline(
     clock: Clock = SimClock(period_s)
     options = dataclasses.replace(options) if options is not None else LoopOptions()
     if req.realtime:
-        wall = WallClock(period_s)
+        wall = WallClock(period_s, realtime=prepared.hardware.loop.realtime)
         wall.tick_starts_s = hooks.tick_starts_s
         clock = wall
         options.watchdog_timeout_s = REALTIME_WATCHDOG_PERIODS * period_s
