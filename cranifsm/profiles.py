@@ -13,18 +13,19 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from cranifsm import profile_ranges as ranges
 from cranifsm.errors import InputError
+from drivers import scenario_ranges as world_ranges
 from drivers.dh import ArmModel, DHJoint
 from drivers.errors import DriverConfigError
 from drivers.world import SkullSpec, first_error, read_toml
 from safety import limits
 
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+# Every number's range, unit and reason: cranifsm.profile_ranges (the README's "Input ranges").
 
-MAX_VERTICAL_DESIRED_N = 5.0
+MAX_VERTICAL_DESIRED_N = ranges.VERTICAL_DESIRED_N.high
 """A vertical set-point above this would press the sheath far harder than clinical practice (2 N)."""
 
 MAX_INSERTION_BELOW_SURFACE_MM = 1.0
@@ -35,11 +36,15 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+Thickness = Annotated[float, world_ranges.THICKNESS_MM]
+SurfaceHeight = Annotated[float, world_ranges.SURFACE_HEIGHT_MM]
+
+
 class ProfileSkull(SkullSpec):
     """The species' default skull plus the ranges a campaign draws random skulls from."""
 
-    thickness_range_mm: tuple[Positive, Positive]
-    surface_range_mm: tuple[float, float] = (-0.5, 0.5)
+    thickness_range_mm: tuple[Thickness, Thickness]
+    surface_range_mm: tuple[SurfaceHeight, SurfaceHeight] = (-0.5, 0.5)
 
     def world_skull(self) -> SkullSpec:
         """The skull alone, as the simulated world takes it."""
@@ -52,8 +57,8 @@ class ProfileSkull(SkullSpec):
 
 
 class Forces(Strict):
-    vertical_desired_n: Annotated[float, Field(gt=0.0, le=MAX_VERTICAL_DESIRED_N)]
-    feed_desired_n: list[tuple[Positive, Positive]]
+    vertical_desired_n: Annotated[float, ranges.VERTICAL_DESIRED_N]
+    feed_desired_n: list[tuple[Annotated[float, ranges.VREF_MM_S], Annotated[float, ranges.FEED_DESIRED_N]]]
     """Desired feed-force magnitude per reference feed velocity: (V_ref mm/s, |F_feed,d| N)."""
 
     @field_validator("feed_desired_n")
@@ -64,16 +69,6 @@ class Forces(Strict):
         speeds = [row[0] for row in v]
         if any(b <= a for a, b in itertools.pairwise(speeds)):
             raise ValueError(f"reference velocities must be strictly increasing, got {speeds}")
-        for vref, force in v:
-            if vref > limits.FEED_VELOCITY_LIMIT_MM_S:
-                raise ValueError(
-                    f"V_ref {vref} mm/s exceeds the feed-velocity limit "
-                    f"{limits.FEED_VELOCITY_LIMIT_MM_S} mm/s"
-                )
-            if force >= limits.FEED_FORCE_LIMIT_N:
-                raise ValueError(
-                    f"desired feed force {force} N is not below the {limits.FEED_FORCE_LIMIT_N} N limit"
-                )
         return v
 
     def feed_desired_for(self, vref_mm_s: float) -> float:
@@ -92,117 +87,80 @@ class Forces(Strict):
 
 
 class Limits(Strict):
-    """Optional tightening of the hard limits in ``safety.limits``; a looser value is rejected."""
+    """Optional tightening of the hard limits in ``safety.limits``; a looser value is rejected (each
+    range ends at its hard limit)."""
 
-    feed_force_limit_n: Positive = limits.FEED_FORCE_LIMIT_N
-    vertical_force_limit_n: Annotated[float, Field(lt=0.0, allow_inf_nan=False)] = (
-        limits.VERTICAL_FORCE_LIMIT_N
+    feed_force_limit_n: Annotated[float, ranges.FEED_FORCE_LIMIT_N] = limits.FEED_FORCE_LIMIT_N
+    vertical_force_limit_n: Annotated[float, ranges.VERTICAL_FORCE_LIMIT_N] = limits.VERTICAL_FORCE_LIMIT_N
+    feed_velocity_limit_mm_s: Annotated[float, ranges.FEED_VELOCITY_LIMIT_MM_S] = (
+        limits.FEED_VELOCITY_LIMIT_MM_S
     )
-    feed_velocity_limit_mm_s: Positive = limits.FEED_VELOCITY_LIMIT_MM_S
-    vertical_velocity_limit_mm_s: Positive = limits.VERTICAL_VELOCITY_LIMIT_MM_S
-    vertical_travel_limit_mm: Positive = limits.VERTICAL_TRAVEL_LIMIT_MM
-    vertical_descent_limit_mm: Positive = limits.VERTICAL_DESCENT_LIMIT_MM
-    joint_velocity_limit_rad_s: Positive = limits.JOINT_VELOCITY_LIMIT_RAD_S
-
-    @field_validator("feed_force_limit_n")
-    @classmethod
-    def _feed(cls, v: float) -> float:
-        return _not_looser(v, limits.FEED_FORCE_LIMIT_N, "N", upper=True)
-
-    @field_validator("vertical_force_limit_n")
-    @classmethod
-    def _vertical(cls, v: float) -> float:
-        return _not_looser(v, limits.VERTICAL_FORCE_LIMIT_N, "N", upper=False)
-
-    @field_validator("feed_velocity_limit_mm_s")
-    @classmethod
-    def _feed_v(cls, v: float) -> float:
-        return _not_looser(v, limits.FEED_VELOCITY_LIMIT_MM_S, "mm/s", upper=True)
-
-    @field_validator("vertical_velocity_limit_mm_s")
-    @classmethod
-    def _vert_v(cls, v: float) -> float:
-        return _not_looser(v, limits.VERTICAL_VELOCITY_LIMIT_MM_S, "mm/s", upper=True)
-
-    @field_validator("vertical_travel_limit_mm")
-    @classmethod
-    def _travel(cls, v: float) -> float:
-        return _not_looser(v, limits.VERTICAL_TRAVEL_LIMIT_MM, "mm", upper=True)
-
-    @field_validator("vertical_descent_limit_mm")
-    @classmethod
-    def _descent(cls, v: float) -> float:
-        return _not_looser(v, limits.VERTICAL_DESCENT_LIMIT_MM, "mm", upper=True)
-
-    @field_validator("joint_velocity_limit_rad_s")
-    @classmethod
-    def _joint(cls, v: float) -> float:
-        return _not_looser(v, limits.JOINT_VELOCITY_LIMIT_RAD_S, "rad/s", upper=True)
-
-
-def _not_looser(value: float, hard: float, unit: str, *, upper: bool) -> float:
-    """``upper``: the limit is a maximum (a larger value loosens it); else a minimum (negative forces)."""
-    looser = value > hard if upper else value < hard
-    if looser:
-        raise ValueError(
-            f"{value} {unit} loosens the safety layer's hard limit of {hard} {unit}; "
-            "profiles may only tighten"
-        )
-    return value
+    vertical_velocity_limit_mm_s: Annotated[float, ranges.VERTICAL_VELOCITY_LIMIT_MM_S] = (
+        limits.VERTICAL_VELOCITY_LIMIT_MM_S
+    )
+    vertical_travel_limit_mm: Annotated[float, ranges.VERTICAL_TRAVEL_LIMIT_MM] = (
+        limits.VERTICAL_TRAVEL_LIMIT_MM
+    )
+    vertical_descent_limit_mm: Annotated[float, ranges.VERTICAL_DESCENT_LIMIT_MM] = (
+        limits.VERTICAL_DESCENT_LIMIT_MM
+    )
+    joint_velocity_limit_rad_s: Annotated[float, ranges.JOINT_VELOCITY_LIMIT_RAD_S] = (
+        limits.JOINT_VELOCITY_LIMIT_RAD_S
+    )
 
 
 class Positioning(Strict):
-    approach_height_mm: Annotated[float, Field(gt=0.0, le=100.0)]
+    approach_height_mm: Annotated[float, ranges.APPROACH_HEIGHT_MM]
     """Height of the cutter tip above the entry point (the lower surface at the burr hole) at the
     approach pose; must clear the skull's top."""
-    speed_mm_s: Annotated[float, Field(gt=0.0, le=100.0)] = 20.0
-    acceleration_mm_s2: Annotated[float, Field(gt=0.0, le=500.0)] = 50.0
-    settle_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.3
-    tare_samples: Annotated[int, Field(ge=1, le=2000)] = 40
-    arrival_tolerance_mm: Annotated[float, Field(gt=0.0, le=5.0)] = 0.2
+    speed_mm_s: Annotated[float, ranges.POSITIONING_SPEED_MM_S] = 20.0
+    acceleration_mm_s2: Annotated[float, ranges.POSITIONING_ACCELERATION_MM_S2] = 50.0
+    settle_s: Annotated[float, ranges.SETTLE_S] = 0.3
+    tare_samples: Annotated[int, ranges.TARE_SAMPLES] = 40
+    arrival_tolerance_mm: Annotated[float, ranges.ARRIVAL_TOLERANCE_MM] = 0.2
 
 
 class Insertion(Strict):
-    depth_mm: Positive
+    depth_mm: Annotated[float, ranges.INSERTION_DEPTH_MM]
     """Descent along the cutter's axis from the approach pose; ends below the lower surface."""
-    speed_mm_s: Annotated[float, Field(gt=0.0, le=limits.VERTICAL_VELOCITY_LIMIT_MM_S)] = 1.0
-    slowdown_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.25
+    speed_mm_s: Annotated[float, ranges.AXIAL_SPEED_MM_S] = 1.0
+    slowdown_s: Annotated[float, ranges.SLOWDOWN_S] = 0.25
     """Near a target height the speed is the remaining distance over this (an exponential approach)."""
-    contact_limit_n: Annotated[float, Field(gt=0.0, le=10.0)] = 1.5
+    contact_limit_n: Annotated[float, ranges.CONTACT_LIMIT_N] = 1.5
     """Any tared force component beyond this while descending is unexpected contact."""
 
 
 class Engagement(Strict):
-    spindle_speed_rpm: Annotated[float, Field(gt=0.0, le=100_000.0)] = 80_000.0
-    at_speed_fraction: Annotated[float, Field(gt=0.5, le=1.0)] = 0.95
-    spindle_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 5.0
-    pedal_timeout_s: Annotated[float, Field(gt=0.0, le=600.0)] = 15.0
+    spindle_speed_rpm: Annotated[float, ranges.SPINDLE_SPEED_RPM] = 80_000.0
+    at_speed_fraction: Annotated[float, ranges.AT_SPEED_FRACTION] = 0.95
+    spindle_timeout_s: Annotated[float, ranges.SPINDLE_TIMEOUT_S] = 5.0
+    pedal_timeout_s: Annotated[float, ranges.PEDAL_TIMEOUT_S] = 15.0
     """Shorter than ``timeout_s`` so that a pedal never pressed ends as ``pedal_released``."""
-    raise_speed_mm_s: Annotated[float, Field(gt=0.0, le=limits.VERTICAL_VELOCITY_LIMIT_MM_S)] = 0.5
-    contact_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.5
+    raise_speed_mm_s: Annotated[float, ranges.RAISE_SPEED_MM_S] = 0.5
+    contact_fraction: Annotated[float, ranges.CONTACT_FRACTION] = 0.5
     """Rising stops and force control takes over once the vertical force reaches this share of its
     set-point."""
-    max_raise_mm: Annotated[float, Field(gt=0.0, le=5.0)] = 2.0
-    settle_band_pct: Annotated[float, Field(gt=0.0, le=50.0)] = 5.0
-    settle_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.5
-    timeout_s: Annotated[float, Field(gt=0.0, le=120.0)] = 20.0
+    max_raise_mm: Annotated[float, ranges.MAX_RAISE_MM] = 2.0
+    settle_band_pct: Annotated[float, ranges.SETTLE_BAND_PCT] = 5.0
+    settle_s: Annotated[float, ranges.SETTLE_S] = 0.5
+    timeout_s: Annotated[float, ranges.ENGAGEMENT_TIMEOUT_S] = 20.0
 
 
 class Retraction(Strict):
-    speed_mm_s: Annotated[float, Field(gt=0.0, le=limits.VERTICAL_VELOCITY_LIMIT_MM_S)] = 2.0
-    unload_force_n: Annotated[float, Field(ge=0.0, le=2.0)] = 0.2
-    max_unload_mm: Annotated[float, Field(gt=0.0, le=2.0)] = 1.0
-    backtrack_to_mm: Annotated[float, Field(le=0.0, ge=-5.0)] = -1.0
+    speed_mm_s: Annotated[float, ranges.AXIAL_SPEED_MM_S] = 2.0
+    unload_force_n: Annotated[float, ranges.UNLOAD_FORCE_N] = 0.2
+    max_unload_mm: Annotated[float, ranges.MAX_UNLOAD_MM] = 1.0
+    backtrack_to_mm: Annotated[float, ranges.BACKTRACK_TO_MM] = -1.0
     """After a fault mid-path the cutter goes back along the milled kerf to this path position (in the
     burr hole, behind the path's start) before it lifts out."""
-    exit_beyond_path_mm: Annotated[float, Field(ge=0.0, le=5.0)] = 1.0
+    exit_beyond_path_mm: Annotated[float, ranges.EXIT_BEYOND_PATH_MM] = 1.0
     """After a completed path the cutter moves on this far into the hole the path ends in, then lifts."""
-    arrival_tolerance_mm: Annotated[float, Field(gt=0.0, le=5.0)] = 0.1
+    arrival_tolerance_mm: Annotated[float, ranges.ARRIVAL_TOLERANCE_MM] = 0.1
 
 
 class ResolvedRate(Strict):
-    position_gain_per_s: Annotated[float, Field(gt=0.0, le=200.0)] = 20.0
-    orientation_gain_per_s: Annotated[float, Field(gt=0.0, le=200.0)] = 20.0
+    position_gain_per_s: Annotated[float, ranges.RESOLVED_RATE_GAIN_PER_S] = 20.0
+    orientation_gain_per_s: Annotated[float, ranges.RESOLVED_RATE_GAIN_PER_S] = 20.0
 
 
 class Controller(Strict):
@@ -268,9 +226,13 @@ class AnimalProfile(Strict):
         return self.insertion.depth_mm - self.positioning.approach_height_mm
 
 
+EntryCoordinate = Annotated[float, ranges.ENTRY_POINT_M]
+DirectionComponent = Annotated[float, ranges.FEED_DIRECTION]
+
+
 class Setup(Strict):
-    entry_point_m: tuple[float, float, float]
-    feed_direction: tuple[float, float, float]
+    entry_point_m: tuple[EntryCoordinate, EntryCoordinate, EntryCoordinate]
+    feed_direction: tuple[DirectionComponent, DirectionComponent, DirectionComponent]
 
     @field_validator("feed_direction")
     @classmethod
@@ -281,15 +243,20 @@ class Setup(Strict):
         return (v[0] / norm, v[1] / norm, 0.0)
 
 
-DHRow = tuple[float, float, float, float, float, float, Positive]
+Link = Annotated[float, ranges.LINK_M]
+Angle = Annotated[float, ranges.ANGLE_DEG]
+DHRow = tuple[Link, Angle, Link, Angle, Angle, Angle, Annotated[float, ranges.JOINT_MAX_VELOCITY_DEG_S]]
+
+
+ToolOffset = Annotated[float, ranges.TOOL_OFFSET_M]
 
 
 class ArmSection(Strict):
     dh: list[DHRow]
     """Rows: [a_m, alpha_deg, d_m, theta_offset_deg, lower_deg, upper_deg, max_velocity_deg_s]."""
-    tool_offset_m: tuple[float, float, float]
-    home_deg: list[float]
-    time_constant_s: Annotated[float, Field(gt=0.0, le=1.0)] = 0.02
+    tool_offset_m: tuple[ToolOffset, ToolOffset, ToolOffset]
+    home_deg: list[Angle]
+    time_constant_s: Annotated[float, ranges.ARM_TIME_CONSTANT_S] = 0.02
     """The arm's nominal joint-velocity lag (the safety layer's tracking supervision expects it)."""
     options: dict[str, Any] = {}
 
@@ -323,7 +290,7 @@ class ArmSection(Strict):
 
 
 class Loop(Strict):
-    rate_hz: Annotated[float, Field(ge=50.0, le=1000.0)] = 200.0
+    rate_hz: Annotated[float, ranges.LOOP_RATE_HZ] = 200.0
 
 
 RoleName = Literal["world", "arm", "force_sensor", "cutter", "console"]

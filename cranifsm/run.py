@@ -253,7 +253,11 @@ def _execute(
     rate_hz = hw_profile.loop.rate_hz
     period_s = 1.0 / rate_hz
     setup = hw_profile.setup
-    hardware = open_devices(hw_profile, prepared.skull, prepared.scenario, req.seed)
+    try:
+        hardware = open_devices(hw_profile, prepared.skull, prepared.scenario, req.seed)
+    except DriverConfigError as exc:
+        # A driver refused its options from the hardware profile before anything moved: bad input.
+        raise InputError(str(req.hardware_path), exc.key, exc.reason) from None
     log = logger("cranifsm.procedure")
     record = RunRecord()
     world = hardware.world

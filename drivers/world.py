@@ -16,8 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, ValidationInfo, field_validator
 
+from drivers import scenario_ranges as ranges
+from drivers.bounds import Range
 from drivers.errors import DriverConfigError
 
 # --------------------------------------------------------------------------------------------------
@@ -120,13 +122,18 @@ DEFAULT_FAULT_MAGNITUDE = {
     "surface_step": -0.5,  # mm (negative: the lower surface steps down onto the sheath, compressing it)
 }
 
-MAX_THICKNESS_MM = 40.0
-MAX_PATH_MM = 300.0
-MAX_SURFACE_OFFSET_MM = 20.0
-MAX_LATENCY_TICKS = 100
+# Every number's range, unit and reason: drivers.scenario_ranges (the README's "Input ranges").
+MAX_THICKNESS_MM = ranges.MAX_THICKNESS_MM
+MAX_PATH_MM = ranges.MAX_PATH_MM
+MAX_SURFACE_OFFSET_MM = ranges.MAX_SURFACE_OFFSET_MM
+MAX_LATENCY_TICKS = ranges.MAX_LATENCY_TICKS
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Point = tuple[Finite, Finite]
+Position = Annotated[float, ranges.PATH_POSITION_MM]
+Point = tuple[Position, Annotated[float, ranges.THICKNESS_MM]]
+"""(path position mm, thickness mm)."""
+SurfacePoint = tuple[Position, Annotated[float, ranges.SURFACE_HEIGHT_MM]]
+HardSpot = tuple[Position, Position, Annotated[float, ranges.HARD_FACTOR]]
+"""(from mm, to mm, cutting-force factor)."""
 
 
 class StrictModel(BaseModel):
@@ -145,37 +152,27 @@ def _check_table(points: list[tuple[float, float]], what: str) -> list[tuple[flo
 
 
 def _check_thickness(points: list[Point]) -> list[Point]:
-    _check_table(points, "thickness_mm")
-    for s, h in points:
-        if not 0.0 < h <= MAX_THICKNESS_MM:
-            raise ValueError(f"thickness {h} mm at {s} mm is outside (0, {MAX_THICKNESS_MM}] mm")
-    return points
+    return _check_table(points, "thickness_mm")
 
 
-def _check_surface(points: list[Point]) -> list[Point]:
-    _check_table(points, "surface_mm")
-    for s, z in points:
-        if abs(z) > MAX_SURFACE_OFFSET_MM:
-            raise ValueError(f"surface height {z} mm at {s} mm is beyond ±{MAX_SURFACE_OFFSET_MM} mm")
-    return points
+def _check_surface(points: list[SurfacePoint]) -> list[SurfacePoint]:
+    return _check_table(points, "surface_mm")
 
 
 def _check_hard_spots(spots: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
-    for start, end, factor in spots:
+    for start, end, _factor in spots:
         if not end > start:
             raise ValueError(f"hard spot [{start}, {end}] mm must end after it starts")
-        if not factor > 0.0:
-            raise ValueError(f"hard spot factor {factor} must be positive")
     return spots
 
 
 class SkullSpec(StrictModel):
     """A complete skull: path length and the piecewise-linear tables along it (positions in mm)."""
 
-    path_mm: Annotated[float, Field(gt=0.0, le=MAX_PATH_MM)]
+    path_mm: Annotated[float, ranges.PATH_MM]
     thickness_mm: list[Point]
-    surface_mm: list[Point]
-    hard_spots: list[tuple[Finite, Finite, Annotated[float, Field(gt=0.0, allow_inf_nan=False)]]] = []
+    surface_mm: list[SurfacePoint]
+    hard_spots: list[HardSpot] = []
 
     _thickness = field_validator("thickness_mm")(_check_thickness)
     _surface = field_validator("surface_mm")(_check_surface)
@@ -189,10 +186,10 @@ class SkullSpec(StrictModel):
 class SkullOverride(StrictModel):
     """The scenario's ``[skull]``: every key optional, each replaces the profile's default."""
 
-    path_mm: Annotated[float, Field(gt=0.0, le=MAX_PATH_MM)] | None = None
+    path_mm: Annotated[float, ranges.PATH_MM] | None = None
     thickness_mm: list[Point] | None = None
-    surface_mm: list[Point] | None = None
-    hard_spots: list[tuple[Finite, Finite, Finite]] | None = None
+    surface_mm: list[SurfacePoint] | None = None
+    hard_spots: list[HardSpot] | None = None
 
     @field_validator("thickness_mm")
     @classmethod
@@ -201,7 +198,7 @@ class SkullOverride(StrictModel):
 
     @field_validator("surface_mm")
     @classmethod
-    def _surface(cls, v: list[Point] | None) -> list[Point] | None:
+    def _surface(cls, v: list[SurfacePoint] | None) -> list[SurfacePoint] | None:
         return None if v is None else _check_surface(v)
 
     @field_validator("hard_spots")
@@ -213,45 +210,43 @@ class SkullOverride(StrictModel):
 class CuttingParams(StrictModel):
     """F_feed = -k · h(s) · hard(s) · (v_feed / 1 mm/s)^a through a first-order lag, plus noise."""
 
-    k_n_per_mm: Annotated[float, Field(gt=0.0)] = 5.75
-    velocity_exponent: Annotated[float, Field(gt=0.0, le=2.0)] = 0.8
-    time_constant_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.15
-    noise_fraction: Annotated[float, Field(ge=0.0, le=0.5)] = 0.01
-    noise_correlation_s: Annotated[float, Field(gt=0.0, le=10.0)] = 0.3
-    stall_stiffness_n_per_mm: Annotated[float, Field(gt=0.0)] = 200.0
+    k_n_per_mm: Annotated[float, ranges.K_N_PER_MM] = 5.75
+    velocity_exponent: Annotated[float, ranges.VELOCITY_EXPONENT] = 0.8
+    time_constant_s: Annotated[float, ranges.CUT_TIME_CONSTANT_S] = 0.15
+    noise_fraction: Annotated[float, ranges.NOISE_FRACTION] = 0.01
+    noise_correlation_s: Annotated[float, ranges.NOISE_CORRELATION_S] = 0.3
+    stall_stiffness_n_per_mm: Annotated[float, ranges.STALL_STIFFNESS_N_PER_MM] = 200.0
 
 
 class SheathParams(StrictModel):
     """k_c(z) as a piecewise-linear table over the deformation z (mm), and the dura's stiffness."""
 
-    stiffness_n_per_mm: list[Point] = [(0.0, 2.0), (1.5, 5.0)]
-    dura_stiffness_n_per_mm: Annotated[float, Field(gt=0.0)] = 2.0
+    stiffness_n_per_mm: list[
+        tuple[Annotated[float, ranges.DEFORMATION_MM], Annotated[float, ranges.SHEATH_STIFFNESS_N_PER_MM]]
+    ] = [(0.0, 2.0), (1.5, 5.0)]
+    dura_stiffness_n_per_mm: Annotated[float, ranges.DURA_STIFFNESS_N_PER_MM] = 2.0
 
     @field_validator("stiffness_n_per_mm")
     @classmethod
-    def _stiffness(cls, v: list[Point]) -> list[Point]:
-        _check_table(v, "stiffness_n_per_mm")
-        for z, k in v:
-            if z < 0.0 or k <= 0.0:
-                raise ValueError(f"point ({z}, {k}): deformation must be ≥ 0 mm and stiffness > 0 N/mm")
-        return v
+    def _stiffness(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        return _check_table(v, "stiffness_n_per_mm")
 
 
 class SensorParams(StrictModel):
-    noise_n: Annotated[float, Field(ge=0.0, le=10.0)] = 0.02
-    resolution_n: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0625
-    drift_n_per_min: Annotated[float, Field(ge=-60.0, le=60.0)] = 0.03
-    latency_ticks: Annotated[int, Field(ge=0, le=MAX_LATENCY_TICKS)] = 1
-    rate_hz: Annotated[float, Field(gt=0.0, le=10_000.0)] = 200.0
+    noise_n: Annotated[float, ranges.SENSOR_NOISE_N] = 0.02
+    resolution_n: Annotated[float, ranges.SENSOR_RESOLUTION_N] = 0.0625
+    drift_n_per_min: Annotated[float, ranges.SENSOR_DRIFT_N_PER_MIN] = 0.03
+    latency_ticks: Annotated[int, ranges.LATENCY_TICKS] = 1
+    rate_hz: Annotated[float, ranges.SENSOR_RATE_HZ] = 200.0
 
 
 class ArmParams(StrictModel):
-    time_constant_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.02
+    time_constant_s: Annotated[float, ranges.ARM_TIME_CONSTANT_S] = 0.02
 
 
 class SpindleParams(StrictModel):
-    spin_up_s: Annotated[float, Field(ge=0.0, le=60.0)] = 1.0
-    spin_down_s: Annotated[float, Field(ge=0.0, le=60.0)] = 1.0
+    spin_up_s: Annotated[float, ranges.SPIN_S] = 1.0
+    spin_down_s: Annotated[float, ranges.SPIN_S] = 1.0
 
 
 class FaultSpec(StrictModel):
@@ -260,9 +255,20 @@ class FaultSpec(StrictModel):
 
     kind: FaultKind
     phase: Literal["idle", "positioning", "insertion", "engagement", "milling", "retraction"] = "milling"
-    at_s: Annotated[float, Field(ge=0.0)] = 0.0
-    duration_s: Annotated[float, Field(ge=0.0)] | None = None
-    magnitude: Finite | None = None
+    at_s: Annotated[float, ranges.FAULT_AT_S] = 0.0
+    duration_s: Annotated[float, ranges.FAULT_DURATION_S] | None = None
+    magnitude: float | None = None
+    """Its range depends on the kind (``scenario_ranges.FAULT_MAGNITUDE``)."""
+
+    @field_validator("magnitude", mode="plain")
+    @classmethod
+    def _magnitude(cls, v: object, info: ValidationInfo) -> float | None:
+        if v is None:
+            return None
+        kind = info.data.get("kind")  # absent when the kind itself was refused
+        rng: Range = ranges.fault_magnitude_range(kind) if isinstance(kind, str) else ranges.UNUSED_MAGNITUDE
+        result: float = rng.validate(v)
+        return result
 
     @property
     def effective_magnitude(self) -> float:

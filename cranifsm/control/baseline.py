@@ -9,14 +9,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict
 
+from cranifsm.control import ranges
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.pid import Pid, PidGains
 from safety.limits import FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
-
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 
 
 class PidSettings(BaseModel):
@@ -24,13 +22,13 @@ class PidSettings(BaseModel):
 
     """The PID baseline (paper Table II); gains act on the relative force error (see control.pid)."""
 
-    kp: NonNegative = 0.8
-    ki: NonNegative = 0.3
-    kd: NonNegative = 0.2
-    vertical_output_scale_mm_s: Positive = 1.0
-    feed_output_scale_vref: Positive = 1.0
+    kp: Annotated[float, ranges.GAIN_P] = 0.8
+    ki: Annotated[float, ranges.GAIN_I_PER_S] = 0.3
+    kd: Annotated[float, ranges.GAIN_D_S] = 0.2
+    vertical_output_scale_mm_s: Annotated[float, ranges.OUTPUT_SCALE_MM_S] = 1.0
+    feed_output_scale_vref: Annotated[float, ranges.OUTPUT_SCALE_VREF] = 1.0
     """The feed loop's output scale as a multiple of V_ref (its output is a feed-velocity correction)."""
-    derivative_filter_s: Positive = 0.05
+    derivative_filter_s: Annotated[float, ranges.DERIVATIVE_FILTER_S] = 0.05
 
 
 class PidMillingController:

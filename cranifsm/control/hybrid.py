@@ -63,8 +63,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, model_validator
 
+from cranifsm.control import ranges
 from cranifsm.control.admittance import AdmittanceGains, admittance_velocity, threshold_exceeded
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.fuzzy_pid import FuzzyPid, FuzzyPidParameters
@@ -72,12 +73,10 @@ from cranifsm.control.mfac import Pfdl, PfdlParameters, PfdlStep
 from cranifsm.control.pid import PidGains
 from safety.limits import FEED_FORCE_LIMIT_N, FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
 
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-UnitStep = Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)]
-Range = tuple[float, float]
+ForceError = Annotated[float, ranges.FORCE_ERROR_N]
+Range = tuple[ForceError, ForceError]
 
-MAX_LINEARISATION_LENGTH = 10
+MAX_LINEARISATION_LENGTH = int(ranges.LINEARISATION_LENGTH.high)
 """L above this buys nothing at 200 Hz and costs per-tick work."""
 
 
@@ -97,68 +96,69 @@ class HybridSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     # --- PFDL-MFAC, eqs. (5)–(7), feed axis
-    mfac_linearisation_length: Annotated[int, Field(ge=1, le=MAX_LINEARISATION_LENGTH)] = 2
+    mfac_linearisation_length: Annotated[int, ranges.LINEARISATION_LENGTH] = 2
     """L, the control-input linearisation length: 2, the smallest that lets (7) weigh the previous
     step change (ρ_2·φ̂_2·Δu(k−1)) as well."""
-    mfac_lambda_n2_per_mm2: Positive = 4.0e7
+    mfac_lambda_n2_per_mm2: Annotated[float, ranges.LAMBDA_N2_PER_MM2] = 4.0e7
     """λ of (7). λ ≫ φ̂_1², so (7) adds ≈ ρ_1·φ̂_1·F_feed_e/λ to the step each tick: with φ̂_1 = −300 N/mm
     that is 7.5e−6 mm per N per tick, an integral gain of 0.3 (mm/s)/(N·s) on the feed velocity, which
     settles the force in about a second at the nominal sensitivities and stays stable at ~300 N/(mm/s)."""
-    mfac_mu_mm2: Positive = 1.0e-6
+    mfac_mu_mm2: Annotated[float, ranges.MU_MM2] = 1.0e-6
     """μ of (5). The step changes are ~1e−6 mm per tick, so μ ≫ ‖ΔU_L‖² and (5) moves φ̂ by
     η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run, so the noise cannot drive the gain."""
-    mfac_eta: Annotated[float, Field(gt=0.0, le=2.0, allow_inf_nan=False)] = 0.5
+    mfac_eta: Annotated[float, ranges.ETA] = 0.5
     """η ∈ (0, 2] of (5); mid-range."""
-    mfac_rho: tuple[UnitStep, ...] = (1.0, 1.0)
+    mfac_rho: tuple[Annotated[float, ranges.RHO], ...] = (1.0, 1.0)
     """ρ_1 … ρ_L ∈ (0, 1] of (7); 1 (the integral gain is set by λ instead)."""
-    mfac_epsilon: Positive = 1.0e-9
+    mfac_epsilon: Annotated[float, ranges.EPSILON] = 1.0e-9
     """ε of the reset rule (6), far below the smallest non-zero step change (~1e−7 mm): (6) resets when
     the step has not changed for L ticks (the quantised force sat exactly on its set-point), never
     because of the size of a real change; ‖φ̂‖ ≤ ε never happens at these magnitudes."""
-    mfac_error_limit_fraction: Positive = 0.15
+    mfac_error_limit_fraction: Annotated[float, ranges.ERROR_LIMIT_FRACTION] = 0.15
     """F_feed_e and ΔF_feed_e reach the MFAC clamped to ± this fraction of |F_feed,d|. Not in the paper:
     at the start of milling the error is the whole set-point for the 0.5 s the force takes to build, and
     the unclamped integral would overshoot (to 28 N in a 20 mm goat skull at 0.2 mm/s, near F_th)."""
-    mfac_initial_pseudo_gradient_n_per_mm: tuple[float, ...] = (-300.0, 0.0)
+    mfac_initial_pseudo_gradient_n_per_mm: tuple[Annotated[float, ranges.PSEUDO_GRADIENT_N_PER_MM], ...] = (
+        -300.0,
+        0.0,
+    )
     """φ̂_L(1); φ̂_1(1) < 0 because feeding further makes the (negative) feed force more negative. −300
     N/mm is of the order of the one-tick response: 60 N/(mm/s) sensitivity over a 0.15 s lag is ~2 N per
     mm/s per tick, i.e. ~400 N per mm of step; φ̂_2(1) = 0 (no prior on the older step)."""
 
     # --- fuzzy PID, eqs. (13)–(15), vertical axis
-    kp_initial: NonNegative = 3.0
+    kp_initial: Annotated[float, ranges.GAIN_P] = 3.0
     """k_p-initial (dimensionless, on the relative vertical force error). The paper does not give the
     fuzzy PID's initial gains; 3 (against Table II's 0.8 for the plain PID) gives a vertical loop
     crossover of 3–7.5 rad/s on the 2–5 N/mm sheath, well inside the arm's 0.02 s lag and the latency."""
-    ki_initial_per_s: NonNegative = 3.0
+    ki_initial_per_s: Annotated[float, ranges.GAIN_I_PER_S] = 3.0
     """k_i-initial (1/s): removes the error of the uneven lower surface (a slope of ~0.02 mm/s)."""
-    kd_initial_s: NonNegative = 0.2
+    kd_initial_s: Annotated[float, ranges.GAIN_D_S] = 0.2
     """k_d-initial (s), Table II's; the derivative acts on the filtered measurement."""
     total_error_range_n: Range = (-4.0, 4.0)
     """[e_L, e_H] of F_total_e for eq. (14): ± 4 N, twice the vertical set-point (the feed error
     dominates the sum; its hard-spot excursions are 1–3 N)."""
     total_error_change_range_n: Range = (-0.5, 0.5)
     """[e_L, e_H] of ΔF_total_e (N per tick) for eq. (14): ± 0.5 N, a few quantisation steps (1/16 N)."""
-    delta_kp_per_unit: NonNegative = 0.25
+    delta_kp_per_unit: Annotated[float, ranges.DELTA_GAIN] = 0.25
     """Δk_p per universe unit: |Δk_p| ≤ 0.5, a sixth of k_p."""
-    delta_ki_per_s_per_unit: NonNegative = 0.25
+    delta_ki_per_s_per_unit: Annotated[float, ranges.DELTA_GAIN_PER_S] = 0.25
     """Δk_i (1/s) per universe unit: |Δk_i| ≤ 0.5 /s, a sixth of k_i."""
-    delta_kd_s_per_unit: NonNegative = 0.05
+    delta_kd_s_per_unit: Annotated[float, ranges.DELTA_GAIN_S] = 0.05
     """Δk_d (s) per universe unit: |Δk_d| ≤ 0.1 s, half of k_d."""
-    vertical_output_scale_mm_s: Positive = 1.0
+    vertical_output_scale_mm_s: Annotated[float, ranges.OUTPUT_SCALE_MM_S] = 1.0
     """The inner PID's output per unit of relative vertical error (mm/s), as the PID baseline's."""
-    derivative_filter_s: Positive = 0.05
+    derivative_filter_s: Annotated[float, ranges.DERIVATIVE_FILTER_S] = 0.05
     """The inner PID's derivative low-pass (s)."""
 
     # --- admittance, eq. (16), feed axis
-    admittance_kf_mm_s_per_n: NonNegative = 0.02
+    admittance_kf_mm_s_per_n: Annotated[float, ranges.ADMITTANCE_KF_MM_S_PER_N] = 0.02
     """K_f of (16), (mm/s)/N on force magnitudes: a proportional loop gain of 0.8–1.6 at the paper's
     conditions and ~6 in the worst hard spot (where it is still stable with the lag and latency)."""
-    admittance_kd: NonNegative = 0.0
+    admittance_kd: Annotated[float, ranges.ADMITTANCE_KD] = 0.0
     """K_d of (16), dimensionless. Solved explicitly, (16) divides by 1 + K_d, which only rescales K_f
     and (through the MFAC's start) nothing else; 0 keeps K_f's value readable."""
-    feed_force_threshold_n: Annotated[float, Field(gt=0.0, le=FEED_FORCE_LIMIT_N, allow_inf_nan=False)] = (
-        FEED_FORCE_LIMIT_N
-    )
+    feed_force_threshold_n: Annotated[float, ranges.FEED_FORCE_THRESHOLD_N] = FEED_FORCE_LIMIT_N
     """|F_th| of (16): the feed stops while |F_t| exceeds it. Never above the safety limit."""
 
     @model_validator(mode="after")

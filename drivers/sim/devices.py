@@ -127,13 +127,16 @@ class SimCutterBox(CutterBox):
 
 class SimConsole(Console):
     """The simulated operator console. The e-stop level follows the injected ``estop`` fault; tests and
-    scripts press the buttons with ``press_confirm()`` and ``press_abort()`` (from any thread)."""
+    scripts press the buttons with ``press_confirm()`` and ``press_abort()`` (from any thread). The
+    simulated supervisor presses abort once when the run outlasts their patience
+    (``supervisor.GIVE_UP_S``)."""
 
     def __init__(self, world: SimWorld) -> None:
         self._world = world
         self._lock = threading.Lock()
         self._confirm = False
         self._abort = False
+        self._gave_up = False
 
     def press_confirm(self) -> None:
         """Press the confirm button (latched until the next ``read``)."""
@@ -153,5 +156,8 @@ class SimConsole(Console):
                 confirm, abort = self._confirm, self._abort
                 self._confirm = self._abort = False
         world = self._world
+        if not self._gave_up and world.supervisor.gives_up(world.t_s):
+            self._gave_up = True
+            abort = True
         estop = world.faults.armed and world.fault_active("estop")
         return make_console_state(world.t_s, estop, confirm, abort)

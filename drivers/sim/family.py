@@ -3,17 +3,18 @@
 One family instance builds one ``SimWorld`` from the session's ``WorldSetup`` and arm model, on the
 first ``open`` of any role, and attaches every device it opens to that same world.
 
-Options per role (from the hardware profile): ``cutter`` takes ``max_speed_rpm`` (default 80000);
-the other roles take none (the arm's kinematics come from the session's ``ArmModel``, the world's
-from its ``WorldSetup``). An unknown key is a ``DriverConfigError``.
+Options per role (from the hardware profile): ``cutter`` takes ``max_speed_rpm`` (default 80000,
+range ``MAX_SPEED_RPM``); the other roles take none (the arm's kinematics come from the session's
+``ArmModel``, the world's from its ``WorldSetup``). An unknown key or a value out of range is a
+``DriverConfigError`` (the core reports it as bad input in the hardware profile).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+from drivers.bounds import Range
 from drivers.errors import DriverConfigError
 from drivers.interfaces import Driver
 from drivers.registry import DriverFamily, DriverSession, Role
@@ -32,6 +33,11 @@ KNOWN_OPTIONS: dict[str, frozenset[str]] = {
     "cutter": frozenset({"max_speed_rpm"}),
     "console": frozenset(),
 }
+
+MAX_SPEED_RPM = Range(
+    1000.0, 200_000.0, "rpm",
+    "the drive's top speed: craniotomes turn 40,000-90,000 rpm; 200,000 is a dental turbine's",
+)  # fmt: skip
 
 
 class SimFamily(DriverFamily):
@@ -81,12 +87,8 @@ class SimFamily(DriverFamily):
 
 def _max_speed_rpm(options: Mapping[str, Any]) -> float:
     value = options.get("max_speed_rpm", DEFAULT_MAX_SPEED_RPM)
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int | float)
-        or not (math.isfinite(value) and value > 0)
-    ):
-        raise DriverConfigError(
-            OPTIONS_SOURCE, "cutter.max_speed_rpm", f"must be a positive number (got {value!r})"
-        )
-    return float(value)
+    try:
+        result: float = MAX_SPEED_RPM.validate(value)
+    except ValueError as exc:
+        raise DriverConfigError(OPTIONS_SOURCE, "cutter.max_speed_rpm", f"{exc} (got {value!r})") from None
+    return result

@@ -145,7 +145,7 @@ def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
         (
             "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
             "feed_desired_n = [[0.1, 31.0]]",
-            "forces.feed_desired_n",
+            "forces.feed_desired_n.0.1",
         ),
         ("feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]", "feed_desired_n = []", "forces.feed_desired_n"),
         (
@@ -156,13 +156,13 @@ def test_tighter_limits_are_accepted(tmp_path: Path, dog_profile: Path) -> None:
         (
             "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
             "feed_desired_n = [[0.1, 5.0], [0.2, 30.0]]",
-            "forces.feed_desired_n",
+            "forces.feed_desired_n.1.1",
         ),
         # A reference velocity above the safety layer's feed-velocity cap (0.5 mm/s) could never be run.
         (
             "feed_desired_n = [[0.1, 5.0], [0.2, 10.0]]",
             "feed_desired_n = [[0.1, 5.0], [0.6, 10.0]]",
-            "forces.feed_desired_n",
+            "forces.feed_desired_n.1.0",
         ),
     ],
 )

@@ -46,21 +46,21 @@ def _refusal(tmp_path: Path, text: str) -> DriverConfigError:
         ),
         (
             "[skull]\nthickness_mm = [[0.0, 0.0]]\n",
-            "skull.thickness_mm",
-            "thickness 0.0 mm at 0.0 mm is outside",
+            "skull.thickness_mm.0.1",
+            "must be in [0.1, 40] mm (got 0.0)",
         ),
         (
             "[skull]\nthickness_mm = [[0.0, 41.0]]\n",
-            "skull.thickness_mm",
-            "thickness 41.0 mm at 0.0 mm is outside (0, 40.0] mm",
+            "skull.thickness_mm.0.1",
+            "must be in [0.1, 40] mm (got 41.0)",
         ),
         ("[skull]\nsurface_mm = []\n", "skull.surface_mm", "surface_mm needs at least one"),
         (
             "[skull]\nsurface_mm = [[0.0, 20.5]]\n",
-            "skull.surface_mm",
-            "surface height 20.5 mm at 0.0 mm is beyond",
+            "skull.surface_mm.0.1",
+            "must be in [-20, 20] mm (got 20.5)",
         ),
-        ("[skull]\nsurface_mm = [[0.0, -20.5]]\n", "skull.surface_mm", "surface height -20.5 mm"),
+        ("[skull]\nsurface_mm = [[0.0, -20.5]]\n", "skull.surface_mm.0.1", "(got -20.5)"),
         (
             "[skull]\nhard_spots = [[2.0, 2.0, 1.5]]\n",
             "skull.hard_spots",
@@ -68,25 +68,29 @@ def _refusal(tmp_path: Path, text: str) -> DriverConfigError:
         ),
         (
             "[skull]\nhard_spots = [[2.0, 3.0, 0.0]]\n",
-            "skull.hard_spots",
-            "hard spot factor 0.0 must be positive",
+            "skull.hard_spots.0.2",
+            "must be in [0.05, 20] (got 0.0)",
         ),
         (
             "[sheath]\nstiffness_n_per_mm = [[-0.1, 2.0]]\n",
-            "sheath.stiffness_n_per_mm",
-            "deformation must be ≥ 0 mm and stiffness > 0 N/mm",
+            "sheath.stiffness_n_per_mm.0.0",
+            "must be in [0, 20] mm (got -0.1)",
         ),
         (
             "[sheath]\nstiffness_n_per_mm = [[0.0, 0.0]]\n",
-            "sheath.stiffness_n_per_mm",
-            "deformation must be ≥ 0 mm and stiffness > 0 N/mm",
+            "sheath.stiffness_n_per_mm.0.1",
+            "must be in [0.01, 100] N/mm (got 0.0)",
         ),
         ("[sheath]\nstiffness_n_per_mm = []\n", "sheath.stiffness_n_per_mm", "needs at least one"),
         ("[skull]\nthickness = [[0.0, 5.0]]\n", "skull.thickness", "unknown key"),
         ('[[faults]]\nphase = "milling"\n', "faults.0.kind", "required key is missing"),
-        ("[sensor]\nlatency_ticks = 101\n", "sensor.latency_ticks", "(got 101)"),
-        ('[cutting]\nk_n_per_mm = "hard"\n', "cutting.k_n_per_mm", "(got 'hard')"),
-        ('[[faults]]\nkind = "sensor_nan"\nat_s = nan\n', "faults.0.at_s", "(got nan)"),
+        ("[sensor]\nlatency_ticks = 101\n", "sensor.latency_ticks", "must be in [0, 100] ticks (got 101)"),
+        (
+            '[cutting]\nk_n_per_mm = "hard"\n',
+            "cutting.k_n_per_mm",
+            "must be a number in [0.5, 60] N/mm (got 'hard')",
+        ),
+        ('[[faults]]\nkind = "sensor_nan"\nat_s = nan\n', "faults.0.at_s", "must be in [0, 600] s (got nan)"),
     ],
 )
 def test_a_bad_scenario_is_refused_by_key(tmp_path: Path, text: str, key: str, reason: str) -> None:
@@ -122,7 +126,7 @@ def test_an_override_table_replaces_the_default_and_a_fault_takes_its_magnitude(
 
 
 def test_the_limits_themselves_are_allowed(tmp_path: Path) -> None:
-    """Thickness (0, 40] mm and surface within ±20 mm, both ends included where the message says so."""
+    """Thickness [0.1, 40] mm and surface within ±20 mm: both ends are included, as the message says."""
     scenario = _load(
         tmp_path, "[skull]\nthickness_mm = [[0.0, 40.0]]\nsurface_mm = [[0.0, -20.0], [6.0, 20.0]]\n"
     )
