@@ -47,6 +47,12 @@ def _load(name: str) -> tuple[type[BaseModel], Callable[..., MillingController]]
     return getattr(module, settings_name), getattr(module, controller_name)
 
 
+def settings_class(name: str) -> type[BaseModel]:
+    """The model of controller ``name``'s profile section (``[controller.<name>]``)."""
+    settings_cls, _ = _load(name)
+    return settings_cls
+
+
 def validate_settings(name: str, section: Mapping[str, Any]) -> BaseModel:
     """The controller's settings from its profile section; raises ``ControllerConfigError``."""
     settings_cls, _ = _load(name)
