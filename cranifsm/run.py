@@ -40,6 +40,10 @@ if TYPE_CHECKING:
 REALTIME_WATCHDOG_PERIODS = 20
 """Under the wall clock the watchdog fires after this many periods without a tick (100 ms at 200 Hz)."""
 
+MAX_SEED = 2**63 - 1
+"""The largest ``--seed``: the recording stores the seed as a signed 64-bit integer (a larger one made
+``--record`` fail with exit 1), and JSON and TOML readers keep integers exact up to here."""
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
 
@@ -86,8 +90,8 @@ def prepare(request: RunRequest) -> PreparedRun:
         raise InputError("--controller", request.controller, f"unknown controller; choose from {known}")
     if not math.isfinite(request.vref_mm_s) or request.vref_mm_s <= 0.0:
         raise InputError("--vref", str(request.vref_mm_s), "must be a positive feed velocity in mm/s")
-    if request.seed < 0:
-        raise InputError("--seed", str(request.seed), "must be a non-negative integer")
+    if not 0 <= request.seed <= MAX_SEED:
+        raise InputError("--seed", str(request.seed), f"must be a non-negative integer up to {MAX_SEED}")
     profile = load_animal_profile(request.profile_path)
     hardware = load_hardware_profile(request.hardware_path)
     try:

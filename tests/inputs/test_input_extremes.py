@@ -42,7 +42,7 @@ from cranifsm.input_ranges import FILE_KINDS, InputKey, input_keys, markdown_tab
 from cranifsm.logs import configure
 from cranifsm.loop import LoopOptions
 from cranifsm.profiles import AnimalProfile, HardwareProfile
-from cranifsm.run import REPO_ROOT, RunRequest, execute, prepare
+from cranifsm.run import MAX_SEED, REPO_ROOT, RunRequest, execute, prepare
 from drivers.bounds import Range, unranged_numbers
 from drivers.scenario_ranges import FAULT_MAGNITUDE, MAX_RUN_S, fault_magnitude_range
 from drivers.sim.family import MAX_SPEED_RPM
@@ -307,3 +307,25 @@ def test_a_procedure_longer_than_a_run_is_aborted_by_the_supervisor(
     assert summary["faults"][0]["state"] == "milling"
     assert GIVE_UP_S <= summary["faults"][0]["t_s"] < GIVE_UP_S + 0.1
     assert 0.0 < summary["milled_mm"] < 4.0
+
+
+@pytest.mark.parametrize("seed", [MAX_SEED + 1, 2**64, -1])
+def test_a_seed_beyond_64_bits_is_refused_in_one_line(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, seed: int
+) -> None:
+    """The recording stores the seed in 64 bits: 2**64 ended a recorded run in exit 1."""
+    dog = str(REPO_ROOT / "profiles" / "dog.toml")
+    argv = ["--quiet", "simulate", "--profile", dog, "--vref", "0.2", "--seed", str(seed)]
+    code = cli.main([*argv, "--record", str(tmp_path / "run.mcap")])
+    assert code == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"cranifsm: error: --seed: {seed}: must be a non-negative integer up to {MAX_SEED}"
+    ]
+
+
+def test_the_largest_seed_is_recorded(tmp_path: Path) -> None:
+    scenario = _scenario(tmp_path, {})
+    dog = str(REPO_ROOT / "profiles" / "dog.toml")
+    argv = ["--profile", dog, "--vref", "0.2", "--scenario", str(scenario), "--seed", str(MAX_SEED)]
+    done = _cli([*argv, "--record", str(tmp_path / "run.mcap")], 120.0)
+    assert done.returncode == 0, done.stderr[-800:]
