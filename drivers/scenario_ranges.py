@@ -50,9 +50,8 @@ K_N_PER_MM = Range(
     "a sharp burr) to ten times (dense cortical bone, a dull burr)",
 )  # fmt: skip
 VELOCITY_EXPONENT = Range(
-    0.1, 2.0, "", "force against feed velocity: bone-milling laws have exponents of 0.3-1",
-    low_open=False,
-)  # fmt: skip
+    0.1, 2.0, "", "force against feed velocity: bone-milling laws have exponents of 0.3-1"
+)
 CUT_TIME_CONSTANT_S = Range(
     0.001, 5.0, "s", "the cutting force settles within a few burr revolutions to seconds (a clogged burr)"
 )

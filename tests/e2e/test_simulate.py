@@ -91,7 +91,7 @@ def test_profile_with_non_numeric_force_exits_2(tmp_path: Path) -> None:
         .replace("vertical_desired_n = 2.0", 'vertical_desired_n = "2 N"')
     )
     proc = cli("simulate", "--profile", str(profile), "--vref", "0.1")
-    _one_line_error(proc, str(profile), "forces.vertical_desired_n", "valid number")
+    _one_line_error(proc, str(profile), "forces.vertical_desired_n", "must be a number in [0.1, 5] N")
 
 
 def test_profile_loosening_feed_limit_exits_2(tmp_path: Path) -> None:
