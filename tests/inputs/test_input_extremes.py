@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import json
 import logging
+import os
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -210,6 +211,22 @@ def test_a_range_end_runs(tmp_path_factory: pytest.TempPathFactory, data: st.Dat
     if prepared is not None:
         result = execute(prepared, options=LoopOptions(end_at_s=SHORT_RUN_S))  # type: ignore[arg-type]
         assert result.summary["ticks"] > 0
+
+
+FULL = os.environ.get("CRANIFSM_EXTREMES_FULL") == "1"
+"""Opt-in: a whole procedure at both ends of every key (288 runs, about 30 min on a loaded 2-core VM;
+the slowest, aborted by the supervisor at 540 s, take up to 2 min each)."""
+
+
+@pytest.mark.skipif(not FULL, reason="whole runs at every range end: set CRANIFSM_EXTREMES_FULL=1")
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("key", ALL_KEYS, ids=_ids)
+def test_every_range_end_runs_a_whole_procedure(tmp_path: Path, key: InputKey) -> None:
+    for value in inside(key.range):
+        prepared = _prepare(write_inputs(tmp_path, key, value), key)
+        if prepared is not None:
+            summary = execute(prepared).summary  # type: ignore[arg-type]
+            assert summary["final_state"] in ("done", "fault"), (key.key, value)
 
 
 # ---- whole procedures at the worst corners ------------------------------------------------------
