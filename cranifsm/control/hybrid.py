@@ -74,8 +74,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, model_validator
 
+from cranifsm.control import ranges
 from cranifsm.control.admittance import AdmittanceGains, admittance_velocity, threshold_exceeded
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.discrete import CHANGE_WINDOW_S, REFERENCE_PERIOD_S, check_period, reference_ratio
@@ -84,12 +85,12 @@ from cranifsm.control.mfac import Pfdl, PfdlParameters, PfdlStep
 from cranifsm.control.pid import PidGains
 from safety.limits import FEED_FORCE_LIMIT_N, FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
 
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-UnitStep = Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)]
-Range = tuple[float, float]
+ForceError = Annotated[float, ranges.FORCE_ERROR_N]
+Range = tuple[ForceError, ForceError]
+ForceErrorRate = Annotated[float, ranges.FORCE_ERROR_RATE_N_S]
+RateRange = tuple[ForceErrorRate, ForceErrorRate]
 
-MAX_LINEARISATION_LENGTH = 10
+MAX_LINEARISATION_LENGTH = int(ranges.LINEARISATION_LENGTH.high)
 """L above this buys nothing at 200 Hz and costs per-tick work."""
 
 PER_SECOND_SPELLINGS: tuple[tuple[str, str], ...] = (
@@ -121,20 +122,20 @@ class HybridSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     # --- PFDL-MFAC, eqs. (5)–(7), feed axis
-    mfac_linearisation_length: Annotated[int, Field(ge=1, le=MAX_LINEARISATION_LENGTH)] = 2
+    mfac_linearisation_length: Annotated[int, ranges.LINEARISATION_LENGTH] = 2
     """L, the control-input linearisation length: 2, the smallest that lets (7) weigh the previous
     step change (ρ_2·φ̂_2·Δu(k−1)) as well."""
-    mfac_lambda_n2_per_mm2: Positive = 4.0e7
+    mfac_lambda_n2_per_mm2: Annotated[float, ranges.LAMBDA_N2_PER_MM2] = 4.0e7
     """λ of (7) at T_ref = 5 ms. λ ≫ φ̂_1², so (7) adds ≈ ρ_1·φ̂_1·F_feed_e/λ to the step each tick: with
     φ̂_1 = −300 N/mm that is 7.5e−6 mm per N per tick, an integral gain of 0.3 (mm/s)/(N·s) on the feed
     velocity, which settles the force in about a second at the nominal sensitivities and stays stable at
     ~300 N/(mm/s). **Period:** the step's change per tick is a velocity change Δu/T, so the integral gain
     is K_I = ρ_1·|φ̂_1|/((λ + φ̂_1²)·T²); φ̂ does not depend on T (module docstring), so K_I stays put when
     λ ∝ 1/T²: λ(T) = λ·(T_ref/T)², 25× at 1 kHz (φ̂_1² is 0.2 % of λ at 200 Hz, 0.01 % at 1 kHz)."""
-    mfac_lambda_n2_s2_per_mm2: Positive | None = None
+    mfac_lambda_n2_s2_per_mm2: Annotated[float, ranges.LAMBDA_N2_S2_PER_MM2] | None = None
     """λ·T² (N²·s²/mm²), the same λ for any period (λ(T) = this / T²); 1000 is the default λ. Give this or
     ``mfac_lambda_n2_per_mm2``, not both."""
-    mfac_mu_mm2: Positive = 1.0e-6
+    mfac_mu_mm2: Annotated[float, ranges.MU_MM2] = 1.0e-6
     """μ of (5) at T_ref = 5 ms. The step changes are ~1e−6 mm per tick, so μ ≫ ‖ΔU_L‖² and (5) moves φ̂
     by η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run, so the noise cannot drive the gain.
     **Period:** a step change is Δu = T·Δv with Δv = K_I·e·T, so ΔU_L ∝ T², and the innovation's signal
@@ -142,41 +143,44 @@ class HybridSettings(BaseModel):
     stays put when μ ∝ T²: μ(T) = μ·(T/T_ref)², and μ ≫ ‖ΔU_L‖² (∝ T⁴) then holds better at 1 kHz. (The
     noise part of the innovation is per sample, not ∝ T: its random walk in φ̂ grows by √(T_ref/T),
     2.2× at 1 kHz, still a few per cent of φ̂ over a run.)"""
-    mfac_mu_mm2_per_s2: Positive | None = None
+    mfac_mu_mm2_per_s2: Annotated[float, ranges.MU_MM2_PER_S2] | None = None
     """μ/T² (mm²/s²), the same μ for any period (μ(T) = this · T²); 0.04 is the default μ. Give this or
     ``mfac_mu_mm2``, not both."""
-    mfac_eta: Annotated[float, Field(gt=0.0, le=2.0, allow_inf_nan=False)] = 0.5
+    mfac_eta: Annotated[float, ranges.ETA] = 0.5
     """η ∈ (0, 2] of (5); mid-range."""
-    mfac_rho: tuple[UnitStep, ...] = (1.0, 1.0)
+    mfac_rho: tuple[Annotated[float, ranges.RHO], ...] = (1.0, 1.0)
     """ρ_1 … ρ_L ∈ (0, 1] of (7); 1 (the integral gain is set by λ instead)."""
-    mfac_epsilon: Positive = 1.0e-9
+    mfac_epsilon: Annotated[float, ranges.EPSILON] = 1.0e-9
     """ε of the reset rule (6) at T_ref = 5 ms, far below the smallest non-zero step change (~1e−7 mm):
     (6) resets when the step has not changed for L ticks (the quantised force sat exactly on its
     set-point), never because of the size of a real change; ‖φ̂‖ ≤ ε never happens at these magnitudes.
     **Period:** step changes are ∝ T² (see μ), so ε(T) = ε·(T/T_ref)² keeps it as far below them
     (4e−11 mm at 1 kHz against changes of ~4e−9 mm); the same ε on ‖φ̂‖ (N/mm, which does not scale)
     only gets smaller, and still never fires."""
-    mfac_epsilon_mm_per_s2: Positive | None = None
+    mfac_epsilon_mm_per_s2: Annotated[float, ranges.EPSILON_MM_PER_S2] | None = None
     """ε/T² (mm/s², a feed acceleration), the same ε for any period (ε(T) = this · T²); 4e−5 is the
     default ε. Give this or ``mfac_epsilon``, not both."""
-    mfac_error_limit_fraction: Positive = 0.15
+    mfac_error_limit_fraction: Annotated[float, ranges.ERROR_LIMIT_FRACTION] = 0.15
     """F_feed_e reaches the MFAC clamped to ± this fraction of |F_feed,d|, and ΔF_feed_e to ± this
     fraction per 5 ms (per tick: × T/5 ms, the same rate of change at any period). Not in the paper: at
     the start of milling the error is the whole set-point for the 0.5 s the force takes to build, and
     the unclamped integral would overshoot (to 28 N in a 20 mm goat skull at 0.2 mm/s, near F_th)."""
-    mfac_initial_pseudo_gradient_n_per_mm: tuple[float, ...] = (-300.0, 0.0)
+    mfac_initial_pseudo_gradient_n_per_mm: tuple[Annotated[float, ranges.PSEUDO_GRADIENT_N_PER_MM], ...] = (
+        -300.0,
+        0.0,
+    )
     """φ̂_L(1); φ̂_1(1) < 0 because feeding further makes the (negative) feed force more negative. −300
     N/mm is of the order of the one-tick response: 60 N/(mm/s) sensitivity over a 0.15 s lag is ~2 N per
     mm/s per tick, i.e. ~400 N per mm of step; φ̂_2(1) = 0 (no prior on the older step)."""
 
     # --- fuzzy PID, eqs. (13)–(15), vertical axis
-    kp_initial: NonNegative = 3.0
+    kp_initial: Annotated[float, ranges.GAIN_P] = 3.0
     """k_p-initial (dimensionless, on the relative vertical force error). The paper does not give the
     fuzzy PID's initial gains; 3 (against Table II's 0.8 for the plain PID) gives a vertical loop
     crossover of 3–7.5 rad/s on the 2–5 N/mm sheath, well inside the arm's 0.02 s lag and the latency."""
-    ki_initial_per_s: NonNegative = 3.0
+    ki_initial_per_s: Annotated[float, ranges.GAIN_I_PER_S] = 3.0
     """k_i-initial (1/s): removes the error of the uneven lower surface (a slope of ~0.02 mm/s)."""
-    kd_initial_s: NonNegative = 0.2
+    kd_initial_s: Annotated[float, ranges.GAIN_D_S] = 0.2
     """k_d-initial (s), Table II's; the derivative acts on the filtered measurement."""
     total_error_range_n: Range = (-4.0, 4.0)
     """[e_L, e_H] of F_total_e for eq. (14): ± 4 N, twice the vertical set-point (the feed error
@@ -186,30 +190,28 @@ class HybridSettings(BaseModel):
     quantisation steps (1/16 N). **Period:** ΔF_total_e is the change over 5 ms at any period
     (``cranifsm.control.fuzzy_pid``), so the range needs no scaling and one quantisation step stays an
     eighth of it; over one 1 ms tick the step would be 5× larger in N/s."""
-    total_error_rate_range_n_s: Range | None = None
+    total_error_rate_range_n_s: RateRange | None = None
     """The same range as a rate, N/s (× 5 ms = the per-window range; ± 100 N/s is the default). Give
     this or ``total_error_change_range_n``, not both."""
-    delta_kp_per_unit: NonNegative = 0.25
+    delta_kp_per_unit: Annotated[float, ranges.DELTA_GAIN] = 0.25
     """Δk_p per universe unit: |Δk_p| ≤ 0.5, a sixth of k_p."""
-    delta_ki_per_s_per_unit: NonNegative = 0.25
+    delta_ki_per_s_per_unit: Annotated[float, ranges.DELTA_GAIN_PER_S] = 0.25
     """Δk_i (1/s) per universe unit: |Δk_i| ≤ 0.5 /s, a sixth of k_i."""
-    delta_kd_s_per_unit: NonNegative = 0.05
+    delta_kd_s_per_unit: Annotated[float, ranges.DELTA_GAIN_S] = 0.05
     """Δk_d (s) per universe unit: |Δk_d| ≤ 0.1 s, half of k_d."""
-    vertical_output_scale_mm_s: Positive = 1.0
+    vertical_output_scale_mm_s: Annotated[float, ranges.OUTPUT_SCALE_MM_S] = 1.0
     """The inner PID's output per unit of relative vertical error (mm/s), as the PID baseline's."""
-    derivative_filter_s: Positive = 0.05
+    derivative_filter_s: Annotated[float, ranges.DERIVATIVE_FILTER_S] = 0.05
     """The inner PID's derivative low-pass (s)."""
 
     # --- admittance, eq. (16), feed axis
-    admittance_kf_mm_s_per_n: NonNegative = 0.02
+    admittance_kf_mm_s_per_n: Annotated[float, ranges.ADMITTANCE_KF_MM_S_PER_N] = 0.02
     """K_f of (16), (mm/s)/N on force magnitudes: a proportional loop gain of 0.8–1.6 at the paper's
     conditions and ~6 in the worst hard spot (where it is still stable with the lag and latency)."""
-    admittance_kd: NonNegative = 0.0
+    admittance_kd: Annotated[float, ranges.ADMITTANCE_KD] = 0.0
     """K_d of (16), dimensionless. Solved explicitly, (16) divides by 1 + K_d, which only rescales K_f
     and (through the MFAC's start) nothing else; 0 keeps K_f's value readable."""
-    feed_force_threshold_n: Annotated[float, Field(gt=0.0, le=FEED_FORCE_LIMIT_N, allow_inf_nan=False)] = (
-        FEED_FORCE_LIMIT_N
-    )
+    feed_force_threshold_n: Annotated[float, ranges.FEED_FORCE_THRESHOLD_N] = FEED_FORCE_LIMIT_N
     """|F_th| of (16): the feed stops while |F_t| exceeds it. Never above the safety limit."""
 
     @model_validator(mode="after")

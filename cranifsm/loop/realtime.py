@@ -29,8 +29,8 @@ was refused: an ``InputError`` (exit status 2) because it is a setting the opera
 the privileges, or choose ``"try"``), raised before the first tick, with the devices still at rest.
 
 :func:`restore` undoes the last ``apply_realtime`` (scheduling and CPU set of that thread back to what
-they were, memory unlocked); ``cranifsm.run`` calls it when the run ends, so a process that runs more
-(the benchmark, tests) does not keep a real-time main thread.
+they were, memory unlocked); ``cranifsm.runtime.execute`` calls it when the run ends, so a process that
+runs more (the benchmark, tests) does not keep a real-time main thread.
 
 The OS calls are injected (:class:`OsCalls`), so the policy logic is tested without privileges.
 """

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cranifsm.errors import InputError
 from cranifsm.loop.loop import ControlLoop, LoopOptions
 from cranifsm.loop.realtime import restore as restore_realtime
 from cranifsm.loop.timing import TickTimer
@@ -24,6 +25,7 @@ from cranifsm.runtime.devices import close_devices, open_devices
 from cranifsm.runtime.pipeline import PipelineHooks, TickHook, build_pipeline
 from cranifsm.runtime.request import PreparedRun
 from cranifsm.runtime.run_info import run_metadata, run_start
+from drivers.errors import DriverConfigError
 
 
 @dataclass
@@ -119,7 +121,13 @@ class Run:
     def _run(self, started: float) -> RunResult:
         """``execute`` between opening its recording and finishing it; ``started``: its perf_counter."""
         prepared = self.prepared
-        hardware = open_devices(prepared.hardware, prepared.skull, prepared.scenario, prepared.request.seed)
+        try:
+            hardware = open_devices(
+                prepared.hardware, prepared.skull, prepared.scenario, prepared.request.seed
+            )
+        except DriverConfigError as exc:
+            # A driver refused its options from the hardware profile before anything moved: bad input.
+            raise InputError(str(prepared.request.hardware_path), exc.key, exc.reason) from None
         record = RunRecord()
         try:
             loop = build_pipeline(prepared, hardware, self.hooks, self.options, record)

@@ -28,6 +28,7 @@ import numpy as np
 
 from drivers.dh import ArmModel
 from drivers.errors import DriverConfigError
+from drivers.scenario_ranges import MAX_LATENCY_TICKS
 from drivers.sim.arm import ArmDynamics, ToolKinematics
 from drivers.sim.faults import FaultSchedule
 from drivers.sim.noise import NormalStream, OrnsteinUhlenbeck
@@ -162,7 +163,10 @@ class SimWorld(SimulatedWorld):
         if rate_hz is not None and "rate_hz" not in explicit:
             update["rate_hz"] = float(rate_hz)
         if latency_s is not None and "latency_ticks" not in explicit:
-            update["latency_ticks"] = round(latency_s * float(update.get("rate_hz", params.rate_hz)))
+            ticks = latency_s * float(update.get("rate_hz", params.rate_hz))
+            if not ticks <= MAX_LATENCY_TICKS:  # before round(): an absurd latency overflows it
+                raise ValueError(f"latency_s: {latency_s} s is more than {MAX_LATENCY_TICKS} sample periods")
+            update["latency_ticks"] = round(ticks)
         if not update:
             return
         new = SensorParams.model_validate({**params.model_dump(), **update})

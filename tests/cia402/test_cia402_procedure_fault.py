@@ -14,9 +14,10 @@ from typing import Any
 
 import pytest
 from cia402rig import RATE_HZ, virtual_bus, virtual_channel
-from cranifsm.run import RunRequest, execute, prepare
 
 import drivers.registry
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from drivers.cia402.emulator import CutterDriveEmulator
 from drivers.cia402.family import CiA402Family
 

@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-from cranifsm.clock import WallClock
-from cranifsm.run import REPO_ROOT
+from cranifsm.loop.clock import WallClock
 from structlog.testing import capture_logs
 
 from cranifsm import realtime
@@ -30,6 +29,7 @@ from cranifsm.loop.realtime import (
     parse_cpu_list,
 )
 from cranifsm.profiles import Loop
+from cranifsm.runtime.request import REPO_ROOT
 
 TID = 4242
 

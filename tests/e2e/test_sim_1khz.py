@@ -7,9 +7,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from cranifsm.run import RunRequest, execute, prepare
 
 from cranifsm.profiles import load_hardware_profile
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 
 REPO = Path(__file__).resolve().parents[2]
 PROFILE_1KHZ = REPO / "profiles" / "hardware" / "sim-1khz.toml"
