@@ -11,13 +11,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-from cranifsm.loop.clock import WallClock
 from structlog.testing import capture_logs
 
 from cranifsm import realtime
 from cranifsm.cli import main
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_BAD_INPUT
+from cranifsm.loop.clock import WallClock
 from cranifsm.loop.realtime import (
     LOOP_PRIORITY,
     MCL_CURRENT,
