@@ -41,12 +41,13 @@ import cranifsm
 from cranifsm import __version__
 from cranifsm.loop import LoopOptions
 from cranifsm.profiles import Loop
-from cranifsm.run import REPO_ROOT, PreparedRun, RunRequest, RunResult, execute, prepare
+from cranifsm.run import PreparedRun, RunRequest, RunResult, execute, prepare
+from cranifsm.shipped import shipped_path
 from cranifsm.stages import STAGES, StageTimer
 from drivers.world import FaultSpec, Scenario
 from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
 
-BENCH_PROFILE = REPO_ROOT / "profiles" / "dog.toml"
+BENCH_PROFILE = shipped_path("dog", "animal")
 BENCH_VREF_MM_S = 0.1
 """The default procedure: the dog profile's default world at 0.1 mm/s, hybrid controller."""
 

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cranifsm import __version__
+from cranifsm import __version__, extras, profiles_cli
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_BAD_INPUT, EXIT_DONE, EXIT_ERROR, EXIT_FAULT, OneLineParser
 from cranifsm.logs import configure
@@ -40,7 +40,12 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     sim = sub.add_parser("simulate", help="run a whole procedure on the simulated hardware")
-    sim.add_argument("--profile", required=True, type=Path, help="animal profile (TOML)")
+    sim.add_argument(
+        "--profile",
+        required=True,
+        type=Path,
+        help="animal profile: a shipped one's name (dog) or a TOML file",
+    )
     sim.add_argument(
         "--vref", required=True, type=float, metavar="MM_S", help="reference feed velocity, mm/s"
     )
@@ -53,7 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--plot", metavar="PATH", type=Path, help="draw the run's force plot (PNG) to PATH")
     sim.add_argument("--realtime", action="store_true", help="pace the loop with the wall clock")
-    sim.add_argument("--hardware", type=Path, help="hardware profile (default: the simulated world)")
+    sim.add_argument(
+        "--hardware", type=Path, help="hardware profile: a shipped one's name or a TOML file (default: sim)"
+    )
 
     camp = sub.add_parser("campaign", help="run the paper's experiment matrix and print Tables III and IV")
     camp.add_argument(
@@ -158,6 +165,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--quick", action="store_true", help="a short smoke run (few ticks; not the benchmark's figures)"
     )
+    profiles_cli.add_parser(sub)
     return parser
 
 
@@ -177,6 +185,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _report(args)
         if args.command == "export":
             return _export(args)
+        if args.command == profiles_cli.COMMAND:
+            return profiles_cli.run(args)
     except (InputError, RecordingError) as exc:
         print(f"cranifsm: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -189,15 +199,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     from cranifsm.control.registry import DEFAULT_CONTROLLER
     from cranifsm.run import DEFAULT_HARDWARE, RunRequest, execute, prepare
+    from cranifsm.shipped import resolve_profile
     from cranifsm.summary import with_timing
 
+    if args.plot is not None:
+        extras.require(extras.PLOTS, "--plot")
     request = RunRequest(
-        profile_path=args.profile,
+        profile_path=resolve_profile(args.profile, "animal"),
         vref_mm_s=args.vref,
         controller=args.controller or DEFAULT_CONTROLLER,
         scenario_path=args.scenario,
         seed=args.seed,
-        hardware_path=args.hardware or DEFAULT_HARDWARE,
+        hardware_path=resolve_profile(args.hardware, "hardware") if args.hardware else DEFAULT_HARDWARE,
         realtime=args.realtime,
     )
     json_path = _check_output(args.json)
@@ -250,6 +263,8 @@ def _report(args: argparse.Namespace) -> int:
     from cranifsm.recording.report import markdown_table, plot_all, report_all
 
     json_path = _check_output(args.json)
+    if args.plot is not None:
+        extras.require(extras.PLOTS, "--plot")
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
         raise InputError("--plot", str(args.plot), "is not a directory")
     paths: list[Path] = args.recordings
@@ -301,19 +316,18 @@ def _write_atomically(path: Path, text: str) -> None:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from cranifsm.campaign.plots import figure4, figure5
     from cranifsm.campaign.runner import aggregate, matrix, run_jobs
     from cranifsm.campaign.tables import table
     from cranifsm.control.registry import CONTROLLERS
     from cranifsm.profiles import load_animal_profile
-    from cranifsm.run import REPO_ROOT
+    from cranifsm.shipped import shipped_path
 
+    if args.plot is not None:
+        extras.require(extras.PLOTS, "--plot")
     species = _csv(args.species, "--species")
     profiles = {}
     for name in species:
-        path = REPO_ROOT / "profiles" / f"{name}.toml"
-        if not path.is_file():
-            raise InputError("--species", name, f"no profile {path}")
+        path = shipped_path(name, "animal", "--species")
         load_animal_profile(path)  # validate before anything starts
         profiles[name] = path
     try:
@@ -362,6 +376,8 @@ def _campaign(args: argparse.Namespace) -> int:
     }
     plots = []
     if args.plot is not None:
+        from cranifsm.campaign.plots import figure4, figure5
+
         plots = [str(p) for p in (*figure4(results, args.plot), *figure5(results, args.plot))]
         report["plots"] = plots
     if json_path == "-":

@@ -15,6 +15,7 @@ import numpy as np
 from cranifsm.clock import Clock, SimClock, WallClock
 from cranifsm.control import registry as controllers
 from cranifsm.errors import InputError
+from cranifsm.extras import check_families
 from cranifsm.kinematics import ResolvedRateController, diagonal_gain_1_s
 from cranifsm.logs import logger
 from cranifsm.loop import ControlLoop, InjectableController, LoopOptions
@@ -24,6 +25,7 @@ from cranifsm.procedure import Procedure, ProcedureConfig
 from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
 from cranifsm.record import RunRecord
 from cranifsm.sensing import ForceTare, Sensing
+from cranifsm.shipped import default_hardware
 from cranifsm.stages import StageTimer
 from cranifsm.summary import summarize
 from cranifsm.tick import TickInputs
@@ -41,7 +43,8 @@ REALTIME_WATCHDOG_PERIODS = 20
 """Under the wall clock the watchdog fires after this many periods without a tick (100 ms at 200 Hz)."""
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
+DEFAULT_HARDWARE = default_hardware()
+"""The shipped simulated hardware profile (package data, ``cranifsm.shipped``)."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,7 @@ def prepare(request: RunRequest) -> PreparedRun:
         raise InputError("--seed", str(request.seed), "must be a non-negative integer")
     profile = load_animal_profile(request.profile_path)
     hardware = load_hardware_profile(request.hardware_path)
+    check_families(hardware.drivers, request.hardware_path)
     try:
         profile.forces.feed_desired_for(request.vref_mm_s)
     except ValueError as exc:

@@ -22,6 +22,7 @@ import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.record import STATE_INDEX, RunRecord
+from cranifsm.release import version_keys
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 
 METRIC_SKIP_S = 3.0
@@ -173,4 +174,5 @@ def summarize(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) 
         "true_max_abs_feed_n": _num(true_max_f),
         "dura_breach": bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
         "feed_breach": bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
+        **version_keys(),
     }

@@ -11,6 +11,11 @@ class DriverNotFoundError(DriverError):
     """No driver family of that name is registered under the entry-point group ``cranifsm.drivers``."""
 
 
+class DriverUnavailableError(DriverNotFoundError):
+    """The family is registered but cannot be imported: a package it needs is not installed. ``str()``
+    is one line naming the family, the missing module and the extra that installs it."""
+
+
 class DriverConfigError(DriverError):
     """A driver's configuration (hardware profile section or scenario file) is invalid.
 

@@ -12,11 +12,12 @@ import contextlib
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any, ClassVar, Literal
 
+from drivers import family_extras
 from drivers.dh import ArmModel
-from drivers.errors import DriverError, DriverNotFoundError, DriverRoleError
+from drivers.errors import DriverError, DriverNotFoundError, DriverRoleError, DriverUnavailableError
 from drivers.interfaces import Arm, Console, CutterBox, Driver, ForceSensor
 from drivers.world import SimulatedWorld, WorldSetup
 
@@ -61,13 +62,31 @@ def available_families() -> list[str]:
     return sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
 
 
-def load_family(name: str) -> type[DriverFamily]:
-    """Import and return the family registered as ``name``."""
+def family_entry_point(name: str) -> EntryPoint:
+    """The entry point registered as ``name``, not loaded. Raises ``DriverNotFoundError``."""
     matches = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
     if not matches:
         known = ", ".join(available_families()) or "none"
         raise DriverNotFoundError(f"no driver family {name!r} (registered: {known})")
-    family = matches[0].load()
+    return matches[0]
+
+
+def check_installed(name: str) -> None:
+    """Without importing the family: raise ``DriverNotFoundError`` if no family ``name`` is registered,
+    ``DriverUnavailableError`` (naming its extra) if a package of the family's extra is missing."""
+    entry_point = family_entry_point(name)
+    message = family_extras.missing_message(name, entry_point)
+    if message is not None:
+        raise DriverUnavailableError(message)
+
+
+def load_family(name: str) -> type[DriverFamily]:
+    """Import and return the family registered as ``name``."""
+    entry_point = family_entry_point(name)
+    try:
+        family = entry_point.load()
+    except ModuleNotFoundError as exc:
+        raise DriverUnavailableError(family_extras.not_installed(name, entry_point, exc)) from None
     if not (isinstance(family, type) and issubclass(family, DriverFamily)):
         raise DriverNotFoundError(f"entry point {name!r} does not name a DriverFamily subclass")
     return family

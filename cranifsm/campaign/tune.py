@@ -48,7 +48,8 @@ from cranifsm.cli import EVALUATION_FIRST_SEED
 from cranifsm.control import registry
 from cranifsm.errors import InputError
 from cranifsm.profiles import load_animal_profile
-from cranifsm.run import REPO_ROOT, RunRequest, prepare
+from cranifsm.run import RunRequest, prepare
+from cranifsm.shipped import shipped_path
 
 Bound = tuple[float, float, bool]
 """(low, high, log-scale?) of one parameter, inclusive, in the settings model's units."""
@@ -135,12 +136,10 @@ def check_space(controller: str) -> None:
 
 
 def tuning_profiles(species: Sequence[str]) -> dict[str, Path]:
-    """``profiles/<species>.toml`` for each species, validated."""
+    """The shipped animal profile of each species (``cranifsm.shipped``), validated."""
     profiles = {}
     for name in species:
-        path = REPO_ROOT / "profiles" / f"{name}.toml"
-        if not path.is_file():
-            raise InputError("--species", name, f"no profile {path}")
+        path = shipped_path(name, "animal", "--species")
         load_animal_profile(path)
         profiles[name] = path
     return profiles

@@ -16,12 +16,13 @@ from typing import Protocol, runtime_checkable
 from cranifsm.errors import InputError
 from cranifsm.operator.checks import Check
 from cranifsm.profiles import HardwareProfile, load_animal_profile, load_hardware_profile
-from cranifsm.run import DEFAULT_HARDWARE, REPO_ROOT, PreparedRun, check_clock, open_devices
+from cranifsm.run import DEFAULT_HARDWARE, PreparedRun, check_clock, open_devices
+from cranifsm.shipped import shipped_path
 from drivers.errors import DriverConfigError, DriverError
 from drivers.registry import Hardware
 from drivers.world import Scenario, SkullSpec, load_scenario
 
-DEFAULT_PROFILE = REPO_ROOT / "profiles" / "dog.toml"
+DEFAULT_PROFILE = shipped_path("dog", "animal")
 """The animal profile whose default skull a simulated world gets when no procedure is planned."""
 
 

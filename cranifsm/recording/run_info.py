@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from cranifsm import __version__
 from cranifsm.recording import schemas
+from cranifsm.release import CONTRACT_VERSION, CONTRACT_VERSION_KEY
 from safety.limits import DURA_DAMAGE_FORCE_N
 
 if TYPE_CHECKING:
@@ -23,6 +24,7 @@ VERSIONED_PACKAGES = ("numpy", "mcap", "orjson", "transitions", "pydantic")
 def versions() -> dict[str, str]:
     """cranifsm's, Python's and the main libraries' versions."""
     out = {"cranifsm": __version__, "python": platform.python_version()}
+    out[CONTRACT_VERSION_KEY] = CONTRACT_VERSION  # the JSON contracts' version (cranifsm.release)
     for package in VERSIONED_PACKAGES:
         try:
             out[package] = importlib.metadata.version(package)
