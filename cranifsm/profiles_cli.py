@@ -12,15 +12,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cranifsm import __version__
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_DONE, OneLineParser
-from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
-from cranifsm.release import version_keys
 from cranifsm.shipped import OPTIONS, Kind, resolve_profile, shipped_profiles
-from cranifsm.toml_text import dumps
+
+if TYPE_CHECKING:  # the models load late: the command line starts without pydantic
+    from cranifsm.profiles import AnimalProfile, HardwareProfile
 
 COMMAND = "profiles"
 SHOW = "show"
@@ -70,6 +70,9 @@ def run(args: argparse.Namespace) -> int:
 
 def listing() -> dict[str, Any]:
     """Every shipped profile, validated, with its description: the ``--json`` document."""
+    from cranifsm.profiles import load_animal_profile, load_hardware_profile
+    from cranifsm.release import version_keys
+
     animals = []
     for name, entry in shipped_profiles("animal").items():
         animal = load_animal_profile(entry.path)
@@ -129,10 +132,11 @@ def resolved(profile: AnimalProfile | HardwareProfile) -> dict[str, Any]:
     """The profile's values with every default filled in, as JSON values. An animal profile's
     ``[controller.<name>]`` sections are raw tables that each controller validates itself; they are
     written as that controller's validated settings, its defaults included."""
+    from cranifsm.control import registry
+    from cranifsm.profiles import AnimalProfile
+
     data: dict[str, Any] = profile.model_dump(mode="json")
     if isinstance(profile, AnimalProfile):
-        from cranifsm.control import registry
-
         for name in registry.CONTROLLERS:
             section = getattr(profile.controller, name)
             try:
@@ -147,6 +151,9 @@ def resolved(profile: AnimalProfile | HardwareProfile) -> dict[str, Any]:
 
 def show_text(profile: str, kind: Kind | None = None) -> str:
     """``profiles show``: the profile's resolved values as TOML, headed by where they came from."""
+    from cranifsm.profiles import load_animal_profile, load_hardware_profile
+    from cranifsm.toml_text import dumps
+
     kind = kind or kind_of(profile)
     path = resolve_profile(profile, kind)
     model = load_animal_profile(path) if kind == "animal" else load_hardware_profile(path)

@@ -50,8 +50,8 @@ def _folder(kind: Kind) -> Traversable:
         root = importlib.resources.files(SHIPPED_PACKAGE)
     except ModuleNotFoundError:
         raise ShippedProfilesMissingError(
-            f"the package {SHIPPED_PACKAGE} is not installed: this cranifsm was built without its "
-            "profiles (install it with pip, which runs setup.py)"
+            f"the package {SHIPPED_PACKAGE} (the shipped profiles) is not installed: install cranifsm "
+            "again with pip (in a checkout: pip install -e .), whose build maps profiles/ onto it"
         ) from None
     return root.joinpath(HARDWARE_FOLDER) if kind == "hardware" else root
 
