@@ -43,11 +43,12 @@ from cranifsm.bench.timer import PIPELINE_PARTS, PipelineTimer
 from cranifsm.loop.loop import LoopOptions
 from cranifsm.profiles import Loop
 from cranifsm.runtime.execute import RunResult, execute
-from cranifsm.runtime.request import REPO_ROOT, PreparedRun, RunRequest, prepare
+from cranifsm.runtime.request import PreparedRun, RunRequest, prepare
+from cranifsm.shipped import shipped_path
 from drivers.world import FaultSpec, Scenario
 from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
 
-BENCH_PROFILE = REPO_ROOT / "profiles" / "dog.toml"
+BENCH_PROFILE = shipped_path("dog", "animal")
 BENCH_VREF_MM_S = 0.1
 """The default procedure: the dog profile's default world at 0.1 mm/s, hybrid controller."""
 

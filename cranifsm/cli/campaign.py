@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from cranifsm import extras
 from cranifsm.campaign.seeds import EVALUATION_FIRST_SEED
 from cranifsm.cli.output import check_output, fmt, split_items
 from cranifsm.errors import InputError
@@ -47,19 +48,18 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace) -> int:
-    from cranifsm.campaign.figures import figure4, figure5
     from cranifsm.campaign.runner import aggregate, matrix, run_jobs
     from cranifsm.campaign.tables import table
     from cranifsm.control.registry import CONTROLLERS
     from cranifsm.profiles import load_animal_profile, load_hardware_profile
-    from cranifsm.runtime.request import REPO_ROOT
+    from cranifsm.shipped import shipped_path
 
+    if args.plot is not None:
+        extras.require(extras.PLOTS, "--plot")
     species = split_items(args.species, "--species")
     profiles = {}
     for name in species:
-        path = REPO_ROOT / "profiles" / f"{name}.toml"
-        if not path.is_file():
-            raise InputError("--species", name, f"no profile {path}")
+        path = shipped_path(name, "animal", "--species")
         load_animal_profile(path)  # validate before anything starts
         profiles[name] = path
     if args.hardware is not None:
@@ -110,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
     }
     plots = []
     if args.plot is not None:
+        from cranifsm.campaign.figures import figure4, figure5
+
         plots = [str(p) for p in (*figure4(results, args.plot), *figure5(results, args.plot))]
         report["plots"] = plots
     if json_path == "-":

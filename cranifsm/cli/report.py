@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from cranifsm import extras
 from cranifsm.cli.output import check_output, format_summary, summary_json, write_atomically
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_DONE
@@ -35,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
     from cranifsm.reports.report import markdown_table, plot_all, report_all
 
     json_path = check_output(args.json)
+    if args.plot is not None:
+        extras.require(extras.PLOTS, "--plot")
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
         raise InputError("--plot", str(args.plot), "is not a directory")
     paths: list[Path] = args.recordings

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from cranifsm import extras
 from cranifsm.cli.output import check_output, format_summary, summary_json
 from cranifsm.exits import EXIT_DONE, EXIT_FAULT
 
@@ -19,7 +20,12 @@ NAME = "simulate"
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sim = sub.add_parser(NAME, help="run a whole procedure on the simulated hardware")
-    sim.add_argument("--profile", required=True, type=Path, help="animal profile (TOML)")
+    sim.add_argument(
+        "--profile",
+        required=True,
+        type=Path,
+        help="animal profile: a shipped one's name (dog) or a TOML file",
+    )
     sim.add_argument(
         "--vref", required=True, type=float, metavar="MM_S", help="reference feed velocity, mm/s"
     )
@@ -32,7 +38,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     )
     sim.add_argument("--plot", metavar="PATH", type=Path, help="draw the run's force plot (PNG) to PATH")
     sim.add_argument("--realtime", action="store_true", help="pace the loop with the wall clock")
-    sim.add_argument("--hardware", type=Path, help="hardware profile (default: the simulated world)")
+    sim.add_argument(
+        "--hardware", type=Path, help="hardware profile: a shipped one's name or a TOML file (default: sim)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,14 +48,17 @@ def run(args: argparse.Namespace) -> int:
     from cranifsm.results.summary import with_timing
     from cranifsm.runtime.execute import execute
     from cranifsm.runtime.request import DEFAULT_HARDWARE, RunRequest, prepare
+    from cranifsm.shipped import resolve_profile
 
+    if args.plot is not None:
+        extras.require(extras.PLOTS, "--plot")
     request = RunRequest(
-        profile_path=args.profile,
+        profile_path=resolve_profile(args.profile, "animal"),
         vref_mm_s=args.vref,
         controller=args.controller or DEFAULT_CONTROLLER,
         scenario_path=args.scenario,
         seed=args.seed,
-        hardware_path=args.hardware or DEFAULT_HARDWARE,
+        hardware_path=resolve_profile(args.hardware, "hardware") if args.hardware else DEFAULT_HARDWARE,
         realtime=args.realtime,
     )
     json_path = check_output(args.json)

@@ -23,6 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
+from cranifsm.release import version_keys
 from cranifsm.results.table import STATE_INDEX, RunRecord
 from cranifsm.vocabulary import State
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
@@ -199,6 +200,7 @@ class RunSummary:
         out["faults"] = [dataclasses.asdict(f) for f in self.faults]
         out["vertical"] = dataclasses.asdict(self.vertical)
         out["feed"] = dataclasses.asdict(self.feed)
+        out.update(version_keys())  # extensions: the release's and the contract's version
         return out
 
 

@@ -10,13 +10,16 @@ from typing import Any
 
 from cranifsm.control import registry as controllers
 from cranifsm.errors import InputError
+from cranifsm.extras import check_families
 from cranifsm.procedure import ProcedureConfig
 from cranifsm.profiles import AnimalProfile, HardwareProfile, load_animal_profile, load_hardware_profile
+from cranifsm.shipped import default_hardware
 from drivers.errors import DriverConfigError
 from drivers.world import Scenario, SkullSpec, load_scenario
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_HARDWARE = REPO_ROOT / "profiles" / "hardware" / "sim.toml"
+DEFAULT_HARDWARE = default_hardware()
+"""The shipped simulated hardware profile (package data, ``cranifsm.shipped``)."""
 
 MAX_SEED = 2**63 - 1
 """The largest ``--seed``: the recording stores the seed as a signed 64-bit integer (a larger one made
@@ -58,6 +61,7 @@ def prepare(request: RunRequest) -> PreparedRun:
         raise InputError("--seed", str(request.seed), f"must be a non-negative integer up to {MAX_SEED}")
     profile = load_animal_profile(request.profile_path)
     hardware = load_hardware_profile(request.hardware_path)
+    check_families(hardware.drivers, request.hardware_path)
     try:
         profile.forces.feed_desired_for(request.vref_mm_s)
     except ValueError as exc:

@@ -12,7 +12,7 @@ from cranifsm.campaign.tune.space import Parameters, search_space
 from cranifsm.control import registry
 from cranifsm.errors import InputError
 from cranifsm.profiles import load_animal_profile
-from cranifsm.runtime.request import REPO_ROOT
+from cranifsm.shipped import shipped_path
 
 TUNING_SPECIES = ("dog", "goat")
 TUNING_VREFS_MM_S = (0.1, 0.2)
@@ -39,12 +39,10 @@ def check_tuning_seeds(first_seed: int, seeds: int) -> None:
 
 
 def tuning_profiles(species: Sequence[str]) -> dict[str, Path]:
-    """``profiles/<species>.toml`` for each species, validated."""
+    """The shipped animal profile of each species (``cranifsm.shipped``), validated."""
     profiles = {}
     for name in species:
-        path = REPO_ROOT / "profiles" / f"{name}.toml"
-        if not path.is_file():
-            raise InputError("--species", name, f"no profile {path}")
+        path = shipped_path(name, "animal", "--species")
         load_animal_profile(path)
         profiles[name] = path
     return profiles
