@@ -12,10 +12,13 @@ and why not:
 
 * **SCHED_FIFO at** ``LOOP_PRIORITY`` for the calling thread (``os.sched_setscheduler``). Needs root or
   CAP_SYS_NICE, or an ``rtprio`` limit (``ulimit -r``) of at least the priority.
-* **Locked memory**, ``mlockall(MCL_CURRENT | MCL_FUTURE)`` through libc, so no page of the process is
-  paged out or faulted in lazily mid-tick. Attempted only with CAP_IPC_LOCK or an unlimited
-  RLIMIT_MEMLOCK (``ulimit -l unlimited``): under a finite limit MCL_FUTURE would make a later
-  allocation that crosses it fail mid-run (a MemoryError in the loop), which is worse than paging.
+* **Locked memory**, ``mlockall(MCL_CURRENT)`` through libc: every page the process has at the loop's
+  start (interpreter, modules, profiles, drivers, the frozen heap) is resident and stays so. Not
+  MCL_FUTURE: it makes every later mapping fault in whole at once on the thread that maps it (a
+  thread's 8 MB stack, Python's arenas, numpy buffers, the recorder's chunks), and here it made the
+  first ticks 13–16 ms long, a ``loop_overrun`` at 200 Hz in 6 of 6 runs (MCL_CURRENT alone: none);
+  it would also make an allocation past a finite RLIMIT_MEMLOCK fail mid-run. Needs CAP_IPC_LOCK or
+  a memlock limit above the process's size (``ulimit -l unlimited``).
 * **CPU affinity** to one CPU (``os.sched_setaffinity``), chosen by :func:`choose_cpu`: the
   highest-numbered CPU isolated from the scheduler (``isolcpus``) among those the process may use, else
   the highest-numbered one it may use (CPU 0 takes most of the kernel's housekeeping interrupts, and
@@ -40,7 +43,6 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
-import resource
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -61,11 +63,7 @@ commands are never starved by the loop (it spins the last 0.5 ms before each dea
 every ordinary (SCHED_OTHER) process. ros2_control's controller manager uses 50 on the same reasoning."""
 
 MCL_CURRENT = 1
-MCL_FUTURE = 2
-"""mlockall(2) flags (Linux): lock what is mapped now, and what is mapped later."""
-
-CAP_IPC_LOCK = 14
-"""The capability bit that exempts a process from RLIMIT_MEMLOCK (linux/capability.h)."""
+"""mlockall(2) flag (Linux): lock what is mapped now (MCL_FUTURE, 2, is not used: module docstring)."""
 
 ISOLATED_CPUS_PATH = Path("/sys/devices/system/cpu/isolated")
 """The kernel's list of CPUs isolated from the scheduler (``isolcpus=``), e.g. ``2-3``; empty if none."""
@@ -136,8 +134,6 @@ class OsCalls:
     set_affinity: Callable[[int, set[int]], None]
     mlockall: Callable[[int], None]
     munlockall: Callable[[], None]
-    memlock_unrestricted: Callable[[], bool]
-    """CAP_IPC_LOCK held or RLIMIT_MEMLOCK unlimited (see the module docstring)."""
     isolated_cpus: Callable[[], set[int]]
     thread_id: Callable[[], int] = threading.get_native_id
 
@@ -275,14 +271,12 @@ def _fifo(saved: _Saved) -> Measure:
 def _lock_memory(saved: _Saved) -> Measure:
     calls = saved.os_calls
     name = "mlockall"
-    if not calls.memlock_unrestricted():
-        return Measure(name, False, f"the memlock limit is finite (locking would fail later); {PERMIT_MLOCK}")
     try:
-        calls.mlockall(MCL_CURRENT | MCL_FUTURE)
+        calls.mlockall(MCL_CURRENT)
     except OSError as exc:
         return Measure(name, False, _refusal(exc, PERMIT_MLOCK))
     saved.locked = True
-    return Measure(name, True, "MCL_CURRENT|MCL_FUTURE")
+    return Measure(name, True, "MCL_CURRENT")
 
 
 def _pin(saved: _Saved) -> Measure:
@@ -316,7 +310,6 @@ def system_calls() -> OsCalls:
         set_affinity=_os("sched_setaffinity"),
         mlockall=_libc_mlockall,
         munlockall=_libc_munlockall,
-        memlock_unrestricted=_memlock_unrestricted,
         isolated_cpus=_isolated_cpus,
     )
 
@@ -355,24 +348,6 @@ def _libc_munlockall() -> None:
     if libc.munlockall() != 0:
         code = ctypes.get_errno()
         raise OSError(code, os.strerror(code))
-
-
-def _memlock_unrestricted() -> bool:
-    soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
-    if soft == resource.RLIM_INFINITY:
-        return True
-    return bool(_effective_capabilities() >> CAP_IPC_LOCK & 1)
-
-
-def _effective_capabilities() -> int:
-    """CapEff of this process from /proc/self/status (0 when it cannot be read)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("CapEff:"):
-                return int(line.split()[1], 16)
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0
 
 
 def _isolated_cpus() -> set[int]:

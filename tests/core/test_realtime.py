@@ -22,7 +22,6 @@ from cranifsm.profiles import Loop
 from cranifsm.realtime import (
     LOOP_PRIORITY,
     MCL_CURRENT,
-    MCL_FUTURE,
     OsCalls,
     RealtimeNotPermittedError,
     apply_realtime,
@@ -47,7 +46,6 @@ class FakeOs:
     refuse_fifo: bool = False
     refuse_mlock: bool = False
     refuse_affinity: bool = False
-    memlock_unrestricted: bool = True
     calls: list[str] = field(default_factory=list)
 
     def os_calls(self) -> OsCalls:
@@ -59,7 +57,6 @@ class FakeOs:
             set_affinity=self._set_affinity,
             mlockall=self._mlockall,
             munlockall=self._munlockall,
-            memlock_unrestricted=lambda: self.memlock_unrestricted,
             isolated_cpus=lambda: set(self.isolated),
             thread_id=lambda: TID,
         )
@@ -99,7 +96,7 @@ def test_try_applies_all_three_when_permitted_and_restore_undoes_them() -> None:
     fake = FakeOs()
     report = apply_realtime("try", fake.os_calls())
     assert (fake.policy, fake.priority) == (os.SCHED_FIFO, LOOP_PRIORITY)
-    assert fake.locked_flags == MCL_CURRENT | MCL_FUTURE
+    assert fake.locked_flags == MCL_CURRENT
     assert fake.affinity == {3}
     assert report.refused == ()
     assert [m.applied for m in report.measures] == [True, True, True]
@@ -146,16 +143,16 @@ def test_enforce_refuses_an_unlocked_memory_before_touching_the_thread() -> None
     fake = FakeOs(refuse_mlock=True)
     with pytest.raises(RealtimeNotPermittedError, match="mlockall: ENOMEM"):
         realtime.lock_memory("enforce", fake.os_calls())
-    assert fake.calls == ["mlockall 3"]
+    assert fake.calls == ["mlockall 1"]
 
 
 def test_the_memory_locked_ahead_is_reported_and_not_locked_twice() -> None:
     fake = FakeOs()
     ahead = realtime.lock_memory("try", fake.os_calls())
-    assert ahead is not None and ahead.applied and fake.calls == ["mlockall 3"]
+    assert ahead is not None and ahead.applied and fake.calls == ["mlockall 1"]
     report = apply_realtime("try", fake.os_calls())
     assert report.memory is ahead
-    assert [c for c in fake.calls if c.startswith("mlockall")] == ["mlockall 3"]
+    assert [c for c in fake.calls if c.startswith("mlockall")] == ["mlockall 1"]
     assert report.refused == () and fake.policy == os.SCHED_FIFO
 
 
@@ -164,13 +161,12 @@ def test_enforce_passes_when_everything_is_permitted() -> None:
     assert apply_realtime("enforce", fake.os_calls()).refused == ()
 
 
-def test_a_finite_memlock_limit_is_not_locked_at_all() -> None:
-    """Under a finite RLIMIT_MEMLOCK, MCL_FUTURE would make a later allocation fail mid-run."""
-    fake = FakeOs(memlock_unrestricted=False)
+def test_a_refused_memory_lock_is_reported_with_how_to_permit_it() -> None:
+    fake = FakeOs(refuse_mlock=True)
     report = apply_realtime("try", fake.os_calls())
-    assert not any(c.startswith("mlockall") for c in fake.calls)
     assert report.memory is not None and report.memory.refused
-    assert "ulimit -l unlimited" in report.memory.detail
+    assert "ENOMEM" in report.memory.detail and "ulimit -l unlimited" in report.memory.detail
+    assert fake.locked_flags == 0 and fake.policy == os.SCHED_FIFO
 
 
 def test_a_refused_affinity_is_reported_and_the_cpu_set_kept() -> None:
