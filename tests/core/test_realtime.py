@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from structlog.testing import capture_logs
 
-from cranifsm import realtime
+from cranifsm.loop import realtime
 from cranifsm.cli import main
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_BAD_INPUT
