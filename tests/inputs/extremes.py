@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from cranifsm.control import registry as controllers
+from cranifsm.control.hybrid import PER_SECOND_SPELLINGS
 from cranifsm.input_ranges import InputKey
 from cranifsm.runtime.request import DEFAULT_HARDWARE, REPO_ROOT
 from drivers.bounds import Range
@@ -56,8 +57,9 @@ def base_documents() -> dict[str, dict[str, Any]]:
 
 
 def _lists(value: Any) -> Any:
+    """``value`` with tuples as lists and unset optional keys (None: TOML has no null) left out."""
     if isinstance(value, dict):
-        return {k: _lists(v) for k, v in value.items()}
+        return {k: _lists(v) for k, v in value.items() if v is not None}
     if isinstance(value, list | tuple):
         return [_lists(v) for v in value]
     return value
@@ -77,11 +79,31 @@ def write_inputs(directory: Path, key: InputKey, value: object) -> Inputs:
     docs = base_documents()
     if key.fault_kind is not None:
         docs["scenario"]["faults"][0]["kind"] = key.fault_kind
-    _set(docs[key.file_kind], key.path, value)
+    path = key.path
+    if len(path) == 4 and path[:2] == ("controller", "hybrid") and path[2] in PER_SECOND_RANGE_DEFAULTS:
+        docs[key.file_kind]["controller"]["hybrid"][path[2]] = list(PER_SECOND_RANGE_DEFAULTS[str(path[2])])
+    _set(docs[key.file_kind], path, value)
+    _drop_other_spelling(docs[key.file_kind], path)
     paths = {kind: directory / f"{kind}.toml" for kind in docs}
     for kind, doc in docs.items():
         paths[kind].write_text(to_toml(doc))
     return Inputs(paths["profile"], paths["hardware"], paths["scenario"], paths[key.file_kind])
+
+
+def _drop_other_spelling(doc: Any, path: tuple[str | int, ...]) -> None:
+    """A per-second controller key set: its per-tick spelling leaves the document (a section gives one
+    of each pair, ``cranifsm.control.hybrid.PER_SECOND_SPELLINGS``)."""
+    if len(path) < 3 or path[:2] != ("controller", "hybrid"):
+        return
+    section = doc["controller"]["hybrid"]
+    for per_tick, per_second in PER_SECOND_SPELLINGS:
+        if path[2] == per_second:
+            section.pop(per_tick, None)
+
+
+PER_SECOND_RANGE_DEFAULTS = {"total_error_rate_range_n_s": [-100.0, 100.0]}
+"""The default per-tick range (±0.5 N per 5 ms) in its per-second spelling, for a document that sets one
+end of it (the optional key is absent from the defaults)."""
 
 
 def _set(doc: Any, path: tuple[str | int, ...], value: object) -> None:
