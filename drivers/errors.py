@@ -43,3 +43,33 @@ class CutterCommunicationError(DriverError):
 
 class ConsoleCommunicationError(DriverError):
     """The operator console did not answer."""
+
+
+class DriverContractError(DriverError):
+    """A driver's hook returned something its interface does not allow (a family's bug, not the device's)."""
+
+
+class SensorFrameError(DriverError):
+    """Bytes from the force/torque sensor are not a valid frame (length, header, CRC). Codecs raise a
+    subclass of it; drivers count it as a bad frame and go on."""
+
+
+class SensorNoAnswerError(SensorCommunicationError):
+    """The force/torque sensor sent nothing valid within its start-up timeout (wrong address, port or baud
+    rate, a device that is off, or a peer that speaks another protocol)."""
+
+
+class SensorTimeoutError(SensorCommunicationError):
+    """The force/torque sensor stopped streaming: nothing valid for longer than its receive timeout."""
+
+
+class SensorLinkError(SensorCommunicationError):
+    """The transport to the force/torque sensor failed (socket or serial-port error)."""
+
+
+class SensorOpenError(SensorCommunicationError):
+    """The transport to the force/torque sensor cannot be opened (no such serial port, no permission)."""
+
+
+class SensorSetupError(SensorCommunicationError):
+    """The force/torque sensor answered a set-up command with an error (a setting it does not accept)."""

@@ -9,6 +9,7 @@ provides in one run, so drivers that share a connection or a world can share it.
 from __future__ import annotations
 
 import contextlib
+import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -56,18 +57,38 @@ class DriverFamily(ABC):
         """Release what the family shares between its drivers."""
 
 
+BUILTIN_FAMILIES: dict[str, str] = {
+    "sim": "drivers.sim:SimFamily",
+}
+"""The families this distribution ships, as ``module:attribute``. They are found even in a source checkout
+whose installed metadata predates them (the way python-can's ``BACKENDS`` table sits beside its entry
+points); an installed entry point of the same name is ignored, so no plugin can shadow a built-in."""
+
+
+def _entry_point_targets() -> dict[str, str]:
+    """Every family name: the built-in ones, then the entry points' (built-in names win)."""
+    targets = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    targets.update(BUILTIN_FAMILIES)
+    return targets
+
+
 def available_families() -> list[str]:
-    """Names registered under the entry-point group."""
-    return sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
+    """Names of the built-in families and of those registered under the entry-point group."""
+    return sorted(_entry_point_targets())
 
 
 def load_family(name: str) -> type[DriverFamily]:
-    """Import and return the family registered as ``name``."""
-    matches = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
-    if not matches:
-        known = ", ".join(available_families()) or "none"
+    """Import and return the family registered as ``name``. Raises ``DriverNotFoundError``."""
+    targets = _entry_point_targets()
+    target = targets.get(name)
+    if target is None:
+        known = ", ".join(sorted(targets)) or "none"
         raise DriverNotFoundError(f"no driver family {name!r} (registered: {known})")
-    family = matches[0].load()
+    module_name, _, attribute = target.partition(":")
+    try:
+        family = getattr(importlib.import_module(module_name), attribute)
+    except (ImportError, AttributeError) as exc:
+        raise DriverNotFoundError(f"driver family {name!r} ({target}) cannot be loaded: {exc}") from None
     if not (isinstance(family, type) and issubclass(family, DriverFamily)):
         raise DriverNotFoundError(f"entry point {name!r} does not name a DriverFamily subclass")
     return family

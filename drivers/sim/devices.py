@@ -33,6 +33,7 @@ class SimArm(Arm):
     """
 
     def __init__(self, world: SimWorld) -> None:
+        super().__init__()
         self._world = world
 
     @property
@@ -50,7 +51,7 @@ class SimArm(Arm):
             return ARM_FAULT_PROTECTIVE_STOP
         return ARM_FAULT_NONE
 
-    def read_state(self) -> JointState:
+    def _read_state(self) -> JointState:
         self._check_link()
         world = self._world
         code = self._fault_code()
@@ -63,7 +64,7 @@ class SimArm(Arm):
             code,
         )
 
-    def command_velocity(self, command: ArmCommand) -> None:
+    def _command_velocity(self, command: ArmCommand) -> None:
         """Send joint velocities. Raises ``ArmCommunicationError`` on a lost link and ``ValueError`` for a
         command with the wrong number of joints; ignored while the arm is stopped."""
         self._check_link()
@@ -74,7 +75,7 @@ class SimArm(Arm):
         values = velocities.tolist() if isinstance(velocities, np.ndarray) else list(velocities)
         world.arm.set_command(values, world.t_s)
 
-    def hold(self) -> None:
+    def _hold(self) -> None:
         self._world.arm.hold()
 
 
@@ -82,14 +83,18 @@ class SimForceSensor(ForceSensor):
     """The simulated F/T sensor (see ``drivers.sim.sensor`` for what a sample contains)."""
 
     def __init__(self, world: SimWorld) -> None:
+        super().__init__()
         self._world = world
 
     @property
     def rate_hz(self) -> float:
         return self._world.sensor.rate_hz
 
-    def read(self) -> WrenchSample | None:
-        return self._world.sensor.latest
+    def _read(self) -> WrenchSample | None:
+        sample = self._world.sensor.latest
+        if sample is not self._last_sample and sample is not None:
+            self.counters.frames += 1
+        return sample
 
 
 class SimCutterBox(CutterBox):
@@ -100,10 +105,11 @@ class SimCutterBox(CutterBox):
     """
 
     def __init__(self, world: SimWorld, max_speed_rpm: float) -> None:
+        super().__init__()
         self._world = world
         world.spindle.max_speed_rpm = max_speed_rpm
 
-    def read_status(self) -> CutterStatus:
+    def _read_status(self) -> CutterStatus:
         world = self._world
         spindle = world.spindle
         fault = world.faults.armed and world.fault_active("spindle_fault")
@@ -118,10 +124,10 @@ class SimCutterBox(CutterBox):
             CIA402_OVERCURRENT if fault else CIA402_NO_FAULT,
         )
 
-    def command(self, command: CutterCommand) -> None:
+    def _command(self, command: CutterCommand) -> None:
         self._world.spindle.set_command(command.enabled, command.spindle_speed_rpm)
 
-    def stop(self) -> None:
+    def _stop(self) -> None:
         self._world.spindle.quick_stop()
 
 
@@ -130,6 +136,7 @@ class SimConsole(Console):
     scripts press the buttons with ``press_confirm()`` and ``press_abort()`` (from any thread)."""
 
     def __init__(self, world: SimWorld) -> None:
+        super().__init__()
         self._world = world
         self._lock = threading.Lock()
         self._confirm = False
@@ -145,7 +152,7 @@ class SimConsole(Console):
         with self._lock:
             self._abort = True
 
-    def read(self) -> ConsoleState:
+    def _read(self) -> ConsoleState:
         confirm = abort = False
         # Reading two bools needs no lock; only taking a press (read and clear) does.
         if self._confirm or self._abort:
