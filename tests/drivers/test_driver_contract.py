@@ -157,12 +157,12 @@ def test_a_subclass_cannot_override_the_public_method() -> None:
 
 def test_built_in_families_are_found_without_entry_points(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(registry, "entry_points", lambda group: [])
-    assert "sim" in registry.available_families()
-    assert registry.load_family("sim").__name__ == "SimFamily"
+    assert {"sim", "ati_netft"} <= set(registry.available_families())
+    assert registry.load_family("ati_netft").__name__ == "NetFTFamily"
 
 
 def test_an_entry_point_cannot_shadow_a_built_in(monkeypatch: pytest.MonkeyPatch) -> None:
-    shadow = EntryPoint("sim", "drivers.registry:DriverFamily", registry.ENTRY_POINT_GROUP)
+    shadow = EntryPoint("sim", "drivers.ati_netft:NetFTFamily", registry.ENTRY_POINT_GROUP)
     monkeypatch.setattr(registry, "entry_points", lambda group: [shadow])
     assert registry.load_family("sim").__name__ == "SimFamily"
 
