@@ -60,6 +60,7 @@ class DriverFamily(ABC):
 BUILTIN_FAMILIES: dict[str, str] = {
     "sim": "drivers.sim:SimFamily",
     "ati_netft": "drivers.ati_netft:NetFTFamily",
+    "bota_serial": "drivers.bota:BotaFamily",
 }
 """The families this distribution ships, as ``module:attribute``. They are found even in a source checkout
 whose installed metadata predates them (the way python-can's ``BACKENDS`` table sits beside its entry

@@ -157,8 +157,9 @@ def test_a_subclass_cannot_override_the_public_method() -> None:
 
 def test_built_in_families_are_found_without_entry_points(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(registry, "entry_points", lambda group: [])
-    assert {"sim", "ati_netft"} <= set(registry.available_families())
+    assert {"sim", "ati_netft", "bota_serial"} <= set(registry.available_families())
     assert registry.load_family("ati_netft").__name__ == "NetFTFamily"
+    assert registry.load_family("bota_serial").__name__ == "BotaFamily"
 
 
 def test_an_entry_point_cannot_shadow_a_built_in(monkeypatch: pytest.MonkeyPatch) -> None:
