@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import socket
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from drivers.ati_netft.codec import DEFAULT_COUNTS_PER_FORCE, DEFAULT_COUNTS_PER_TORQUE, RDT_PORT
@@ -50,24 +51,50 @@ class NetFTFamily(DriverFamily):
         return open_netft(options)
 
 
+@dataclass(frozen=True)
+class NetFTSettings:
+    """The checked options (see the module)."""
+
+    host: str
+    port: int
+    rate_hz: float
+    counts_per_force: float
+    counts_per_torque: float
+    timeout_s: float
+    start_timeout_s: float
+
+
+def netft_settings(options: Mapping[str, Any], role: str = "force_sensor") -> NetFTSettings:
+    """Check the options without touching the network (a name is resolved only at open). Raises
+    ``DriverConfigError``."""
+    check_keys(role, options, KNOWN_OPTIONS)
+    return NetFTSettings(
+        host=text(role, options, "host"),
+        port=int(number(role, options, "port", RDT_PORT, 1, 65535, integer=True)),
+        rate_hz=number(role, options, "rate_hz", DEFAULT_RATE_HZ, 1.0, MAX_RATE_HZ),
+        counts_per_force=number(role, options, "counts_per_force", DEFAULT_COUNTS_PER_FORCE, 1.0, MAX_COUNTS),
+        counts_per_torque=number(
+            role, options, "counts_per_torque", DEFAULT_COUNTS_PER_TORQUE, 1.0, MAX_COUNTS
+        ),
+        timeout_s=number(role, options, "timeout_ms", DEFAULT_TIMEOUT_MS, 1.0, MAX_TIMEOUT_MS) / 1000.0,
+        start_timeout_s=number(
+            role, options, "start_timeout_ms", DEFAULT_START_TIMEOUT_MS, 1.0, MAX_TIMEOUT_MS
+        )
+        / 1000.0,
+    )
+
+
 def open_netft(options: Mapping[str, Any], role: str = "force_sensor") -> NetFTSensor:
     """A ``NetFTSensor`` from checked options. Raises ``DriverConfigError`` and ``SensorNoAnswerError``."""
-    check_keys(role, options, KNOWN_OPTIONS)
-    host = _resolve(role, text(role, options, "host"))
-    port = int(number(role, options, "port", RDT_PORT, 1, 65535, integer=True))
-    rate_hz = number(role, options, "rate_hz", DEFAULT_RATE_HZ, 1.0, MAX_RATE_HZ)
-    cpf = number(role, options, "counts_per_force", DEFAULT_COUNTS_PER_FORCE, 1.0, MAX_COUNTS)
-    cpt = number(role, options, "counts_per_torque", DEFAULT_COUNTS_PER_TORQUE, 1.0, MAX_COUNTS)
-    timeout_ms = number(role, options, "timeout_ms", DEFAULT_TIMEOUT_MS, 1.0, MAX_TIMEOUT_MS)
-    start_ms = number(role, options, "start_timeout_ms", DEFAULT_START_TIMEOUT_MS, 1.0, MAX_TIMEOUT_MS)
+    settings = netft_settings(options, role)
     return NetFTSensor(
-        host,
-        port,
-        rate_hz=rate_hz,
-        counts_per_force=cpf,
-        counts_per_torque=cpt,
-        timeout_s=timeout_ms / 1000.0,
-        start_timeout_s=start_ms / 1000.0,
+        _resolve(role, settings.host),
+        settings.port,
+        rate_hz=settings.rate_hz,
+        counts_per_force=settings.counts_per_force,
+        counts_per_torque=settings.counts_per_torque,
+        timeout_s=settings.timeout_s,
+        start_timeout_s=settings.start_timeout_s,
     )
 
 

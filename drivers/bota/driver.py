@@ -18,6 +18,7 @@ set for the overrange, invalid or raw status bits, with the raw word in ``status
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import time
 from collections.abc import Callable
@@ -91,6 +92,7 @@ class BotaSerialSensor(ForceSensor):
             self._port = serial.Serial(port, baudrate=baud_rate, timeout=0, write_timeout=setup_timeout_s)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise SensorOpenError(f"{self._where}: cannot open the port: {exc}") from None
+        self._fd = self._port.fileno()
         try:
             self._set_up(baud_rate, sinc_length, setup_timeout_s)
         except BaseException:
@@ -108,11 +110,15 @@ class BotaSerialSensor(ForceSensor):
             raise SensorLinkError(f"{self._where}: write failed: {exc}") from None
 
     def _take(self) -> bytes:
+        """Whatever bytes are waiting, in one system call (pyserial opens the port non-blocking; its own
+        ``in_waiting`` + ``read`` costs two calls and a select, ~85 µs here against ~40 µs)."""
         try:
-            waiting = self._port.in_waiting
-            return bytes(self._port.read(min(max(waiting, 1), READ_CHUNK_BYTES)))
-        except (serial.SerialException, OSError) as exc:
+            data = os.read(self._fd, READ_CHUNK_BYTES)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError as exc:
             raise SensorLinkError(f"{self._where}: read failed: {exc}") from None
+        return data  # empty when nothing waits (VMIN = VTIME = 0); a lost device is an OSError (EIO)
 
     def _command(self, letter: str, fields: tuple[int, ...], timeout_s: float, *, retry: bool) -> None:
         """Send one set-up command and wait for its reply."""

@@ -152,9 +152,15 @@ class BotaEmulator:
             self._bare_command()
             if self.running and time.monotonic() >= next_s:
                 self._send_frame()
-                next_s += period_s(self.sinc_length)
-                if next_s < time.monotonic() - period_s(self.sinc_length):
-                    next_s = time.monotonic()
+                period = period_s(self.sinc_length)
+                next_s += period
+                behind_s = time.monotonic() - next_s
+                if behind_s > period:
+                    # This process was not scheduled for a while: the sensor's clock ran on, so the
+                    # frames it would have sent are missing (the driver sees them as gaps), no burst.
+                    missed = int(behind_s / period)
+                    self._tick += missed
+                    next_s += missed * period
 
     def _take_input(self, data: bytes) -> None:
         if not self._answer or not data:

@@ -15,6 +15,7 @@ Options (the hardware profile's ``[force_sensor]`` table):
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from drivers.bota.codec import (
@@ -50,8 +51,19 @@ class BotaFamily(DriverFamily):
         return open_bota(options)
 
 
-def open_bota(options: Mapping[str, Any], role: str = "force_sensor") -> BotaSerialSensor:
-    """A ``BotaSerialSensor`` from checked options. Raises ``DriverConfigError`` and the sensor's errors."""
+@dataclass(frozen=True)
+class BotaSettings:
+    """The checked options (see the module)."""
+
+    port: str
+    baud_rate: int
+    sinc_length: int
+    timeout_s: float
+    setup_timeout_s: float
+
+
+def bota_settings(options: Mapping[str, Any], role: str = "force_sensor") -> BotaSettings:
+    """Check the options without opening the port. Raises ``DriverConfigError``."""
     check_keys(role, options, KNOWN_OPTIONS)
     port = text(role, options, "port")
     baud = int(number(role, options, "baud_rate", DEFAULT_BAUD_RATE, 0, 10**7, integer=True))
@@ -61,17 +73,21 @@ def open_bota(options: Mapping[str, Any], role: str = "force_sensor") -> BotaSer
             f"{role}.baud_rate",
             f"must be one of {', '.join(map(str, BAUD_RATES))} (got {baud})",
         )
-    sinc = int(
-        number(
-            role, options, "sinc_length", DEFAULT_SINC_LENGTH, SINC_LENGTH_MIN, SINC_LENGTH_MAX, integer=True
-        )
+    sinc = number(
+        role, options, "sinc_length", DEFAULT_SINC_LENGTH, SINC_LENGTH_MIN, SINC_LENGTH_MAX, integer=True
     )
     timeout_ms = number(role, options, "timeout_ms", DEFAULT_TIMEOUT_MS, 1.0, MAX_TIMEOUT_MS)
     setup_ms = number(role, options, "setup_timeout_ms", DEFAULT_SETUP_TIMEOUT_MS, 1.0, MAX_TIMEOUT_MS)
+    return BotaSettings(port, baud, int(sinc), timeout_ms / 1000.0, setup_ms / 1000.0)
+
+
+def open_bota(options: Mapping[str, Any], role: str = "force_sensor") -> BotaSerialSensor:
+    """A ``BotaSerialSensor`` from checked options. Raises ``DriverConfigError`` and the sensor's errors."""
+    settings = bota_settings(options, role)
     return BotaSerialSensor(
-        port,
-        baud_rate=baud,
-        sinc_length=sinc,
-        timeout_s=timeout_ms / 1000.0,
-        setup_timeout_s=setup_ms / 1000.0,
+        settings.port,
+        baud_rate=settings.baud_rate,
+        sinc_length=settings.sinc_length,
+        timeout_s=settings.timeout_s,
+        setup_timeout_s=settings.setup_timeout_s,
     )
