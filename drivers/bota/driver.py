@@ -6,13 +6,17 @@ when the port opens), then waits for the first valid frame. So a wrong port fail
 ``SensorOpenError``, a wrong baud rate or a silent or garbage-sending peer with ``SensorNoAnswerError``
 and a setting the sensor refuses with ``SensorSetupError``, all at open, never in a tick.
 
-Each ``read()`` then takes the bytes waiting (never blocking), feeds them to the ``FrameParser`` and keeps
-the newest frame: CRC failures and runs of garbage count as ``bad_frames``; the frames carry no sequence
-number, so a gap is inferred from the timestamp (a step of k periods adds k − 1 to ``sequence_gaps``); a
-frame whose timestamp did not advance is a repeat and brings no new sample. Nothing valid for
-``timeout_s``: ``SensorTimeoutError`` from every read until frames come again. The sample's
-``sequence`` counts new frames; ``t_s`` is the driver's clock when the bytes were read; ``overrange`` is
-set for the overrange, invalid or raw status bits, with the raw word in ``status``.
+A reader thread then waits for bytes, feeds them to the ``FrameParser`` and publishes the newest frame;
+``read()`` only takes that sample (a reference, no system call), so the port's read time stays off the
+control tick (on a loaded machine a tty read waits for the kernel's buffer-flush worker at times: a
+read in the tick measured p99 3.6 ms). A failing port shows as ``SensorLinkError`` on the next read.
+
+CRC failures and runs of garbage count as ``bad_frames``; the frames carry no sequence number, so a gap
+is inferred from the timestamp (a step of k periods adds k − 1 to ``sequence_gaps``); a frame whose
+timestamp did not advance is a repeat and brings no new sample. Nothing new for ``timeout_s``:
+``SensorTimeoutError`` from every read until frames come again. The sample's ``sequence`` counts new
+frames; ``t_s`` is the driver's clock when the reader parsed the frame; ``overrange`` is set for the
+overrange, invalid or raw status bits, with the raw word in ``status``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import select
+import threading
 import time
 from collections.abc import Callable
 
@@ -54,6 +60,9 @@ CONFIG_RETRY_S = 0.5
 """While the sensor boots, ``C`` is sent again this often until it answers."""
 SETUP_POLL_S = 0.01
 READ_CHUNK_BYTES = 65536
+READER_POLL_S = 0.05
+"""The reader thread wakes at least this often to see whether the driver is closing."""
+READER_JOIN_S = 1.0
 REPLY = re.compile(rb"r,(-?\d+),([A-Za-z]),(-?\d+)")
 TEMPERATURE_COMPENSATION_OFF = 0
 """Bota recommends it off (the drift it corrects is smaller than what it adds on a warm sensor)."""
@@ -93,11 +102,16 @@ class BotaSerialSensor(ForceSensor):
         except (serial.SerialException, OSError, ValueError) as exc:
             raise SensorOpenError(f"{self._where}: cannot open the port: {exc}") from None
         self._fd = self._port.fileno()
+        self._stopping = threading.Event()
+        self._reader: threading.Thread | None = None
+        self._link_error: str | None = None
+        self._returned: WrenchSample | None = None
         try:
             self._set_up(baud_rate, sinc_length, setup_timeout_s)
         except BaseException:
             self._port.close()
             raise
+        self._start_reader()
 
     @property
     def rate_hz(self) -> float:
@@ -218,10 +232,35 @@ class BotaSerialSensor(ForceSensor):
         )
         return True
 
+    def _start_reader(self) -> None:
+        self._reader = threading.Thread(target=self._receive, name="bota-reader", daemon=True)
+        self._reader.start()
+
+    def _receive(self) -> None:
+        """The reader thread: wait for bytes, parse them, publish the newest sample (a reference swap).
+        A failing port is kept in ``_link_error`` for the next ``read()`` to raise."""
+        while not self._stopping.is_set():
+            try:
+                ready, _, _ = select.select([self._fd], [], [], READER_POLL_S)
+            except (OSError, ValueError) as exc:
+                self._link_error = f"{self._where}: waiting for the port failed: {exc}"
+                return
+            if not ready:
+                continue
+            try:
+                self._ingest(self._take())
+            except SensorLinkError as exc:
+                self._link_error = str(exc)
+                return
+
     def _read(self) -> WrenchSample | None:
-        if self._ingest(self._take()):
+        if self._link_error is not None:
+            raise SensorLinkError(self._link_error)
+        sample = self._sample
+        if sample is not self._returned:
+            self._returned = sample
             self._silent = False
-            return self._sample
+            return sample
         now_s = self._clock()
         if now_s - self._last_rx_s > self._timeout_s:
             if not self._silent:
@@ -231,12 +270,15 @@ class BotaSerialSensor(ForceSensor):
                 f"{self._where}: no valid frame for {now_s - self._last_rx_s:.3f} s "
                 f"(receive timeout {self._timeout_s:g} s)"
             )
-        return self._sample
+        return sample
 
     def close(self) -> None:
-        """Stop the stream (back to configuration mode, best effort) and close the port."""
+        """Stop the reader, the stream (back to configuration mode, best effort) and close the port."""
         if not self._port.is_open:
             return
+        self._stopping.set()
+        if self._reader is not None:
+            self._reader.join(timeout=READER_JOIN_S)
         with contextlib.suppress(SensorLinkError, serial.SerialException, OSError):
             self._write(encode_command(CMD_CONFIG))
             self._port.flush()

@@ -59,6 +59,9 @@ BARE_COMMAND_PAUSE_S = 0.02
 """A command without a line end is taken once nothing more arrived for this long."""
 FIELDS = {CMD_CONFIG: 0, CMD_RUN: 0, CMD_SAVE: 0, CMD_COMMUNICATION: 4, CMD_FILTER: 4}
 REPLY_ERROR = 1
+LAG_LIMIT_PERIODS = 3
+"""Behind by more than this many periods (this process not scheduled), the emulator skips the frames it
+missed instead of sending them in a burst; a shorter lag is caught up (jitter, not lost frames)."""
 EMULATED_TEMPERATURE_C = 31.5
 TERMIOS_SPEEDS = {getattr(termios, f"B{b}"): b for b in BAUD_RATES if hasattr(termios, f"B{b}")}
 
@@ -98,6 +101,7 @@ class BotaEmulator:
         self.running = False
         self.commands: list[str] = []
         self.frames_sent = 0
+        self.ticks_missed = 0
         self._tick = 0  # the sensor's own sample clock: one per period, sent or not
         self._last: BotaFrame | None = None
         self._line = bytearray()
@@ -155,11 +159,12 @@ class BotaEmulator:
                 period = period_s(self.sinc_length)
                 next_s += period
                 behind_s = time.monotonic() - next_s
-                if behind_s > period:
+                if behind_s > LAG_LIMIT_PERIODS * period:
                     # This process was not scheduled for a while: the sensor's clock ran on, so the
                     # frames it would have sent are missing (the driver sees them as gaps), no burst.
                     missed = int(behind_s / period)
                     self._tick += missed
+                    self.ticks_missed += missed
                     next_s += missed * period
 
     def _take_input(self, data: bytes) -> None:

@@ -103,13 +103,17 @@ class TestBotaConformance:
     ) -> None:
         assert target.emulator is not None
         first = wait_for(lambda: sensor.read())
+        gaps_before, missed_before = sensor.counters.sequence_gaps, target.emulator.ticks_missed
         target.emulator.faults.crc_burst = 5
         wait_for(lambda: target.emulator.faults.crc_burst == 0)
         last = wait_for(lambda: new_sample(sensor, first))
         wait_for(lambda: new_sample(sensor, last))
         c = sensor.counters
         assert c.bad_frames >= 5  # each corrupted frame; a 0xAA inside one adds a check that fails too
-        assert c.sequence_gaps == 5  # from the sensor's timestamps
+        # From the sensor's timestamps: the 5 corrupted frames, plus any the emulator's process was too
+        # late to send (a loaded machine), which its clock skips as a real sensor's would.
+        missed = target.emulator.ticks_missed - missed_before
+        assert c.sequence_gaps - gaps_before == 5 + missed
 
     @EMULATOR_ONLY
     def test_garbage_is_skipped_and_the_stream_resynchronises(
