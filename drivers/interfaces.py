@@ -29,6 +29,7 @@ from drivers.errors import DriverContractError
 from drivers.types import ArmCommand, ConsoleState, CutterCommand, CutterStatus, JointState, WrenchSample
 
 LOG = logging.getLogger("drivers")
+_now_s = time.perf_counter  # a module global: one lookup fewer per call than time.perf_counter
 
 SAFE_STOP_LOCK_TIMEOUT_S = 0.05
 """How long ``hold()``/``stop()`` wait for another thread's ``hold()``/``stop()`` on the same driver
@@ -68,9 +69,15 @@ class DriverCounters:
 
 
 class Driver:
-    """Common life cycle and counters: drivers are opened by their family and closed once."""
+    """Common life cycle and counters: drivers are opened by their family and closed once.
+
+    ``time_calls``: whether the public methods time their hooks (``last_call_s``, ``max_call_s``). On
+    for real devices; a family whose hooks only read memory may turn it off, since a clock read costs
+    ~0.5 µs on a VM without a fast clock source (two per call, six calls per tick).
+    """
 
     counters: DriverCounters
+    time_calls: bool = True
 
     def __init__(self) -> None:
         self.counters = DriverCounters()
@@ -80,13 +87,14 @@ class Driver:
         """Release the device; the default has nothing to release."""
 
     def _timed(self, started_s: float) -> None:
-        """Count one public call whose hook started at ``started_s`` (perf_counter)."""
-        elapsed_s = time.perf_counter() - started_s
+        """Count one public call whose hook started at ``started_s`` (perf_counter; 0.0: not timed)."""
         c = self.counters
         c.calls += 1
-        c.last_call_s = elapsed_s
-        if elapsed_s > c.max_call_s:
-            c.max_call_s = elapsed_s
+        if started_s:
+            elapsed_s = _now_s() - started_s
+            c.last_call_s = elapsed_s
+            if elapsed_s > c.max_call_s:
+                c.max_call_s = elapsed_s
 
     def _safe_call(self, what: str, hook: str) -> None:
         """Run the safe-state hook ``hook`` (a method name) under the driver's lock; never raises."""
@@ -99,7 +107,7 @@ class Driver:
         except BaseException:  # pragma: no cover - an interrupt while waiting: still never raise
             self.counters.safe_stop_failures += 1
             return
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             getattr(self, hook)()
         except Exception as exc:
@@ -133,7 +141,7 @@ class Arm(Driver, ABC):
         """The newest joint state. Raises ``ArmCommunicationError`` when the arm does not answer and
         ``DriverContractError`` when the driver returns something else than a consistent ``JointState``.
         A state whose time did not advance since the previous read counts as a stale read."""
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             state = self._read_state()
         finally:
@@ -153,7 +161,7 @@ class Arm(Driver, ABC):
     @final
     def command_velocity(self, command: ArmCommand) -> None:
         """Send joint velocities for the next period. Raises ``ArmCommunicationError``."""
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             self._command_velocity(command)
         finally:
@@ -195,7 +203,7 @@ class ForceSensor(Driver, ABC):
         Raises ``SensorCommunicationError`` when the link fails and ``DriverContractError`` when the
         driver returns something else than a ``WrenchSample``. A read that brings no new sample (None,
         or the previous sequence number) counts as a stale read."""
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             sample = self._read()
         finally:
@@ -224,7 +232,7 @@ class CutterBox(Driver, ABC):
     def read_status(self) -> CutterStatus:
         """Spindle speed, set-point, pedal and drive state. Raises ``CutterCommunicationError`` and
         ``DriverContractError``."""
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             status = self._read_status()
         finally:
@@ -236,7 +244,7 @@ class CutterBox(Driver, ABC):
     @final
     def command(self, command: CutterCommand) -> None:
         """Enable/disable the spindle and set its speed. Raises ``CutterCommunicationError``."""
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             self._command(command)
         finally:
@@ -267,7 +275,7 @@ class Console(Driver, ABC):
     def read(self) -> ConsoleState:
         """The console state; button presses are latched until read. Raises ``ConsoleCommunicationError``
         and ``DriverContractError``."""
-        started_s = time.perf_counter()
+        started_s = _now_s() if self.time_calls else 0.0
         try:
             state = self._read()
         finally:

@@ -32,6 +32,8 @@ class SimArm(Arm):
     rest, with no fault flag. ``hold()`` always reaches the arm (as through a real arm's stop input).
     """
 
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
+
     def __init__(self, world: SimWorld) -> None:
         super().__init__()
         self._world = world
@@ -82,6 +84,8 @@ class SimArm(Arm):
 class SimForceSensor(ForceSensor):
     """The simulated F/T sensor (see ``drivers.sim.sensor`` for what a sample contains)."""
 
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
+
     def __init__(self, world: SimWorld) -> None:
         super().__init__()
         self._world = world
@@ -103,6 +107,8 @@ class SimCutterBox(CutterBox):
     ``spindle_fault``: the drive reports a CiA 402 fault (``CIA402_OVERCURRENT``) and spins down; after
     it, as after an e-stop, the drive restarts only once it was commanded disabled and enabled again.
     """
+
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
 
     def __init__(self, world: SimWorld, max_speed_rpm: float) -> None:
         super().__init__()
@@ -134,6 +140,8 @@ class SimCutterBox(CutterBox):
 class SimConsole(Console):
     """The simulated operator console. The e-stop level follows the injected ``estop`` fault; tests and
     scripts press the buttons with ``press_confirm()`` and ``press_abort()`` (from any thread)."""
+
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
 
     def __init__(self, world: SimWorld) -> None:
         super().__init__()
