@@ -11,13 +11,15 @@ from setuptools import find_packages, setup
 
 SHIPPED_PROFILES = "cranifsm._profiles"
 SHIPPED_HARDWARE = f"{SHIPPED_PROFILES}.hardware"
+SHIPPED_EXAMPLES = f"{SHIPPED_HARDWARE}.examples"
 
 setup(
     packages=[
         *find_packages(include=["cranifsm*", "drivers*", "safety*"]),
         SHIPPED_PROFILES,
         SHIPPED_HARDWARE,
+        SHIPPED_EXAMPLES,
     ],
     package_dir={SHIPPED_PROFILES: "profiles"},
-    package_data={SHIPPED_PROFILES: ["*.toml"], SHIPPED_HARDWARE: ["*.toml"]},
+    package_data={SHIPPED_PROFILES: ["*.toml"], SHIPPED_HARDWARE: ["*.toml"], SHIPPED_EXAMPLES: ["*.toml"]},
 )

@@ -1,7 +1,7 @@
 """A driver family's extra: the packages a family needs beyond the base install.
 
-Convention: a family's extra is named after the family (the ``ati`` family's packages install with
-``pip install 'cranifsm[ati]'``), declared by the distribution that registers the family's entry point.
+Convention: a family's extra is named after the family (the ``cia402`` family's packages install with
+``pip install 'cranifsm[cia402]'``), declared by the distribution that registers the family's entry point.
 ``missing`` checks an extra's packages from the installed distributions' metadata, without importing
 the family's module (a hardware profile is validated before any driver module loads); ``not_installed``
 is the one line for a family whose import failed on a missing module anyway.

@@ -55,18 +55,42 @@ class DriverFamily(ABC):
         """Release what the family shares between its drivers."""
 
 
+BUILTIN_FAMILIES: dict[str, str] = {
+    "sim": "drivers.sim:SimFamily",
+    "ati_netft": "drivers.ati_netft:NetFTFamily",
+    "bota_serial": "drivers.bota:BotaFamily",
+    "cia402": "drivers.cia402:CiA402Family",
+}
+"""The families this distribution ships, as ``module:attribute``. They are found even in a source checkout
+whose installed metadata predates them (the way python-can's ``BACKENDS`` table sits beside its entry
+points); an installed entry point of the same name is ignored, so no plugin can shadow a built-in."""
+
+
+def _entry_point_targets() -> dict[str, str]:
+    """Every family name: the built-in ones, then the entry points' (built-in names win)."""
+    targets = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    targets.update(BUILTIN_FAMILIES)
+    return targets
+
+
 def available_families() -> list[str]:
-    """Names registered under the entry-point group."""
-    return sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
+    """Names of the built-in families and of those registered under the entry-point group."""
+    return sorted(_entry_point_targets())
 
 
 def family_entry_point(name: str) -> EntryPoint:
-    """The entry point registered as ``name``, not loaded. Raises ``DriverNotFoundError``."""
-    matches = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
-    if not matches:
+    """The entry point of the family ``name``, not loaded: a built-in family's own (the installed one
+    when it names the same target, so that its distribution's extras are known), else the installed
+    one. Raises ``DriverNotFoundError``."""
+    installed = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    builtin = BUILTIN_FAMILIES.get(name)
+    if builtin is not None:
+        same = [ep for ep in installed if ep.value == builtin]
+        return same[0] if same else EntryPoint(name=name, value=builtin, group=ENTRY_POINT_GROUP)
+    if not installed:
         known = ", ".join(available_families()) or "none"
         raise DriverNotFoundError(f"no driver family {name!r} (registered: {known})")
-    return matches[0]
+    return installed[0]
 
 
 def check_installed(name: str) -> None:
@@ -79,12 +103,17 @@ def check_installed(name: str) -> None:
 
 
 def load_family(name: str) -> type[DriverFamily]:
-    """Import and return the family registered as ``name``."""
+    """Import and return the family registered as ``name``. Raises ``DriverNotFoundError``, or
+    ``DriverUnavailableError`` (naming the extra to install) when a package it needs is missing."""
     entry_point = family_entry_point(name)
     try:
         family = entry_point.load()
     except ModuleNotFoundError as exc:
         raise DriverUnavailableError(family_extras.not_installed(name, entry_point, exc)) from None
+    except (ImportError, AttributeError) as exc:
+        raise DriverNotFoundError(
+            f"driver family {name!r} ({entry_point.value}) cannot be loaded: {exc}"
+        ) from None
     if not (isinstance(family, type) and issubclass(family, DriverFamily)):
         raise DriverNotFoundError(f"entry point {name!r} does not name a DriverFamily subclass")
     return family

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import logging
 import os
@@ -165,7 +166,7 @@ def _measure(driver: CiA402CutterBox, duration_s: float, rate_hz: float) -> dict
             "enabled": status.enabled,
             "fault": status.fault,
         },
-        "driver_counters": driver.counters,
+        "driver_counters": {**dataclasses.asdict(driver.counters), **driver.drive_counters},
     }
     return report
 

@@ -74,17 +74,21 @@ COUNTER_NAMES = (
 )
 
 
+CONTRACT_COUNTERS = frozenset({"frames", "bad_frames", "foreign_frames", "stale_reads"})
+"""The drive events that are also the driver contract's common counters (``drivers.interfaces``)."""
+
+
 class _FrameCounter(can.Listener):
     """Counts every frame and those of other nodes (an unexpected sender never changes our state)."""
 
-    def __init__(self, node_id: int, counters: dict[str, int]) -> None:
+    def __init__(self, node_id: int, count: Callable[[str], None]) -> None:
         self._node_id = node_id
-        self._counters = counters
+        self._count = count
 
     def on_message_received(self, msg: can.Message) -> None:
         can_id = msg.arbitration_id
         if can_id & 0x7F != self._node_id and can_id not in (0x000, 0x080):
-            self._counters["foreign_frames"] += 1
+            self._count("foreign_frames")
 
     def stop(self) -> None:
         """Nothing to release."""
@@ -95,11 +99,15 @@ class CiA402CutterBox(CutterBox):
     ``setup_timeout_s``) or raises ``CutterCommunicationError`` with everything closed again."""
 
     def __init__(self, options: CiA402Options, clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__()
         self._o = options
         self._clock = clock
         self._units_per_rpm = options.velocity_units_per_rpm
         self._pedal_mask = 1 << options.pedal_bit
-        self.counters: dict[str, int] = dict.fromkeys(COUNTER_NAMES, 0)
+        self.drive_counters: dict[str, int] = dict.fromkeys(COUNTER_NAMES, 0)
+        """The drive's own events (heartbeats, EMCY frames, commands, quick stops, fault resets, ...);
+        the contract's common ``counters`` (frames, bad and foreign frames, stale reads, timeouts) are
+        kept beside them by ``_count``."""
         self._lock = threading.Lock()
         self._tpdo1: tuple[float, int, int, int] | None = None  # (time, statusword, mode, inputs)
         self._tpdo2: tuple[float, int, int] | None = None  # (time, velocity units, error code)
@@ -115,7 +123,7 @@ class CiA402CutterBox(CutterBox):
         # close() waits up to one receive cycle for canopen's notifier thread
         self._network.NOTIFIER_CYCLE = objects.NOTIFIER_CYCLE_S
         listeners: list[Any] = self._network.listeners  # canopen types it as its own listener only
-        listeners.append(_FrameCounter(options.node_id, self.counters))
+        listeners.append(_FrameCounter(options.node_id, self._count))
         try:
             self._node = canopen.RemoteNode(
                 options.node_id, objects.load_object_dictionary(options.node_id, options.eds)
@@ -146,9 +154,9 @@ class CiA402CutterBox(CutterBox):
         try:
             values = self._link.tpdo1.decode(data)
         except PdoFrameError:
-            self.counters["bad_frames"] += 1
+            self._count("bad_frames")
             return
-        self.counters["frames"] += 1
+        self._count("frames")
         layout = self._link.tpdo1
         self._tpdo1 = (
             self._clock(),
@@ -161,9 +169,9 @@ class CiA402CutterBox(CutterBox):
         try:
             values = self._link.tpdo2.decode(data)
         except PdoFrameError:
-            self.counters["bad_frames"] += 1
+            self._count("bad_frames")
             return
-        self.counters["frames"] += 1
+        self._count("frames")
         layout = self._link.tpdo2
         self._tpdo2 = (
             self._clock(),
@@ -173,16 +181,16 @@ class CiA402CutterBox(CutterBox):
 
     def _on_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if len(data) != 1:
-            self.counters["bad_frames"] += 1
+            self._count("bad_frames")
             return
-        self.counters["heartbeats"] += 1
+        self._count("heartbeats")
         self._heartbeat = (self._clock(), data[0] & 0x7F)
 
     def _on_emcy(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if len(data) != EMCY_LENGTH:
-            self.counters["bad_frames"] += 1
+            self._count("bad_frames")
             return
-        self.counters["emcy_frames"] += 1
+        self._count("emcy_frames")
         code = data[0] | data[1] << 8
         if code:
             log.warning("cia402 cutter: node %d reports emergency 0x%04X", self._o.node_id, code)
@@ -229,16 +237,24 @@ class CiA402CutterBox(CutterBox):
         if (kind == "heartbeat") != self._heartbeat_lost:
             self._heartbeat_lost = kind == "heartbeat"
             if self._heartbeat_lost:
-                self.counters["heartbeat_timeouts"] += 1
+                self._count("heartbeat_timeouts")
         if problem is None:
             self._link_lost = False
             return
         if kind == "pdo":
-            self.counters["stale_reads"] += 1
+            self._count("stale_reads")
         if not self._link_lost:
             self._link_lost = True
             log.warning("cia402 cutter: %s", problem[1])
         raise CutterCommunicationError(f"cia402 cutter: {problem[1]}")
+
+    def _count(self, name: str) -> None:
+        """One drive event; the events the driver contract names are counted in ``counters`` too."""
+        self.drive_counters[name] += 1
+        if name in CONTRACT_COUNTERS:
+            setattr(self.counters, name, getattr(self.counters, name) + 1)
+        elif name == "heartbeat_timeouts":
+            self.counters.timeouts += 1
 
     @property
     def drive_state(self) -> State:
@@ -246,14 +262,13 @@ class CiA402CutterBox(CutterBox):
         tpdo1 = self._tpdo1
         return State.UNKNOWN if tpdo1 is None else decode_statusword(tpdo1[1])
 
-    # ---- the CutterBox contract: thin public methods over private steps, so that they map onto the
-    # interface's hooks when the contract moves into drivers/interfaces.py ----------------------------
+    # ---- the CutterBox contract's hooks (drivers.interfaces: the public methods time and check them) --
 
-    def read_status(self) -> CutterStatus:
+    def _read_status(self) -> CutterStatus:
         self._check_link()
         return self._status()
 
-    def command(self, command: CutterCommand) -> None:
+    def _command(self, command: CutterCommand) -> None:
         """Step toward the command. Raises ``CutterCommunicationError`` on a lost link (nothing sent)
         and ``ValueError`` for a non-finite or negative speed."""
         speed_rpm = float(command.spindle_speed_rpm)
@@ -262,11 +277,10 @@ class CiA402CutterBox(CutterBox):
         self._check_link()
         self._step_toward(command.enabled, speed_rpm)
 
-    def stop(self) -> None:
-        try:
-            self._quick_stop()
-        except Exception:
-            log.exception("cia402 cutter: quick stop could not be sent")
+    def _stop(self) -> None:
+        """The quick stop (``stop()``, the contract's final method, runs it under the driver's lock,
+        logs and counts a failure, and never raises)."""
+        self._quick_stop()
 
     def close(self) -> None:
         """Quick stop, then release the bus (the drive brakes and disables itself)."""
@@ -312,12 +326,12 @@ class CiA402CutterBox(CutterBox):
             controlword = next_controlword(state, target, self._last_controlword, reset)
             if controlword & 0x80 and not self._last_controlword & 0x80:
                 self._last_reset_s = now
-                self.counters["fault_resets"] += 1
+                self._count("fault_resets")
             setpoint = min(speed_rpm, self._o.max_speed_rpm) if enabled else 0.0
             self._setpoint_rpm = setpoint
             self._last_controlword = controlword
             self._send_rpdo(controlword, round(setpoint * self._units_per_rpm))
-            self.counters["commands"] += 1
+            self._count("commands")
 
     def _quick_stop(self) -> None:
         """The quick-stop command, whatever the state; it waits at most ``STOP_LOCK_TIMEOUT_S`` for a
@@ -327,7 +341,7 @@ class CiA402CutterBox(CutterBox):
             self._last_controlword = CW_QUICK_STOP
             self._setpoint_rpm = 0.0
             self._send_rpdo(CW_QUICK_STOP, 0)
-            self.counters["quick_stops"] += 1
+            self._count("quick_stops")
         finally:
             if locked:
                 self._lock.release()
@@ -346,7 +360,7 @@ class CiA402CutterBox(CutterBox):
                 raise can.CanOperationError("the bus is closed")
             bus.send(message, timeout=SEND_TIMEOUT_S)
         except can.CanError as exc:
-            self.counters["send_errors"] += 1
+            self._count("send_errors")
             raise CutterCommunicationError(f"cia402 cutter: RPDO1 not sent: {exc}") from None
 
     def _shutdown(self) -> None:

@@ -32,7 +32,10 @@ class SimArm(Arm):
     rest, with no fault flag. ``hold()`` always reaches the arm (as through a real arm's stop input).
     """
 
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
+
     def __init__(self, world: SimWorld) -> None:
+        super().__init__()
         self._world = world
 
     @property
@@ -50,7 +53,7 @@ class SimArm(Arm):
             return ARM_FAULT_PROTECTIVE_STOP
         return ARM_FAULT_NONE
 
-    def read_state(self) -> JointState:
+    def _read_state(self) -> JointState:
         self._check_link()
         world = self._world
         code = self._fault_code()
@@ -63,7 +66,7 @@ class SimArm(Arm):
             code,
         )
 
-    def command_velocity(self, command: ArmCommand) -> None:
+    def _command_velocity(self, command: ArmCommand) -> None:
         """Send joint velocities. Raises ``ArmCommunicationError`` on a lost link and ``ValueError`` for a
         command with the wrong number of joints; ignored while the arm is stopped."""
         self._check_link()
@@ -74,22 +77,28 @@ class SimArm(Arm):
         values = velocities.tolist() if isinstance(velocities, np.ndarray) else list(velocities)
         world.arm.set_command(values, world.t_s)
 
-    def hold(self) -> None:
+    def _hold(self) -> None:
         self._world.arm.hold()
 
 
 class SimForceSensor(ForceSensor):
     """The simulated F/T sensor (see ``drivers.sim.sensor`` for what a sample contains)."""
 
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
+
     def __init__(self, world: SimWorld) -> None:
+        super().__init__()
         self._world = world
 
     @property
     def rate_hz(self) -> float:
         return self._world.sensor.rate_hz
 
-    def read(self) -> WrenchSample | None:
-        return self._world.sensor.latest
+    def _read(self) -> WrenchSample | None:
+        sample = self._world.sensor.latest
+        if sample is not self._last_sample and sample is not None:
+            self.counters.frames += 1
+        return sample
 
 
 class SimCutterBox(CutterBox):
@@ -99,11 +108,14 @@ class SimCutterBox(CutterBox):
     it, as after an e-stop, the drive restarts only once it was commanded disabled and enabled again.
     """
 
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
+
     def __init__(self, world: SimWorld, max_speed_rpm: float) -> None:
+        super().__init__()
         self._world = world
         world.spindle.max_speed_rpm = max_speed_rpm
 
-    def read_status(self) -> CutterStatus:
+    def _read_status(self) -> CutterStatus:
         world = self._world
         spindle = world.spindle
         fault = world.faults.armed and world.fault_active("spindle_fault")
@@ -118,10 +130,10 @@ class SimCutterBox(CutterBox):
             CIA402_OVERCURRENT if fault else CIA402_NO_FAULT,
         )
 
-    def command(self, command: CutterCommand) -> None:
+    def _command(self, command: CutterCommand) -> None:
         self._world.spindle.set_command(command.enabled, command.spindle_speed_rpm)
 
-    def stop(self) -> None:
+    def _stop(self) -> None:
         self._world.spindle.quick_stop()
 
 
@@ -131,7 +143,10 @@ class SimConsole(Console):
     simulated supervisor presses abort once when the run outlasts their patience
     (``supervisor.GIVE_UP_S``)."""
 
+    time_calls = False  # in-memory reads of the world: not worth two clock reads a call
+
     def __init__(self, world: SimWorld) -> None:
+        super().__init__()
         self._world = world
         self._lock = threading.Lock()
         self._confirm = False
@@ -148,7 +163,7 @@ class SimConsole(Console):
         with self._lock:
             self._abort = True
 
-    def read(self) -> ConsoleState:
+    def _read(self) -> ConsoleState:
         confirm = abort = False
         # Reading two bools needs no lock; only taking a press (read and clear) does.
         if self._confirm or self._abort:

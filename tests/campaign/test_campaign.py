@@ -147,6 +147,7 @@ def test_a_job_result_holds_a_summary_or_an_error_and_writes_the_campaign_json()
         "seed": 1001,
         "world": "random",
         "overrides": {"kp": 1.5},
+        "hardware_path": None,
     }
     failed = JobResult(job, 0.5, error="RuntimeError: boom")
     assert failed.to_json() == {"job": ran.to_json()["job"], "error": "RuntimeError: boom", "wall_s": 0.5}

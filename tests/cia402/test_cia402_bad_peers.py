@@ -134,7 +134,7 @@ def test_an_unexpected_sender_never_changes_our_status() -> None:
         time.sleep(0.2)
         status = tick_until(rig.driver, IDLE, lambda s: True)
         assert not status.pedal_held
-        assert rig.driver.counters["foreign_frames"] > 0
+        assert rig.driver.counters.foreign_frames > 0
         rig.emulator.stop_heartbeat()  # node 4's heartbeats do not keep node 3 alive
         assert "no heartbeat from node 3" in wait_for_comm_loss(rig.driver)
     finally:
@@ -163,7 +163,7 @@ def test_garbage_frames_are_counted_and_the_good_ones_still_read() -> None:
         time.sleep(0.2)
         status = tick_until(rig.driver, IDLE, lambda s: rig.driver.drive_state is State.SWITCHED_ON)
         assert not status.fault
-        assert rig.driver.counters["bad_frames"] == wrong_length
+        assert rig.driver.counters.bad_frames == wrong_length
     finally:
         rogue.shutdown()
         rig.close()

@@ -70,7 +70,7 @@ class CutterDriveConformance:
         status = tick_until(rig.driver, None, lambda s: s.spindle_speed_rpm < STOPPED_RPM)
         assert not status.enabled
         tick_until(rig.driver, None, lambda s: rig.driver.drive_state is State.SWITCH_ON_DISABLED)
-        assert rig.driver.counters["quick_stops"] > 0
+        assert rig.driver.drive_counters["quick_stops"] > 0
         tick_until(rig.driver, RUN, lambda s: s.spindle_speed_rpm >= AT_SPEED * TEST_RPM)
 
     def test_stop_from_another_thread_while_the_loop_commands_never_raises(self, rig: Rig) -> None:
@@ -91,7 +91,7 @@ class CutterDriveConformance:
             time.sleep(0.001)
         thread.join()
         assert errors == []
-        assert rig.driver.counters["quick_stops"] == 100
+        assert rig.driver.drive_counters["quick_stops"] == 100
         # the loop's last word was RUN: it steps on from wherever the quick stops left the drive
         tick_until(rig.driver, RUN, lambda s: s.enabled)
 
@@ -122,9 +122,9 @@ class CutterDriveConformance:
         for _ in range(40):  # enable commands never reset a fault: no automatic restart
             status = tick_until(rig.driver, RUN, lambda s: True)
             time.sleep(0.005)
-        assert status.fault and rig.driver.counters["fault_resets"] == 0
+        assert status.fault and rig.driver.drive_counters["fault_resets"] == 0
         status = tick_until(rig.driver, IDLE, lambda s: not s.fault)
-        assert status.fault_code == 0 and rig.driver.counters["fault_resets"] >= 1
+        assert status.fault_code == 0 and rig.driver.drive_counters["fault_resets"] >= 1
         tick_until(rig.driver, RUN, lambda s: s.spindle_speed_rpm >= AT_SPEED * TEST_RPM)
 
     def test_a_persisting_fault_is_reset_again_only_after_the_retry_time(self, rig: Rig) -> None:
@@ -135,7 +135,7 @@ class CutterDriveConformance:
         while time.monotonic() < deadline:
             rig.driver.command(IDLE)
             time.sleep(0.005)
-        assert rig.driver.counters["fault_resets"] == 1  # ~60 disable commands, one reset (retry 0.5 s)
+        assert rig.driver.drive_counters["fault_resets"] == 1  # ~60 disable commands, one reset (retry 0.5 s)
         assert rig.driver.read_status().fault
 
     def test_a_heartbeat_that_stops_is_a_lost_link(self, rig: Rig) -> None:
@@ -144,7 +144,7 @@ class CutterDriveConformance:
         emulator.stop_heartbeat()
         message = wait_for_comm_loss(rig.driver)
         assert "no heartbeat from node" in message
-        assert rig.driver.counters["heartbeat_timeouts"] == 1
+        assert rig.driver.drive_counters["heartbeat_timeouts"] == 1
         with pytest.raises(CutterCommunicationError):
             rig.driver.command(RUN)
 
@@ -174,7 +174,7 @@ class CutterDriveConformance:
         assert emulator.counters["rpdo_deadline_trips"] == trips + 1
         status = rig.driver.read_status()
         assert not status.enabled and status.spindle_speed_rpm == 0.0
-        assert rig.driver.counters["emcy_frames"] >= 1  # 0x8250, RPDO timeout
+        assert rig.driver.drive_counters["emcy_frames"] >= 1  # 0x8250, RPDO timeout
         tick_until(rig.driver, RUN, lambda s: s.spindle_speed_rpm >= AT_SPEED * TEST_RPM)  # it obeys again
 
     def test_counters_after_a_run(self, rig: Rig) -> None:
@@ -186,7 +186,7 @@ class CutterDriveConformance:
     def test_stop_after_close_never_raises(self, rig: Rig) -> None:
         rig.driver.close()
         rig.driver.stop()
-        assert rig.driver.counters["send_errors"] >= 1
+        assert rig.driver.drive_counters["send_errors"] >= 1
         with pytest.raises(CutterCommunicationError, match="closed"):
             rig.driver.read_status()
 

@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 from structlog.testing import capture_logs
 
-from cranifsm.loop import realtime
 from cranifsm.cli import main
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_BAD_INPUT
+from cranifsm.loop import realtime
 from cranifsm.loop.clock import WallClock
 from cranifsm.loop.realtime import (
     LOOP_PRIORITY,
@@ -217,7 +217,7 @@ def test_the_hardware_profile_key_defaults_to_try_and_takes_only_the_three() -> 
 def test_the_wall_clock_locks_memory_when_built_and_applies_the_rest_at_start(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import cranifsm.clock as clock_module
+    import cranifsm.loop.clock as clock_module
 
     calls: list[str] = []
     monkeypatch.setattr(clock_module, "lock_memory", lambda policy: calls.append(f"lock {policy}"))

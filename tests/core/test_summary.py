@@ -174,6 +174,8 @@ DESIGN_KEYS = [
     "true_max_abs_feed_n",
     "dura_breach",
     "feed_breach",
+    "cranifsm_version",
+    "contract_version",
 ]
 AXIS_KEYS = [
     "desired_n",

@@ -50,7 +50,7 @@ def test_profiles_json_to_a_file_and_as_text(tmp_path: Path) -> None:
     text = cli("profiles").stdout
     dog = load_animal_profile(REPO / "profiles" / "dog.toml")
     assert f"dog   {dog.description}" in text
-    assert "sim  simulated world (simulated)" in text
+    assert "sim       simulated world (simulated)" in text
 
 
 def test_show_fills_in_every_default() -> None:
@@ -112,14 +112,16 @@ def test_show_of_a_file_named_like_a_shipped_profile_shows_the_file(tmp_path: Pa
 
 def test_show_with_a_kind_looks_only_there() -> None:
     line = one_line_error(cli("profiles", "show", "dog", "--kind", "hardware"))
-    assert "--hardware: dog: no such file, and no shipped hardware profile of that name (sim)" in line
+    assert (
+        "--hardware: dog: no such file, and no shipped hardware profile of that name (sim, sim-1khz)" in line
+    )
 
 
 def test_show_of_an_unknown_name_lists_both_kinds() -> None:
     line = one_line_error(cli("profiles", "show", "cat"))
     assert line == (
         "cranifsm: error: profiles show: cat: no such file, and no shipped profile of that name "
-        "(animal: dog, goat; hardware: sim)"
+        "(animal: dog, goat; hardware: sim, sim-1khz)"
     )
 
 

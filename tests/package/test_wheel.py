@@ -62,7 +62,7 @@ def test_the_wheel_metadata_is_light_by_default(dist: Path) -> None:
         text = archive.read(f"cranifsm-{__version__}.dist-info/METADATA").decode()
     metadata = Parser().parsestr(text)
     assert metadata["Version"] == __version__
-    assert {"plots", "ati", "bota", "canopen", "dev"} <= set(metadata.get_all("Provides-Extra"))
+    assert {"plots", "bota", "cia402", "dev"} <= set(metadata.get_all("Provides-Extra"))
     base = [r for r in metadata.get_all("Requires-Dist") if "extra ==" not in r]
     assert not [r for r in base if r.startswith(("matplotlib", "python-can", "pyserial", "pytest"))], base
     assert any(
