@@ -319,8 +319,14 @@ class ControlLoop:
             estop_pressed=i.console is not None and i.console.estop_pressed,
             abort_requested=i.console is not None and i.console.abort_requested,
             cutter_height_mm=i.path.height_mm if i.path is not None else NAN,
-            travel_check_active=state in ("engagement", "milling"),
+            travel_check_active=state in ("engagement", "milling")
+            or (state == "retraction" and self.procedure.stage != "lift"),
+            descent_check_active=state == "retraction",
             overrun_s=self._overrun_s,
+            arm_feed_force_n=i.arm_feed_force_n,
+            arm_vertical_force_n=i.arm_vertical_force_n,
+            contact_height_mm=self.procedure.contact_height_mm,
+            floor_check_active=state in ("engagement", "milling", "retraction"),
         )
 
     def _write(self, result: GateResult) -> bool:

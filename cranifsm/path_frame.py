@@ -35,6 +35,12 @@ class PathFrame:
             xx * dx + xy * dy + xz * dz, yx * dx + yy * dy + yz * dz, zx * dx + zy * dy + zz * dz
         )
 
+    def force_to_path(self, force_n: tuple[float, float, float]) -> tuple[float, float, float]:
+        """A base-frame force (N) as path-frame (feed, lateral, vertical) components."""
+        fx, fy, fz = force_n
+        (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = self._rows
+        return (xx * fx + xy * fy + xz * fz, yx * fx + yy * fy + yz * fz, zx * fx + zy * fy + zz * fz)
+
     def to_base(self, s_mm: float, lateral_mm: float, height_mm: float) -> FloatArray:
         """The path position (mm) as a base-frame point (m)."""
         return self.origin_m + (self._rotation.T @ np.array((s_mm, lateral_mm, height_mm))) / MM_PER_M

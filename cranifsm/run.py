@@ -32,6 +32,7 @@ from drivers.registry import DriverSession, Hardware, Role, open_hardware
 from drivers.world import Scenario, SkullSpec, WorldSetup, load_scenario
 from safety.gate import CommandGate
 from safety.monitor import MonitorConfig, SafetyMonitor
+from safety.plausibility import ChannelAccuracy
 from safety.watchdog import Watchdog
 
 if TYPE_CHECKING:
@@ -294,6 +295,11 @@ def _execute(
                 vertical_travel_limit_mm=limits.vertical_travel_limit_mm,
                 vertical_descent_limit_mm=limits.vertical_descent_limit_mm,
                 arm_time_constant_s=hw_profile.arm.time_constant_s,
+                channel_accuracy=ChannelAccuracy(
+                    sample_period_s=1.0 / hardware.force_sensor.rate_hz,
+                    ft_latency_s=1.0 / hardware.force_sensor.rate_hz,
+                ),
+                surface_rise_mm=max(0.0, prepared.profile.skull.surface_range_mm[1]),
             )
         )
         gate = CommandGate(

@@ -131,4 +131,9 @@ class Sensing:
             inputs.jacobian = jacobian
             inputs.tool_pose = tool
             inputs.path = self._frame.to_path(tool[:3, 3])
+            if joints.external_force_n is not None:
+                # The arm reports in its base frame: rotate it like the tool's position (no tare: the
+                # arm's estimate is of the external force alone, its payload already compensated).
+                feed, _, vertical = self._frame.force_to_path(joints.external_force_n)
+                inputs.arm_feed_force_n, inputs.arm_vertical_force_n = feed, vertical
         return inputs

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
+from cranifsm.procedure.procedure import SPINDLE_STOPPED_RPM
 from cranifsm.record import STATE_INDEX, RunRecord
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 
@@ -173,4 +174,16 @@ def summarize(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) 
         "true_max_abs_feed_n": _num(true_max_f),
         "dura_breach": bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
         "feed_breach": bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
+        "spindle_stopped_s": spindle_stopped_s(t, a["spindle_rpm"], procedure.faults),
     }
+
+
+def spindle_stopped_s(t_s: np.ndarray, spindle_rpm: np.ndarray, faults: Sequence[Fault]) -> float | None:
+    """Seconds from the run's first fault to the first tick whose measured spindle speed is below
+    ``SPINDLE_STOPPED_RPM`` (0 if it was already stopped); None without a fault, or if it never
+    stopped within the run."""
+    if not faults:
+        return None
+    fault_s = faults[0].t_s
+    stopped = np.flatnonzero((t_s >= fault_s - 1e-9) & (spindle_rpm < SPINDLE_STOPPED_RPM))
+    return _num(float(t_s[stopped[0]] - fault_s)) if stopped.size else None

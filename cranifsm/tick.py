@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from drivers.types import ConsoleState, CutterCommand, CutterStatus, FloatArray, JointState, WrenchSample
@@ -24,6 +25,8 @@ class TickInputs:
     Forces are tared and in the path frame (``feed_force_n`` = Fx, ``vertical_force_n`` = Fz); they are
     NaN when no valid sample exists. ``read_errors`` maps a role to the error its driver raised.
     ``jacobian`` and ``tool_pose`` come from the measured joint positions (None without them).
+    ``arm_feed_force_n``/``arm_vertical_force_n``: the arm's own force estimate rotated into the path
+    frame (NaN when the arm has none): the second force channel, for the safety layer's cross-check.
     """
 
     t_s: float
@@ -38,6 +41,8 @@ class TickInputs:
     jacobian: FloatArray | None = None
     path: PathPosition | None = None
     read_errors: dict[str, str] = field(default_factory=dict)
+    arm_feed_force_n: float = math.nan
+    arm_vertical_force_n: float = math.nan
 
 
 @dataclass(slots=True)

@@ -40,13 +40,21 @@ class WrenchSample:
 @dataclass(frozen=True, slots=True)
 class JointState:
     """The arm's measured joint state. ``fault`` is the arm controller's own fault flag (protective stop,
-    joint limit, drive error); ``fault_code`` its vendor code, 0 when none."""
+    joint limit, drive error); ``fault_code`` its vendor code, 0 when none.
+
+    ``external_force_n``: the arm's own estimate of the external force on its tool, (Fx, Fy, Fz) in N
+    in the arm's *base frame* (what UR RTDE's ``actual_TCP_force`` and Franka's ``O_F_ext_hat_K`` report),
+    as the force the environment exerts on the tool (the F/T sensor's sign convention); None when the
+    arm has no such estimate. It is a second force channel, independent of the F/T sensor, that the
+    safety layer cross-checks the sensor against; the core rotates it into the path frame.
+    """
 
     t_s: float
     positions_rad: FloatArray
     velocities_rad_s: FloatArray
     fault: bool = False
     fault_code: int = 0
+    external_force_n: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)

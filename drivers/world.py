@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from drivers.errors import DriverConfigError
 
@@ -96,6 +96,7 @@ FaultKind = Literal[
     "sensor_spike",
     "sensor_drift",
     "sensor_overrange",
+    "sensor_bias",
     "arm_comm_loss",
     "arm_fault",
     "arm_tracking",
@@ -115,10 +116,16 @@ FAULT_KINDS: tuple[str, ...] = FaultKind.__args__  # type: ignore[attr-defined]
 DEFAULT_FAULT_MAGNITUDE = {
     "sensor_spike": -40.0,  # N on the feed axis
     "sensor_drift": 2.0,  # N/s on the feed and vertical axes
+    "sensor_bias": 10.0,  # N on the feed and vertical axes
     "loop_overrun": 50.0,  # ms of extra compute in one tick
     "hard_bone": 3.0,  # cutting-force factor
     "surface_step": -0.5,  # mm (negative: the lower surface steps down onto the sheath, compressing it)
 }
+
+SENSOR_AXES = ("feed", "vertical", "both")
+"""``axis`` of ``sensor_drift`` and ``sensor_bias``: the F/T force axis the fault acts on."""
+AXIS_KINDS = ("sensor_drift", "sensor_bias")
+"""The fault kinds that take ``axis`` (default "both": what ``sensor_drift`` always did)."""
 
 MAX_THICKNESS_MM = 40.0
 MAX_PATH_MM = 300.0
@@ -246,7 +253,14 @@ class SensorParams(StrictModel):
 
 
 class ArmParams(StrictModel):
+    """The arm's joint lag, and its own external-wrench estimate (DESIGN.md section 4): per-axis
+    Gaussian noise ``wrench_noise_n`` and a seeded per-axis bias of std ``wrench_bias_n``."""
+
     time_constant_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.02
+    wrench_noise_n: Annotated[float, Field(ge=0.0, le=100.0)] = 0.5
+    wrench_bias_n: Annotated[float, Field(ge=0.0, le=100.0)] = 1.0
+    wrench_estimate: bool = True
+    """False: the arm has no external-wrench estimate (``JointState.external_force_n`` None)."""
 
 
 class SpindleParams(StrictModel):
@@ -263,6 +277,18 @@ class FaultSpec(StrictModel):
     at_s: Annotated[float, Field(ge=0.0)] = 0.0
     duration_s: Annotated[float, Field(ge=0.0)] | None = None
     magnitude: Finite | None = None
+    axis: Literal["feed", "vertical", "both"] | None = None
+    """``sensor_drift`` and ``sensor_bias`` only: the force axis it acts on (default "both")."""
+
+    @model_validator(mode="after")
+    def _axis_applies(self) -> FaultSpec:
+        if self.axis is not None and self.kind not in AXIS_KINDS:
+            raise ValueError(f"axis applies to {' and '.join(AXIS_KINDS)} only, not {self.kind}")
+        return self
+
+    @property
+    def effective_axis(self) -> str:
+        return "both" if self.axis is None else self.axis
 
     @property
     def effective_magnitude(self) -> float:

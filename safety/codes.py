@@ -1,4 +1,5 @@
-"""Fault codes (DESIGN.md section 5 contract, plus ``vertical_travel_limit`` and ``engagement_failed``)
+"""Fault codes (DESIGN.md section 5 contract, plus ``vertical_travel_limit``, ``engagement_failed`` and
+``force_implausible``)
 ordered by severity, most severe first.
 
 When several faults show in the same tick the most severe is latched first (PX4's failsafe framework
@@ -16,6 +17,9 @@ class FaultCode(StrEnum):
     FEED_FORCE_LIMIT = "feed_force_limit"
     SENSOR_INVALID = "sensor_invalid"
     SENSOR_STALE = "sensor_stale"
+    FORCE_IMPLAUSIBLE = "force_implausible"
+    """The force sensor disagrees with the arm's own estimate, or with the kinematics, beyond what both
+    channels' accuracy allows (``safety.plausibility``)."""
     ARM_COMM_LOST = "arm_comm_lost"
     ARM_FAULT = "arm_fault"
     VERTICAL_TRAVEL_LIMIT = "vertical_travel_limit"

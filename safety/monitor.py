@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 from safety import limits
 from safety.codes import SEVERITY, FaultCode
+from safety.plausibility import ChannelAccuracy, ChannelCheck, dura_floor_mm
 from safety.tracking import ARM_TRACKING_LIMIT_RAD, TrackingObserver
 
 STALE_SAMPLE_PERIODS = 3.0
@@ -44,6 +45,11 @@ class MonitorConfig:
     arm_time_constant_s: float = DEFAULT_ARM_TIME_CONSTANT_S
     arm_tracking_limit_rad: float = ARM_TRACKING_LIMIT_RAD
     frozen_samples: int = FROZEN_SAMPLES
+    channel_accuracy: ChannelAccuracy = field(default_factory=ChannelAccuracy)
+    """The F/T sensor's and the arm estimate's stated accuracies, for the cross-check."""
+    surface_rise_mm: float = 0.5
+    """How far the lower surface may rise above the entry's along the path (the profile's
+    ``surface_range_mm`` high end), for the kinematic dura floor."""
 
     def __post_init__(self) -> None:
         # Loosening first (an infinite limit loosens), then what comparisons cannot see (NaN).
@@ -70,6 +76,7 @@ class MonitorConfig:
             "spindle_at_speed_fraction",
             "arm_time_constant_s",
             "arm_tracking_limit_rad",
+            "surface_rise_mm",
         ):
             value = getattr(self, name)
             if not math.isfinite(value):
@@ -84,6 +91,8 @@ class MonitorConfig:
         ):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive")
+        if not self.surface_rise_mm >= 0.0:
+            raise ValueError("surface_rise_mm must be ≥ 0")
         if not 0.0 < self.spindle_at_speed_fraction <= 1.0:
             raise ValueError("spindle_at_speed_fraction must be in (0, 1]")
         if not self.vertical_force_limit_n < 0.0:
@@ -102,9 +111,16 @@ class MonitorInputs:
     ``forces_tared``: the force limits apply only once the sensor is tared (before that the cutter is in
     free air and the raw values carry the tool's weight). ``sample_values``: the newest sample's six
     channels (Fx Fy Fz Tx Ty Tz), empty when there is none; ``sample_new``: it arrived since the previous
-    tick. ``travel_check_active``: engagement and milling, where the cutter must stay within the vertical
-    travel limit above, and the descent limit below, its height at the first active tick (the insertion
-    depth): a force controller that follows a drifting sensor moves the cutter, and this catches it.
+    tick. ``travel_check_active``: engagement, milling and retraction until the cutter lifts out, where
+    the cutter must stay within the vertical travel limit above, and the descent limit below, its
+    height at the first active tick (the insertion depth): a force controller that follows a drifting
+    sensor moves the cutter, and this catches it. ``descent_check_active``: the descent limit alone (the
+    retraction's lift, when the cutter rises out on purpose).
+
+    ``arm_feed_force_n``/``arm_vertical_force_n``: the arm's own force estimate in the path frame (NaN
+    when it has none). ``contact_height_mm``: the cutter height at engagement's sheath contact (NaN
+    before it); with ``floor_check_active`` the cutter must stay above the dura floor derived from it
+    (``safety.plausibility``).
     """
 
     t_s: float
@@ -133,6 +149,11 @@ class MonitorInputs:
     travel_check_active: bool = False
     controller_failed: bool = False
     overrun_s: float = 0.0
+    descent_check_active: bool = False
+    arm_feed_force_n: float = math.nan
+    arm_vertical_force_n: float = math.nan
+    contact_height_mm: float = math.nan
+    floor_check_active: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,6 +187,7 @@ class SafetyMonitor:
         self._repeats = 0
         self._travel_reference_mm: float | None = None
         self._tracking = TrackingObserver(config.arm_time_constant_s, config.arm_tracking_limit_rad)
+        self.channel_check = ChannelCheck(config.channel_accuracy)
 
     @property
     def latched(self) -> str | None:
@@ -206,6 +228,7 @@ class SafetyMonitor:
         self._arm(i, found)
         self._cutter(i, found)
         self._travel(i, found)
+        self._plausibility(i, found)
         if i.controller_failed:
             found.append(Trip(FaultCode.CONTROLLER_ERROR, "the controller raised"))
         if i.overrun_s > OVERRUN_PERIODS * self.config.loop_period_s or not math.isfinite(i.overrun_s):
@@ -322,8 +345,39 @@ class SafetyMonitor:
         if i.pedal_required and not i.pedal_held:
             found.append(Trip(FaultCode.PEDAL_RELEASED, "the supervisor released the pedal"))
 
+    def _plausibility(self, i: MonitorInputs, found: list[Trip]) -> None:
+        seen = self.channel_check.check(
+            i.forces_tared,
+            i.sample_new and not i.sample_overrange,
+            i.feed_force_n,
+            i.vertical_force_n,
+            i.arm_feed_force_n,
+            i.arm_vertical_force_n,
+        )
+        if seen is not None:
+            found.append(
+                Trip(
+                    FaultCode.FORCE_IMPLAUSIBLE,
+                    f"{seen.axis} force: the sensor and the arm's estimate differ by {seen.mean_n:+.2f} N "
+                    f"over {self.config.channel_accuracy.window_s} s (tolerance {seen.tolerance_n:.2f} N)",
+                    {"force_difference_n": seen.mean_n},
+                )
+            )
+        if i.floor_check_active and math.isfinite(i.contact_height_mm) and math.isfinite(i.cutter_height_mm):
+            floor = dura_floor_mm(i.contact_height_mm, self.config.surface_rise_mm)
+            if i.cutter_height_mm < floor:
+                found.append(
+                    Trip(
+                        FaultCode.FORCE_IMPLAUSIBLE,
+                        f"cutter at {i.cutter_height_mm:+.2f} mm, below the dura floor {floor:+.2f} mm "
+                        f"(engagement contact {i.contact_height_mm:+.2f} mm) while the sensor reads "
+                        f"{i.vertical_force_n:+.2f} N vertical",
+                        {"cutter_height_mm": i.cutter_height_mm, "dura_floor_mm": floor},
+                    )
+                )
+
     def _travel(self, i: MonitorInputs, found: list[Trip]) -> None:
-        if not i.travel_check_active:
+        if not (i.travel_check_active or i.descent_check_active):
             self._travel_reference_mm = None
             return
         if not math.isfinite(i.cutter_height_mm):
@@ -332,8 +386,8 @@ class SafetyMonitor:
             self._travel_reference_mm = i.cutter_height_mm
             return
         travel = i.cutter_height_mm - self._travel_reference_mm
-        up = self.config.vertical_travel_limit_mm
-        down = min(up, self.config.vertical_descent_limit_mm)
+        up = self.config.vertical_travel_limit_mm if i.travel_check_active else math.inf
+        down = min(self.config.vertical_travel_limit_mm, self.config.vertical_descent_limit_mm)
         if not -down <= travel <= up:
             found.append(
                 Trip(

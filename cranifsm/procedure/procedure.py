@@ -25,12 +25,17 @@ from cranifsm.sensing import ForceTare
 from cranifsm.tick import SPINDLE_OFF, Command, TickInputs
 from cranifsm.trajectory import LinearMove
 from drivers.types import CutterCommand
+from safety.plausibility import dura_floor_mm
 
 ARM_AT_REST_RAD_S = 0.005
 """All joints slower than this: the arm is at rest (for taring and arrival)."""
 
 SPINDLE_STOPPED_RPM = 100.0
 """The spindle counts as stopped below this speed."""
+
+UNLOAD_FLOOR_MARGIN_MM = 0.1
+"""The unload stops this far above the dura floor: the arm's lag carries it on by τ·v = 0.02 s ×
+2 mm/s = 0.04 mm after the stop, and the floor must not trip on an honest unload."""
 
 INSERTION_ARRIVAL_TOLERANCE_MM = 0.05
 CLEAR_POSE_TOLERANCE_MM = 0.3
@@ -116,6 +121,9 @@ class Procedure:
         self._at_rest_since_s: float | None = None
         self._raise_start_height_mm = 0.0
         self._unload_start_height_mm = 0.0
+        self.contact_height_mm = math.nan
+        """The cutter height at engagement's sheath contact (NaN before it): the safety layer's dura
+        floor and the retraction's unload bound are measured from it."""
         self._path_completed = False
         self._ack_requested = False
         self._operator_confirmed = False
@@ -192,6 +200,16 @@ class Procedure:
         return self.state == "milling" or (
             self.state == "engagement" and self._stage in ("raising", "settling")
         )
+
+    @property
+    def unload_floor_mm(self) -> float:
+        """The lowest height the retraction's unload may lower the cutter to: ``UNLOAD_FLOOR_MARGIN_MM``
+        above the safety layer's dura floor (``safety.plausibility.dura_floor_mm``), so the unload
+        stops before the floor trips. −inf before the engagement contact."""
+        if not math.isfinite(self.contact_height_mm):
+            return -math.inf
+        rise = self.profile.skull.surface_range_mm[1]
+        return dura_floor_mm(self.contact_height_mm, max(0.0, rise)) + UNLOAD_FLOOR_MARGIN_MM
 
     @property
     def safe_retraction(self) -> bool:
@@ -510,6 +528,9 @@ class Procedure:
             return self._velocity(0.0, 0.0)
         if self._stage == "raising":
             if i.vertical_force_n >= e.contact_fraction * self.setpoints.vertical_n:
+                path = self._path()
+                if path is not None and not math.isfinite(self.contact_height_mm):
+                    self.contact_height_mm = path.height_mm
                 self._set_stage("settling")
             else:
                 path = self._path()
@@ -544,7 +565,10 @@ class Procedure:
             return Command.hold(self._spindle)
         if self._stage == "unload":
             lowered = self._unload_start_height_mm - path.height_mm
-            if i.vertical_force_n <= r.unload_force_n or lowered >= r.max_unload_mm:
+            # Bounded by geometry, whatever the sensor reads: never below the dura floor (with a margin
+            # for the arm's lag), so the unload cannot press the sheath onto the dura.
+            above_floor = path.height_mm > self.unload_floor_mm
+            if i.vertical_force_n <= r.unload_force_n or lowered >= r.max_unload_mm or not above_floor:
                 self._set_stage("exit" if self._path_completed else "backtrack")
             else:
                 return self._velocity(0.0, -r.speed_mm_s)

@@ -55,12 +55,14 @@ class SimArm(Arm):
         world = self._world
         code = self._fault_code()
         arm = world.arm
+        estimate = world.wrench_estimate
         return make_joint_state(
             world.t_s,
             np.array(arm.positions_rad),
             np.array(arm.velocities_rad_s),
             code != ARM_FAULT_NONE,
             code,
+            None if estimate is None else estimate.force_n,
         )
 
     def command_velocity(self, command: ArmCommand) -> None:

@@ -32,6 +32,8 @@ class FaultWindow:
     magnitude: float
     one_sample: bool
     """A ``sensor_spike`` without a duration: it lasts for one sensor sample."""
+    axis: str = "both"
+    """``sensor_drift`` and ``sensor_bias``: "feed", "vertical" or "both" force axes."""
 
     def active(self, t_s: float) -> bool:
         """Whether the fault acts at ``t_s``."""
@@ -69,6 +71,7 @@ class FaultSchedule:
                 end_s=t_s + spec.end_s,  # inf + t is inf: no duration, no end
                 magnitude=spec.effective_magnitude,
                 one_sample=spec.kind == "sensor_spike" and spec.duration_s is None,
+                axis=spec.effective_axis,
             )
             self._by_kind.setdefault(spec.kind, []).append(window)
             self.armed = True

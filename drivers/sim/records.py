@@ -45,7 +45,7 @@ make_wrench_sample = fast_constructor(
     ("t_s", "sequence", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "overrange", "status"),
 )
 make_joint_state = fast_constructor(
-    JointState, ("t_s", "positions_rad", "velocities_rad_s", "fault", "fault_code")
+    JointState, ("t_s", "positions_rad", "velocities_rad_s", "fault", "fault_code", "external_force_n")
 )
 make_cutter_status = fast_constructor(
     CutterStatus,

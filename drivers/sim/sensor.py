@@ -20,7 +20,8 @@ once, so a sample costs two additions and two roundings.
 Injected sensor faults act per sample, at the sample's time: ``sensor_dropout`` (no sample),
 ``sensor_freeze`` (new sequence number, the last good sample's values), ``sensor_nan``,
 ``sensor_spike`` (+magnitude N on fx; one sample when it has no duration), ``sensor_drift``
-(+magnitude N/s on fx and fz from the onset), ``sensor_overrange`` (flag and status bit).
+(+magnitude N/s from the onset) and ``sensor_bias`` (+magnitude N), each on fx, fz or both as its
+``axis`` says (default both), ``sensor_overrange`` (flag and status bit).
 """
 
 from __future__ import annotations
@@ -232,6 +233,9 @@ class SensorModel:
                 fx += w.magnitude
         for w in faults.active("sensor_drift", t_k):
             ramp_n = w.magnitude * (t_k - w.start_s)
-            fx += ramp_n
-            fz += ramp_n
+            fx += ramp_n if w.axis != "vertical" else 0.0
+            fz += ramp_n if w.axis != "feed" else 0.0
+        for w in faults.active("sensor_bias", t_k):
+            fx += w.magnitude if w.axis != "vertical" else 0.0
+            fz += w.magnitude if w.axis != "feed" else 0.0
         return fx, fz

@@ -5,6 +5,10 @@ healthy. Its speed ramps toward the set-point at ``max_speed / spin_up_s`` and d
 ``max_speed / spin_down_s``. A drive fault or the hardware e-stop switches the drive off and *latches*
 it off: as a CiA 402 drive after a fault or a safe-torque-off, it restarts only after it was commanded
 disabled and then enabled again (no automatic restart, IEC 60204-1).
+
+A quick stop (``quick_stop``, the box's stop input) brakes: the CiA 402 quick-stop ramp (object 0x6085,
+quick-stop deceleration) takes the spindle from top speed to rest in ``QUICK_STOP_S``, or faster if its
+ordinary spin-down is faster. The braking holds until the box is enabled again.
 """
 
 from __future__ import annotations
@@ -21,6 +25,11 @@ CUTTING_SPEED_FRACTION = 0.9
 STALL_STOP_S = 0.01
 """A stalled burr stops from full speed within this time (two ticks at 200 Hz): the bone blocks it."""
 
+QUICK_STOP_S = 0.3
+"""The quick-stop ramp from top speed to rest: an electrically braked craniotome motor of the paper's
+class stops within a few tenths of a second (80,000 rpm in 0.3 s is 28,000 rad/s², within what the
+drive's braking resistor absorbs for a burr's small inertia)."""
+
 CIA402_NO_FAULT = 0x0000
 CIA402_OVERCURRENT = 0x2310
 """CiA 402 error code (object 0x603F) of an injected ``spindle_fault``: continuous over-current."""
@@ -33,7 +42,15 @@ class SpindleDrive:
     assignment and never races half a command.
     """
 
-    __slots__ = ("_latched_off", "command", "max_speed_rpm", "speed_rpm", "spin_down_s", "spin_up_s")
+    __slots__ = (
+        "_braking",
+        "_latched_off",
+        "command",
+        "max_speed_rpm",
+        "speed_rpm",
+        "spin_down_s",
+        "spin_up_s",
+    )
 
     def __init__(
         self, spin_up_s: float, spin_down_s: float, max_speed_rpm: float = DEFAULT_MAX_SPEED_RPM
@@ -44,6 +61,7 @@ class SpindleDrive:
         self.speed_rpm = 0.0
         self.command: tuple[bool, float] = (False, 0.0)
         self._latched_off = False
+        self._braking = False
 
     def set_command(self, enabled: bool, setpoint_rpm: float) -> None:
         """Enable/disable the drive and set its speed (clamped to 0 … max speed; a non-finite speed is
@@ -52,6 +70,8 @@ class SpindleDrive:
         setpoint = min(max(setpoint, 0.0), self.max_speed_rpm) if math.isfinite(setpoint) else 0.0
         if not enabled:
             self._latched_off = False
+        else:
+            self._braking = False
         self.command = (bool(enabled), setpoint)
 
     def quick_stop(self) -> None:
@@ -59,6 +79,7 @@ class SpindleDrive:
         assignment). Like any disable it acknowledges a latched fault or e-stop."""
         self.command = (False, self.command[1])
         self._latched_off = False
+        self._braking = True
 
     @property
     def enabled(self) -> bool:
@@ -103,9 +124,6 @@ class SpindleDrive:
                 else min(target, speed + self.max_speed_rpm * dt_s / self.spin_up_s)
             )
         elif speed > target:
-            speed = (
-                target
-                if self.spin_down_s <= 0.0
-                else max(target, speed - self.max_speed_rpm * dt_s / self.spin_down_s)
-            )
+            down_s = min(self.spin_down_s, QUICK_STOP_S) if self._braking else self.spin_down_s
+            speed = target if down_s <= 0.0 else max(target, speed - self.max_speed_rpm * dt_s / down_s)
         self.speed_rpm = speed

@@ -46,6 +46,7 @@ from drivers.sim.skull import Skull
 from drivers.sim.spindle import SpindleDrive
 from drivers.sim.supervisor import Supervisor
 from drivers.sim.tables import PiecewiseLinear
+from drivers.sim.wrench_estimate import WrenchEstimate
 from drivers.world import NO_SOFTWARE_FAULTS, GroundTruth, SimulatedWorld, SoftwareFaults, WorldSetup
 
 MM_PER_M = 1000.0
@@ -106,7 +107,10 @@ class SimWorld(SimulatedWorld):
 
         # One seed; independent child streams so that, say, a different loop rate (more cutting-noise
         # draws) leaves the sensor's noise and bias unchanged.
-        sensor_setup_rng, sensor_noise_rng, cutting_rng = np.random.default_rng(setup.seed).spawn(3)
+        # The arm's wrench estimate is the fourth child: spawning it leaves the first three unchanged.
+        sensor_setup_rng, sensor_noise_rng, cutting_rng, wrench_rng = np.random.default_rng(setup.seed).spawn(
+            4
+        )
         self.arm = ArmDynamics(arm_model, scenario.arm.time_constant_s)
         self.kinematics = ToolKinematics(arm_model)
         self.spindle = SpindleDrive(scenario.spindle.spin_up_s, scenario.spindle.spin_down_s)
@@ -115,6 +119,11 @@ class SimWorld(SimulatedWorld):
 
         self._origin_m = tuple(float(c) for c in setup.entry_point_m)
         self._x_axis, self._y_axis = _path_axes(setup.feed_direction)
+        self.wrench_estimate = (
+            WrenchEstimate(scenario.arm, wrench_rng, self._x_axis, self._y_axis)
+            if scenario.arm.wrench_estimate
+            else None
+        )
 
         self._t_s = 0.0
         self._step_index = 0
@@ -140,6 +149,8 @@ class SimWorld(SimulatedWorld):
         self._s_mm = self._locate()[0]  # so the first step's feed velocity starts from rest
         self._update_contact(dt_s=0.0)
         self.sensor.advance(0.0, self._feed_force_n, self._vertical_force_n, self.faults)
+        if self.wrench_estimate is not None:
+            self.wrench_estimate.update(self._feed_force_n, self._vertical_force_n)
 
     # ----------------------------------------------------------------------------------------------
     # SimulatedWorld
@@ -182,6 +193,8 @@ class SimWorld(SimulatedWorld):
         self._step_index += 1
         self._update_contact(dt_s)
         self.sensor.advance(self._t_s, self._feed_force_n, self._vertical_force_n, faults)
+        if self.wrench_estimate is not None:
+            self.wrench_estimate.update(self._feed_force_n, self._vertical_force_n)
         self._truth = None
 
     def enter_phase(self, phase: str, t_s: float) -> None:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 from simrig import ARM_MODEL, Rig, make_rig, scenario
 
 from drivers.errors import ArmCommunicationError
@@ -108,6 +109,11 @@ CASES = [
         "sensor_drift",
         lambda o: o.sample.fx_n - o.baseline["fx"] > 0.01,  # 2 N/s: 0.02 N after 10 ms
         settle_on_s=0.012,
+        scenario={"sensor": {"noise_n": 0.0, "resolution_n": 0.0}},
+    ),
+    Case(
+        "sensor_bias",
+        lambda o: o.sample.fx_n - o.baseline["fx"] > 9.0,  # the default 10 N
         scenario={"sensor": {"noise_n": 0.0, "resolution_n": 0.0}},
     ),
     Case(
@@ -305,6 +311,44 @@ def test_drift_fault_ramps_fx_and_fz() -> None:
     # 2 N/s for 0.25 s = 0.5 N on the feed and vertical axes (the held cutter's true force is steady).
     assert after.fx_n - before.fx_n == pytest.approx(0.5, abs=0.01)
     assert after.fz_n - before.fz_n == pytest.approx(0.5, abs=0.01)
+
+
+@pytest.mark.parametrize(
+    ("kind", "axis", "feed_n", "vertical_n"),
+    [
+        ("sensor_drift", "feed", 0.5, 0.0),
+        ("sensor_drift", "vertical", 0.0, 0.5),
+        ("sensor_drift", "both", 0.5, 0.5),
+        ("sensor_bias", "feed", -3.0, 0.0),
+        ("sensor_bias", "vertical", 0.0, -3.0),
+        ("sensor_bias", None, -3.0, -3.0),
+    ],
+)
+def test_drift_and_bias_act_on_their_axis(
+    kind: str, axis: str | None, feed_n: float, vertical_n: float
+) -> None:
+    """A drift (2 N/s for 0.25 s: 0.5 N) or a bias (−3 N) on the axis it names; both when left out."""
+    fault: dict[str, object] = {"kind": kind, "phase": "milling", "at_s": 0.5}
+    fault["magnitude"] = 2.0 if kind == "sensor_drift" else -3.0
+    if axis is not None:
+        fault["axis"] = axis
+    rig = rig_with([fault], sensor={"noise_n": 0.0, "drift_n_per_min": 0.0})
+    rig.run(1.0, hold_tick(rig))
+    rig.world.enter_phase("milling", rig.world.t_s)
+    rig.run(0.495, hold_tick(rig))
+    before = rig.sensor.read()
+    rig.run(0.25, hold_tick(rig))
+    after = rig.sensor.read()
+    assert before is not None and after is not None
+    assert after.fx_n - before.fx_n == pytest.approx(feed_n, abs=0.04)
+    assert after.fz_n - before.fz_n == pytest.approx(vertical_n, abs=0.04)
+
+
+def test_axis_is_refused_for_kinds_without_one() -> None:
+    with pytest.raises(ValidationError, match="axis applies to"):
+        FaultSpec(kind="sensor_spike", axis="feed")
+    with pytest.raises(ValidationError):
+        FaultSpec(kind="sensor_bias", axis="lateral")  # type: ignore[arg-type]
 
 
 def test_comm_loss_keeps_the_last_command_then_the_arm_holds() -> None:

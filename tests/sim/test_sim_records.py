@@ -27,8 +27,9 @@ def test_fast_records_equal_the_originals_and_stay_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         wrench.fx_n = 9.0  # type: ignore[misc]
     q = np.zeros(2)
-    state = make_joint_state(1.0, q, q, False, 0)
+    state = make_joint_state(1.0, q, q, False, 0, (1.0, 2.0, 3.0))
     assert (state.t_s, state.positions_rad is q, state.fault, state.fault_code) == (1.0, True, False, 0)
+    assert state.external_force_n == (1.0, 2.0, 3.0)
     assert isinstance(state, JointState)
     status = make_cutter_status(1.0, 100.0, 200.0, True, False, True, 0x2310)
     assert status == CutterStatus(1.0, 100.0, 200.0, True, False, True, 0x2310)

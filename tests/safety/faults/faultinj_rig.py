@@ -102,6 +102,7 @@ class Fault:
     at_s: float = 0.0
     duration_s: float | None = None
     magnitude: float | None = None
+    axis: str | None = None
 
     def toml(self) -> str:
         lines = [
@@ -114,6 +115,8 @@ class Fault:
             lines.append(f"duration_s = {_toml_value(float(self.duration_s))}")
         if self.magnitude is not None:
             lines.append(f"magnitude = {_toml_value(float(self.magnitude))}")
+        if self.axis is not None:
+            lines.append(f"axis = {_toml_value(self.axis)}")
         return "\n".join(lines)
 
 

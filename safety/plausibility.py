@@ -1,0 +1,283 @@
+"""Is the force sensor telling the truth? Cross-checks against independent evidence (DESIGN.md section 6).
+
+Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Two checks:
+
+1. **The arm's own force estimate** (``ChannelCheck``). Per force axis (feed, vertical) the difference
+   d = F_ft − F_arm of the tared F/T sample and the arm's estimate, both in the path frame, is averaged
+   over a sliding window of ``window_s`` (only new F/T samples with a finite estimate count); a full
+   window whose mean exceeds the tolerance T is a disagreement: ``force_implausible``. An honest pair
+   differs by the arm's bias b (constant over a run), both channels' noise, the F/T's own slow drift and
+   the F/T's latency against the arm. With N = window_s / sample_period samples and the channels' stated
+   accuracies (σ_arm noise std, σ_b bias std, σ_ft noise std, q = resolution / √12 quantisation):
+
+       σ_mean = √(σ_arm² + σ_ft² + q²) / √N                         the window mean's noise
+       T_q = Z_BIAS · σ_b + Z_NOISE · σ_mean                        the arm's qualification bound
+       T   = T_q + L + D, L = latency_s · MAX_FORCE_RATE_N_S,       the cross-check's tolerance
+           D = ft_drift_n_per_min · MAX_RUN_MIN
+
+   Defaults (σ_arm 0.5 N, σ_b 1.0 N, σ_ft 0.02 N, q 0.018 N, 200 Hz, 0.5 s: N = 100): σ_mean = 0.050 N,
+   T_q = 4.5 + 0.30 = 4.80 N, L = 0.005 s · 50 N/s = 0.25 N, D = 0.03 N/min · 10 min = 0.30 N,
+   T = 5.35 N. Z_BIAS 4.5: an honest arm's bias exceeds it with probability 7·10⁻⁶ per axis and run;
+   Z_NOISE 6: a window's noise exceeds it with probability 2·10⁻⁹, about 10⁻⁶ over a 10-minute run's
+   ~1200 independent windows. A lie of x N shows after the window has seen it for (T/x)·window_s: a
+   ±15 N bias within 0.18 s, a 0.5 N/s drift when it reaches T, 11 s after its onset (the geometric
+   bound of check 2 holds meanwhile).
+
+   Which channel lies? Right after the tare the cutter is in free air (the tare needs it at rest
+   there): the first full window after it *qualifies* the arm's estimate. If the F/T then reads zero
+   (|mean| ≤ FT_FREE_AIR_N) and the arm does not (|mean d| > T_q) or is noisier than stated (a window
+   std above SPREAD_FACTOR · √(σ_arm² + σ_ft² + q²)), the arm's channel is *disqualified* for the run:
+   a failing second channel never trips an honest run, and the kinematic check below is then the only
+   one. If the F/T itself does not read zero, the window is not used to judge the arm (an F/T fault
+   must not be blamed on the arm); the next window tries again. After qualification a disagreement is
+   the F/T's: ``force_implausible``. An arm without an estimate (none, or non-finite) is never judged.
+
+2. **The kinematics** (``dura_floor_mm``). Engagement finds the sheath's contact with the lower surface
+   at height h_c (the force reached the engagement's contact fraction of its set-point). The sheath was
+   then compressed (deformation ≥ 0), so the lower surface at the entry is at or below h_c. Along the
+   path the lower surface rises at most ``surface_rise_mm`` above the entry's (the profile's
+   ``surface_range_mm`` high end: every skull of the profile is planned with its surface at the entry
+   at 0), so it is nowhere above h_c + rise. The dura withstands |VERTICAL_FORCE_LIMIT_N| = 6 N; with a
+   dura no stiffer than ``limits.MAX_DURA_STIFFNESS_N_PER_MM`` (4 N/mm) that is DURA_ALLOWANCE_MM =
+   1.5 mm of indentation. So a cutter at or above
+
+       floor = h_c + rise − DURA_ALLOWANCE_MM
+
+   cannot press the dura harder than the limit whatever the force sensor reads, and a cutter below it
+   has been walked there by a lying sensor (with an honest one the vertical limit would have tripped
+   first): ``force_implausible``. Honest margin: an honest cutter stays above the lowest surface
+   (entry − 0.5 mm) plus the sheath's deformation (≥ 0.1 mm at the unload's 0.2 N), while h_c is the
+   entry surface plus the sheath's deformation at contact (0.37 mm at 1 N with the default sheath):
+   0.5 − 0.1 + 0.37 = 0.77 < 1.5 − 0.5 = 1.0, so 0.23 mm to spare at the deepest honest point.
+   What it covers: the vertical axis, against any lie that moves the cutter down (drift, bias, scale);
+   not the feed axis. A feed check from the cutting law (feed velocity against the force it implies)
+   is not sound here: the bone's k·h·hard spans more than 3× within one profile's ranges (goat: 6–20 mm,
+   hard spots 1.6×), so it could not tell a 2× lie from a thin or soft skull. Without the arm's estimate
+   a feed-axis lie is bounded only by the feed force limit on the reading.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import StrEnum
+
+from safety import limits
+
+Z_BIAS = 4.5
+"""Standard deviations of the arm's bias admitted (see the module)."""
+Z_NOISE = 6.0
+"""Standard deviations of a window mean's noise admitted."""
+SPREAD_FACTOR = 1.5
+"""The arm's estimate is noisier than stated when a window's std exceeds this many times the stated
+std: with N = 100 samples the sample std's own relative std is 1/√(2N) = 7 %, so 1.5× is 7 of them."""
+MAX_FORCE_RATE_N_S = 50.0
+"""The fastest an honest force changes in milling over a window: the feed's first-order cut lag from
+0 to 16 N in 0.15 s starts at ~100 N/s, but averaged over the window it is far below 50 N/s; the stall
+spring (200 N/mm at 0.2 mm/s) gives 40 N/s. Times the F/T's latency it is the honest disagreement
+from the two channels' different timing."""
+MAX_RUN_MIN = 10.0
+"""The run length the F/T's stated drift rate is allowed for (the loop's max_duration_s is 600 s)."""
+FT_FREE_AIR_N = 0.25
+"""In free air right after the tare the tared F/T reads 0: its window mean within its resolution
+(0.0625 N: the tare's and the mean's rounding), 6 σ_mean and the stated drift over the window; 0.25 N
+leaves room for a finer-noise sensor's quantisation. Beyond it the window does not judge the arm."""
+DEFAULT_WINDOW_S = 0.5
+"""The cross-check's averaging window: long enough that 0.5 N noise averages to 0.05 N, short enough
+that a ±15 N lie shows within a fifth of it."""
+
+DURA_ALLOWANCE_MM = -limits.VERTICAL_FORCE_LIMIT_N / limits.MAX_DURA_STIFFNESS_N_PER_MM
+"""How far the sheath may indent the stiffest dura before it presses with the vertical limit (1.5 mm)."""
+
+
+class ArmChannel(StrEnum):
+    """The arm estimate's standing: ``waiting`` (not tared yet, or no estimate so far),
+    ``qualifying`` (the first window after the tare), ``qualified`` (cross-checked),
+    ``disqualified`` (it failed its free-air check: not used for the rest of the run)."""
+
+    WAITING = "waiting"
+    QUALIFYING = "qualifying"
+    QUALIFIED = "qualified"
+    DISQUALIFIED = "disqualified"
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelAccuracy:
+    """The two force channels' stated accuracies (per axis, N) and the check's window."""
+
+    sample_period_s: float = 0.005
+    ft_noise_n: float = 0.02
+    ft_resolution_n: float = 0.0625
+    ft_drift_n_per_min: float = 0.03
+    ft_latency_s: float = 0.005
+    arm_noise_n: float = 0.5
+    arm_bias_n: float = 1.0
+    window_s: float = DEFAULT_WINDOW_S
+
+    def __post_init__(self) -> None:
+        for name in self.__slots__:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and ≥ 0, got {value!r}")
+        if not (self.sample_period_s > 0.0 and self.window_s >= self.sample_period_s):
+            raise ValueError("sample_period_s must be positive and window_s at least one period")
+
+    @property
+    def window_samples(self) -> int:
+        return max(1, round(self.window_s / self.sample_period_s))
+
+    @property
+    def sample_std_n(self) -> float:
+        """One honest difference's noise std: √(σ_arm² + σ_ft² + q²)."""
+        q = self.ft_resolution_n / math.sqrt(12.0)
+        return math.sqrt(self.arm_noise_n**2 + self.ft_noise_n**2 + q**2)
+
+    @property
+    def qualification_n(self) -> float:
+        """T_q: the most an honest arm's window mean differs from the truth."""
+        return Z_BIAS * self.arm_bias_n + Z_NOISE * self.sample_std_n / math.sqrt(self.window_samples)
+
+    @property
+    def tolerance_n(self) -> float:
+        """T: the most an honest F/T and an honest, qualified arm disagree over a window."""
+        latency_n = self.ft_latency_s * MAX_FORCE_RATE_N_S
+        drift_n = self.ft_drift_n_per_min * MAX_RUN_MIN
+        return self.qualification_n + latency_n + drift_n
+
+
+@dataclass(frozen=True, slots=True)
+class Disagreement:
+    """The F/T sensor and the arm disagree on ``axis`` ("feed" or "vertical") by ``mean_n`` over the
+    window, beyond ``tolerance_n``."""
+
+    axis: str
+    mean_n: float
+    tolerance_n: float
+
+
+class _Window:
+    """The sliding sum of the last ``size`` values."""
+
+    __slots__ = ("_sum", "_sum_sq", "_values", "size")
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._values: deque[float] = deque()
+        self._sum = 0.0
+        self._sum_sq = 0.0
+
+    def add(self, value: float) -> None:
+        self._values.append(value)
+        self._sum += value
+        self._sum_sq += value * value
+        if len(self._values) > self.size:
+            old = self._values.popleft()
+            self._sum -= old
+            self._sum_sq -= old * old
+
+    def clear(self) -> None:
+        self._values.clear()
+        self._sum = self._sum_sq = 0.0
+
+    @property
+    def full(self) -> bool:
+        return len(self._values) >= self.size
+
+    @property
+    def mean(self) -> float:
+        return self._sum / len(self._values)
+
+    @property
+    def std(self) -> float:
+        n = len(self._values)
+        return math.sqrt(max(0.0, self._sum_sq / n - (self._sum / n) ** 2))
+
+
+class ChannelCheck:
+    """The F/T-against-arm cross-check (check 1 of the module): feed it every tick."""
+
+    def __init__(self, accuracy: ChannelAccuracy) -> None:
+        self.accuracy = accuracy
+        n = accuracy.window_samples
+        self._diff = {"feed": _Window(n), "vertical": _Window(n)}
+        self._ft = {"feed": _Window(n), "vertical": _Window(n)}
+        self.channel = ArmChannel.WAITING
+        self.note = ""
+        """Why the arm's channel was disqualified ("" otherwise)."""
+
+    def check(
+        self,
+        tared: bool,
+        new_sample: bool,
+        ft_feed_n: float,
+        ft_vertical_n: float,
+        arm_feed_n: float,
+        arm_vertical_n: float,
+    ) -> Disagreement | None:
+        """One tick: the tared F/T forces and the arm's estimate (NaN: none), path frame."""
+        if self.channel is ArmChannel.DISQUALIFIED:
+            return None
+        if not tared:
+            self._restart(ArmChannel.WAITING)
+            return None
+        values = (ft_feed_n, ft_vertical_n, arm_feed_n, arm_vertical_n)
+        if not new_sample:
+            return None
+        if not all(map(math.isfinite, values)):
+            # No pair this sample: a missing estimate is the arm's business, a non-finite F/T sample
+            # the monitor's (sensor_invalid). Stale pairs are not averaged across the gap.
+            self._clear()
+            return None
+        if self.channel is ArmChannel.WAITING:
+            self.channel = ArmChannel.QUALIFYING
+        for axis, ft, arm in (("feed", ft_feed_n, arm_feed_n), ("vertical", ft_vertical_n, arm_vertical_n)):
+            self._diff[axis].add(ft - arm)
+            self._ft[axis].add(ft)
+        if not self._diff["feed"].full:
+            return None
+        if self.channel is ArmChannel.QUALIFYING:
+            self._qualify()
+            return None
+        tolerance = self.accuracy.tolerance_n
+        for axis, window in self._diff.items():
+            if abs(window.mean) > tolerance:
+                return Disagreement(axis, window.mean, tolerance)
+        return None
+
+    def _qualify(self) -> None:
+        acc = self.accuracy
+        if any(abs(w.mean) > FT_FREE_AIR_N for w in self._ft.values()):
+            self._clear()  # the F/T does not read free air: no verdict on the arm from this window
+            return
+        spread_limit = SPREAD_FACTOR * acc.sample_std_n
+        for axis, window in self._diff.items():
+            if abs(window.mean) > acc.qualification_n:
+                self._disqualify(
+                    f"{axis} estimate {-window.mean:+.2f} N in free air (bias beyond "
+                    f"{acc.qualification_n:.2f} N)"
+                )
+                return
+            if window.std > spread_limit:
+                self._disqualify(f"{axis} estimate noise {window.std:.2f} N (above {spread_limit:.2f} N)")
+                return
+        self.channel = ArmChannel.QUALIFIED
+
+    def _disqualify(self, why: str) -> None:
+        self.channel = ArmChannel.DISQUALIFIED
+        self.note = f"the arm's force estimate is not used: {why}"
+        self._clear()
+
+    def _restart(self, channel: ArmChannel) -> None:
+        self.channel = channel
+        self._clear()
+
+    def _clear(self) -> None:
+        for window in (*self._diff.values(), *self._ft.values()):
+            window.clear()
+
+
+def dura_floor_mm(contact_height_mm: float, surface_rise_mm: float) -> float:
+    """The lowest cutter height at which the sheath cannot press the dura beyond the vertical limit
+    (check 2 of the module): the engagement contact height + the surface's rise − DURA_ALLOWANCE_MM."""
+    return contact_height_mm + surface_rise_mm - DURA_ALLOWANCE_MM
