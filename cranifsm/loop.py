@@ -120,6 +120,7 @@ class ControlLoop:
         self._overrun_s = 0.0
         self._write_errors: dict[str, str] = {}
         self._fault_entered_s: float | None = None
+        self._channel_noted = False
         self.stage_timer: StageTimer | None = None
         """Set by the benchmark to time each stage of every tick."""
 
@@ -193,6 +194,9 @@ class ControlLoop:
         if timer is not None:
             timer.mark()
         verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
+        if self.monitor.channel_check.note and not self._channel_noted:
+            self._channel_noted = True  # the arm's force estimate failed its free-air check
+            self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
         self._watchdog_tripped(t)
         for trip in verdict.trips:
             proc.trip(trip.code, trip.detail, t, trip.values)

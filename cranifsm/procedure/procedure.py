@@ -531,6 +531,7 @@ class Procedure:
                 path = self._path()
                 if path is not None and not math.isfinite(self.contact_height_mm):
                     self.contact_height_mm = path.height_mm
+                    self._emit("sheath_contact", self._t_s, {"height_mm": path.height_mm})
                 self._set_stage("settling")
             else:
                 path = self._path()

@@ -10,7 +10,14 @@ import pytest
 
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.record import COLUMNS, STATE_INDEX, RunRecord
-from cranifsm.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time, summarize
+from cranifsm.summary import (
+    METRIC_SKIP_S,
+    axis_metrics,
+    initial_settle_time,
+    settle_time,
+    spindle_stopped_s,
+    summarize,
+)
 
 
 def test_rmse_skips_the_first_seconds_of_milling() -> None:
@@ -159,3 +166,14 @@ def test_breaches_are_judged_on_the_true_forces(
     rows.append(("milling", 0.05, 2.0, -5.0, true_vertical_n, true_feed_n))
     summary = summarize(_record(rows), _Outcome(milling_started_s=0.0), SETPOINTS)
     assert (summary["dura_breach"], summary["feed_breach"]) == (dura, feed)
+
+
+def test_spindle_stopped_s_counts_from_the_first_fault_to_below_100_rpm() -> None:
+    t = np.arange(0.0, 3.0, 0.005)
+    rpm = np.where(t < 1.0, 60_000.0, np.maximum(0.0, 60_000.0 - 200_000.0 * (t - 1.0)))
+    # From 1.0 s the speed falls 200,000 rpm/s: below 100 rpm once 59,900 rpm are gone, at 1.2995 s.
+    stopped = spindle_stopped_s(t, rpm, [_Fault("estop", "milling", 1.0, ""), _Fault("x", "fault", 2.0, "")])
+    assert stopped == pytest.approx(0.3, abs=0.005)
+    assert spindle_stopped_s(t, rpm, []) is None
+    assert spindle_stopped_s(t, np.full_like(t, 50_000.0), [_Fault("estop", "milling", 1.0, "")]) is None
+    assert spindle_stopped_s(t, np.zeros_like(t), [_Fault("estop", "idle", 0.5, "")]) == 0.0

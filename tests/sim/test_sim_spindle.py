@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from simrig import make_rig, scenario
 
-from drivers.sim.spindle import CUTTING_SPEED_FRACTION, SpindleDrive
+from drivers.sim.spindle import CUTTING_SPEED_FRACTION, QUICK_STOP_S, SpindleDrive
 from drivers.sim.supervisor import PEDAL_REACTION_S
 from drivers.types import CutterCommand
 
@@ -146,3 +146,37 @@ def test_command_ignores_non_finite_speed() -> None:
     rig = make_rig(**AWAY)
     rig.cutter.command(CutterCommand(enabled=True, spindle_speed_rpm=float("nan")))
     assert rig.cutter.read_status().spindle_setpoint_rpm == 0.0
+
+
+def test_a_quick_stop_brakes_a_slow_spin_down() -> None:
+    """A 60 s spin-down (a coasting motor) still stops within the quick-stop ramp: 0.3 s from top speed,
+    60,000 of 80,000 rpm in 0.225 s. An ordinary disable coasts at the spin-down rate."""
+    slow = scenario(spindle={"spin_up_s": 0.0, "spin_down_s": 60.0})
+    braked, coasting = make_rig(scenario=slow, **AWAY), make_rig(scenario=slow, **AWAY)
+    for rig in (braked, coasting):
+        rig.world.enter_phase("engagement", 0.0)
+        for _ in range(ticks(0.5)):
+            rig.spin()
+            rig.step()
+        assert rig.cutter.read_status().spindle_speed_rpm == 60_000.0
+    braked.cutter.stop()
+    coasting.cutter.command(CutterCommand(enabled=False, spindle_speed_rpm=60_000.0))
+    for _ in range(ticks(QUICK_STOP_S * 0.75) - 1):
+        braked.step()
+        coasting.step()
+    assert braked.cutter.read_status().spindle_speed_rpm > 0.0
+    braked.step()
+    coasting.step()
+    assert braked.cutter.read_status().spindle_speed_rpm == 0.0
+    assert coasting.cutter.read_status().spindle_speed_rpm == pytest.approx(60_000.0 - 80_000.0 * 0.225 / 60)
+
+
+def test_enabling_again_ends_the_braking() -> None:
+    drive = SpindleDrive(spin_up_s=0.0, spin_down_s=2.0)
+    drive.set_command(True, 80_000.0)
+    drive.step(DT_S, pedal_held=True, drive_fault=False, estop=False, no_start=False, stalled=False)
+    drive.quick_stop()
+    drive.set_command(True, 80_000.0)
+    drive.set_command(False, 0.0)  # an ordinary disable after the restart: the ordinary spin-down
+    drive.step(0.1, pedal_held=True, drive_fault=False, estop=False, no_start=False, stalled=False)
+    assert drive.speed_rpm == pytest.approx(80_000.0 - 80_000.0 * 0.1 / 2.0)

@@ -15,6 +15,7 @@ The first section reproduces the issue's cases; each ended ``done`` with a breac
 from __future__ import annotations
 
 import itertools
+import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -34,7 +35,10 @@ from faultinj_rig import (
     write_scenario,
 )
 
+from cranifsm.procedure.procedure import UNLOAD_FLOOR_MARGIN_MM
+from cranifsm.procedure.states import STATES
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
+from safety.plausibility import dura_floor_mm
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -44,7 +48,7 @@ RISING_SURFACE = {"skull": {"surface_mm": [[0.0, 0.0], [2.0, 0.5], [6.0, 0.5]]}}
 higher than at the entry, and a descent bound measured from the entry allows 0.5 mm more indentation."""
 SHORT_PATH = {"skull": {"path_mm": 1.5}}
 NO_ESTIMATE = {"arm": {"wrench_estimate": False}}
-BIASED_ESTIMATE = {"arm": {"wrench_bias_n": 6.0}}
+BIASED_ESTIMATE = {"arm": {"wrench_bias_n": 20.0}}
 NOISY_ESTIMATE = {"arm": {"wrench_noise_n": 3.0}}
 
 SETTLING_AT_S = 2.7
@@ -109,6 +113,7 @@ MATRIX = [
     for kind, sign, axis, phase, world in itertools.product(
         LIES, (1.0, -1.0), ("feed", "vertical"), ONSETS, WORLDS
     )
+    if not (axis == "feed" and world == "stiff-dura")  # the dura's stiffness plays no part in the feed
 ]
 
 BELOW_TOLERANCE = {
@@ -171,16 +176,46 @@ def runs_of(item: pytest.Item) -> list[RunSpec]:
     return [spec_of(cases[name])]
 
 
+SEEN: list[tuple[str, str, str, float, float]] = []
+"""(test id, final state, first code, true min vertical N, true max |feed| N) of every run, for the
+report written at the module's end."""
+
+
 @pytest.fixture(scope="module", autouse=True)
 def runs_ahead(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Compute the selected tests' runs ahead on both cores; afterwards write what each run's true forces
+    were as markdown (into pytest's temp directory, and to $LYING_SENSOR_REPORT if set)."""
     prefetch_selected(request, tmp_path_factory.mktemp("lying_sensor_scenarios"), runs_of)
     yield
     cancel_pending()
+    if not SEEN:
+        return
+    lines = [
+        "| run | final state | first code | true min vertical N | true max abs(feed) N |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.2f} | {r[4]:.2f} |" for r in SEEN]
+    text = "\n".join(lines) + "\n"
+    (tmp_path_factory.getbasetemp() / "lying_sensor.md").write_text(text)
+    target = os.environ.get("LYING_SENSOR_REPORT")
+    if target:
+        Path(target).write_text(text)
 
 
 def run_case(tmp_path: Path, case: Case, seed: int = 0) -> RunData:
     profile, vref, faults, tables = case
-    return run(profile, vref, write_scenario(tmp_path, faults, tables), seed)
+    result = run(profile, vref, write_scenario(tmp_path, faults, tables), seed)
+    a, first = result.arrays, result.summary["faults"][:1]
+    SEEN.append(
+        (
+            os.environ.get("PYTEST_CURRENT_TEST", "?").split("::")[-1].split(" ")[0],
+            result.summary["final_state"],
+            first[0]["code"] if first else "",
+            float(np.nanmin(a["true_vertical_n"])),
+            float(np.nanmax(np.abs(a["true_feed_n"]))),
+        )
+    )
+    return result
 
 
 def breaches(result: RunData) -> list[str]:
@@ -277,6 +312,12 @@ def test_a_lie_without_the_cross_check_is_bounded_by_the_dura_floor(tmp_path: Pa
     assert_unhurt(result)
     if "retraction" in case:
         # Reading 17 N up, the unload lowers the cutter to the floor's margin and no further: no trip.
+        contact_mm = next(e.values["height_mm"] for e in result.events if e.event == "sheath_contact")
+        floor_mm = dura_floor_mm(contact_mm, 0.5)
+        a = result.arrays
+        retracting = a["state"] == STATES.index("retraction")
+        lowest_mm = float(np.min(a["height_mm"][retracting]))
+        assert floor_mm + UNLOAD_FLOOR_MARGIN_MM - 0.05 <= lowest_mm <= floor_mm + 0.2, (floor_mm, lowest_mm)
         return
     assert result.summary["final_state"] == "fault"
     first = result.summary["faults"][0]
@@ -291,6 +332,9 @@ def test_a_failing_second_channel_does_not_trip_an_honest_run(
     result = run_case(tmp_path, (profile, 0.2, (), HONEST_FAILING_CHANNEL[channel]))
     assert result.summary["final_state"] == "done", result.summary["faults"]
     assert not breaches(result)
+    set_aside = [e for e in result.events if e.event == "arm_force_estimate_set_aside"]
+    # An arm without an estimate has nothing to set aside; a failing one is set aside in free air.
+    assert len(set_aside) == (0 if channel == "no-estimate" else 1)
 
 
 @pytest.mark.parametrize("world", list(HONEST_WORLDS))
