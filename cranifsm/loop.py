@@ -330,7 +330,10 @@ class ControlLoop:
             arm_feed_force_n=i.arm_feed_force_n,
             arm_vertical_force_n=i.arm_vertical_force_n,
             contact_height_mm=self.procedure.contact_height_mm,
-            floor_check_active=state in ("engagement", "milling", "retraction"),
+            # Not in a retraction after a fault: a cutter found below the floor must be able to leave
+            # (the descent limit, from the retraction's start, still bounds it from below).
+            floor_check_active=state in ("engagement", "milling")
+            or (state == "retraction" and not self.procedure.safe_retraction),
         )
 
     def _write(self, result: GateResult) -> bool:

@@ -30,7 +30,9 @@ Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Tw
    a failing second channel never trips an honest run, and the kinematic check below is then the only
    one. If the F/T itself does not read zero, the window is not used to judge the arm (an F/T fault
    must not be blamed on the arm); the next window tries again. After qualification a disagreement is
-   the F/T's: ``force_implausible``. An arm without an estimate (none, or non-finite) is never judged.
+   the F/T's: ``force_implausible``, reported once: the sensor is then known to lie, and a check that
+   went on tripping would refuse the operator's acknowledgement and so the safe retraction for good.
+   An arm without an estimate (none, or non-finite) is never judged.
 
 2. **The kinematics** (``dura_floor_mm``). Engagement finds the sheath's contact with the lower surface
    at height h_c (the force reached the engagement's contact fraction of its set-point). The sheath was
@@ -205,6 +207,8 @@ class ChannelCheck:
         self.channel = ArmChannel.WAITING
         self.note = ""
         """Why the arm's channel was disqualified ("" otherwise)."""
+        self.found: Disagreement | None = None
+        """The disagreement that condemned the F/T sensor (reported once; None before)."""
 
     def check(
         self,
@@ -216,7 +220,7 @@ class ChannelCheck:
         arm_vertical_n: float,
     ) -> Disagreement | None:
         """One tick: the tared F/T forces and the arm's estimate (NaN: none), path frame."""
-        if self.channel is ArmChannel.DISQUALIFIED:
+        if self.channel is ArmChannel.DISQUALIFIED or self.found is not None:
             return None
         if not tared:
             self._restart(ArmChannel.WAITING)
@@ -242,7 +246,8 @@ class ChannelCheck:
         tolerance = self.accuracy.tolerance_n
         for axis, window in self._diff.items():
             if abs(window.mean) > tolerance:
-                return Disagreement(axis, window.mean, tolerance)
+                self.found = Disagreement(axis, window.mean, tolerance)
+                return self.found
         return None
 
     def _qualify(self) -> None:

@@ -93,6 +93,9 @@ def test_a_15_n_bias_is_seen_within_a_fifth_of_the_window(axis: int, lie_n: floa
     assert seen is not None and seen.axis == ("feed", "vertical")[axis]
     assert seen.mean_n == pytest.approx(seen.tolerance_n * np.sign(lie_n), abs=0.3)
     assert t <= 0.2  # (5.35 / 15) · 0.5 s = 0.18 s
+    # Reported once: the sensor is known to lie, and the operator must be able to acknowledge.
+    again, _ = feed(check, 2.0, rng=rng, ft_lie=lie, start_s=FREE_AIR_S)
+    assert again is None and check.found == seen
 
 
 def test_a_drift_is_seen_when_it_reaches_the_tolerance() -> None:
