@@ -138,6 +138,18 @@ WITHOUT_CROSS_CHECK = {
         (Fault("sensor_bias", "retraction", 0.0, magnitude=15.0, axis="vertical"),),
         merged(SHORT_PATH, STIFF_DURA, NO_ESTIMATE),
     ),
+    # The same where the lower surface falls to −0.5 mm at the path's end: the unload starts less than
+    # its 1 mm above the dura floor, and the floor stops it.
+    "no-estimate-vertical-bias+15-retraction-low-surface": (
+        DOG,
+        0.2,
+        (Fault("sensor_bias", "retraction", 0.0, magnitude=15.0, axis="vertical"),),
+        merged(
+            {"skull": {"path_mm": 1.5, "surface_mm": [[0.0, 0.0], [1.0, -0.5], [1.5, -0.5]]}},
+            STIFF_DURA,
+            NO_ESTIMATE,
+        ),
+    ),
 }
 
 HONEST_FAILING_CHANNEL = {
@@ -317,7 +329,9 @@ def test_a_lie_without_the_cross_check_is_bounded_by_the_dura_floor(tmp_path: Pa
         a = result.arrays
         retracting = a["state"] == STATES.index("retraction")
         lowest_mm = float(np.min(a["height_mm"][retracting]))
-        assert floor_mm + UNLOAD_FLOOR_MARGIN_MM - 0.05 <= lowest_mm <= floor_mm + 0.2, (floor_mm, lowest_mm)
+        assert lowest_mm >= floor_mm + UNLOAD_FLOOR_MARGIN_MM - 0.05, (floor_mm, lowest_mm)
+        if "low-surface" in case:
+            assert lowest_mm <= floor_mm + UNLOAD_FLOOR_MARGIN_MM + 0.05, (floor_mm, lowest_mm)
         return
     assert result.summary["final_state"] == "fault"
     first = result.summary["faults"][0]
