@@ -291,7 +291,7 @@ def test_sensor_bias_on_the_feed_axis_is_found_implausible(tmp_path: Path) -> No
     milling_s = next(
         e.t_s for e in result.events if e.event == "state_entered" and e.values.get("state") == "milling"
     )
-    assert first["t_s"] - milling_s <= 0.5  # 13 N against a 5.35 N tolerance: 0.21 s of a 0.5 s window
+    assert first["t_s"] - milling_s <= 0.5  # 13 N against a 5.35 N tolerance: 0.16 s here
 
 
 # --------------------------------------------------------------------------------------------------
