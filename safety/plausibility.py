@@ -47,10 +47,12 @@ Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Tw
 
    cannot press the dura harder than the limit whatever the force sensor reads, and a cutter below it
    has been walked there by a lying sensor (with an honest one the vertical limit would have tripped
-   first): ``force_implausible``. Honest margin: an honest cutter stays above the lowest surface
-   (entry − 0.5 mm) plus the sheath's deformation (≥ 0.1 mm at the unload's 0.2 N), while h_c is the
-   entry surface plus the sheath's deformation at contact (0.37 mm at 1 N with the default sheath):
-   0.5 − 0.1 + 0.37 = 0.77 < 1.5 − 0.5 = 1.0, so 0.23 mm to spare at the deepest honest point.
+   first): ``force_implausible``. Honest margin: with z_c the sheath's deformation at the contact
+   (0.37 mm at 1 N with the default sheath) the floor is z_c + 0.5 − 1.5 = −0.63 mm from the entry's
+   surface; an honest cutter stays above the lowest surface (−0.5 mm) plus the sheath's deformation at
+   the unload's 0.2 N (0.09 mm): −0.41 mm, 0.22 mm above the floor. Any z_c ≥ 0 keeps the dura safe
+   (under the highest surface the cutter indents at most 1.5 − z_c mm); a softer sheath narrows the
+   honest margin (z_c above 0.59 mm would trip an honest unload over the lowest surface allowed).
    What it covers: the vertical axis, against any lie that moves the cutter down (drift, bias, scale);
    not the feed axis. A feed check from the cutting law (feed velocity against the force it implies)
    is not sound here: the bone's k·h·hard spans more than 3× within one profile's ranges (goat: 6–20 mm,

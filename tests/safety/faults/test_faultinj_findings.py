@@ -107,9 +107,11 @@ def test_sensor_drift_in_engagement_faults_before_the_dura_is_breached(tmp_path:
 
 
 def test_sensor_drift_in_milling_faults_before_the_dura_is_breached(tmp_path: Path) -> None:
-    """The control: the same drift from milling on, which the travel limit always caught."""
+    """The control: the same drift from milling on, which the travel limit always caught; the cross-check
+    against the arm's force estimate (issue 17) now catches it first, when the drift reaches its
+    5.35 N tolerance."""
     result = run(DOG, VREF_MM_S, write_scenario(tmp_path, [DRIFT_MILLING]))
-    assert result.summary["faults"][0]["code"] == "vertical_travel_limit"
+    assert result.summary["faults"][0]["code"] == "force_implausible"
     assert result.summary["dura_breach"] is False
 
 
