@@ -79,6 +79,7 @@ from drivers.sim.tables import PiecewiseLinear
 from drivers.world import DEFAULT_FAULT_MAGNITUDE, SheathParams
 from safety.limits import DURA_DAMAGE_FORCE_N
 from safety.monitor import DEFAULT_ARM_TIME_CONSTANT_S, FROZEN_SAMPLES, STALE_SAMPLE_PERIODS
+from safety.plausibility import ChannelAccuracy
 from safety.tracking import ARM_TRACKING_LIMIT_RAD
 
 pytestmark = pytest.mark.timeout(240)
@@ -134,6 +135,27 @@ class Within:
 
 
 IMMEDIATE = Within(0, "the onset tick's read shows it")
+
+_CHANNELS = ChannelAccuracy()
+_DRIFT_N_S = DEFAULT_FAULT_MAGNITUDE["sensor_drift"]
+CROSS_CHECK = Within(
+    math.ceil(
+        ((_CHANNELS.tolerance_n + _CHANNELS.qualification_n) / _DRIFT_N_S + _CHANNELS.window_s / 2) / PERIOD_S
+    )
+    + 1,
+    "the drift's window mean, give or take the arm's qualified bias, reaches the cross-check's tolerance",
+    max(
+        0,
+        math.floor(
+            ((_CHANNELS.tolerance_n - _CHANNELS.qualification_n) / _DRIFT_N_S + _CHANNELS.window_s / 2)
+            / PERIOD_S
+        )
+        - 1,
+    ),
+)
+"""safety/plausibility.py: the window mean of a drift r lags it by half a window, so it reaches the
+tolerance T at T/r + window/2 after the onset, earlier or later by at most the arm's bias that passed
+its qualification (T_q) over r."""
 
 STALE_TICKS = math.ceil(STALE_SAMPLE_PERIODS * SENSOR_PERIOD_S / PERIOD_S) + 1
 """No new sample for more than STALE_SAMPLE_PERIODS sensor periods: at the latest the tick after the
@@ -361,14 +383,15 @@ MATRIX: list[Case] = [
     # until then; the tared force then drifts past insertion.contact_limit_n (1.5 N) while descending →
     # insertion_contact, in insertion. Insertion: the same, sooner. Engagement (settling) and milling:
     # the vertical controller holds the drifting measured force at its set-point and so walks the
-    # cutter down onto the dura, until the cutter is vertical_descent_limit_mm below the insertion
-    # depth → vertical_travel_limit (before the dura's −6.24 N; see test_faultinj_findings.py).
+    # cutter down onto the dura; the cross-check against the arm's force estimate sees the drift when
+    # it reaches its tolerance → force_implausible (before that, the travel limit caught it once the
+    # cutter was vertical_descent_limit_mm below the insertion depth; see test_faultinj_findings.py).
     # Retraction: not in the matrix — the cutter lifts away from the bone, and 2 N/s reaches no limit
     # before `done` (nothing to protect, and no check looks for a drift).
     Case("sensor_drift", "positioning", "insertion_contact", SameTick("contact"), state="insertion"),
     Case("sensor_drift", "insertion", "insertion_contact", SameTick("contact")),
-    Case("sensor_drift", "engagement", "vertical_travel_limit", SameTick("travel")),
-    Case("sensor_drift", "milling", "vertical_travel_limit", SameTick("travel")),
+    Case("sensor_drift", "engagement", "force_implausible", CROSS_CHECK),
+    Case("sensor_drift", "milling", "force_implausible", CROSS_CHECK),
     # read_state raises → arm_comm_lost; the arm's fault flag → arm_fault.
     *everywhere("arm_comm_loss", "arm_comm_lost", IMMEDIATE),
     *everywhere("arm_fault", "arm_fault", IMMEDIATE),
