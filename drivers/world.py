@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, ValidationInfo, field_validator, model_validator
 
 from drivers import scenario_ranges as ranges
 from drivers.bounds import Range
@@ -98,6 +98,7 @@ FaultKind = Literal[
     "sensor_spike",
     "sensor_drift",
     "sensor_overrange",
+    "sensor_bias",
     "arm_comm_loss",
     "arm_fault",
     "arm_tracking",
@@ -117,10 +118,16 @@ FAULT_KINDS: tuple[str, ...] = FaultKind.__args__  # type: ignore[attr-defined]
 DEFAULT_FAULT_MAGNITUDE = {
     "sensor_spike": -40.0,  # N on the feed axis
     "sensor_drift": 2.0,  # N/s on the feed and vertical axes
+    "sensor_bias": 10.0,  # N on the feed and vertical axes
     "loop_overrun": 50.0,  # ms of extra compute in one tick
     "hard_bone": 3.0,  # cutting-force factor
     "surface_step": -0.5,  # mm (negative: the lower surface steps down onto the sheath, compressing it)
 }
+
+SENSOR_AXES = ("feed", "vertical", "both")
+"""``axis`` of ``sensor_drift`` and ``sensor_bias``: the F/T force axis the fault acts on."""
+AXIS_KINDS = ("sensor_drift", "sensor_bias")
+"""The fault kinds that take ``axis`` (default "both": what ``sensor_drift`` always did)."""
 
 # Every number's range, unit and reason: drivers.scenario_ranges (the README's "Input ranges").
 MAX_THICKNESS_MM = ranges.MAX_THICKNESS_MM
@@ -241,7 +248,14 @@ class SensorParams(StrictModel):
 
 
 class ArmParams(StrictModel):
+    """The arm's joint lag, and its own external-wrench estimate (DESIGN.md section 4): per-axis
+    Gaussian noise ``wrench_noise_n`` and a seeded per-axis bias of std ``wrench_bias_n``."""
+
     time_constant_s: Annotated[float, ranges.ARM_TIME_CONSTANT_S] = 0.02
+    wrench_noise_n: Annotated[float, ranges.WRENCH_NOISE_N] = 0.5
+    wrench_bias_n: Annotated[float, ranges.WRENCH_BIAS_N] = 1.0
+    wrench_estimate: bool = True
+    """False: the arm has no external-wrench estimate (``JointState.external_force_n`` None)."""
 
 
 class SpindleParams(StrictModel):
@@ -259,6 +273,8 @@ class FaultSpec(StrictModel):
     duration_s: Annotated[float, ranges.FAULT_DURATION_S] | None = None
     magnitude: float | None = None
     """Its range depends on the kind (``scenario_ranges.FAULT_MAGNITUDE``)."""
+    axis: Literal["feed", "vertical", "both"] | None = None
+    """``sensor_drift`` and ``sensor_bias`` only: the force axis it acts on (default "both")."""
 
     @field_validator("magnitude", mode="plain")
     @classmethod
@@ -269,6 +285,16 @@ class FaultSpec(StrictModel):
         rng: Range = ranges.fault_magnitude_range(kind) if isinstance(kind, str) else ranges.UNUSED_MAGNITUDE
         result: float = rng.validate(v)
         return result
+
+    @model_validator(mode="after")
+    def _axis_applies(self) -> FaultSpec:
+        if self.axis is not None and self.kind not in AXIS_KINDS:
+            raise ValueError(f"axis applies to {' and '.join(AXIS_KINDS)} only, not {self.kind}")
+        return self
+
+    @property
+    def effective_axis(self) -> str:
+        return "both" if self.axis is None else self.axis
 
     @property
     def effective_magnitude(self) -> float:

@@ -24,7 +24,7 @@ from cranifsm.loop.tick import TickOutcome
 from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import FINAL_STATES, Procedure
 from cranifsm.procedure.io import Command, TickInputs
-from cranifsm.vocabulary import State
+from cranifsm.vocabulary import Stage, State
 from drivers.errors import DriverError
 from drivers.registry import Hardware
 from drivers.types import ArmCommand, CutterCommand, Role
@@ -116,6 +116,7 @@ class ControlLoop:
         self._fault_entered_s: float | None = None
         self._watchdog_reported = False
         self._stop_requested = False
+        self._channel_noted = False
         self.stage_timer: TickTimer | None = None
         """Set by the benchmark to time each stage of every tick."""
 
@@ -217,6 +218,9 @@ class ControlLoop:
         if timer is not None:
             timer.mark()
         verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
+        if self.monitor.channel_check.note and not self._channel_noted:
+            self._channel_noted = True  # the arm's force estimate failed its free-air check
+            self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
         self._follow(verdict, t)
         self._check_watchdog(t)
         if self.on_tick is not None:
@@ -376,8 +380,19 @@ class ControlLoop:
             estop_pressed=i.console is not None and i.console.estop_pressed,
             abort_requested=i.console is not None and i.console.abort_requested,
             cutter_height_mm=i.path.height_mm if i.path is not None else NAN,
-            travel_check_active=state in TRAVEL_CHECK_STATES,
+            # Limits in every phase: the travel limits hold in retraction too, except the upward one
+            # while the retraction lifts the cutter out on purpose (the descent limit still holds).
+            travel_check_active=state in TRAVEL_CHECK_STATES
+            or (state == State.RETRACTION and self.procedure.stage != Stage.LIFT),
+            descent_check_active=state == State.RETRACTION,
             overrun_s=self._overrun_s,
+            arm_feed_force_n=i.arm_feed_force_n,
+            arm_vertical_force_n=i.arm_vertical_force_n,
+            contact_height_mm=self.procedure.contact_height_mm,
+            # Not in a retraction after a fault: a cutter found below the floor must be able to leave
+            # (the descent limit, from the retraction's start, still bounds it from below).
+            floor_check_active=state in TRAVEL_CHECK_STATES
+            or (state == State.RETRACTION and not self.procedure.safe_retraction),
         )
 
     def _write(self, result: GateResult) -> None:

@@ -28,12 +28,17 @@ from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TR
 from cranifsm.profiles import AnimalProfile
 from cranifsm.vocabulary import Awaited, Stage, State
 from drivers.types import Role
+from safety.plausibility import dura_floor_mm
 
 ARM_AT_REST_RAD_S = 0.005
 """All joints slower than this: the arm is at rest (for taring and arrival)."""
 
 SPINDLE_STOPPED_RPM = 100.0
 """The spindle counts as stopped below this speed."""
+
+UNLOAD_FLOOR_MARGIN_MM = 0.1
+"""The unload stops this far above the dura floor: the arm's lag carries it on by τ·v = 0.02 s ×
+2 mm/s = 0.04 mm after the stop, and the floor must not trip on an honest unload."""
 
 INSERTION_ARRIVAL_TOLERANCE_MM = 0.05
 CLEAR_POSE_TOLERANCE_MM = 0.3
@@ -137,6 +142,9 @@ class ProcedureModel:
         self._at_rest_since_s: float | None = None
         self._raise_start_height_mm = 0.0
         self._unload_start_height_mm = 0.0
+        self.contact_height_mm = math.nan
+        """The cutter height at engagement's sheath contact (NaN before it): the safety layer's dura
+        floor and the retraction's unload bound are measured from it."""
         self._path_completed = False
         self._ack_requested = False
         self._operator_confirmed = False
@@ -214,6 +222,16 @@ class ProcedureModel:
         return self.state == State.MILLING or (
             self.state == State.ENGAGEMENT and self._stage in SPINDLE_REQUIRED_STAGES
         )
+
+    @property
+    def unload_floor_mm(self) -> float:
+        """The lowest height the retraction's unload may lower the cutter to: ``UNLOAD_FLOOR_MARGIN_MM``
+        above the safety layer's dura floor (``safety.plausibility.dura_floor_mm``), so the unload
+        stops before the floor trips. −inf before the engagement contact."""
+        if not math.isfinite(self.contact_height_mm):
+            return -math.inf
+        rise = self.profile.skull.surface_range_mm[1]
+        return dura_floor_mm(self.contact_height_mm, max(0.0, rise)) + UNLOAD_FLOOR_MARGIN_MM
 
     @property
     def safe_retraction(self) -> bool:

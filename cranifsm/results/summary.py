@@ -23,6 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
+from cranifsm.procedure.machine import SPINDLE_STOPPED_RPM
 from cranifsm.release import version_keys
 from cranifsm.results.table import STATE_INDEX, RunRecord
 from cranifsm.vocabulary import State
@@ -192,6 +193,9 @@ class RunSummary:
     true_max_abs_feed_n: float | None
     dura_breach: bool
     feed_breach: bool
+    spindle_stopped_s: float | None = None
+    """Extension: seconds from the first fault until the spindle was below ``SPINDLE_STOPPED_RPM``
+    (None without a fault, or if it never stopped within the run)."""
 
     def to_json_dict(self) -> dict[str, Any]:
         """The JSON object of DESIGN.md section 5, keys in this class's field order."""
@@ -233,9 +237,21 @@ def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints
         true_max_abs_feed_n=_num(true_max_f),
         dura_breach=bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
         feed_breach=bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
+        spindle_stopped_s=spindle_stopped_s(t, a["spindle_rpm"], procedure.faults),
     )
 
 
 def summarize(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> dict[str, Any]:
     """The summary as its JSON object (``run_summary(...).to_json_dict()``)."""
     return run_summary(record, procedure, setpoints).to_json_dict()
+
+
+def spindle_stopped_s(t_s: np.ndarray, spindle_rpm: np.ndarray, faults: Sequence[Fault]) -> float | None:
+    """Seconds from the run's first fault to the first tick whose measured spindle speed is below
+    ``SPINDLE_STOPPED_RPM`` (0 if it was already stopped); None without a fault, or if it never
+    stopped within the run."""
+    if not faults:
+        return None
+    fault_s = faults[0].t_s
+    stopped = np.flatnonzero((t_s >= fault_s - 1e-9) & (spindle_rpm < SPINDLE_STOPPED_RPM))
+    return _num(float(t_s[stopped[0]] - fault_s)) if stopped.size else None

@@ -32,6 +32,7 @@ from cranifsm.runtime.request import PreparedRun
 from cranifsm.vocabulary import State
 from drivers.registry import Hardware
 from safety.gate import CommandGate
+from safety.plausibility import ChannelAccuracy
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.watchdog import Watchdog
 
@@ -76,6 +77,11 @@ def monitor_config(prepared: PreparedRun, sensor_rate_hz: float) -> MonitorConfi
         vertical_travel_limit_mm=limits.vertical_travel_limit_mm,
         vertical_descent_limit_mm=limits.vertical_descent_limit_mm,
         arm_time_constant_s=prepared.hardware.arm.time_constant_s,
+        channel_accuracy=ChannelAccuracy(
+            sample_period_s=1.0 / sensor_rate_hz,
+            ft_latency_s=1.0 / sensor_rate_hz,
+        ),
+        surface_rise_mm=max(0.0, prepared.profile.skull.surface_range_mm[1]),
     )
 
 

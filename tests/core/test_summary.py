@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from cranifsm.control.base import ForceSetpoints
-from cranifsm.results.summary import METRIC_SKIP_S, axis_metrics, initial_settle_time, settle_time, summarize
+from cranifsm.results.summary import (
+    METRIC_SKIP_S,
+    axis_metrics,
+    initial_settle_time,
+    settle_time,
+    spindle_stopped_s,
+    summarize,
+)
 from cranifsm.results.table import COLUMNS, STATE_INDEX, RunRecord
 
 
@@ -174,6 +181,7 @@ DESIGN_KEYS = [
     "true_max_abs_feed_n",
     "dura_breach",
     "feed_breach",
+    "spindle_stopped_s",
     "cranifsm_version",
     "contract_version",
 ]
@@ -204,3 +212,14 @@ def test_the_typed_summary_gives_the_contracts_json_in_its_order() -> None:
     assert as_json["faults"] == [{"code": "estop", "state": "milling", "t_s": 3.123457, "detail": "pressed"}]
     assert as_json["states_visited"] == list(outcome.states_visited)
     assert as_json == summarize(_record(rows), outcome, SETPOINTS)
+
+
+def test_spindle_stopped_s_counts_from_the_first_fault_to_below_100_rpm() -> None:
+    t = np.arange(0.0, 3.0, 0.005)
+    rpm = np.where(t < 1.0, 60_000.0, np.maximum(0.0, 60_000.0 - 200_000.0 * (t - 1.0)))
+    # From 1.0 s the speed falls 200,000 rpm/s: below 100 rpm once 59,900 rpm are gone, at 1.2995 s.
+    stopped = spindle_stopped_s(t, rpm, [_Fault("estop", "milling", 1.0, ""), _Fault("x", "fault", 2.0, "")])
+    assert stopped == pytest.approx(0.3, abs=0.005)
+    assert spindle_stopped_s(t, rpm, []) is None
+    assert spindle_stopped_s(t, np.full_like(t, 50_000.0), [_Fault("estop", "milling", 1.0, "")]) is None
+    assert spindle_stopped_s(t, np.zeros_like(t), [_Fault("estop", "idle", 0.5, "")]) == 0.0

@@ -4,6 +4,8 @@ its set-point, the feed stopped."""
 
 from __future__ import annotations
 
+import math
+
 from cranifsm.errors import ProcedureError
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
@@ -45,6 +47,10 @@ def step(p: ProcedureModel) -> Command:
         return p._velocity(0.0, 0.0)
     if p._stage == Stage.RAISING:
         if i.vertical_force_n >= e.contact_fraction * p.setpoints.vertical_n:
+            path = p._path()
+            if path is not None and not math.isfinite(p.contact_height_mm):
+                p.contact_height_mm = path.height_mm
+                p._emit("sheath_contact", p._t_s, {"height_mm": path.height_mm})
             p._set_stage(Stage.SETTLING)
         else:
             path = p._path()

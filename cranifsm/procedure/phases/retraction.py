@@ -31,7 +31,10 @@ def step(p: ProcedureModel) -> Command:
     slowdown_s = p.profile.insertion.slowdown_s
     if p._stage == Stage.UNLOAD:
         lowered = p._unload_start_height_mm - path.height_mm
-        if i.vertical_force_n <= r.unload_force_n or lowered >= r.max_unload_mm:
+        # Bounded by geometry, whatever the sensor reads: never below the dura floor (with a margin
+        # for the arm's lag), so the unload cannot press the sheath onto the dura.
+        above_floor = path.height_mm > p.unload_floor_mm
+        if i.vertical_force_n <= r.unload_force_n or lowered >= r.max_unload_mm or not above_floor:
             p._set_stage(Stage.EXIT if p._path_completed else Stage.BACKTRACK)
         else:
             return p._velocity(0.0, -r.speed_mm_s)
