@@ -32,8 +32,8 @@ from cranifsm.runtime.request import PreparedRun
 from cranifsm.vocabulary import State
 from drivers.registry import Hardware
 from safety.gate import CommandGate
-from safety.plausibility import ChannelAccuracy
 from safety.monitor import MonitorConfig, SafetyMonitor
+from safety.plausibility import ChannelAccuracy
 from safety.watchdog import Watchdog
 
 REALTIME_WATCHDOG_PERIODS = 20

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from cranifsm.loop import LoopOptions
-from cranifsm.procedure import Procedure
 from cranifsm.record import STATE_INDEX
 from cranifsm.run import RunRequest, execute, prepare
 from cranifsm.tick import TickInputs
+
+from cranifsm.loop import LoopOptions
+from cranifsm.procedure import Procedure
 from drivers.registry import Hardware
 
 REPO = Path(__file__).resolve().parents[2]
