@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cranifsm.record import STATE_INDEX
-from cranifsm.run import RunRequest, execute, prepare
-from cranifsm.tick import TickInputs
 
-from cranifsm.loop import LoopOptions
+from cranifsm.loop.loop import LoopOptions
 from cranifsm.procedure import Procedure
+from cranifsm.procedure.io import TickInputs
+from cranifsm.results.table import STATE_INDEX
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from drivers.registry import Hardware
 
 REPO = Path(__file__).resolve().parents[2]

@@ -35,7 +35,7 @@ from faultinj_rig import (
     write_scenario,
 )
 
-from cranifsm.procedure.procedure import UNLOAD_FLOOR_MARGIN_MM
+from cranifsm.procedure.machine import UNLOAD_FLOOR_MARGIN_MM
 from cranifsm.procedure.states import STATES
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 from safety.plausibility import dura_floor_mm
