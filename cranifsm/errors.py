@@ -19,6 +19,11 @@ class InputError(CranifsmError):
         self.reason = reason
         super().__init__(f"{source}: {key}: {reason}")
 
+    def __reduce__(self) -> tuple[type[InputError], tuple[str, str, str]]:
+        # Picklable with its three parts: a campaign's or a test's worker process raises it across a
+        # process boundary (without this the pool could not unpickle it and broke).
+        return (type(self), (self.source, self.key, self.reason))
+
 
 class ProcedureError(CranifsmError):
     """The procedure cannot go on: raised by a phase with the fault it found (``code``), reported by
@@ -28,6 +33,9 @@ class ProcedureError(CranifsmError):
         self.code = code
         self.detail = detail
         super().__init__(f"{code}: {detail}")
+
+    def __reduce__(self) -> tuple[type[ProcedureError], tuple[FaultCode, str]]:
+        return (type(self), (self.code, self.detail))  # picklable across a worker process, like InputError
 
 
 class ControllerError(CranifsmError):

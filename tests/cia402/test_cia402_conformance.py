@@ -179,7 +179,7 @@ class CutterDriveConformance:
 
     def test_counters_after_a_run(self, rig: Rig) -> None:
         tick_until(rig.driver, IDLE, lambda s: rig.driver.drive_state is State.SWITCHED_ON)
-        counters = rig.driver.counters
+        counters = rig.driver.drive_counters
         assert counters["frames"] > 0 and counters["heartbeats"] > 0 and counters["commands"] > 0
         assert counters["bad_frames"] == 0 and counters["send_errors"] == 0
 

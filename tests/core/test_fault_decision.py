@@ -163,3 +163,18 @@ def test_a_run_is_stopped_from_outside_by_a_method_and_holds_and_stops_the_devic
     assert result.summary["faults"] == []
     # The loop's own finally held the arm and quick-stopped the spindle first (closing does so again).
     assert calls[:3] == ["stop", "hold", "quick stop"]
+
+
+def test_the_core_errors_cross_a_process_boundary() -> None:
+    """Campaign and test workers raise these in another process: each pickles with its parts (an
+    unpicklable one broke the whole process pool instead of reporting the one bad run)."""
+    import pickle
+
+    from cranifsm.errors import InputError, ProcedureError
+    from safety.codes import FaultCode
+
+    bad = pickle.loads(pickle.dumps(InputError("s.toml", "faults.0.duration_s", "must be in [0, 600] s")))
+    assert (bad.source, bad.key, bad.reason) == ("s.toml", "faults.0.duration_s", "must be in [0, 600] s")
+    assert str(bad) == "s.toml: faults.0.duration_s: must be in [0, 600] s"
+    fault = pickle.loads(pickle.dumps(ProcedureError(FaultCode.ENGAGEMENT_FAILED, "no contact")))
+    assert (fault.code, fault.detail) == (FaultCode.ENGAGEMENT_FAILED, "no contact")

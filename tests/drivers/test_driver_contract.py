@@ -14,7 +14,11 @@ import pytest
 
 import drivers.registry as registry
 from drivers.dh import ArmModel, DHJoint
-from drivers.errors import DriverContractError, DriverNotFoundError, SensorCommunicationError
+from drivers.errors import (
+    DriverContractError,
+    DriverUnavailableError,
+    SensorCommunicationError,
+)
 from drivers.interfaces import SAFE_STOP_LOCK_TIMEOUT_S, Arm, CutterBox, ForceSensor
 from drivers.types import ArmCommand, CutterCommand, CutterStatus, JointState, WrenchSample
 
@@ -171,5 +175,6 @@ def test_an_entry_point_cannot_shadow_a_built_in(monkeypatch: pytest.MonkeyPatch
 def test_a_plugin_whose_module_is_missing_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
     broken = EntryPoint("vendor_x", "no_such_vendor_module:Family", registry.ENTRY_POINT_GROUP)
     monkeypatch.setattr(registry, "entry_points", lambda group: [broken])
-    with pytest.raises(DriverNotFoundError, match=r"'vendor_x' \(no_such_vendor_module:Family\) cannot be"):
+    # A missing module is the unavailable kind of not-found: the message names the module to install.
+    with pytest.raises(DriverUnavailableError, match=r"'vendor_x' needs the module 'no_such_vendor_module'"):
         registry.load_family("vendor_x")

@@ -22,8 +22,12 @@ ATI = EXAMPLES / "ati-netft.toml"
 BOTA = EXAMPLES / "bota-serial.toml"
 
 
-def test_every_example_is_covered_here() -> None:
-    assert sorted(EXAMPLES.glob("*.toml")) == sorted([ATI, BOTA])
+CIA402 = EXAMPLES / "cia402-cutter.toml"
+"""Covered by tests/cia402/test_cia402_codec_options.py."""
+
+
+def test_every_example_is_covered() -> None:
+    assert sorted(EXAMPLES.glob("*.toml")) == sorted([ATI, BOTA, CIA402])
 
 
 def test_the_ati_example_loads_with_real_device_settings() -> None:

@@ -79,7 +79,7 @@ DRIFT_RISING_SURFACE: Case = (
 FEED_BIAS_GOAT_SPIKE: Case = (
     GOAT,
     0.2,
-    (Fault("sensor_spike", "milling", 0.0, duration_s=1000.0, magnitude=13.0),),
+    (Fault("sensor_spike", "milling", 0.0, duration_s=600.0, magnitude=13.0),),
     {},
 )
 FEED_BIAS_GOAT: Case = (
