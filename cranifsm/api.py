@@ -14,6 +14,7 @@ script. ``scripts/`` imports ``cranifsm.api`` only (an import-linter contract an
   ``close_safely``, ``SoftwareButtons``, ``DeviceClock``;
 - checks: ``Check``, ``verdict_line``, ``exit_status``; the tare check (``TareSettings``,
   ``run_tare_check`` and its defaults) and the self-test (``SelfTestSettings``, ``run_self_test``);
+- the procedure's states: ``State``;
 - the guided procedure: ``prepare_guided``, ``GuidedRun``, ``limits_of``, ``Plan``, ``step_key``,
   ``step_text``, ``KEYS_FAULT``, ``format_status``, ``Terminal`` and its ``KEY_*`` names.
 
@@ -61,6 +62,7 @@ from cranifsm.operator.tare_check import (
 from cranifsm.operator.terminal import KEY_CTRL_C, KEY_ENTER, KEY_EOF, KEY_SPACE, Terminal
 from cranifsm.runtime.execute import Run, RunResult, execute
 from cranifsm.runtime.request import DEFAULT_HARDWARE, PreparedRun, RunRequest, prepare
+from cranifsm.vocabulary import State
 
 __all__ = [
     "CHECK_SAMPLES",
@@ -92,6 +94,7 @@ __all__ = [
     "RunResult",
     "SelfTestSettings",
     "SoftwareButtons",
+    "State",
     "TareReport",
     "TareSettings",
     "Terminal",

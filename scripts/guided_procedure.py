@@ -62,6 +62,7 @@ from cranifsm.api import (
     RunRequest,
     RunResult,
     SoftwareButtons,
+    State,
     Terminal,
     add_realtime_option,
     close_safely,
@@ -97,7 +98,9 @@ QUIT_KEYS = frozenset({"q", KEY_CTRL_C, KEY_SIGINT, KEY_SIGTERM, KEY_EOF})
 CONFIRM_KEYS = frozenset({KEY_ENTER, "c"})
 UNATTENDED_KEYS = frozenset({KEY_SIGTERM, KEY_EOF})
 """No operator any more (killed, hung up, input closed): after the stop, quit by itself."""
-ACTIVE_STATES = frozenset({"idle", "positioning", "insertion", "engagement", "milling", "retraction"})
+ACTIVE_STATES = frozenset(
+    {State.IDLE, State.POSITIONING, State.INSERTION, State.ENGAGEMENT, State.MILLING, State.RETRACTION}
+)
 
 
 def _parser() -> OneLineParser:
@@ -282,10 +285,10 @@ class Guide:
     # ------------------------------------------------------------------ keys and steps
     def on_key(self, key: str) -> None:
         s = self.session.latest
-        state = s.state if s is not None else "idle"
+        state = s.state if s is not None else State.IDLE
         if key in UNATTENDED_KEYS:
             self._unattended = _key_source(key)
-        if state == "fault":
+        if state == State.FAULT:
             if key in QUIT_KEYS:
                 self.session.quit(_key_source(key), key)
                 self.term.message("Quit: the run ends in fault; the arm holds, the spindle is off.")
@@ -315,7 +318,7 @@ class Guide:
 
     def follow(self, s: Any) -> None:
         """Say what the new step is; handle a fault's stop report and a refused acknowledgement."""
-        if s.state == "fault":
+        if s.state == State.FAULT:
             if self._fault_t_s != s.fault_t_s:
                 self._fault_t_s = s.fault_t_s
                 self._stop_reported = False
@@ -362,7 +365,7 @@ class Guide:
         assert self._result is not None
         summary = self._result.summary
         final = summary["final_state"]
-        code = EXIT_DONE if final == "done" else EXIT_FAULT
+        code = EXIT_DONE if final == State.DONE else EXIT_FAULT
         faults = summary["faults"]
         self.term.message(
             f"Procedure ended: {final}. Milled {summary['milled_mm']:.2f} mm; {summary['duration_s']:.1f} s "

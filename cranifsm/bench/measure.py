@@ -45,6 +45,7 @@ from cranifsm.profiles import Loop
 from cranifsm.runtime.execute import RunResult, execute
 from cranifsm.runtime.request import PreparedRun, RunRequest, prepare
 from cranifsm.shipped import shipped_path
+from cranifsm.vocabulary import State
 from drivers.world import FaultSpec, Scenario
 from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
 
@@ -109,7 +110,7 @@ def _timed_procedure(
         stage_timer=timer,
         record_path=_recording(directory, f"ticks_{seed}"),
     )
-    milling = [i for i, state in enumerate(timer.states) if state == "milling"]
+    milling = [i for i, state in enumerate(timer.states) if state == State.MILLING]
     return timer, milling, result
 
 

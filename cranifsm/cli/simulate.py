@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 from cranifsm import extras
 from cranifsm.cli.output import check_output, format_summary, summary_json
 from cranifsm.exits import EXIT_DONE, EXIT_FAULT
+from cranifsm.vocabulary import State
 
 if TYPE_CHECKING:
     from cranifsm.runtime.execute import RunResult
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         if json_path is not None:
             Path(json_path).write_text(summary_json(summary))
         print(format_summary(summary))
-    return EXIT_DONE if summary["final_state"] == "done" else EXIT_FAULT
+    return EXIT_DONE if summary["final_state"] == State.DONE else EXIT_FAULT
 
 
 def _plot(prepared: PreparedRun, result: RunResult, path: Path) -> None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from cranifsm.results.summary import METRIC_SKIP_S
 from cranifsm.results.table import STATE_INDEX, RunRecord
+from cranifsm.vocabulary import State
 
 BOX_SAMPLE_EVERY_TICKS = 10
 """Fig. 5 box plots keep one milling sample in ten, like the campaign's."""
@@ -56,7 +57,7 @@ def force_trace(
     if milling_started_s is not None:
         keep = t >= milling_started_s
         origin = milling_started_s
-        milling = np.flatnonzero(a["state"] == STATE_INDEX["milling"])
+        milling = np.flatnonzero(a["state"] == STATE_INDEX[State.MILLING])
         if milling.size:
             milling_end_s = float(t[milling[-1]] - origin)
     return ForceTrace(
@@ -82,7 +83,7 @@ def milling_samples(record: RunRecord, milling_started_s: float | None) -> dict[
     if milling_started_s is None:
         return {"vertical": [], "feed": []}
     a = record.arrays()
-    window = (a["state"] == STATE_INDEX["milling"]) & (a["t_s"] >= milling_started_s + METRIC_SKIP_S)
+    window = (a["state"] == STATE_INDEX[State.MILLING]) & (a["t_s"] >= milling_started_s + METRIC_SKIP_S)
     thin = slice(None, None, BOX_SAMPLE_EVERY_TICKS)
     return {
         "vertical": a["vertical_n"][window][thin].tolist(),

@@ -9,6 +9,7 @@ from typing import Any
 
 from cranifsm.campaign.paper import WORST_FEED_PCT, WORST_VERTICAL_PCT
 from cranifsm.campaign.runner import JobResult, aggregate
+from cranifsm.vocabulary import State
 
 PENALTY = 100.0
 """Added to a trial's score per run that is not clean (not ``done``, a breach, a fault, an error)."""
@@ -31,7 +32,7 @@ def run_problems(result: JobResult) -> list[str]:
     if s is None:
         return [f"error {result.error}"]
     problems = []
-    if s["final_state"] != "done":
+    if s["final_state"] != State.DONE:
         problems.append(f"ended in {s['final_state']}")
     problems += [f"fault {f['code']}" for f in s["faults"]]
     if s["dura_breach"]:
