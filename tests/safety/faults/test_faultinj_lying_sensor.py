@@ -25,6 +25,7 @@ import pytest
 from faultinj_rig import (
     DOG,
     GOAT,
+    PERIOD_S,
     Fault,
     RunData,
     RunSpec,
@@ -37,6 +38,8 @@ from faultinj_rig import (
 
 from cranifsm.procedure.machine import UNLOAD_FLOOR_MARGIN_MM
 from cranifsm.procedure.states import STATES
+from cranifsm.profiles import load_animal_profile, load_hardware_profile
+from cranifsm.runtime.request import DEFAULT_HARDWARE
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 from safety.plausibility import dura_floor_mm
 
@@ -318,6 +321,15 @@ def test_a_lie_below_the_tolerance_never_hurts(tmp_path: Path, case: str) -> Non
 # 3. The second channel fails: it masks nothing, and trips no honest run
 
 
+UNLOAD_OVERSHOOT_MM = load_animal_profile(DOG).retraction.speed_mm_s * (
+    load_hardware_profile(DEFAULT_HARDWARE).arm.time_constant_s + 2 * PERIOD_S
+)
+"""How far the unload may run on past the height it stops at: the arm's lag carries it v·τ after the
+command goes to zero, and the crossing is seen up to a tick late (the height comes from the measured
+joints) and acted on in the next tick's write: v·(τ + 2T) = 2 mm/s × 0.03 s = 0.06 mm, still 0.04 mm
+above the floor with its 0.1 mm margin."""
+
+
 @pytest.mark.parametrize("case", list(WITHOUT_CROSS_CHECK))
 def test_a_lie_without_the_cross_check_is_bounded_by_the_dura_floor(tmp_path: Path, case: str) -> None:
     result = run_case(tmp_path, WITHOUT_CROSS_CHECK[case])
@@ -329,9 +341,10 @@ def test_a_lie_without_the_cross_check_is_bounded_by_the_dura_floor(tmp_path: Pa
         a = result.arrays
         retracting = a["state"] == STATES.index("retraction")
         lowest_mm = float(np.min(a["height_mm"][retracting]))
-        assert lowest_mm >= floor_mm + UNLOAD_FLOOR_MARGIN_MM - 0.05, (floor_mm, lowest_mm)
+        assert lowest_mm >= floor_mm + UNLOAD_FLOOR_MARGIN_MM - UNLOAD_OVERSHOOT_MM, (floor_mm, lowest_mm)
+        assert lowest_mm > floor_mm  # the floor itself is never reached
         if "low-surface" in case:
-            assert lowest_mm <= floor_mm + UNLOAD_FLOOR_MARGIN_MM + 0.05, (floor_mm, lowest_mm)
+            assert lowest_mm <= floor_mm + UNLOAD_FLOOR_MARGIN_MM + UNLOAD_OVERSHOOT_MM, (floor_mm, lowest_mm)
         return
     assert result.summary["final_state"] == "fault"
     first = result.summary["faults"][0]
