@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from cranifsm import extras
 from cranifsm.campaign.seeds import EVALUATION_FIRST_SEED
-from cranifsm.cli.output import check_output, fmt, split_items
+from cranifsm.cli.output import add_matrix_options, check_output, fmt, split_items
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_DONE, EXIT_ERROR
 
@@ -38,8 +38,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         default="random",
         help="random skulls within each profile's ranges (default) or each profile's default skull",
     )
-    camp.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
-    camp.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")
+    add_matrix_options(camp)
     camp.add_argument("--controllers", default="hybrid,pid", help="comma-separated (default hybrid,pid)")
     camp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     camp.add_argument("--json", metavar="PATH", help="write every run and the tables as JSON (- for stdout)")

@@ -3,6 +3,7 @@ given as comma-separated options, and the summary (DESIGN.md section 5) as text 
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 from pathlib import Path
@@ -78,3 +79,9 @@ def format_summary(s: dict[str, Any]) -> str:
     for f in s["faults"]:
         lines.append(f"FAULT            {f['code']} in {f['state']} at {f['t_s']:.3f} s: {f['detail']}")
     return "\n".join(lines)
+
+
+def add_matrix_options(parser: argparse.ArgumentParser) -> None:
+    """``--species`` and ``--vrefs``: the conditions of the paper's matrix (campaign and tune)."""
+    parser.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
+    parser.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")

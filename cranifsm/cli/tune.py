@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cranifsm.campaign.seeds import EVALUATION_FIRST_SEED
-from cranifsm.cli.output import check_output, split_items
+from cranifsm.cli.output import add_matrix_options, check_output, split_items
 from cranifsm.errors import InputError
 from cranifsm.exits import EXIT_DONE, EXIT_ERROR
 
@@ -38,8 +38,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         default="random",
         help="random skulls within each profile's ranges (default) or each profile's default skull",
     )
-    tune.add_argument("--species", default="dog,goat", help="comma-separated (default dog,goat)")
-    tune.add_argument("--vrefs", default="0.1,0.2", help="comma-separated V_ref in mm/s (default 0.1,0.2)")
+    add_matrix_options(tune)
     tune.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     tune.add_argument(
         "--method",

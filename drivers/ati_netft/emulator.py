@@ -26,7 +26,6 @@ import select
 import socket
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 from drivers.ati_netft.codec import (
@@ -45,10 +44,8 @@ from drivers.ati_netft.codec import (
     encode_record,
     wrench_to_counts,
 )
+from drivers.force_source import ForceSource, Wrench6, wrench6
 from drivers.types import WrenchSample
-
-Wrench6 = tuple[float, float, float, float, float, float]
-ForceSource = Callable[[], "WrenchSample | Wrench6 | None"]
 
 DEFAULT_EMULATED_RATE_HZ = 1000.0
 GARBAGE_DATAGRAM_BYTES = 23
@@ -175,7 +172,7 @@ class NetFTEmulator:
         if value is None:
             return None
         if isinstance(value, WrenchSample):
-            wrench: Wrench6 = (value.fx_n, value.fy_n, value.fz_n, value.tx_nm, value.ty_nm, value.tz_nm)
+            wrench: Wrench6 = wrench6(value)
             ft_sequence = value.sequence % UINT32_MOD
             saturated = value.overrange
         else:

@@ -29,7 +29,6 @@ import termios
 import threading
 import time
 import tty
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from drivers.bota.codec import (
@@ -50,10 +49,8 @@ from drivers.bota.codec import (
     period_s,
     reply_for,
 )
+from drivers.force_source import ForceSource, Wrench6, wrench6
 from drivers.types import WrenchSample
-
-Wrench6 = tuple[float, float, float, float, float, float]
-ForceSource = Callable[[], "WrenchSample | Wrench6 | None"]
 
 BARE_COMMAND_PAUSE_S = 0.02
 """A command without a line end is taken once nothing more arrived for this long."""
@@ -219,7 +216,7 @@ class BotaEmulator:
             return None
         status = 0
         if isinstance(value, WrenchSample):
-            wrench: Wrench6 = (value.fx_n, value.fy_n, value.fz_n, value.tx_nm, value.ty_nm, value.tz_nm)
+            wrench: Wrench6 = wrench6(value)
             if value.overrange:
                 status |= STATUS_OVERRANGE
         else:
