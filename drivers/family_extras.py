@@ -17,8 +17,18 @@ REQUIREMENT_NAME = re.compile(r"\s*([A-Za-z0-9][A-Za-z0-9._-]*)")
 """The distribution name at the start of a ``Requires-Dist`` line (PEP 508)."""
 
 
+def normalized(extra: str) -> str:
+    """An extra's name as installed metadata spells it (PEP 685: runs of ``-``, ``_`` and ``.`` become
+    one ``-``, lower case), so that the family ``ati_netft_can`` finds its extra ``ati-netft-can``."""
+    return re.sub(r"[-_.]+", "-", extra).lower()
+
+
 def _extra_marker(extra: str) -> re.Pattern[str]:
-    return re.compile(rf"""extra\s*==\s*["']{re.escape(extra)}["']""")
+    return re.compile(rf"""extra\s*==\s*["']{re.escape(normalized(extra))}["']""")
+
+
+def _declares(name: str, entry_point: EntryPoint) -> bool:
+    return normalized(name) in {normalized(extra) for extra in declared_extras(entry_point)}
 
 
 def declared_extras(entry_point: EntryPoint) -> list[str]:
@@ -30,7 +40,7 @@ def declared_extras(entry_point: EntryPoint) -> list[str]:
 def install_hint(name: str, entry_point: EntryPoint) -> str:
     """How to install family ``name``'s packages: its extra if declared, else a plain request."""
     dist = entry_point.dist
-    if dist is not None and name in declared_extras(entry_point):
+    if dist is not None and _declares(name, entry_point):
         return f"install the extra: pip install '{dist.name}[{name}]'"
     return "install the package that provides it"
 
@@ -39,7 +49,7 @@ def missing(name: str, entry_point: EntryPoint) -> list[str]:
     """The packages of family ``name``'s extra that are not installed (only presence is checked; a
     requirement's other markers are not evaluated: the extras declare none)."""
     dist = entry_point.dist
-    if dist is None or name not in declared_extras(entry_point):
+    if dist is None or not _declares(name, entry_point):
         return []
     marker = _extra_marker(name)
     absent = []
