@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.linalg import _umath_linalg
 
-from drivers.dh import ArmModel, forward_kinematics
+from drivers.dh import ArmModel
 from drivers.types import FloatArray
 
 TWIST_SIZE = 6
@@ -66,36 +66,98 @@ part, 2 sin θ · axis, loses relative precision as sin θ → 0 (about 1e-13 at
 symmetric part is accurate to rounding for any θ beyond 90°."""
 
 
+_Links = tuple[tuple[tuple[float, float, float, float, float], ...], tuple[float, float, float]]
+"""Per joint (cos α, sin α, a, d, θ offset) and the tool offset, on Python floats."""
+_LINKS: dict[int, tuple[ArmModel, _Links]] = {}
+_LINKS_MAX = 64
+
+
+def _links(model: ArmModel) -> _Links:
+    """The model's DH constants on Python floats, computed once per model (cached by identity, the model
+    kept in the entry so that a reused id never returns another model's constants)."""
+    cached = _LINKS.get(id(model))
+    if cached is not None and cached[0] is model:
+        return cached[1]
+    links = tuple(
+        (math.cos(j.alpha_rad), math.sin(j.alpha_rad), j.a_m, j.d_m, j.theta_offset_rad) for j in model.joints
+    )
+    tx, ty, tz = (float(c) for c in model.tool_offset_m)
+    if len(_LINKS) >= _LINKS_MAX:
+        _LINKS.clear()
+    _LINKS[id(model)] = (model, (links, (tx, ty, tz)))
+    return links, (tx, ty, tz)
+
+
 def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The tool tip's base-frame geometric Jacobian, shape (6, dof), and its pose, shape (4, 4).
 
     Column i is the twist of the tool tip per rad/s of joint i: revolute joint i turns about the z axis
     of frame i (``joint_frames(model, q)[i]``) through that frame's origin o_i, so the column is
-    (z_i × (p − o_i), z_i) with p the tool tip. One forward-kinematics pass gives both outputs.
+    (z_i × (p − o_i), z_i) with p the tool tip.
+
+    One pass on Python floats: the frames are chained as in ``drivers.dh.forward_kinematics`` (the same
+    operations in the same order, so the same bits), each joint's axis and origin kept as plain floats,
+    and the columns formed from them and the tip. For 7 joints small-array numpy calls would cost more
+    than the arithmetic; the two arrays are built once, at the end.
     """
-    chain = forward_kinematics(model, q_rad)
-    tool = chain.tool_pose
-    # As Python floats: numpy scalars would make the 12 operations per joint below several times slower
-    # (measured on the 7-joint arm: the whole Jacobian 30.5 → 26.0 µs, best of 15 interleaved rounds).
-    px, py, pz = tool[:3, 3].tolist()
+    links, (tx, ty, tz) = _links(model)
+    r00 = r11 = r22 = 1.0
+    r01 = r02 = r10 = r12 = r20 = r21 = 0.0
+    px = py = pz = 0.0
+    frames: list[tuple[float, float, float, float, float, float]] = []
+    cos, sin = math.cos, math.sin
+    q_list = q_rad.tolist() if isinstance(q_rad, np.ndarray) else [float(q) for q in q_rad]
+    for (ca, sa, a, d, off), q in zip(links, q_list, strict=True):
+        frames.append((r02, r12, r22, px, py, pz))  # joint i's axis z_i and origin o_i
+        ct, st = cos(q + off), sin(q + off)
+        # Link rotation columns: (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca);
+        # translation (a·ct, a·st, d).
+        b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
+        lx, ly = a * ct, a * st
+        px, py, pz = (
+            px + r00 * lx + r01 * ly + r02 * d,
+            py + r10 * lx + r11 * ly + r12 * d,
+            pz + r20 * lx + r21 * ly + r22 * d,
+        )
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+            r00 * ct + r01 * st,
+            r00 * b01 + r01 * b11 + r02 * sa,
+            r00 * b02 + r01 * b12 + r02 * ca,
+            r10 * ct + r11 * st,
+            r10 * b01 + r11 * b11 + r12 * sa,
+            r10 * b02 + r11 * b12 + r12 * ca,
+            r20 * ct + r21 * st,
+            r20 * b01 + r21 * b11 + r22 * sa,
+            r20 * b02 + r21 * b12 + r22 * ca,
+        )
+    tip_x = px + r00 * tx + r01 * ty + r02 * tz
+    tip_y = py + r10 * tx + r11 * ty + r12 * tz
+    tip_z = pz + r20 * tx + r21 * ty + r22 * tz
+    pose = np.array(
+        (
+            (r00, r01, r02, tip_x),
+            (r10, r11, r12, tip_y),
+            (r20, r21, r22, tip_z),
+            (0.0, 0.0, 0.0, 1.0),
+        )
+    )
     linear_x, linear_y, linear_z = [], [], []
-    for (zx, zy, zz), (ox, oy, oz) in zip(chain.axes, chain.origins_m, strict=True):
-        lx, ly, lz = px - ox, py - oy, pz - oz
+    for zx, zy, zz, ox, oy, oz in frames:
+        lx, ly, lz = tip_x - ox, tip_y - oy, tip_z - oz
         linear_x.append(zy * lz - zz * ly)
         linear_y.append(zz * lx - zx * lz)
         linear_z.append(zx * ly - zy * lx)
-    axes = chain.axes
     jacobian = np.array(
         (
             linear_x,
             linear_y,
             linear_z,
-            [a[0] for a in axes],
-            [a[1] for a in axes],
-            [a[2] for a in axes],
+            [f[0] for f in frames],
+            [f[1] for f in frames],
+            [f[2] for f in frames],
         )
     )
-    return jacobian, tool
+    return jacobian, pose
 
 
 def damping_sq(
