@@ -95,22 +95,30 @@ WITHIN = TrackingVerdict(0.0, 0.0, False)
 class _Lag:
     """One first-order-lag expectation of the joints (positions and velocities, rad and rad/s)."""
 
-    __slots__ = ("positions", "time_constant_s", "velocities")
+    __slots__ = ("_decay", "_dt_s", "positions", "time_constant_s", "velocities")
 
     def __init__(self, time_constant_s: float, positions: list[float], velocities: list[float]) -> None:
         self.time_constant_s = time_constant_s
         self.positions = positions
         self.velocities = velocities
+        self._dt_s = math.nan
+        self._decay = 0.0
 
     def advance(self, dt_s: float, command: Sequence[float]) -> None:
         tau = self.time_constant_s
-        decay = math.exp(-dt_s / tau)
-        positions, velocities = [], []
-        for q, v, c in zip(self.positions, self.velocities, command, strict=True):
+        if dt_s != self._dt_s:  # the loop's period, nearly always: exp once per period length
+            self._dt_s = dt_s
+            self._decay = math.exp(-dt_s / tau)
+        decay = self._decay
+        positions, velocities = self.positions, self.velocities
+        if len(command) != len(positions):
+            raise ValueError(f"{len(command)} commanded joints for {len(positions)} expected")
+        # In place, joint by joint (each joint's new values depend on its own old ones only).
+        for n, c in enumerate(command):
+            v = velocities[n]
             # Exact integral of a first-order lag toward c over dt.
-            positions.append(q + c * dt_s - (c - v) * tau * (1.0 - decay))
-            velocities.append(c + (v - c) * decay)
-        self.positions, self.velocities = positions, velocities
+            positions[n] = positions[n] + c * dt_s - (c - v) * tau * (1.0 - decay)
+            velocities[n] = c + (v - c) * decay
 
 
 class TrackingObserver:

@@ -37,6 +37,9 @@ from safety.watchdog import Watchdog
 
 NAN = math.nan
 
+YOUNG_GENERATIONS = 1
+"""``gc.collect``'s argument before the run: generations 0 and 1, not the whole heap (``ControlLoop.run``)."""
+
 VERTICAL_CAP_STATES = frozenset({State.INSERTION, State.ENGAGEMENT, State.MILLING, State.RETRACTION})
 """States in which the cutter is in the burr hole or the bone, from the start of the insertion to the
 end of the retraction: the gate caps its speed along its axis (``limits.vertical_velocity_limit_mm_s``)."""
@@ -144,14 +147,18 @@ class ControlLoop:
         Everything set up before the first tick is moved out of the garbage collector's reach
         (``gc.freeze``): a full collection then scans only what the run itself allocates, not every
         module, profile and driver object (measured on this machine: a 16 ms gen-2 pause, three 5 ms
-        periods, unfrozen). The objects are handed back when the run ends.
+        periods, unfrozen). The objects are handed back when the run ends. Only the young generations
+        are collected before (``gc.collect(1)``, the set-up's short-lived garbage): a full collection
+        of the whole heap found 30 unreachable objects after a default set-up and took 340 ms (measured
+        at load 12), several percent of a default simulated procedure's wall time; what it would have
+        freed stays frozen until the run ends and is collected then.
 
         The watchdog, when given, is started here, after that collection, and stopped when the run
         ends. It supervises ticks, and the collection is not one: on a large heap it takes up to a
         second (seen here in a long test process), longer than a real-time watchdog's timeout, and a
         watchdog started before it tripped before the first tick.
         """
-        gc.collect()
+        gc.collect(YOUNG_GENERATIONS)
         gc.freeze()
         watchdog = self.watchdog
         try:
