@@ -161,7 +161,7 @@ class TrackingObserver:
 
     def commanded(self, joint_velocities_rad_s: Sequence[float] | None) -> None:
         """The command the gate let through this tick (None: hold)."""
-        self._command = None if joint_velocities_rad_s is None else [float(v) for v in joint_velocities_rad_s]
+        self._command = None if joint_velocities_rad_s is None else list(map(float, joint_velocities_rad_s))
 
     def deviation_rad(
         self, t_s: float, positions_rad: Sequence[float], velocities_rad_s: Sequence[float]

@@ -23,9 +23,11 @@ in the control tick); the controller validates its gains once, at construction.
 from __future__ import annotations
 
 import math
+from contextvars import ContextVar
 from typing import NamedTuple
 
 import numpy as np
+from numpy._core import _ufunc_config
 from numpy.linalg import _umath_linalg
 
 from drivers.dh import ArmModel
@@ -56,6 +58,13 @@ _SHIFTS: dict[tuple[int, float], FloatArray] = {}
 """ε² I per (size, ε), made once: the same array the test subtracted per call before, one numpy call less."""
 _CHOLESKY_LOWER = _umath_linalg.cholesky_lo
 _SOLVE_VECTOR = _umath_linalg.solve1
+
+# ``np.errstate(invalid="ignore")`` builds numpy's error state anew on every ``with`` (measured here,
+# loaded: 4.3–7.5 µs a use). numpy keeps that state in a context variable; setting it to a state built
+# once, and resetting it, does the same in 0.13–0.35 µs.
+_ERRSTATE: ContextVar[object] = _ufunc_config._extobj_contextvar  # type: ignore[attr-defined]
+with np.errstate(invalid="ignore"):
+    _IGNORE_INVALID = _ERRSTATE.get()
 
 _SMALL_ANGLE_RAD = 1e-6
 """Below this rotation angle θ/(2 sin θ) is replaced by its series 1/2 + θ²/12 (error below 1e-24)."""
@@ -192,8 +201,11 @@ def _outside_singular_region(gram: FloatArray, singular_region: float) -> bool:
         shift = _SHIFTS[(gram.shape[0], singular_region)] = (singular_region * singular_region) * identity
     # The gufunc returns NaN (and raises the invalid flag, silenced here) where LAPACK's dpotrf finds
     # no factor; np.linalg.cholesky turns the same flag into LinAlgError.
-    with np.errstate(invalid="ignore"):
+    token = _ERRSTATE.set(_IGNORE_INVALID)
+    try:
         factor = _CHOLESKY_LOWER(gram - shift, signature="d->d")
+    finally:
+        _ERRSTATE.reset(token)
     return not math.isnan(factor[-1, -1])
 
 
