@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from cranifsm.motion.kinematics import (
     rotation_vector,
     solve_damped_least_squares,
 )
-from drivers.dh import ArmModel, DHJoint, tool_pose
+from drivers.dh import ArmModel, DHJoint, joint_frames, tool_pose
 from drivers.types import FloatArray
 
 SIM_PROFILE = Path(__file__).resolve().parents[2] / "profiles" / "hardware" / "sim.toml"
@@ -332,3 +333,36 @@ def test_a_jacobian_with_fewer_rows_than_six_is_solved(arm: ArmModel) -> None:
     damped = solve_damped_least_squares(nearly_singular, v)
     assert damped.sigma_min is not None and damped.damping_sq > 0.0
     assert np.all(np.isfinite(damped.solution))
+
+
+def test_jacobian_columns_are_the_joint_frames_axes_and_lever_arms(arm: ArmModel) -> None:
+    """The one-pass Jacobian against the plain numpy chain of 4×4 transforms (``joint_frames``): column i
+    is (z_i × (p − o_i), z_i) with z_i, o_i from frame i and p the tool tip."""
+    for q in random_configurations(arm, 20, seed=7):
+        jacobian, tool = geometric_jacobian(arm, q)
+        frames = joint_frames(arm, q)
+        np.testing.assert_allclose(tool, frames[-1], atol=1e-15)
+        tip = frames[-1][:3, 3]
+        for i in range(arm.dof):
+            axis, origin = frames[i][:3, 2], frames[i][:3, 3]
+            np.testing.assert_allclose(jacobian[:3, i], np.cross(axis, tip - origin), atol=1e-15)
+            np.testing.assert_allclose(jacobian[3:, i], axis, atol=1e-15)
+
+
+def test_the_singular_region_test_is_silent_and_leaves_numpy_error_state_alone(arm: ArmModel) -> None:
+    """Inside the singular region the Cholesky test fails (NaN, numpy's invalid flag): no warning comes
+    out of the solve, and numpy's error state is the caller's again afterwards, also after a raise."""
+    jacobian, _ = geometric_jacobian(arm, np.zeros(arm.dof))  # straight up: singular
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with np.errstate(invalid="raise"):
+            solved = solve_damped_least_squares(jacobian, np.full(6, 1e-3))
+            assert solved.sigma_min is not None  # the test failed and the SVD path was taken
+            with pytest.raises(FloatingPointError):
+                np.sqrt(np.array(-1.0))
+        with pytest.raises(RuntimeWarning):
+            np.sqrt(np.array(-1.0))
+        with pytest.raises(np.linalg.LinAlgError):
+            solve_damped_least_squares(np.full((6, 7), np.nan), np.zeros(6))
+        with pytest.raises(RuntimeWarning):
+            np.sqrt(np.array(-1.0))

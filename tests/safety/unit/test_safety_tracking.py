@@ -149,3 +149,28 @@ def test_with_a_jacobian_the_deviation_is_the_tools_in_mm() -> None:
     assert cancel.deviation_mm == pytest.approx(0.0, abs=1e-12)
     both = observer.check(2 * DT_S, (1e-3, 1e-3, 2e-3, 0.0, 0.0, 0.0, 0.0), SEVEN, jacobian)
     assert both.deviation_mm == pytest.approx(0.6)
+
+
+def test_the_band_follows_ticks_of_changing_length() -> None:
+    """Late ticks (one, two or three periods between ticks): each step's decay is that step's, so an arm
+    with the nominal lag stays inside the band however the ticks are spaced."""
+    c, tau_s = 0.4, TAU_S
+    observer = TrackingObserver(BAND)
+    observer.deviation_rad(0.0, (0.0,), (0.0,))
+    observer.commanded((c,))
+    q = v = t_s = 0.0
+    for periods in [1, 1, 3, 1, 2, 1, 1, 3, 3, 1] * 5:
+        dt_s = periods * DT_S
+        decay = math.exp(-dt_s / tau_s)
+        q, v = q + c * dt_s - (c - v) * tau_s * (1.0 - decay), c + (v - c) * decay
+        t_s += dt_s
+        assert abs(observer.deviation_rad(t_s, (q,), (v,))[0]) < 1e-15
+        observer.commanded((c,))
+
+
+def test_a_command_for_another_joint_count_is_an_error_not_a_partial_update() -> None:
+    observer = TrackingObserver(BAND)
+    observer.deviation_rad(0.0, SEVEN, SEVEN)
+    observer.commanded(SIX)
+    with pytest.raises(ValueError, match="6 commanded joints for 7"):
+        observer.deviation_rad(DT_S, SEVEN, SEVEN)
