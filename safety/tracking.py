@@ -104,21 +104,12 @@ class _Lag:
         self._dt_s = math.nan
         self._decay = 0.0
 
-    def advance(self, dt_s: float, command: Sequence[float]) -> None:
-        tau = self.time_constant_s
-        if dt_s != self._dt_s:  # the loop's period, nearly always: exp once per period length
+    def decay_for(self, dt_s: float) -> float:
+        """exp(−dt/τ), computed once per step length (the loop's period, nearly always)."""
+        if dt_s != self._dt_s:
             self._dt_s = dt_s
-            self._decay = math.exp(-dt_s / tau)
-        decay = self._decay
-        positions, velocities = self.positions, self.velocities
-        if len(command) != len(positions):
-            raise ValueError(f"{len(command)} commanded joints for {len(positions)} expected")
-        # In place, joint by joint (each joint's new values depend on its own old ones only).
-        for n, c in enumerate(command):
-            v = velocities[n]
-            # Exact integral of a first-order lag toward c over dt.
-            positions[n] = positions[n] + c * dt_s - (c - v) * tau * (1.0 - decay)
-            velocities[n] = c + (v - c) * decay
+            self._decay = math.exp(-dt_s / self.time_constant_s)
+        return self._decay
 
 
 class TrackingObserver:
@@ -182,12 +173,42 @@ class TrackingObserver:
         self._t_s = t_s
         fast, middle, slow = self._lags
         if dt > 0.0:
-            for lag in self._lags:
-                lag.advance(dt, self._command)
+            return self._advance_and_compare(dt, measured)
         out = []
         for m, a, b, c in zip(measured, fast.positions, middle.positions, slow.positions, strict=True):
             lo = min(a, b, c)
             hi = max(a, b, c)
+            out.append(m - hi if m > hi else m - lo if m < lo else 0.0)
+        return out
+
+    def _advance_and_compare(self, dt_s: float, measured: list[float]) -> list[float]:
+        """Advance the three expectations by ``dt_s`` under the last command, in place, and compare the
+        measured positions with them: one pass over the joints (this runs in every tick)."""
+        assert self._lags is not None and self._command is not None
+        command = self._command
+        n_joints = len(measured)
+        fast, middle, slow = self._lags
+        if len(command) != n_joints or len(fast.positions) != n_joints:
+            raise ValueError(f"{len(command)} commanded joints for {len(fast.positions)} expected")
+        pf, vf, tf, df = fast.positions, fast.velocities, fast.time_constant_s, fast.decay_for(dt_s)
+        pm, vm, tm, dm = middle.positions, middle.velocities, middle.time_constant_s, middle.decay_for(dt_s)
+        ps, vs, ts, ds = slow.positions, slow.velocities, slow.time_constant_s, slow.decay_for(dt_s)
+        out = []
+        for n in range(n_joints):
+            c = command[n]
+            # Exact integral of a first-order lag toward c over dt, for each expectation.
+            v = vf[n]
+            a = pf[n] = pf[n] + c * dt_s - (c - v) * tf * (1.0 - df)
+            vf[n] = c + (v - c) * df
+            v = vm[n]
+            b = pm[n] = pm[n] + c * dt_s - (c - v) * tm * (1.0 - dm)
+            vm[n] = c + (v - c) * dm
+            v = vs[n]
+            e = ps[n] = ps[n] + c * dt_s - (c - v) * ts * (1.0 - ds)
+            vs[n] = c + (v - c) * ds
+            m = measured[n]
+            lo = min(a, b, e)
+            hi = max(a, b, e)
             out.append(m - hi if m > hi else m - lo if m < lo else 0.0)
         return out
 
