@@ -19,19 +19,20 @@ from typing import Any, Protocol
 from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
 from cranifsm.loop.clock import Clock
 from cranifsm.loop.injection import InjectableController
+from cranifsm.loop.monitor_inputs import build_monitor_inputs
 from cranifsm.loop.sensing import Sensing
 from cranifsm.loop.tick import TickOutcome
 from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import FINAL_STATES, Procedure
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
-from cranifsm.vocabulary import Stage, State
+from cranifsm.vocabulary import State
 from drivers.errors import DriverError
 from drivers.registry import Hardware
 from drivers.types import ArmCommand, CutterCommand, Role
 from drivers.world import NO_SOFTWARE_FAULTS, SoftwareFaults
 from safety.codes import FaultCode
 from safety.gate import CommandGate, GateMode, GateResult
-from safety.monitor import MonitorInputs, SafetyMonitor, Verdict
+from safety.monitor import SafetyMonitor, Verdict
 from safety.reaction import ARM_CODES, Relief
 from safety.watchdog import Watchdog
 
@@ -43,9 +44,6 @@ YOUNG_GENERATIONS = 1
 VERTICAL_CAP_STATES = frozenset({State.INSERTION, State.ENGAGEMENT, State.MILLING, State.RETRACTION})
 """States in which the cutter is in the burr hole or the bone, from the start of the insertion to the
 end of the retraction: the gate caps its speed along its axis (``limits.vertical_velocity_limit_mm_s``)."""
-
-TRAVEL_CHECK_STATES = frozenset({State.ENGAGEMENT, State.MILLING})
-"""States in which the monitor's vertical travel check is active (``MonitorInputs.travel_check_active``)."""
 
 
 class RunTimeoutError(CranifsmError):
@@ -237,7 +235,12 @@ class ControlLoop:
         # 402 quick stop writes a 0 rpm target) read first would be a spindle below its set-point.
         # The trip flag is set before the stop actions run, so a stop this read saw is seen here.
         self._check_watchdog(t)
-        verdict = self.monitor.check(self._monitor_inputs(inputs))  # 2 safety monitor
+        # In whole periods, so exactly N periods compares equal to a limit of N periods.
+        sample_age_s = (self.tick_index - self._last_sample_tick) * self.period_s
+        monitor_inputs = build_monitor_inputs(
+            inputs, self.procedure, self.sensing.tare.done, sample_age_s, self._overrun_s
+        )
+        verdict = self.monitor.check(monitor_inputs)  # 2 safety monitor
         if self.monitor.channel_check.note and not self._channel_noted:
             self._channel_noted = True  # the arm's force estimate failed its free-air check
             self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
@@ -426,55 +429,6 @@ class ControlLoop:
             code, detail = FaultCode.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"
         self._report(code, detail, inputs.t_s)
         return proc.step(inputs)
-
-    def _monitor_inputs(self, i: TickInputs) -> MonitorInputs:
-        w = i.wrench
-        c = i.cutter
-        state = self.procedure.state
-        values = () if w is None else (w.fx_n, w.fy_n, w.fz_n, w.tx_nm, w.ty_nm, w.tz_nm)
-        j = i.joints
-        spindle_required = self.procedure.spindle_required
-        errors = i.read_errors
-        return MonitorInputs(
-            t_s=i.t_s,
-            forces_tared=self.sensing.tare.done,
-            feed_force_n=i.feed_force_n,
-            vertical_force_n=i.vertical_force_n,
-            sample_new=i.new_sample,
-            sample_values=values,
-            # In whole periods, so exactly N periods compares equal to a limit of N periods.
-            sample_age_s=(self.tick_index - self._last_sample_tick) * self.period_s,
-            sample_overrange=w is not None and w.overrange,
-            arm_comm_ok=Role.ARM not in errors,
-            arm_fault=j is not None and j.fault,
-            joint_positions_rad=j.positions_rad.tolist() if j is not None else None,
-            joint_velocities_rad_s=j.velocities_rad_s.tolist() if j is not None else None,
-            tool_jacobian_m_per_rad=i.jacobian[:3].tolist() if i.jacobian is not None else None,
-            cutter_comm_ok=Role.CUTTER not in errors,
-            cutter_fault=c is not None and c.fault,
-            spindle_required=spindle_required,
-            spindle_speed_rpm=c.spindle_speed_rpm if c is not None else NAN,
-            spindle_setpoint_rpm=c.spindle_setpoint_rpm if c is not None else NAN,
-            pedal_required=spindle_required,
-            pedal_held=c is not None and c.pedal_held,
-            console_ok=Role.CONSOLE not in errors,
-            estop_pressed=i.console is not None and i.console.estop_pressed,
-            abort_requested=i.console is not None and i.console.abort_requested,
-            cutter_height_mm=i.path.height_mm if i.path is not None else NAN,
-            # Limits in every phase: the travel limits hold in retraction too, except the upward one
-            # while the retraction lifts the cutter out on purpose (the descent limit still holds).
-            travel_check_active=state in TRAVEL_CHECK_STATES
-            or (state == State.RETRACTION and self.procedure.stage != Stage.LIFT),
-            descent_check_active=state == State.RETRACTION,
-            overrun_s=self._overrun_s,
-            arm_feed_force_n=i.arm_feed_force_n,
-            arm_vertical_force_n=i.arm_vertical_force_n,
-            contact_height_mm=self.procedure.contact_height_mm,
-            # Not in a retraction after a fault: a cutter found below the floor must be able to leave
-            # (the descent limit, from the retraction's start, still bounds it from below).
-            floor_check_active=state in TRAVEL_CHECK_STATES
-            or (state == State.RETRACTION and not self.procedure.safe_retraction),
-        )
 
     def _write(self, result: GateResult) -> None:
         """Carry out the gate's write; a driver's error goes into the next tick's read errors, where

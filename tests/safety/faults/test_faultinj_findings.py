@@ -77,7 +77,7 @@ def runs_ahead(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPath
 # 1. A sensor that drifted during engagement walked the cutter into the dura.
 
 WAS_DRIFT_IN_ENGAGEMENT = (  # the bug as reported, before 3342386
-    "safety/monitor.py SafetyMonitor._travel with cranifsm/loop.py _monitor_inputs "
+    "safety/monitor.py SafetyMonitor._travel with cranifsm/loop/monitor_inputs.py build_monitor_inputs "
     "(travel_check_active=state == 'milling'): the vertical travel limit only watches milling and takes "
     "its reference at milling's start, and nothing else bounds the cutter's descent in engagement. A "
     "2 N/s sensor_drift from engagement's settling makes the vertical controller hold the drifting "
