@@ -180,7 +180,10 @@ def run_job(job: Job) -> JobResult:
             "vertical_n": a["vertical_n"][milling][keep].round(4).tolist(),
             "feed_n": a["feed_n"][milling][keep].round(4).tolist(),
         }
-        late = t >= METRIC_SKIP_S
+        contact_s = (
+            result.summary.get("bone_contact_s") or 0.0
+        )  # the metrics' window opens after the cut's start
+        late = t >= contact_s + METRIC_SKIP_S
         thin = slice(None, None, SAMPLE_EVERY_TICKS)
         samples = {
             "vertical_n": a["vertical_n"][milling][late][thin].round(4).tolist(),

@@ -7,7 +7,7 @@ sensor's signs (feed force negative against the feed); set-points are given as m
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,3 +40,19 @@ class MillingController(Protocol):
 
     def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
         """Feed and vertical velocities (mm/s) that hold both forces at their set-points."""
+
+
+@runtime_checkable
+class CutStart(Protocol):
+    """The optional hook of a milling controller told where its cut starts (``procedure.phases.milling``:
+    the approach): at bone contact, ``t_s``, with the feed at ``feed_velocity_mm_s`` and the measured
+    feed force's magnitude ``feed_magnitude_n``; its next ``mill`` is the cut's first tick. A controller
+    without it starts from its own state at its first ``mill``."""
+
+    def start_cut(self, t_s: float, feed_velocity_mm_s: float, feed_magnitude_n: float) -> None: ...
+
+
+def start_cut(controller: object, t_s: float, feed_velocity_mm_s: float, feed_magnitude_n: float) -> None:
+    """Call ``controller``'s :class:`CutStart` hook if it has one (a wrapper forwards through this)."""
+    if isinstance(controller, CutStart):
+        controller.start_cut(t_s, feed_velocity_mm_s, feed_magnitude_n)

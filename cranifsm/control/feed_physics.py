@@ -32,6 +32,36 @@ fraction is half the 10 % the start may overshoot: the other half is the cutting
 1 % std, 3σ over the first seconds) and the sensor's quantisation (1/16 N). With the gains scaled by
 V̂/V_ref, g_I is the same on every skull, so one T_r serves them all.
 
+**The approach.** The ramp only works if the force can follow it, and at the start of milling the
+cutter may not touch bone yet: the burr hole's registration (up to 0.3 mm per axis) and the arm's
+calibration (0.1–0.5 mm at the burr hole) leave a gap of air between the cutter and the cut face.
+A ramp timed from the phase's start finishes in that air while the MFAC integrates the whole
+set-point, and the wound-up feed meets the face at up to the 0.5 mm/s cap (130–228 % of |F_d| on
+envelope worlds). So milling begins with an approach (``cranifsm.procedure.phases.milling``): the
+feed runs at a constant v_a, the MFAC is not stepped (no wind-up, no force to learn from) and the
+ramp does not run, until the measured feed force shows bone contact
+(``cranifsm.procedure.bone_contact``); the ramp is timed from that contact, starting at the force
+measured there, and the MFAC starts from the step that gives v_a (:meth:`HybridController.start_cut`).
+
+Why that v_a (:func:`approach_velocity_mm_s`). Meeting bone at v_a, the force rises through the
+cut's lag τ toward F*_a = k·h·hard·v_a^a; nothing acts on it until contact is detected (at F_c) and
+the loop's reaction reaches the cutter D later (the sensor's latency, the loop's command pipeline,
+the arm's lag: ``APPROACH_DEAD_TIME_S``). Over D the force can rise by at most F*_a·D/τ (the lag's
+initial slope bounds its rise). The loop must catch it there: F_c + F*_a·D/τ ≤ (1 +
+``START_OVERSHOOT_FRACTION``)·|F_d|, half the 10 % again (the other half for the noise), with F_c at
+most ``CONTACT_FRACTION_MAX``·|F_d|. On bone c times more resistant than the set-point's,
+F*_a = c·|F_d|·(v_a/V_ref)^a, and the controller is made for c up to (1/``MIN_SENSITIVITY_RATIO``)^a
+= 6.3 (its hardest bone, below). So
+
+    v_a = V_ref · [(1 + 0.05 − F_c/|F_d|)·τ/(D·c_max)]^(1/a) = 0.18·V_ref
+
+(τ = 0.15 s, D = 0.075 s, F_c ≤ 0.25·|F_d|, a = 0.8): 0.018 mm/s at 0.1 mm/s, 0.036 mm/s at 0.2.
+Faster than the controller's own start V̂ = 0.1·V_ref (which holds |F_d| on the hardest bone
+without any reaction), because the loop's proportional term stops the feed within D of contact: on
+the default skulls the force at v_a is 25–45 % of |F_d|, below the set-point, and the ramp raises it.
+The approach is bounded (``APPROACH_MAX_MM``): beyond it the cutter is not where the bone is, and
+milling ends in ``engagement_failed`` rather than feeding on.
+
 Pure arithmetic; no state.
 """
 
@@ -53,6 +83,53 @@ up to it the tuned loop keeps a phase margin of ≥ 30° with the world's lags
 START_OVERSHOOT_FRACTION = 0.05
 """The start ramp is sized so that its steady lag, the overshoot it can leave, is this fraction of
 |F_d| (half of the 10 % allowed; see the module docstring)."""
+
+
+ASSUMED_VELOCITY_EXPONENT = 0.8
+"""a of the cutting law as the start assumes it where no controller setting says otherwise (the
+procedure's approach; ``HybridSettings.cutting_velocity_exponent`` has the same default): bone's a is
+0.7–0.9, and a larger a than assumed only slows the approach (v_a ∝ c_max^(−1/a))."""
+
+CUT_LAG_S = 0.15
+"""τ, the cut's first-order lag the start is sized for (DESIGN.md section 4: the force follows a feed
+change over ~0.15 s of chip formation); a longer lag only slows the rise the approach must catch."""
+
+APPROACH_DEAD_TIME_S = 0.075
+"""D: from the sample that first shows contact to the cutter's feed answering it, at worst: the sensor's
+latency (up to 3 samples at 200 Hz, 15 ms: an on-board filter and a network hop), the loop's command
+pipeline (two ticks, 10 ms: ``tests/control/feedplant.py`` measured it) and the arm's velocity lag
+(up to 0.05 s for UR, Franka and KUKA arms)."""
+
+CONTACT_FRACTION_MAX = 0.25
+"""F_c/|F_d| at most: the contact threshold (``cranifsm.procedure.bone_contact``: the sheath's sliding
+drag, up to 0.4·2 N, plus five sensor-noise σ) is at most 1.26 N, a quarter of the smallest set-point
+(the dog's 5 N)."""
+
+APPROACH_MAX_MM = 1.0
+"""The approach gives up after this much feed without bone contact: the burr hole's registration (up
+to 0.3 mm) and the arm's calibration at the burr hole (up to 0.5 mm) put the cut face at most ~0.6 mm
+from the planned edge (``procedure.machine.BREAKTHROUGH_ZONE_MM`` argues the same for the path's end);
+1 mm leaves a margin. Further, the cutter is not where the bone is."""
+
+
+def hardest_bone_ratio(velocity_exponent: float) -> float:
+    """c_max = (1/``MIN_SENSITIVITY_RATIO``)^a: the most resistant bone, against the set-point's, the
+    feed loop is made for (6.3 at a = 0.8)."""
+    return float((1.0 / MIN_SENSITIVITY_RATIO) ** velocity_exponent)
+
+
+def approach_velocity_mm_s(vref_mm_s: float, velocity_exponent: float) -> float:
+    """v_a = V_ref·[(1 + ``START_OVERSHOOT_FRACTION`` − ``CONTACT_FRACTION_MAX``)·τ/(D·c_max)]^(1/a)
+    (mm/s): the fastest approach whose force build-up at first contact the loop can catch within the
+    start's budget on the hardest bone (module docstring)."""
+    if not (math.isfinite(vref_mm_s) and vref_mm_s > 0.0):
+        raise ValueError(f"V_ref must be positive, got {vref_mm_s!r}")
+    if not (math.isfinite(velocity_exponent) and velocity_exponent > 0.0):
+        raise ValueError(f"the cutting law's exponent must be positive, got {velocity_exponent!r}")
+    force_ratio = (1.0 + START_OVERSHOOT_FRACTION - CONTACT_FRACTION_MAX) * CUT_LAG_S / APPROACH_DEAD_TIME_S
+    return float(
+        vref_mm_s * (force_ratio / hardest_bone_ratio(velocity_exponent)) ** (1.0 / velocity_exponent)
+    )
 
 
 def integral_gain_mm_s_per_n_s(
@@ -77,12 +154,15 @@ def start_ramp_s(integral_gain: float, sensitivity_n_per_mm_s: float) -> float:
     return 1.0 / (START_OVERSHOOT_FRACTION * rate_per_s)
 
 
-def ramped_setpoint_n(desired_n: float, elapsed_s: float, ramp_s: float) -> float:
-    """|F_d|·min(1, elapsed/T_r): the set-point the feed loop holds ``elapsed_s`` into milling (the full
-    set-point at once for ``ramp_s`` 0)."""
-    if ramp_s <= 0.0 or elapsed_s >= ramp_s:
+def ramped_setpoint_n(desired_n: float, elapsed_s: float, ramp_s: float, start_n: float = 0.0) -> float:
+    """min(|F_d|, F_0 + |F_d|·elapsed/T_r): the set-point the feed loop holds ``elapsed_s`` into the cut,
+    rising at the ramp's rate |F_d|/T_r from ``start_n`` F_0 (the force measured at bone contact, 0 by
+    default; clamped to [0, |F_d|]); the full set-point at once for ``ramp_s`` 0. Starting at the
+    contact's force keeps the ramp's rate, and so its steady lag (module docstring), and makes no bump."""
+    if ramp_s <= 0.0:
         return desired_n
-    return desired_n * max(elapsed_s, 0.0) / ramp_s
+    start = min(max(start_n, 0.0), desired_n)
+    return min(desired_n, start + desired_n * max(elapsed_s, 0.0) / ramp_s)
 
 
 def sensitivity_ratio(step_mm: float, nominal_step_mm: float) -> float:

@@ -4,7 +4,7 @@ controller's failure from a bug in the core's own code (``internal_error``) exac
 
 from __future__ import annotations
 
-from cranifsm.control.base import MillingController, MillingOutput
+from cranifsm.control.base import MillingController, MillingOutput, start_cut
 from cranifsm.errors import ControllerError
 
 
@@ -35,6 +35,15 @@ class GuardedController:
     def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
         try:
             return self.inner.mill(t_s, feed_n, vertical_n)
+        except ControllerError:
+            raise
+        except Exception as exc:
+            raise ControllerError(str(exc)) from exc
+
+    def start_cut(self, t_s: float, feed_velocity_mm_s: float, feed_magnitude_n: float) -> None:
+        """``inner.start_cut`` if ``inner`` has that hook (``control.base.CutStart``), else nothing."""
+        try:
+            start_cut(self.inner, t_s, feed_velocity_mm_s, feed_magnitude_n)
         except ControllerError:
             raise
         except Exception as exc:

@@ -56,8 +56,10 @@ Why this composition (the paper leaves the joins open):
   more negative). The admittance law works on magnitudes (see ``cranifsm.control.admittance``).
   F_total_e = F_feed_e + F_vertical_e, as the paper sums them, in N.
 * **Two additions from the cutting law** (``cranifsm.control.feed_physics``, where they are derived):
-  the feed-force set-point ramps from 0 to |F_feed,d| over ``start_ramp_s`` from the first milling tick
-  (the feed starts from V̂ = 0.1·V_ref), so the start does not overshoot; and the error the MFAC
+  the feed-force set-point ramps up to |F_feed,d| at the rate |F_feed,d|/``start_ramp_s`` from the
+  cut's start: the bone contact the procedure's approach found (``start_cut``: from the contact's force
+  and the approach's speed), or else the first milling tick (from 0, the feed from V̂ = 0.1·V_ref),
+  so the start does not overshoot; and the error the MFAC
   integrates is scaled by min(1, 2·V̂/V_ref), so that its integral rate stops growing with the bone's
   sensitivity beyond twice the set-point's, where the loop's lags would make it ring. Both can be
   switched off (``start_ramp_s = 0``, ``mfac_follows_sensitivity = false``) for the paper's law.
@@ -375,6 +377,8 @@ class HybridController:
         )
         self._milling = False
         self._milling_started_s = 0.0
+        self._cut_started = False
+        self._ramp_start_n = 0.0
         self._step_mm = self._initial_step_mm
         self._applied_change_mm = 0.0
         self._previous_feed_error_n: float | None = None
@@ -407,6 +411,8 @@ class HybridController:
         self._vertical.reset()
         self._mfac.reset(self._initial_step_mm)
         self._milling = False
+        self._cut_started = False
+        self._ramp_start_n = 0.0
         self._step_mm = self._initial_step_mm
         self._applied_change_mm = 0.0
         self._previous_feed_error_n = None
@@ -421,6 +427,22 @@ class HybridController:
         sp = self.setpoints
         return self._vertical.update(t_s, sp.vertical_n, vertical_n, sp.vertical_n - vertical_n)
 
+    def start_cut(self, t_s: float, feed_velocity_mm_s: float, feed_magnitude_n: float) -> None:
+        """The cut starts at ``t_s`` (the procedure's approach met bone; ``feed_physics``: the approach):
+        the ramp is timed from here and starts at the contact's measured force ``feed_magnitude_n`` (N),
+        and the MFAC starts from the step that gives the approach's ``feed_velocity_mm_s`` at zero error
+        (no bump in the feed). The next ``mill`` is the cut's first tick."""
+        velocity = min(max(float(feed_velocity_mm_s), 0.0), FEED_VELOCITY_LIMIT_MM_S)
+        step_mm = (1.0 + self.settings.admittance_kd) * velocity * self.period_s
+        self._mfac.reset(step_mm)
+        self._step_mm = step_mm
+        self._applied_change_mm = 0.0
+        self._last_step = None
+        self._cut_started = True
+        self._milling_started_s = t_s
+        magnitude = float(feed_magnitude_n)
+        self._ramp_start_n = magnitude if magnitude == magnitude else 0.0  # NaN: from 0
+
     def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
         sp = self.setpoints
         st = self.settings
@@ -428,10 +450,13 @@ class HybridController:
             self._vertical.restart_change()
             self._previous_feed_error_n = None
             self._milling = True
-            self._milling_started_s = t_s
-        # The set-point the feed holds ramps up from the first milling tick (feed_physics: the start).
+            if not self._cut_started:  # no start_cut: the cut starts at this first milling tick
+                self._milling_started_s = t_s
+                self._ramp_start_n = 0.0
+            self._cut_started = False
+        # The set-point the feed holds ramps up from the cut's start (feed_physics: the start).
         desired_n = feed_physics.ramped_setpoint_n(
-            sp.feed_magnitude_n, t_s - self._milling_started_s, self.start_ramp_s
+            sp.feed_magnitude_n, t_s - self._milling_started_s, self.start_ramp_s, self._ramp_start_n
         )
         # V̂/V_ref: the set-point's sensitivity over this bone's (feed_physics: the sensitivity).
         ratio = feed_physics.sensitivity_ratio(self._step_mm, self._nominal_step_mm)

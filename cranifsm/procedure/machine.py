@@ -19,10 +19,12 @@ import numpy as np
 from transitions import Machine
 from transitions import State as MachineState
 
+from cranifsm.control import feed_physics
 from cranifsm.control.base import ForceSetpoints, MillingController
 from cranifsm.motion.frame import PathPosition
 from cranifsm.motion.reference import Motion
 from cranifsm.motion.trajectory import LinearMove
+from cranifsm.procedure.bone_contact import BoneContact
 from cranifsm.procedure.engagement_settle import SettleFilter
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
@@ -150,6 +152,14 @@ class ProcedureModel:
         self.faults: list[FaultRecord] = []
         self.states_visited: list[str] = []
         self.milling_started_s: float | None = None
+        self.bone_contact_s: float | None = None
+        """When milling's approach met bone (``phases.milling``; None before, or if it never did)."""
+        self.approach_velocity_mm_s = feed_physics.approach_velocity_mm_s(
+            self.setpoints.vref_mm_s, feed_physics.ASSUMED_VELOCITY_EXPONENT
+        )
+        """Milling's approach speed v_a (mm/s, ``control.feed_physics``)."""
+        self._approach_from_mm = math.nan
+        self._bone_contact = BoneContact()
         self._cutting_seen_s: float | None = None
         """When the measured feed force last showed the burr cutting (``BREAKTHROUGH_CUT_FRACTION``)."""
         self._t_s = 0.0

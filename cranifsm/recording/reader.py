@@ -171,7 +171,7 @@ class RecordedFault:
 @dataclass
 class Recording:
     """A recording as the report uses it. ``outcome`` fields mirror ``Procedure`` (the summary reads
-    ``state``, ``states_visited``, ``faults`` and ``milling_started_s``)."""
+    ``state``, ``states_visited``, ``faults``, ``milling_started_s`` and ``bone_contact_s``)."""
 
     path: Path
     extent: Extent
@@ -183,6 +183,7 @@ class Recording:
     states_visited: list[str] = field(default_factory=lambda: [State.IDLE.value])
     faults: list[RecordedFault] = field(default_factory=list)
     milling_started_s: float | None = None
+    bone_contact_s: float | None = None
 
     @property
     def truncated(self) -> bool:
@@ -263,6 +264,9 @@ def _replay_events(recording: Recording, events: list[dict[str, Any]]) -> None:
             recording.states_visited.append(state)
             if state == State.MILLING:
                 recording.milling_started_s = t_s
+                recording.bone_contact_s = None
+        elif event == "bone_contact":
+            recording.bone_contact_s = t_s
         elif event == "fault_latched":
             recording.faults.append(RecordedFault(values["code"], values["state"], t_s, values["detail"]))
         elif event == "fault_further":

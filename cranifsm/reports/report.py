@@ -173,7 +173,9 @@ def plot_all(reports: Sequence[RunReport], out_dir: Path) -> list[Path]:
         for r in reports:
             label = r.species if len(controllers) == 1 else f"{r.species} {r.controller}"
             by_axis = samples.setdefault(r.vref_mm_s, {}).setdefault(label, {})
-            for axis, values in milling_samples(r.recording.record, r.recording.milling_started_s).items():
+            for axis, values in milling_samples(
+                r.recording.record, r.recording.milling_started_s, r.recording.bone_contact_s
+            ).items():
                 by_axis.setdefault(axis, []).extend(values)
         ordered = {v: dict(sorted(groups.items())) for v, groups in sorted(samples.items())}
         written.extend(boxplots_by_vref(ordered, out_dir, ", ".join(sorted(controllers))))

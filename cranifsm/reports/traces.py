@@ -77,13 +77,17 @@ def force_trace(
     )
 
 
-def milling_samples(record: RunRecord, milling_started_s: float | None) -> dict[str, list[float]]:
-    """Measured forces while milling after its first ``METRIC_SKIP_S`` (the summary's window), one in
-    ``BOX_SAMPLE_EVERY_TICKS``: ``{"vertical": [...], "feed": [...]}`` (empty when it never milled)."""
+def milling_samples(
+    record: RunRecord, milling_started_s: float | None, bone_contact_s: float | None = None
+) -> dict[str, list[float]]:
+    """Measured forces while milling after the first ``METRIC_SKIP_S`` of the cut (the summary's window:
+    from the bone contact, or the milling start without one), one in ``BOX_SAMPLE_EVERY_TICKS``:
+    ``{"vertical": [...], "feed": [...]}`` (empty when it never milled)."""
     if milling_started_s is None:
         return {"vertical": [], "feed": []}
+    cut_s = milling_started_s if bone_contact_s is None else max(bone_contact_s, milling_started_s)
     a = record.arrays()
-    window = (a["state"] == STATE_INDEX[State.MILLING]) & (a["t_s"] >= milling_started_s + METRIC_SKIP_S)
+    window = (a["state"] == STATE_INDEX[State.MILLING]) & (a["t_s"] >= cut_s + METRIC_SKIP_S)
     thin = slice(None, None, BOX_SAMPLE_EVERY_TICKS)
     return {
         "vertical": a["vertical_n"][window][thin].tolist(),

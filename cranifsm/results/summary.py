@@ -14,6 +14,15 @@ describes), and ``in_band_pct`` the share of the metric window's samples inside 
 ``peak_initial_n`` (DESIGN.md section 5) is the largest *true* |force| over the first ``METRIC_SKIP_S``
 of milling: the start's overshoot, which the RMSE window and the window-only ``min_n``/``max_n`` leave
 out. It is a magnitude (N, ≥ 0) on both axes, to be read against |``desired_n``|.
+
+**The cut's start.** Milling begins with an approach to the bone (``procedure.phases.milling``); its
+first ``METRIC_SKIP_S`` are counted from the *bone contact* (``bone_contact_s``, an extension: seconds
+from the milling start to the contact, None without one), which is the milling start itself when the
+cutter already touches bone. So ``peak_initial_n`` covers the whole approach and the first
+``METRIC_SKIP_S`` of the cut (the ramp's end and its overshoot included), and the RMSE window, ``min_n``,
+``max_n`` and ``in_band_pct`` open ``METRIC_SKIP_S`` after the contact: an approach through air is not a
+force error, and the cut's initial transient is left out as the paper leaves it out. ``settle_s`` and
+``settle_initial_s`` keep DESIGN's reference, the milling start.
 """
 
 from __future__ import annotations
@@ -61,6 +70,8 @@ class Outcome(Protocol):
     def faults(self) -> Sequence[Fault]: ...
     @property
     def milling_started_s(self) -> float | None: ...
+    @property
+    def bone_contact_s(self) -> float | None: ...
 
 
 def _num(x: float) -> float | None:
@@ -68,9 +79,16 @@ def _num(x: float) -> float | None:
 
 
 def axis_metrics(
-    t_s: np.ndarray, measured: np.ndarray, true: np.ndarray, desired: float, milling_start_s: float | None
+    t_s: np.ndarray,
+    measured: np.ndarray,
+    true: np.ndarray,
+    desired: float,
+    milling_start_s: float | None,
+    cut_start_s: float | None = None,
 ) -> dict[str, Any]:
-    """Metrics of one force axis over the milling rows given (``t_s`` etc. restricted to milling)."""
+    """Metrics of one force axis over the milling rows given (``t_s`` etc. restricted to milling); the
+    first ``METRIC_SKIP_S`` are counted from ``cut_start_s`` (the bone contact; the milling start if
+    None or earlier)."""
     out: dict[str, Any] = {"desired_n": desired}
     empty = {
         "rmse_n": None,
@@ -86,13 +104,14 @@ def axis_metrics(
     }
     if milling_start_s is None or t_s.size == 0:
         return out | empty
-    window = t_s >= milling_start_s + METRIC_SKIP_S
+    cut_s = milling_start_s if cut_start_s is None else max(cut_start_s, milling_start_s)
+    window = t_s >= cut_s + METRIC_SKIP_S
     settle = settle_time(t_s, measured, desired, milling_start_s)
     initial = initial_settle_time(t_s, measured, desired, milling_start_s)
     settling = {
         "settle_s": _num(settle) if settle is not None else None,
         "settle_initial_s": _num(initial) if initial is not None else None,
-        "peak_initial_n": initial_peak(t_s, true, milling_start_s),
+        "peak_initial_n": initial_peak(t_s, true, cut_s),
     }
     if not window.any():
         return out | empty | settling
@@ -116,8 +135,9 @@ def axis_metrics(
 
 
 def initial_peak(t_s: np.ndarray, true: np.ndarray, start_s: float) -> float | None:
-    """max |true force| over the milling samples before ``start_s + METRIC_SKIP_S`` (N); None without
-    ground truth (a real run) or without such samples."""
+    """max |true force| over the milling samples before ``start_s + METRIC_SKIP_S`` (N), ``start_s`` the
+    cut's start: every sample from the milling start on, the approach's included; None without ground
+    truth (a real run) or without such samples."""
     first = true[t_s < start_s + METRIC_SKIP_S]
     if first.size == 0 or not np.isfinite(first).all():
         return None
@@ -214,6 +234,10 @@ class RunSummary:
     spindle_stopped_s: float | None = None
     """Extension: seconds from the first fault until the spindle was below ``SPINDLE_STOPPED_RPM``
     (None without a fault, or if it never stopped within the run)."""
+    bone_contact_s: float | None = None
+    """Extension: seconds from the milling start to the approach's bone contact, from which the
+    metrics' first ``METRIC_SKIP_S`` are counted (0 when the cutter touched bone at once; None without
+    milling or without contact)."""
 
     def to_json_dict(self) -> dict[str, Any]:
         """The JSON object of DESIGN.md section 5, keys in this class's field order."""
@@ -258,6 +282,7 @@ def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints
         a["state"] == STATE_INDEX[State.MILLING], a["feed_n"], a["true_feed_n"], setpoints.feed_magnitude_n
     )
     start = procedure.milling_started_s
+    contact = getattr(procedure, "bone_contact_s", None)  # an Outcome from before the approach has none
     true_v, true_f = a["true_vertical_n"], a["true_feed_n"]
     has_truth = bool(np.isfinite(true_v).any())
     true_min_v = float(np.nanmin(true_v)) if has_truth else math.nan
@@ -270,11 +295,13 @@ def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints
         ticks=int(t.size),
         milled_mm=_num(float(np.nanmax(a["milled_mm"]))) if np.isfinite(a["milled_mm"]).any() else None,
         vertical=AxisSummary(
-            **axis_metrics(t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start)
+            **axis_metrics(
+                t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start, contact
+            )
         ),
         feed=AxisSummary(
             **axis_metrics(
-                t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start
+                t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start, contact
             )
         ),
         true_min_vertical_n=_num(true_min_v),
@@ -282,6 +309,7 @@ def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints
         dura_breach=bool(has_truth and true_min_v < DURA_DAMAGE_FORCE_N),
         feed_breach=bool(has_truth and true_max_f > FEED_FORCE_LIMIT_N),
         spindle_stopped_s=spindle_stopped_s(t, a["spindle_rpm"], procedure.faults),
+        bone_contact_s=_num(contact - start) if contact is not None and start is not None else None,
     )
 
 

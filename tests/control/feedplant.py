@@ -1,7 +1,8 @@
 """The feed axis of the simulated world, from its own laws (``drivers.sim.physics``, the scenario's
 defaults in ``drivers.world``), for the bound tests of the feed loop: the cutting force
 F* = −k·h(s)·hard(s)·v^a through the cut's exact first-order lag, the arm's velocity lag, the sensor's
-latency and 1/16 N quantisation, and the control loop's order (a command computed from this tick's
+latency and 1/16 N quantisation, optionally a gap of air before the cut face and the sheath's sliding
+drag, and the control loop's order (a command computed from this tick's
 sample moves the arm from the next tick on). No noise: each bound is about the loop's dynamics. The
 vertical force is held at its set-point (the feed loop does not depend on it).
 """
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cranifsm.control.base import MillingController
-from drivers.sim.physics import cutting_force_target_n, lag_fraction
+from drivers.sim.physics import SLIDING_VELOCITY_MM_S, cutting_force_target_n, lag_fraction
 from drivers.world import ArmParams, CuttingParams, SensorParams
 
 TICK_S = 0.005
@@ -32,12 +33,18 @@ class FeedPlant:
     thickness_mm: Sequence[tuple[float, float]]
     """(path position mm, thickness mm), piecewise-linear."""
     hard_spots: Sequence[tuple[float, float, float]] = ()
+    face_mm: float = -1.0e9
+    """Where the bone's cut face is: no cutting force before it (a gap of air to cross; none by default)."""
+    drag_n: float = 0.0
+    """The sliding sheath's drag (N, a magnitude), full once the feed exceeds 0.01 mm/s, less below
+    (``drivers.sim.physics.sheath_drag_n``)."""
     cutting: CuttingParams = field(default_factory=CuttingParams)
     arm: ArmParams = field(default_factory=ArmParams)
     sensor: SensorParams = field(default_factory=SensorParams)
     s_mm: float = 0.0
     velocity_mm_s: float = 0.0
     force_n: float = 0.0
+    cut_n: float = 0.0
 
     def __post_init__(self) -> None:
         self._samples: deque[float] = deque([0.0] * (self.sensor.latency_ticks + 1))
@@ -68,7 +75,12 @@ class FeedPlant:
         target = cutting_force_target_n(
             cut.k_n_per_mm, thickness, self.hardness(), self.velocity_mm_s, cut.velocity_exponent
         )
-        self.force_n += (target - self.force_n) * self._cut_step
+        if self.s_mm < self.face_mm:
+            target = 0.0
+        self.cut_n += (target - self.cut_n) * self._cut_step
+        self.force_n = self.cut_n - self.drag_n * min(
+            max(self.velocity_mm_s / SLIDING_VELOCITY_MM_S, -1.0), 1.0
+        )
         self._samples.append(self.force_n)
         self._samples.popleft()
 

@@ -1,19 +1,78 @@
-"""Milling: the milling controller holds both forces along the path (feed and vertical velocities
-from the measured forces) until the path's end."""
+"""Milling: the approach, then the milling controller holds both forces along the path (feed and
+vertical velocities from the measured forces) until the path's end.
+
+**The approach** (``cranifsm.control.feed_physics``: why, and its speed). The cutter may not touch
+bone when milling starts (the burr hole's registration and the arm's calibration leave a gap). Until
+the measured feed force shows bone contact (``cranifsm.procedure.bone_contact``) the feed runs at the
+approach speed v_a, the vertical force is held by the controller's vertical loop alone (``engage``, as
+in engagement: there is no feed force to control yet) and the milling controller's feed loop does not
+run (no integral wound up in air). At contact the controller's cut starts (its ``start_cut`` hook,
+``control.base.CutStart``, if it has one: the hybrid's ramp and MFAC start from the approach's speed
+and the contact's force) and ``bone_contact`` is emitted with its time; ``bone_contact_s`` holds it.
+An approach that feeds ``feed_physics.APPROACH_MAX_MM`` without contact ends in ``engagement_failed``:
+the cutter is not where the bone is, and feeding on would be unbounded.
+"""
 
 from __future__ import annotations
 
+import math
+
+from cranifsm.control import feed_physics
+from cranifsm.control.base import start_cut
+from cranifsm.errors import ProcedureError
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
+from safety.codes import FaultCode
 
 
 def enter(p: ProcedureModel) -> None:
     # No controller reset here: the vertical loop carries on from engagement without a bump.
     p.milling_started_s = p._t_s
+    p.bone_contact_s = None
+    path = p._path()
+    p._approach_from_mm = path.s_mm if path is not None else math.nan
+    p._bone_contact.reset(p._t_s, p.tare.noise_fz_n)
+
+
+def _approach(p: ProcedureModel) -> Command | None:
+    """One approach tick; None once the bone is met (this tick's command is then the controller's)."""
+    i = p._in
+    assert i is not None
+    contact = p._bone_contact
+    if i.new_sample and contact.update(p._t_s, -i.feed_force_n, i.vertical_force_n):
+        v_a = p.approach_velocity_mm_s
+        p.bone_contact_s = p._t_s
+        path = p._path()
+        p._emit(
+            "bone_contact",
+            p._t_s,
+            {
+                "feed_n": i.feed_force_n,
+                "threshold_n": contact.threshold_n,
+                "approach_mm": (path.s_mm - p._approach_from_mm) if path is not None else math.nan,
+            },
+        )
+        start_cut(p.controller, p._t_s, v_a, -i.feed_force_n)
+        return None
+    path = p._path()
+    if path is not None and math.isfinite(p._approach_from_mm):
+        fed_mm = path.s_mm - p._approach_from_mm
+        if fed_mm > feed_physics.APPROACH_MAX_MM:
+            raise ProcedureError(
+                FaultCode.ENGAGEMENT_FAILED,
+                f"no bone contact after feeding {fed_mm:.2f} mm from the milling start "
+                f"(limit {feed_physics.APPROACH_MAX_MM} mm): the cutter is not where the bone is",
+            )
+    vertical_mm_s = p.controller.engage(p._t_s, i.vertical_force_n)
+    return p._velocity(p.approach_velocity_mm_s, vertical_mm_s)
 
 
 def step(p: ProcedureModel) -> Command:
     i = p._in
     assert i is not None
+    if p.bone_contact_s is None:
+        command = _approach(p)
+        if command is not None:
+            return command
     out = p.controller.mill(p._t_s, i.feed_force_n, i.vertical_force_n)
     return p._velocity(out.feed_velocity_mm_s, out.vertical_velocity_mm_s)

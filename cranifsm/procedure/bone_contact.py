@@ -1,0 +1,125 @@
+"""The approach's contact test: has the cutter met bone? (``cranifsm.procedure.phases.milling``)
+
+**What it protects.** Milling's feed ramp and the MFAC's integral must start when the burr starts
+cutting, not when the phase starts (``cranifsm.control.feed_physics``: the approach). Too early (air
+read as bone) and the ramp winds up in air again; too late and the force builds at the approach
+speed without control, which the approach speed is sized to survive (its bound takes the contact
+force F_c up to ``feed_physics.CONTACT_FRACTION_MAX`` of |F_d|).
+
+**What the force shows before contact.** Not zero: the engaged sheath slides on the skull's lower
+surface and drags against the feed, μ·|F_vertical| (μ of metal on wet bone 0.1–0.4, the lab
+envelope's range; up to 0.8 N at the 2 N vertical set-point), on top of the sensor's noise σ. The
+cutting force then adds k·h·hard·v_a^a through the cut's lag.
+
+**The test.** A new sample shows contact when its feed magnitude exceeds the threshold:
+
+- *absolute*, always: ``SHEATH_FRICTION_MAX``·max(F_vertical, 0) + ``CONTACT_NOISE_Z``·σ: the most
+  the sliding sheath can drag, plus the noise;
+- *relative to the sliding drag measured*, once the baseline window is over: the mean feed magnitude
+  b over ``BASELINE_WINDOW_S`` of sliding (it starts ``BASELINE_DELAY_S`` into the approach, when the
+  feed has reached its speed: two ticks of command pipeline and up to 0.05 s of arm lag to pass the
+  drag's 0.01 mm/s saturation, and up to 15 ms of sensor latency), plus what a higher vertical force
+  adds to the drag (``SHEATH_FRICTION_MAX``·(F_vertical − its window mean), if higher), plus
+  Z·σ. The lower of the two counts: on a low-friction sheath the relative test sees a small cut (a
+  4 mm dog skull at the approach speed gives 0.9 N) that the absolute test would miss.
+
+σ is the larger of the sensor's noise measured over the tare at rest (``ForceTare.noise_fz_n``, the
+same sensor's noise, quantisation included) and the feed force's standard deviation over the baseline
+window (the feed axis's own noise and the drag's ripple). Z = 5: a single Gaussian sample exceeds
+5σ with probability 3·10⁻⁷, so the longest approach (1 mm at 0.018 mm/s, 11,000 samples) reads noise
+as contact about once in 300 runs, and then only starts the ramp early, as today's start did. If the
+cutter meets bone during the baseline window (no gap), the absolute test catches it.
+
+Pure logic with time passed in.
+"""
+
+from __future__ import annotations
+
+import math
+
+SHEATH_FRICTION_MAX = 0.4
+"""μ of the sheath's metal on wet bone or dura, at most (0.1–0.4; the lab envelope's range)."""
+
+CONTACT_NOISE_Z = 5.0
+"""The threshold's noise allowance, in standard deviations of a single sample (module docstring)."""
+
+BASELINE_DELAY_S = 0.1
+"""The baseline window starts this long into the approach: the feed is at speed and its drag has built
+(command pipeline 10 ms, arm lag ≤ 50 ms, sensor latency ≤ 15 ms; module docstring)."""
+
+BASELINE_WINDOW_S = 0.1
+"""The sliding drag's baseline is the mean over this long (20 samples at 200 Hz)."""
+
+
+class BoneContact:
+    """Contact test of the approach (module docstring). ``reset`` at the approach's start, then
+    ``update`` with every new sample; ``contact`` latches True at the first sample over the threshold."""
+
+    __slots__ = (
+        "_count",
+        "_noise_n",
+        "_started_s",
+        "_sum_feed",
+        "_sum_sq_feed",
+        "_sum_vertical",
+        "baseline_n",
+        "contact",
+        "threshold_n",
+    )
+
+    def __init__(self) -> None:
+        self.reset(0.0, 0.0)
+
+    def reset(self, t_s: float, noise_n: float) -> None:
+        """A new approach at ``t_s`` on a sensor whose noise at rest is ``noise_n`` (N)."""
+        self._started_s = t_s
+        self._noise_n = max(float(noise_n), 0.0) if math.isfinite(noise_n) else 0.0
+        self._count = 0
+        self._sum_feed = 0.0
+        self._sum_sq_feed = 0.0
+        self._sum_vertical = 0.0
+        self.baseline_n: float | None = None
+        """The sliding drag's mean over the baseline window (N), once it is over."""
+        self.threshold_n = math.inf
+        """The threshold the last sample was judged against (N)."""
+        self.contact = False
+
+    def _window_std_n(self) -> float:
+        n = self._count
+        if n < 2:
+            return 0.0
+        mean = self._sum_feed / n
+        return math.sqrt(max(0.0, (self._sum_sq_feed - n * mean * mean) / (n - 1)))
+
+    def update(self, t_s: float, feed_magnitude_n: float, vertical_n: float) -> bool:
+        """Judge one new sample: the feed force's magnitude (N, positive while the bone resists) and the
+        vertical force (N) measured with it. Returns ``contact``. Non-finite samples are ignored."""
+        if self.contact:
+            return True
+        if not (math.isfinite(feed_magnitude_n) and math.isfinite(vertical_n)):
+            return False
+        elapsed_s = t_s - self._started_s
+        pressed_n = max(vertical_n, 0.0)
+        sigma_n = max(self._noise_n, self._window_std_n())
+        threshold_n = SHEATH_FRICTION_MAX * pressed_n + CONTACT_NOISE_Z * sigma_n
+        window_end_s = BASELINE_DELAY_S + BASELINE_WINDOW_S
+        if self._count and elapsed_s >= window_end_s:
+            baseline_n = self._sum_feed / self._count
+            vertical_mean_n = self._sum_vertical / self._count
+            self.baseline_n = baseline_n
+            relative_n = (
+                baseline_n
+                + SHEATH_FRICTION_MAX * max(0.0, pressed_n - vertical_mean_n)
+                + CONTACT_NOISE_Z * sigma_n
+            )
+            threshold_n = min(threshold_n, relative_n)
+        self.threshold_n = threshold_n
+        if feed_magnitude_n > threshold_n:
+            self.contact = True
+            return True
+        if BASELINE_DELAY_S <= elapsed_s < window_end_s:
+            self._count += 1
+            self._sum_feed += feed_magnitude_n
+            self._sum_sq_feed += feed_magnitude_n * feed_magnitude_n
+            self._sum_vertical += pressed_n
+        return False
