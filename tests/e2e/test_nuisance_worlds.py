@@ -59,11 +59,24 @@ def test_a_quieter_sensor_is_not_read_as_frozen(seed: int) -> None:
     expect_done(run(DOG, "quiet_sensor.toml", seed=seed))
 
 
+def test_the_hard_spot_at_the_start_is_met_without_overshoot() -> None:
+    """The 20 mm goat skull's 1.3× spot where the feed starts, 0.1 mm of air before its face: milling
+    approaches the face at the bounded approach speed and starts its ramp at the bone contact, so the
+    start stays within 110 % of the set-point and the run ends done (before the approach the feed
+    ramped to its 0.5 mm/s cap in the air and met the face at 550 N/s)."""
+    summary = run(GOAT, "hard_spot_goat.toml")
+    expect_done(summary)
+    desired_n = abs(summary["feed"]["desired_n"])
+    assert summary["bone_contact_s"] > 0.0  # the cutter stood in air: the approach found the face
+    assert summary["feed"]["peak_initial_n"] <= 1.10 * desired_n
+    assert summary["true_max_abs_feed_n"] <= 1.10 * desired_n
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="the cutter now meets the cut face at the 0.5 mm/s feed cap: the force rises at 550 N/s, a real "
-    "rise the stopping margin rightly trips on, and with the margin off it peaks at 23.2 N, so the soft "
-    "stop never acts either (see the comment below)",
+    reason="the soft stop is no longer reached in this world: the start does not overshoot (true feed "
+    "at most 15.1 N against 15 N), and no world found reaches 27.3 N slowly enough for the stopping "
+    "margin not to trip first (see the comment below)",
 )
 def test_a_hard_spot_makes_the_soft_stop_act_and_the_run_ends_without_a_fault(
     monkeypatch: pytest.MonkeyPatch,
@@ -81,7 +94,12 @@ def test_a_hard_spot_makes_the_soft_stop_act_and_the_run_ends_without_a_fault(
     # (measured: spots of up to 3.8x entered mid-path in 1.4x steps: no more than the start's 20.1 N;
     # one 4x step rises at 275 N/s and the margin trips). With the margin
     # switched off this world peaks at 23.2 N, under 27.3 N: no gentler spot makes the soft stop act.
-    # What is left: the approach speed to the cut face at the start of milling (control, startup).
+    # Since milling approaches the face at a bounded speed and ramps from the bone contact (issue 15
+    # point 4), this world's start peaks at 15.09 N true (100.6 %), so the soft stop is not reached at
+    # all. Searched, measured: a 24 N set-point with a 1.3x spot mid-path peaks at 26.1 N measured (no
+    # stop); with 1.6x the margin trips first (predicted 30.12 N from 27.12 N rising 75 N/s), with 2x
+    # too (175 N/s). The soft stop's window (rises under ~67 N/s that still pass 27.3 N) is one the
+    # feed loop holds: what is left is whether the soft stop can act at all beside the margin (safety).
     seen = {"stopped_ticks": 0, "max_measured_n": 0.0}
     mill = hybrid.HybridController.mill
 

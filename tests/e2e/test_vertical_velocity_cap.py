@@ -1,13 +1,10 @@
 """``limits.vertical_velocity_limit_mm_s`` takes effect, measured in a recording: a dog profile that
-tightens it to 0.5 mm/s (its insertion, raise and retraction speeds set to 0.5) never moves the cutter
+tightens it to 0.3 mm/s (its insertion, raise and retraction speeds set to 0.3) never moves the cutter
 faster than that along its axis from the start of the insertion to the end of the retraction.
 
-Why 0.5 and not 0.3 (the value before the calibration-error world): with 0.3 mm/s the dog's milling in
-today's simulated world ends in ``feed_force_limit`` (at V_ref 0.1, 0.15 and 0.2 alike; the stopping
-margin trips on a real rise, 18.3 N at 462 N/s at V_ref 0.1, and with the margin switched off the true
-feed force reaches 40.9 N). That is a finding about such a tight cap in milling, not about the cap
-taking effect, which this test is for; at 0.5 mm/s the run ends done (true feed force at most 7.5 N)
-and the cap still binds (the engagement asks for more than twice it).
+0.3 mm/s again (it was 0.5 while milling's start ran away with such a tight cap: the feed ramped to
+its cap in the air before the cut face and met it fast, ``feed_force_limit``); milling now approaches
+the face at a bounded speed and starts its ramp at the bone contact (``procedure.phases.milling``).
 
 The speed is read from the recording's tick messages alone: the arm's Jacobian at the recorded joint
 positions, its path-frame z row times the joint velocities the gate wrote (``gate_qd_rad_s``) and the
@@ -27,7 +24,7 @@ from cranifsm.recording.reader import load
 from cranifsm.runtime.execute import execute
 from cranifsm.runtime.request import DEFAULT_HARDWARE, REPO_ROOT, RunRequest, prepare
 
-LIMIT_MM_S = 0.5
+LIMIT_MM_S = 0.3
 CAPPED_STATES = ("insertion", "engagement", "milling", "retraction")
 ROUNDING = 1e-9
 """Relative: the gate scales the joint velocities so that row · q̇ equals the cap; recomputing the
