@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from cranifsm.control import feed_physics
 from cranifsm.control.base import MillingOutput
 from cranifsm.errors import ProcedureError
 from cranifsm.loop.sensing import ForceTare
@@ -24,6 +25,7 @@ from cranifsm.procedure.io import TickInputs
 from cranifsm.procedure.machine import BREAKTHROUGH_ZONE_MM
 from cranifsm.profiles import load_animal_profile, load_hardware_profile
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
+from safety.codes import FaultCode
 
 REPO = Path(__file__).resolve().parents[2]
 PROFILE = load_animal_profile(REPO / "profiles" / "dog.toml")
@@ -334,8 +336,36 @@ def test_path_complete_needs_path_end(proc: Procedure) -> None:
         "path_complete", engaged_inputs(50.0, path=PathPosition(PROFILE.skull.path_mm - 0.1, 0.0, 0.6))
     )
     assert proc.state == "milling"
-    command = proc.step(engaged_inputs(50.005, path=PathPosition(3.0, 0.0, 0.6)))
+    command = proc.step(engaged_inputs(50.005, path=PathPosition(3.0, 0.0, 0.6), feed_n=-5.0))
     assert command.feed_velocity_mm_s == pytest.approx(0.1)
+
+
+def test_milling_approaches_the_bone_before_the_controller_feeds(
+    proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]
+) -> None:
+    """Until the feed force shows bone, milling feeds at the approach speed with the controller's feed
+    loop not run; at contact the controller takes over and ``bone_contact`` is emitted."""
+    to_milling(proc)
+    v_a = feed_physics.approach_velocity_mm_s(0.1, feed_physics.ASSUMED_VELOCITY_EXPONENT)
+    assert proc.approach_velocity_mm_s == pytest.approx(v_a)
+    sliding = engaged_inputs(13.0, path=PathPosition(0.05, 0.0, 0.6), feed_n=-0.4)  # the sheath's drag
+    assert proc.step(sliding).feed_velocity_mm_s == pytest.approx(v_a)
+    assert proc.bone_contact_s is None
+    cutting = engaged_inputs(13.5, path=PathPosition(0.1, 0.0, 0.6), feed_n=-2.0)
+    assert proc.step(cutting).feed_velocity_mm_s == pytest.approx(0.1)  # the controller's
+    assert proc.bone_contact_s == 13.5
+    assert [e for e in events if e[0] == "bone_contact"][0][2]["approach_mm"] == pytest.approx(0.1)
+
+
+def test_an_approach_that_meets_no_bone_ends_in_engagement_failed(proc: Procedure) -> None:
+    to_milling(proc)
+    within = engaged_inputs(20.0, path=PathPosition(feed_physics.APPROACH_MAX_MM - 0.01, 0.0, 0.6))
+    assert proc.step(within).feed_velocity_mm_s == pytest.approx(proc.approach_velocity_mm_s)
+    beyond = engaged_inputs(20.005, path=PathPosition(feed_physics.APPROACH_MAX_MM + 0.01, 0.0, 0.6))
+    with pytest.raises(ProcedureError) as info:
+        proc.step(beyond)
+    assert info.value.code == FaultCode.ENGAGEMENT_FAILED
+    assert "no bone contact" in info.value.detail
 
 
 def test_milling_ends_at_the_breakthrough_or_a_zone_past_the_planned_end(proc: Procedure) -> None:

@@ -182,6 +182,7 @@ DESIGN_KEYS = [
     "dura_breach",
     "feed_breach",
     "spindle_stopped_s",
+    "bone_contact_s",
     "cranifsm_version",
     "contract_version",
 ]
@@ -241,3 +242,22 @@ def test_the_initial_peak_needs_ground_truth() -> None:
     t = np.arange(0.0, 5.0, 0.005)
     m = axis_metrics(t, np.full_like(t, 2.0), np.full_like(t, np.nan), 2.0, 0.0)
     assert m["peak_initial_n"] is None and m["rmse_n"] is not None
+
+
+def test_the_start_window_counts_from_the_bone_contact() -> None:
+    # 4 s of approach (no force), contact at 4 s, an overshoot to 7 N at 6 s (2 s into the cut), then the
+    # set-point. Counted from the milling start the window would open at 3 s and the peak miss 6 s.
+    t = np.arange(0.0, 12.0, 0.005)
+    true = np.where(t < 4.0, 0.0, 5.0)
+    true[(t >= 6.0) & (t < 6.1)] = 7.0
+    measured = true.copy()
+    from_start = axis_metrics(t, -measured, -true, -5.0, 0.0)
+    from_contact = axis_metrics(t, -measured, -true, -5.0, 0.0, 4.0)
+    assert from_start["peak_initial_n"] == 0.0  # only the approach's air: the overshoot hides later
+    assert from_contact["peak_initial_n"] == 7.0
+    assert from_contact["rmse_n"] == 0.0  # the window opens at 7 s: after the start's transient
+    assert from_start["rmse_n"] > 0.5  # the approach's second of air counted as force error
+    # The settle times keep DESIGN's reference, the milling start.
+    assert from_contact["settle_s"] == pytest.approx(6.1)
+    # A contact "before" the milling start counts from the milling start.
+    assert axis_metrics(t, -measured, -true, -5.0, 4.0, 1.0)["peak_initial_n"] == 7.0

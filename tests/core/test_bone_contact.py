@@ -1,0 +1,91 @@
+"""The approach's contact test (``cranifsm.procedure.bone_contact``) worked by hand: the sheath's sliding
+drag is not contact, a rise above it is, the absolute bound holds from the first sample."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from cranifsm.procedure.bone_contact import (
+    BASELINE_DELAY_S,
+    BASELINE_WINDOW_S,
+    CONTACT_NOISE_Z,
+    SHEATH_FRICTION_MAX,
+    BoneContact,
+)
+
+TICK_S = 0.005
+NOISE_N = 0.03
+VERTICAL_N = 2.0
+
+
+def fresh() -> BoneContact:
+    c = BoneContact()
+    c.reset(0.0, NOISE_N)
+    return c
+
+
+def slide(c: BoneContact, drag_n: float, until_s: float, from_s: float = 0.0) -> float:
+    """Feed a constant drag from ``from_s`` to ``until_s``; returns the next sample's time."""
+    t = from_s
+    while t < until_s:
+        assert not c.update(t, drag_n, VERTICAL_N), t
+        t += TICK_S
+    return t
+
+
+def test_the_absolute_threshold_is_the_most_drag_plus_five_sigma() -> None:
+    c = fresh()
+    assert not c.update(0.0, 0.5, VERTICAL_N)
+    assert c.threshold_n == pytest.approx(SHEATH_FRICTION_MAX * VERTICAL_N + CONTACT_NOISE_Z * NOISE_N)
+    assert c.threshold_n == pytest.approx(0.95)
+    assert c.update(TICK_S, 0.96, VERTICAL_N)  # over it, even inside the baseline window: contact
+    assert c.contact
+
+
+def test_a_steady_drag_is_not_contact_and_sets_the_baseline() -> None:
+    c = fresh()
+    t = slide(c, 0.4, BASELINE_DELAY_S + BASELINE_WINDOW_S + 2.0)
+    assert c.baseline_n == pytest.approx(0.4)
+    # Relative threshold: the drag plus 5 σ (σ the tare's: the window's samples are all equal).
+    assert c.threshold_n == pytest.approx(0.4 + CONTACT_NOISE_Z * NOISE_N)
+    assert not c.update(t, 0.4 + CONTACT_NOISE_Z * NOISE_N, VERTICAL_N)
+    assert c.update(t + TICK_S, 0.4 + CONTACT_NOISE_Z * NOISE_N + 0.01, VERTICAL_N)
+
+
+def test_a_small_cut_above_a_low_drag_is_seen_that_the_absolute_bound_would_miss() -> None:
+    c = fresh()
+    t = slide(c, 0.2, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)
+    assert c.update(t, 0.2 + 0.5, VERTICAL_N)  # 0.7 N: below the absolute 0.95 N
+    assert SHEATH_FRICTION_MAX * VERTICAL_N + CONTACT_NOISE_Z * NOISE_N > 0.7
+
+
+def test_a_harder_pressed_sheath_drags_more_without_reading_as_contact() -> None:
+    c = fresh()
+    t = slide(c, 0.4, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)
+    # The vertical force rises by 0.5 N: the drag may rise by up to 0.4 × 0.5 N.
+    assert not c.update(t, 0.4 + 0.15, VERTICAL_N + 0.5)
+    assert c.threshold_n == pytest.approx(0.4 + SHEATH_FRICTION_MAX * 0.5 + CONTACT_NOISE_Z * NOISE_N)
+
+
+def test_a_noisy_window_widens_the_threshold() -> None:
+    c = fresh()
+    t = 0.0
+    n = 0
+    while t < BASELINE_DELAY_S + BASELINE_WINDOW_S:
+        c.update(t, 0.4 + (0.1 if n % 2 else -0.1), VERTICAL_N)  # ±0.1 N: σ ≈ 0.1 N > the tare's
+        t += TICK_S
+        n += 1
+    assert not c.update(t, 0.4 + 4.0 * 0.1, VERTICAL_N)
+    assert c.threshold_n > 0.4 + CONTACT_NOISE_Z * 0.1
+
+
+def test_non_finite_samples_are_ignored_and_contact_latches() -> None:
+    c = fresh()
+    assert not c.update(0.0, math.nan, VERTICAL_N)
+    assert not c.update(0.0, 1.0, math.inf)
+    assert c.update(TICK_S, 5.0, VERTICAL_N)
+    assert c.update(2 * TICK_S, 0.0, VERTICAL_N)  # latched
+    c.reset(1.0, NOISE_N)
+    assert not c.contact and c.baseline_n is None
