@@ -17,15 +17,15 @@ cutting force then adds k·h·hard·v_a^a through the cut's lag.
   the sliding sheath can drag, plus the noise;
 - *relative to the sliding drag measured*, once the baseline window is over: the mean feed magnitude
   b over ``BASELINE_WINDOW_S`` of sliding (it starts ``BASELINE_DELAY_S`` into the approach, when the
-  feed has reached its speed: two ticks of command pipeline and up to 0.05 s of arm lag to pass the
-  drag's 0.01 mm/s saturation, and up to 15 ms of sensor latency), plus what a higher vertical force
+  feed has passed the drag's 0.01 mm/s saturation), plus what a higher vertical force
   adds to the drag (``SHEATH_FRICTION_MAX``·(F_vertical − its window mean), if higher), plus
   Z·σ. The lower of the two counts: on a low-friction sheath the relative test sees a small cut (a
   4 mm dog skull at the approach speed gives 0.9 N) that the absolute test would miss.
 
 σ is the larger of the sensor's noise measured over the tare at rest (``ForceTare.noise_fz_n``, the
-same sensor's noise, quantisation included) and the feed force's standard deviation over the baseline
-window (the feed axis's own noise and the drag's ripple). Z = 5: a single Gaussian sample exceeds
+same sensor's noise, quantisation included) and the feed force's noise over the baseline window (the
+feed axis's own noise and the drag's ripple), taken from successive differences so that a force still
+building (a cutter that met bone at once) does not read as noise and lift the threshold above it. Z = 5: a single Gaussian sample exceeds
 5σ with probability 3·10⁻⁷, so the longest approach (1 mm at 0.018 mm/s, 11,000 samples) reads noise
 as contact about once in 300 runs, and then only starts the ramp early, as today's start did. If the
 cutter meets bone during the baseline window (no gap), the absolute test catches it.
@@ -43,12 +43,14 @@ SHEATH_FRICTION_MAX = 0.4
 CONTACT_NOISE_Z = 5.0
 """The threshold's noise allowance, in standard deviations of a single sample (module docstring)."""
 
-BASELINE_DELAY_S = 0.1
-"""The baseline window starts this long into the approach: the feed is at speed and its drag has built
-(command pipeline 10 ms, arm lag ≤ 50 ms, sensor latency ≤ 15 ms; module docstring)."""
+BASELINE_DELAY_S = 0.06
+"""The baseline window starts this long into the approach: the feed has passed the drag's 0.01 mm/s
+saturation (at the slowest approach, 0.018 mm/s, 55 % of it: 10 ms of command pipeline and 0.8 of the
+slowest arm's 0.05 s lag) and the sensor's latency (≤ 15 ms) has passed it on; module docstring."""
 
-BASELINE_WINDOW_S = 0.1
-"""The sliding drag's baseline is the mean over this long (20 samples at 200 Hz)."""
+BASELINE_WINDOW_S = 0.05
+"""The sliding drag's baseline is the mean over this long (10 samples at 200 Hz): short and early, so
+that a cut which started at once (no gap) has built little of its force into it."""
 
 
 class BoneContact:
@@ -57,10 +59,11 @@ class BoneContact:
 
     __slots__ = (
         "_count",
+        "_last_n",
         "_noise_n",
         "_started_s",
         "_sum_feed",
-        "_sum_sq_feed",
+        "_sum_sq_diff",
         "_sum_vertical",
         "baseline_n",
         "contact",
@@ -76,7 +79,8 @@ class BoneContact:
         self._noise_n = max(float(noise_n), 0.0) if math.isfinite(noise_n) else 0.0
         self._count = 0
         self._sum_feed = 0.0
-        self._sum_sq_feed = 0.0
+        self._sum_sq_diff = 0.0
+        self._last_n = math.nan
         self._sum_vertical = 0.0
         self.baseline_n: float | None = None
         """The sliding drag's mean over the baseline window (N), once it is over."""
@@ -85,11 +89,12 @@ class BoneContact:
         self.contact = False
 
     def _window_std_n(self) -> float:
+        """σ from the window's successive differences, √(Σ(Δ)²/(2(n−1))): the noise without the trend
+        of a force still building (a cutter that met bone at once)."""
         n = self._count
         if n < 2:
             return 0.0
-        mean = self._sum_feed / n
-        return math.sqrt(max(0.0, (self._sum_sq_feed - n * mean * mean) / (n - 1)))
+        return math.sqrt(self._sum_sq_diff / (2.0 * (n - 1)))
 
     def update(self, t_s: float, feed_magnitude_n: float, vertical_n: float) -> bool:
         """Judge one new sample: the feed force's magnitude (N, positive while the bone resists) and the
@@ -118,8 +123,11 @@ class BoneContact:
             self.contact = True
             return True
         if BASELINE_DELAY_S <= elapsed_s < window_end_s:
+            if self._count:
+                diff = feed_magnitude_n - self._last_n
+                self._sum_sq_diff += diff * diff
             self._count += 1
+            self._last_n = feed_magnitude_n
             self._sum_feed += feed_magnitude_n
-            self._sum_sq_feed += feed_magnitude_n * feed_magnitude_n
             self._sum_vertical += pressed_n
         return False

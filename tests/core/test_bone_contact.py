@@ -50,7 +50,7 @@ def test_a_steady_drag_is_not_contact_and_sets_the_baseline() -> None:
     assert c.baseline_n == pytest.approx(0.4)
     # Relative threshold: the drag plus 5 σ (σ the tare's: the window's samples are all equal).
     assert c.threshold_n == pytest.approx(0.4 + CONTACT_NOISE_Z * NOISE_N)
-    assert not c.update(t, 0.4 + CONTACT_NOISE_Z * NOISE_N, VERTICAL_N)
+    assert not c.update(t, 0.4 + CONTACT_NOISE_Z * NOISE_N - 1e-9, VERTICAL_N)
     assert c.update(t + TICK_S, 0.4 + CONTACT_NOISE_Z * NOISE_N + 0.01, VERTICAL_N)
 
 
@@ -89,3 +89,21 @@ def test_non_finite_samples_are_ignored_and_contact_latches() -> None:
     assert c.update(2 * TICK_S, 0.0, VERTICAL_N)  # latched
     c.reset(1.0, NOISE_N)
     assert not c.contact and c.baseline_n is None
+
+
+def test_a_cut_that_starts_at_once_is_found_though_it_builds_during_the_window() -> None:
+    # Measured on the envelope's dog seed 1007 at 0.1 mm/s (a 4.5 mm skull, the cutter already in bone):
+    # the drag and the cut building through its 0.15 s lag from the first ticks settled at 1.29 N. Its
+    # rise during the baseline window once read as noise and lifted the threshold to the force's own
+    # level: the approach ran out of travel (engagement_failed). Here: 0.27 N drag, a 0.75 N cut.
+    c = BoneContact()
+    c.reset(0.0, 0.012)
+    t = 0.0
+    found = None
+    while t < 2.0 and found is None:
+        force = 0.27 + 0.75 * (1.0 - math.exp(-max(t - 0.01, 0.0) / 0.15))
+        if c.update(t, force, VERTICAL_N):
+            found = t
+        t += TICK_S
+    assert found is not None and found <= BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.01
+    assert c.threshold_n < 0.27 + 0.75 / 2.0  # far below the settled 1.02 N
