@@ -354,7 +354,7 @@ def test_milling_approaches_the_bone_before_the_controller_feeds(
     cutting = engaged_inputs(13.5, path=PathPosition(0.1, 0.0, 0.6), feed_n=-2.0)
     assert proc.step(cutting).feed_velocity_mm_s == pytest.approx(0.1)  # the controller's
     assert proc.bone_contact_s == 13.5
-    assert [e for e in events if e[0] == "bone_contact"][0][2]["approach_mm"] == pytest.approx(0.1)
+    assert next(e for e in events if e[0] == "bone_contact")[2]["approach_mm"] == pytest.approx(0.1)
 
 
 def test_an_approach_that_meets_no_bone_ends_in_engagement_failed(proc: Procedure) -> None:
