@@ -26,9 +26,11 @@ cutting force then adds k·h·hard·v_a^a through the cut's lag.
 same sensor's noise, quantisation included) and the feed force's noise over the baseline window (the
 feed axis's own noise and the drag's ripple), taken from successive differences so that a force still
 building (a cutter that met bone at once) does not read as noise and lift the threshold above it.
-Z = 5: a single Gaussian sample exceeds 5σ with probability 3·10⁻⁷, so the longest approach (1 mm at 0.018 mm/s, 11,000 samples) reads noise
-as contact about once in 300 runs, and then only starts the ramp early, as today's start did. If the
-cutter meets bone during the baseline window (no gap), the absolute test catches it.
+Z = 5: a single Gaussian sample exceeds 5σ with probability 3·10⁻⁷, so the longest approach (1 mm
+at 0.018 mm/s, 11,000 samples) reads noise as contact about once in 300 runs, and then only starts
+the ramp early, as the start did before the approach. If the cutter meets bone during the baseline
+window (no gap), the absolute test catches a force above the drag's bound, and the relative one the
+rest of the cut's build-up after the window.
 
 Pure logic with time passed in.
 """
