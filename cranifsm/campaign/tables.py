@@ -28,7 +28,7 @@ def table(rows: list[dict[str, Any]], axis: str) -> str:
         "  measured force, mean over each row's procedures, the paper's figure in brackets;",
         "  true = simulated ground truth (mean and worst); settle = worst time after which the error stays",
         "  within 5 % for good (contract); initial = worst time to first stay within 5 % for 1 s;",
-        "  peak = worst largest true |force| in the first 3 s of milling, % of the set-point",
+        "  peak = worst largest true |force| up to 3 s after the bone contact, % of the set-point",
         f"{'Method':<16} {'Sample':<6} {'V_ref':>8}  {'Force error':>19}  {'Error percentage':>18}  "
         f"{'true %':>6} {'true max %':>10} {'settle s':>8} {'initial s':>9} {'peak %':>6} {'breaches':>8} "
         f"{'runs':>4}",

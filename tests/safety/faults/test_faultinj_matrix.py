@@ -97,7 +97,7 @@ AT_S = {
     "positioning": 1.0,  # cruising at positioning.speed_mm_s toward the approach pose
     "insertion": 1.0,  # descending at insertion.speed_mm_s
     "engagement": 2.7,  # settling: spindle at speed, pedal held, sheath pressed, vertical controller on
-    "milling": 1.5,
+    "milling": 7.0,  # cutting: the approach meets bone 5.3 s into milling here (0.1 mm of air at 0.018 mm/s)
     "retraction": 1.0,  # lifting out at retraction.speed_mm_s
 }
 RAISING_AT_S = 1.5
@@ -446,16 +446,16 @@ MATRIX: list[Case] = [
     # No samples: the sample's age grows past STALE_SAMPLE_PERIODS periods → sensor_stale.
     *everywhere("sensor_dropout", "sensor_stale", STALE),
     # New sequence numbers with the last good values: the frozen-sample check → sensor_stale.
-    # In milling the feed controller goes on feeding against a frozen reading, so the true feed force
-    # departs from it and the cross-check (safety.plausibility) sees the difference before the frozen
-    # count (1.36 s): force_implausible, within the frozen count's bound. A shorter count while cutting
-    # is not justified by the cut's own variation: its fluctuation is slow (correlated over 0.3 s), and
-    # a live sensor as quiet as the frozen count allows (0.01 N) repeats all six channels 38 samples in
-    # a row while cutting (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
-    *(
-        replace(c, code="force_implausible") if c.phase == "milling" else c
-        for c in everywhere("sensor_freeze", "sensor_stale", FROZEN)
-    ),
+    # In milling too, now that the fault comes while cutting at the set-point (AT_S, after the
+    # approach): the frozen reading sits on the set-point, so the feed controller holds its feed and the
+    # true force departs from the reading only slowly; the frozen count (1.36 s) comes first (the
+    # cross-check follows 0.45 s later, measured: 5.37 N against its 5.35 N tolerance). (When the fault
+    # came 1.5 s into milling, during the start's ramp, the controller fed on against a frozen reading
+    # below the set-point and the cross-check came first: force_implausible.) A shorter count while
+    # cutting is not justified by the cut's own variation: its fluctuation is slow (correlated over
+    # 0.3 s), and a live sensor as quiet as the frozen count allows (0.01 N) repeats all six channels 38
+    # samples in a row while cutting (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
+    *everywhere("sensor_freeze", "sensor_stale", FROZEN),
     # Non-finite channels → sensor_invalid (checked before tare too).
     *everywhere("sensor_nan", "sensor_invalid", IMMEDIATE),
     # Overrange status bit → sensor_invalid.

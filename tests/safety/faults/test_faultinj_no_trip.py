@@ -47,8 +47,10 @@ CONDITIONS = [
     pytest.param(GOAT, 0.1, id="goat-0.1"),
     pytest.param(GOAT, 0.2, id="goat-0.2"),
 ]
-AT_S = 1.5
-SHORT_PATH = {"skull": {"path_mm": 1.5}}
+AT_S = 8.0
+"""While cutting at the set-point: milling's approach meets bone up to 5.3 s into milling here (0.1 mm of
+air at 0.018 mm/s, dog at 0.1 mm/s), and the feed has settled a second or two later."""
+SHORT_PATH = {"skull": {"path_mm": 3.0}}
 
 HARD_BONE = Fault("hard_bone", "milling", AT_S, duration_s=2.0, magnitude=2.0)
 SMALL_STEP = Fault("surface_step", "milling", AT_S, magnitude=-0.3)

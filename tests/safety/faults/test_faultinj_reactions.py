@@ -39,19 +39,27 @@ from safety.reaction import BACK_OFF_MAX_MM, LIFT_MAX_MM
 pytestmark = pytest.mark.timeout(600)
 
 SHORT_PATH = {"skull": {"path_mm": 1.0}}
+HARD_SPOT_AT_S = 8.0
+"""While cutting at the set-point: milling's approach meets bone up to 5.3 s into milling (0.1 mm of air
+at 0.018 mm/s, dog at 0.1 mm/s), and the feed has settled a second or two later."""
 STEP_IN_RETRACTION = Fault("surface_step", "retraction", 0.02, magnitude=4.0)
 """The lower surface steps 4 mm up over the sheath as the retraction starts: −6.8 N true on the dura."""
 
 CASES: dict[str, tuple[Path, tuple[Fault, ...], dict[str, Any], str | None]] = {
     "lift-after-a-surface-step": (DOG, (STEP_IN_RETRACTION,), SHORT_PATH, None),
-    "back-off-after-a-hard-spot-pid": (DOG, (Fault("hard_bone", "milling", 1.5, magnitude=14.0),), {}, "pid"),
+    "back-off-after-a-hard-spot-pid": (
+        DOG,
+        (Fault("hard_bone", "milling", HARD_SPOT_AT_S, magnitude=14.0),),
+        {},
+        "pid",
+    ),
     "back-off-after-a-hard-spot-hybrid": (
         DOG,
-        (Fault("hard_bone", "milling", 1.5, magnitude=14.0),),
+        (Fault("hard_bone", "milling", HARD_SPOT_AT_S, magnitude=14.0),),
         {},
         "hybrid",
     ),
-    "back-off-goat": (GOAT, (Fault("hard_bone", "milling", 1.5, magnitude=10.0),), {}, None),
+    "back-off-goat": (GOAT, (Fault("hard_bone", "milling", HARD_SPOT_AT_S, magnitude=10.0),), {}, None),
     "arm-lost-during-the-lift": (
         DOG,
         (STEP_IN_RETRACTION, Fault("arm_comm_loss", "retraction", 0.5)),
