@@ -57,8 +57,8 @@ F*_a = c·|F_d|·(v_a/V_ref)^a, and the controller is made for c up to (1/``MIN_
 
 (τ = 0.15 s, D = 0.075 s, F_c ≤ 0.25·|F_d|, a = 0.8): 0.018 mm/s at 0.1 mm/s, 0.036 mm/s at 0.2.
 Faster than the controller's own start V̂ = 0.1·V_ref (which holds |F_d| on the hardest bone
-without any reaction), because the loop's proportional term stops the feed within D of contact: on
-the default skulls the force at v_a is 25–45 % of |F_d|, below the set-point, and the ramp raises it.
+without any reaction), because the loop answers within D of contact. On the set-point's bone the
+force at v_a is 0.18^a = 25 % of |F_d| (51 % on a skull twice as resistant), and the ramp raises it.
 The approach is bounded (``APPROACH_MAX_MM``): beyond it the cutter is not where the bone is, and
 milling ends in ``engagement_failed`` rather than feeding on.
 
@@ -87,8 +87,10 @@ START_OVERSHOOT_FRACTION = 0.05
 
 ASSUMED_VELOCITY_EXPONENT = 0.8
 """a of the cutting law as the start assumes it where no controller setting says otherwise (the
-procedure's approach; ``HybridSettings.cutting_velocity_exponent`` has the same default): bone's a is
-0.7–0.9, and a larger a than assumed only slows the approach (v_a ∝ c_max^(−1/a))."""
+procedure's approach; ``HybridSettings.cutting_velocity_exponent`` has the same default). Bone's a is
+0.7–0.9; since v_a/V_ref < 1, a real a above the assumed one lowers the force at v_a, and one of 0.7
+raises it by 0.18^(−0.1) = 19 %, within the bound's margin (``tests/control/test_approach_bound.py``:
+4·v_a is where it overshoots)."""
 
 CUT_LAG_S = 0.15
 """τ, the cut's first-order lag the start is sized for (DESIGN.md section 4: the force follows a feed
