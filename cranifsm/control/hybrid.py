@@ -232,7 +232,8 @@ class HybridSettings(BaseModel):
 
     # --- the feed loop against the cutting law (cranifsm.control.feed_physics)
     start_ramp_s: Annotated[float, ranges.START_RAMP_S] | None = None
-    """The feed-force set-point ramps from 0 to |F_feed,d| over this time from the first milling tick.
+    """The feed-force set-point ramps up at |F_feed,d| per this time from the cut's start (the bone
+    contact, from the contact's force: ``start_cut``; without it the first milling tick, from 0).
     None (default): derived, 1/(0.05·K_I·S) with the MFAC's integral gain K_I and the set-point's
     sensitivity S = a·|F_d|/V_ref (``feed_physics.start_ramp_s``): 1.67 s for dog, 0.84 s for goat at
     0.1 mm/s and 1.11 s at 0.2 mm/s at the shipped gains. 0: the full set-point at once (the paper's
