@@ -31,8 +31,9 @@ class GroundTruth:
     """What really happens in the simulated world at ``t_s`` (never shown to the controllers).
 
     Forces use the sensor's path-frame signs: ``feed_force_n`` negative while the bone resists the feed,
-    ``vertical_force_n`` positive while the sheath presses up on the lower surface and negative while it
-    presses on the dura, plus the cutting force's vertical component (see ``dura_force_n``).
+    ``vertical_force_n`` is the sheath's contact force: positive while the sheath presses up on the
+    lower surface and negative while it presses on the dura (without the cutting force's vertical
+    component, which the sensor reads on top of it).
     ``deformation_mm`` = cutter height − lower-surface height at the cutter.
     """
 
@@ -48,10 +49,8 @@ class GroundTruth:
     sheath_engaged: bool
     dura_contact: bool
     dura_force_n: float = 0.0
-    """The sheath's force on the dura alone (≤ 0; 0 without contact): what damages the dura. The
-    vertical force above is the whole vertical force on the cutter (as a perfect sensor reads it), but
-    while the sheath is on the dura never more than this (a cutting component pulling up must not hide
-    the dura's load)."""
+    """The sheath's force on the dura alone (≤ 0; 0 without contact): what damages the dura. While the
+    sheath is on the dura the vertical force above equals it."""
 
 
 @dataclass(frozen=True, slots=True)

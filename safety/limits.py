@@ -11,6 +11,29 @@ VERTICAL_FORCE_LIMIT_N = -6.0
 """Vertical force below this trips ``vertical_force_limit`` (the paper's F_vertical,th; the dura is
 estimated to be damaged below −6.24 N)."""
 
+CUT_VERTICAL_FRACTION_MAX = 0.3
+"""The largest vertical force the cut can put on the cutter per newton of feed force, |k| (signed k:
++ pushes the cutter up, as the sheath's contact on the lower surface does). Physics: a side-cutting
+spiral burr pulls (or pushes) along its axis by its flutes' helix and by friction on the kerf's walls;
+that axial component is 0.05–0.3 of the feed force for real craniotome burrs
+(``drivers.scenario_ranges.CUTTING_VERTICAL_FRACTION``), the envelope of plausible worlds draws 0–0.2.
+
+Two users, one bound. The controllers' estimate of k (``cranifsm.control.contact``) may lie only
+within ±this, and falls back to +this when it cannot be trusted (the contact then is at least its
+set-point for every k ≤ this). The safety layer cannot know k: a force sensor on the cutter reads the
+sheath's contact plus k·|F_feed|, so the contact is at least ``sensed − this·|F_feed|``
+(``contact_floor_n``), and the vertical force limit holds for that floor, for every burr within the
+bound, whatever the controller believes.
+
+The price, and the physical window. With the contact on its 2 N set-point and a burr of k, the floor
+is 2 − (this − k)·|F_feed|: it reaches the −6 N limit at |F_feed| = 8 N/(this − k), 26.7 N for k = 0,
+40 N for the default 0.1. Between 26.7 N and the 30 N feed limit a k = 0 burr trips the vertical
+limit: rightly, since the layer cannot tell it from a k = 0.3 burr whose sheath presses the dura at
+−6 N. A smaller bound (0.267 = 8/30 makes the floor stay above −6 N up to the feed limit at k = 0)
+would leave real spiral burrs of 0.27–0.3 unprotected; 0.3 follows the burrs, not the simulator. A
+burr beyond it (a helix steeper than a craniotome's) needs its own, larger bound; a hardware profile
+may raise it (tighten), never lower it."""
+
 DURA_DAMAGE_FORCE_N = -6.24
 """The paper's estimate of the force the dura mater withstands; the report counts true forces below it."""
 
@@ -36,3 +59,10 @@ geometric bounds (``safety.plausibility.dura_floor_mm``, the retraction's unload
 
 JOINT_VELOCITY_LIMIT_RAD_S = 1.0
 """No joint is commanded faster than this, whatever the arm itself allows."""
+
+
+def contact_floor_n(vertical_n: float, feed_n: float, cut_vertical_fraction_max: float) -> float:
+    """The lowest the sheath's contact can be (N) when the sensor reads ``vertical_n`` while the feed
+    force is ``feed_n``: ``vertical_n − cut_vertical_fraction_max·|feed_n|`` (a cut whose vertical
+    component pushes the cutter up by the most the bound allows hides that much of the dura's load)."""
+    return vertical_n - cut_vertical_fraction_max * abs(feed_n)

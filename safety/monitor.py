@@ -57,6 +57,10 @@ class MonitorConfig:
     vertical_force_limit_n: float = limits.VERTICAL_FORCE_LIMIT_N
     vertical_travel_limit_mm: float = limits.VERTICAL_TRAVEL_LIMIT_MM
     vertical_descent_limit_mm: float = limits.VERTICAL_DESCENT_LIMIT_MM
+    cut_vertical_fraction_max: float = limits.CUT_VERTICAL_FRACTION_MAX
+    """The bound on the cut's vertical component per N of |feed force| (``limits.
+    CUT_VERTICAL_FRACTION_MAX``): the vertical force limit holds for the sheath's contact floor
+    ``vertical − this·|feed|``. Larger is tighter; below the hard bound it loosens and is rejected."""
     sensor_period_s: float = 0.005
     loop_period_s: float = 0.005
     spindle_at_speed_fraction: float = 0.95
@@ -88,6 +92,11 @@ class MonitorConfig:
             )
         if self.vertical_travel_limit_mm > limits.VERTICAL_TRAVEL_LIMIT_MM:
             raise ValueError("vertical travel limit loosens the hard limit")
+        if not self.cut_vertical_fraction_max >= limits.CUT_VERTICAL_FRACTION_MAX:  # NaN: rejected too
+            raise ValueError(
+                f"cut vertical fraction bound {self.cut_vertical_fraction_max} loosens "
+                f"{limits.CUT_VERTICAL_FRACTION_MAX}"
+            )
         if self.vertical_descent_limit_mm > limits.VERTICAL_DESCENT_LIMIT_MM:
             raise ValueError("vertical descent limit loosens the hard limit")
         for name in (
@@ -95,6 +104,7 @@ class MonitorConfig:
             "vertical_force_limit_n",
             "vertical_travel_limit_mm",
             "vertical_descent_limit_mm",
+            "cut_vertical_fraction_max",
             "sensor_period_s",
             "loop_period_s",
             "spindle_at_speed_fraction",
@@ -340,15 +350,19 @@ class SafetyMonitor:
                         {"feed_force_n": i.feed_force_n},
                     )
                 )
-            if i.vertical_force_n < c.vertical_force_limit_n:
+            # The limit is the dura's: it holds for the sheath's contact, which the sensor reads plus the
+            # cut's vertical component (at most cut_vertical_fraction_max·|feed| up; limits.py).
+            floor_n = limits.contact_floor_n(i.vertical_force_n, i.feed_force_n, c.cut_vertical_fraction_max)
+            if floor_n < c.vertical_force_limit_n:
                 found.append(
                     Trip(
                         FaultCode.VERTICAL_FORCE_LIMIT,
-                        f"vertical force {i.vertical_force_n:.2f} N < {c.vertical_force_limit_n} N",
-                        {"vertical_force_n": i.vertical_force_n},
+                        f"vertical force {i.vertical_force_n:.2f} N (sheath contact ≥ {floor_n:.2f} N at "
+                        f"|feed| {abs(i.feed_force_n):.2f} N) < {c.vertical_force_limit_n} N",
+                        {"vertical_force_n": i.vertical_force_n, "contact_floor_n": floor_n},
                     )
                 )
-            self._predicted(i, found)
+            self._predicted(i, found, floor_n)
         else:
             self._margin.reset()
         if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
@@ -370,13 +384,14 @@ class SafetyMonitor:
                     )
                 )
 
-    def _predicted(self, i: MonitorInputs, found: list[Trip]) -> None:
+    def _predicted(self, i: MonitorInputs, found: list[Trip], floor_n: float) -> None:
         """The stopping margin (``safety.margins``): a force limit trips on the force predicted over the
-        stopping horizon too, while the sample itself is still within it."""
+        stopping horizon too, while the sample itself is still within it. The vertical prediction is of
+        the sheath's contact floor ``floor_n`` (the quantity the vertical limit holds for)."""
         c = self.config
         p = self._margin.prediction
         if i.sample_new:
-            p = self._margin.add(i.t_s, i.feed_force_n, i.vertical_force_n)
+            p = self._margin.add(i.t_s, i.feed_force_n, floor_n)
         h = self.horizons
         if abs(i.feed_force_n) <= c.feed_force_limit_n and p.feed_magnitude_n > c.feed_force_limit_n:
             found.append(
@@ -388,11 +403,11 @@ class SafetyMonitor:
                     {"feed_force_n": i.feed_force_n, "predicted_abs_feed_force_n": p.feed_magnitude_n},
                 )
             )
-        if i.vertical_force_n >= c.vertical_force_limit_n and p.vertical_n < c.vertical_force_limit_n:
+        if floor_n >= c.vertical_force_limit_n and p.vertical_n < c.vertical_force_limit_n:
             found.append(
                 Trip(
                     FaultCode.VERTICAL_FORCE_LIMIT,
-                    f"vertical force predicted {p.vertical_n:.2f} N < {c.vertical_force_limit_n} N within "
+                    f"sheath contact predicted ≥ {p.vertical_n:.2f} N < {c.vertical_force_limit_n} N within "
                     f"{h.vertical_s * 1000:.0f} ms (sample {i.vertical_force_n:+.2f} N, "
                     f"{p.vertical_rate_n_s:+.0f} N/s)",
                     {"vertical_force_n": i.vertical_force_n, "predicted_vertical_force_n": p.vertical_n},

@@ -24,6 +24,10 @@ class ForceSetpoints:
 class MillingOutput:
     feed_velocity_mm_s: float
     vertical_velocity_mm_s: float
+    cut_vertical_fraction: float = 0.0
+    """k̂: the cut's vertical component per N of |feed force| that the vertical loop took off the
+    reading this tick (``cranifsm.control.contact``; 0 while it is being identified, and for a
+    controller that holds the reading itself)."""
 
 
 class MillingController(Protocol):

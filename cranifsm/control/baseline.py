@@ -1,8 +1,10 @@
 """The PID baseline (paper Table II): one PID on the vertical force, one on the feed force.
 
 Vertical: output = cutter velocity along its axis (mm/s, up positive), error relative to the 2 N
-set-point. Feed: output = a correction added to V_ref, on force magnitudes (too much feed force slows
-the feed), never below zero feed nor above the feed-velocity cap.
+set-point, on the sheath's contact while milling (the reading less the cut's vertical component,
+identified at the start of milling as the hybrid does: ``cranifsm.control.contact``). Feed: output = a
+correction added to V_ref, on force magnitudes (too much feed force slows the feed), never below zero
+feed nor above the feed-velocity cap.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pydantic import BaseModel, ConfigDict
 
 from cranifsm.control import ranges
 from cranifsm.control.base import ForceSetpoints, MillingOutput
+from cranifsm.control.contact import CutComponentEstimator
 from cranifsm.control.pid import Pid, PidGains
 from safety.limits import FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
 
@@ -44,6 +47,8 @@ class PidMillingController:
             gains=gains,
             derivative_filter_time_constant_s=settings.derivative_filter_s,
         )
+        self._contact = CutComponentEstimator(setpoints.feed_magnitude_n)
+        self._milling = False
         vref = setpoints.vref_mm_s
         self._feed = Pid(
             output_scale_mm_s=settings.feed_output_scale_vref * vref,
@@ -53,16 +58,40 @@ class PidMillingController:
             derivative_filter_time_constant_s=settings.derivative_filter_s,
         )
 
+    @property
+    def contact(self) -> CutComponentEstimator:
+        """The cut's vertical component the vertical loop takes off the reading (``control.contact``)."""
+        return self._contact
+
     def reset(self, t_s: float) -> None:
         self._vertical.reset()
         self._feed.reset()
+        self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n)
+        self._milling = False
 
     def engage(self, t_s: float, vertical_n: float) -> float:
+        self._milling = False
         return self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
 
+    def _vertical_mm_s(self, t_s: float, feed_n: float, vertical_n: float) -> float:
+        """The vertical PID on the sheath's contact, as the hybrid's (``control.contact``: the same
+        estimator and constants, so that the comparison stays fair); held still while identifying."""
+        contact = self._contact
+        if contact.update(t_s, feed_n, vertical_n):
+            self._vertical.track(t_s, vertical_n - contact.running_fraction() * abs(feed_n))
+            return 0.0
+        return self._vertical.update(t_s, self.setpoints.vertical_n, contact.contact_n(feed_n, vertical_n))
+
     def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
-        vertical_mm_s = self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
+        if not self._milling:
+            self._milling = True
+            self._contact.start(t_s)
+        vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n)
         # The feed force is negative while cutting: -feed_n is its magnitude without rectifying noise.
         correction_mm_s = self._feed.update(t_s, self.setpoints.feed_magnitude_n, -feed_n)
         feed_mm_s = min(max(self.setpoints.vref_mm_s + correction_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
-        return MillingOutput(feed_velocity_mm_s=feed_mm_s, vertical_velocity_mm_s=vertical_mm_s)
+        return MillingOutput(
+            feed_velocity_mm_s=feed_mm_s,
+            vertical_velocity_mm_s=vertical_mm_s,
+            cut_vertical_fraction=self._contact.fraction,
+        )

@@ -296,6 +296,12 @@ class FuzzyPid:
         """Make the next update's ΔF_total_e zero (for when the total error's make-up changes)."""
         self._previous_errors_n.clear()
 
+    def track(self, t_s: float, measured_n: float) -> None:
+        """Hold the output (the caller commands 0) while following ``measured_n`` (``Pid.track``); the
+        next update's ΔF_total_e restarts."""
+        self._pid.track(t_s, measured_n)
+        self._previous_errors_n.clear()
+
     def scaled_increments(self, total_error_n: float, total_error_change_n: float) -> GainIncrements:
         """Eqs. (13)–(14) and Table I: the gain increments (gain units) for these inputs."""
         p = self._params

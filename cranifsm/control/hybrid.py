@@ -61,6 +61,11 @@ Why this composition (the paper leaves the joins open):
   integrates is scaled by min(1, 2·V̂/V_ref), so that its integral rate stops growing with the bone's
   sensitivity beyond twice the set-point's, where the loop's lags would make it ring. Both can be
   switched off (``start_ramp_s = 0``, ``mfac_follows_sensitivity = false``) for the paper's law.
+* **The contact, not the reading** (``cranifsm.control.contact``): the vertical PID acts on the sheath's
+  contact, the vertical reading less the cut's vertical component k̂·|F_feed|, with k̂ identified at
+  the start of milling while the vertical axis is held still (the feed force builds meanwhile); the
+  paper's controlled quantity is the force between the sheath and the skull's lower surface. F_vertical_e
+  is of the contact too.
 * ``engage()`` runs only the vertical part with the feed stopped: F_total_e = F_vertical_e there. The
   first ``mill()`` tick restarts ΔF_total_e (the feed term enters the sum) and ΔF_feed_e.
 
@@ -91,6 +96,7 @@ from cranifsm.control.admittance import (
     threshold_exceeded,
 )
 from cranifsm.control.base import ForceSetpoints, MillingOutput
+from cranifsm.control.contact import CutComponentEstimator
 from cranifsm.control.discrete import CHANGE_WINDOW_S, REFERENCE_PERIOD_S, check_period, reference_ratio
 from cranifsm.control.fuzzy_pid import FuzzyPid, FuzzyPidParameters
 from cranifsm.control.mfac import Pfdl, PfdlParameters, PfdlStep
@@ -373,6 +379,7 @@ class HybridController:
             period_s=self.period_s,
             change_window_s=CHANGE_WINDOW_S,
         )
+        self._contact = CutComponentEstimator(setpoints.feed_magnitude_n)
         self._milling = False
         self._milling_started_s = 0.0
         self._step_mm = self._initial_step_mm
@@ -398,6 +405,11 @@ class HybridController:
         return self._stopped
 
     @property
+    def contact(self) -> CutComponentEstimator:
+        """The cut's vertical component the vertical loop takes off the reading (``control.contact``)."""
+        return self._contact
+
+    @property
     def vertical_gains(self) -> PidGains:
         """The fuzzy PID's dynamic gains of the last tick (eq. 15)."""
         return self._vertical.gains
@@ -405,6 +417,7 @@ class HybridController:
     # ------------------------------------------------------------------ protocol
     def reset(self, t_s: float) -> None:
         self._vertical.reset()
+        self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n)
         self._mfac.reset(self._initial_step_mm)
         self._milling = False
         self._step_mm = self._initial_step_mm
@@ -421,6 +434,18 @@ class HybridController:
         sp = self.setpoints
         return self._vertical.update(t_s, sp.vertical_n, vertical_n, sp.vertical_n - vertical_n)
 
+    def _vertical_mm_s(self, t_s: float, feed_n: float, vertical_n: float, feed_error_n: float) -> float:
+        """The vertical path: the fuzzy PID on the sheath's contact (the reading less the cut's vertical
+        component, ``control.contact``), F_vertical_e = F_vertical,d − contact. While the component is
+        being identified the vertical axis is held still (0 mm/s) and the PID only follows."""
+        contact = self._contact
+        if contact.update(t_s, feed_n, vertical_n):
+            self._vertical.track(t_s, vertical_n - contact.running_fraction() * abs(feed_n))
+            return 0.0
+        contact_n = contact.contact_n(feed_n, vertical_n)
+        sp_n = self.setpoints.vertical_n
+        return self._vertical.update(t_s, sp_n, contact_n, feed_error_n + (sp_n - contact_n))
+
     def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
         sp = self.setpoints
         st = self.settings
@@ -429,6 +454,7 @@ class HybridController:
             self._previous_feed_error_n = None
             self._milling = True
             self._milling_started_s = t_s
+            self._contact.start(t_s)
         # The set-point the feed holds ramps up from the first milling tick (feed_physics: the start).
         desired_n = feed_physics.ramped_setpoint_n(
             sp.feed_magnitude_n, t_s - self._milling_started_s, self.start_ramp_s
@@ -436,8 +462,7 @@ class HybridController:
         # V̂/V_ref: the set-point's sensitivity over this bone's (feed_physics: the sensitivity).
         ratio = feed_physics.sensitivity_ratio(self._step_mm, self._nominal_step_mm)
         feed_error_n = -desired_n - feed_n
-        vertical_error_n = sp.vertical_n - vertical_n
-        vertical_mm_s = self._vertical.update(t_s, sp.vertical_n, vertical_n, feed_error_n + vertical_error_n)
+        vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n, feed_error_n)
 
         previous = self._previous_feed_error_n
         feed_error_change_n = 0.0 if previous is None else feed_error_n - previous
@@ -470,4 +495,8 @@ class HybridController:
             )
             feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
         self._previous_feed_error_n = feed_error_n
-        return MillingOutput(feed_velocity_mm_s=feed_mm_s, vertical_velocity_mm_s=vertical_mm_s)
+        return MillingOutput(
+            feed_velocity_mm_s=feed_mm_s,
+            vertical_velocity_mm_s=vertical_mm_s,
+            cut_vertical_fraction=self._contact.fraction,
+        )

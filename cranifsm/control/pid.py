@@ -169,6 +169,17 @@ class Pid:
         self._last_t_s = None
         self._saturated = False
 
+    def track(self, t_s: float, measured_n: float) -> None:
+        """Follow ``measured_n`` at ``t_s`` without acting (the output is held at 0 meanwhile): the
+        derivative filter takes the value and the clock moves on, the integral stays as it was, so the
+        next ``update`` neither integrates the held time nor kicks on the measurement's jump. Before the
+        first update (or after a reset) it does nothing. Non-finite inputs are ignored."""
+        if self._last_t_s is None or not (math.isfinite(t_s) and math.isfinite(measured_n)):
+            return
+        if t_s > self._last_t_s:
+            self._filtered_n = measured_n
+            self._last_t_s = t_s
+
     def update(self, t_s: float, desired_n: float, measured_n: float) -> float:
         """The output (mm/s) at time ``t_s`` for the set-point ``desired_n`` and measurement ``measured_n``.
 

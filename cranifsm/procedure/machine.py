@@ -150,6 +150,8 @@ class ProcedureModel:
         self.faults: list[FaultRecord] = []
         self.states_visited: list[str] = []
         self.milling_started_s: float | None = None
+        self.cut_vertical_fraction = 0.0
+        """The milling controller's last k̂ (``MillingOutput.cut_vertical_fraction``)."""
         self._cutting_seen_s: float | None = None
         """When the measured feed force last showed the burr cutting (``BREAKTHROUGH_CUT_FRACTION``)."""
         self._t_s = 0.0

@@ -1,7 +1,10 @@
 """The run summary of DESIGN.md section 5 (JSON contract), computed from the tick table.
 
 ``rmse_*`` use the measured (tared) force the controller saw, as the paper reports; ``true_*`` the
-simulated ground truth; both over the milling phase after its first ``METRIC_SKIP_S``. ``settle_s`` is
+simulated ground truth; both over the milling phase after its first ``METRIC_SKIP_S``. On the vertical
+axis both are of the sheath's contact on the skull's lower surface (the paper's controlled quantity):
+the measured one is the reading less the cut's vertical component the controller estimated
+(``measured_contact_n``), the true one the world's contact force (on the bone or on the dura). ``settle_s`` is
 the time from the start of milling after which the measured error stays within ``SETTLE_BAND`` of the
 set-point (None if it never does).
 
@@ -27,6 +30,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cranifsm.control.base import ForceSetpoints
+from cranifsm.control.contact import CUT_VERTICAL_FRACTION_EVENT
 from cranifsm.procedure.machine import BREAKTHROUGH_AIR_FRACTION, SPINDLE_STOPPED_RPM
 from cranifsm.release import version_keys
 from cranifsm.results.table import STATE_INDEX, RunRecord
@@ -249,6 +253,23 @@ def without_breakthrough(
     return kept
 
 
+def measured_contact_n(record: RunRecord, arrays: dict[str, np.ndarray] | None = None) -> np.ndarray:
+    """The vertical force the controller held, per row: the reading less the cut's vertical component
+    it estimated, ``vertical_n − k̂(t)·|feed_n|``, with k̂(t) the last ``cut_vertical_fraction`` event at
+    or before the row (0 before the first: the raw reading). The run's table keeps the raw reading."""
+    a = record.arrays() if arrays is None else arrays
+    t, vertical = a["t_s"], a["vertical_n"]
+    changes = [
+        (e.t_s, float(e.values["fraction"])) for e in record.events if e.event == CUT_VERTICAL_FRACTION_EVENT
+    ]
+    if not changes:
+        return vertical
+    fraction = np.zeros_like(t)
+    for t_s, k in changes:
+        fraction[t >= t_s - 1e-9] = k
+    return vertical - fraction * np.abs(a["feed_n"])
+
+
 def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> RunSummary:
     """The typed summary of one run's table and outcome. The force metrics are over the milling rows up
     to a breakthrough at the path's end (``without_breakthrough``)."""
@@ -270,7 +291,13 @@ def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints
         ticks=int(t.size),
         milled_mm=_num(float(np.nanmax(a["milled_mm"]))) if np.isfinite(a["milled_mm"]).any() else None,
         vertical=AxisSummary(
-            **axis_metrics(t[milling], a["vertical_n"][milling], true_v[milling], setpoints.vertical_n, start)
+            **axis_metrics(
+                t[milling],
+                measured_contact_n(record, a)[milling],
+                true_v[milling],
+                setpoints.vertical_n,
+                start,
+            )
         ),
         feed=AxisSummary(
             **axis_metrics(

@@ -26,9 +26,9 @@ and carried as the lateral one. The engaged sheath drags on what it presses (bon
 ``friction`` times its contact force, against the feed (``physics.sheath_drag_n``). The arm's tool is
 where the world's own, miscalibrated kinematics put it (``drivers.sim.calibration``), and the sensor,
 tilted with the tool, reports the forces turned into its own axes. ``GroundTruth.vertical_force_n`` is
-the whole vertical force on the cutter (what a perfect sensor reads) except while the sheath presses on
-the dura, where it is the lower of that and the dura's load (``dura_force_n``), so that a cutting
-component pulling up never hides the dura's load from ``dura_breach``.
+the sheath's contact force alone (on the lower surface, or on the dura: then equal to ``dura_force_n``),
+the quantity the controllers hold at the set-point and the dura limit protects; the sensor reads it plus
+the cut's vertical component, so that component never hides the dura's load from ``dura_breach``.
 """
 
 from __future__ import annotations
@@ -184,8 +184,8 @@ class SimWorld(SimulatedWorld):
         self._lateral_force_n = 0.0
         self._dura_force_n = 0.0
         self._sensed_vertical_n = 0.0
-        """The whole vertical force on the cutter, as a perfect sensor reads it (the truth's vertical
-        force but on the dura, where the truth is the dura's load when that is lower)."""
+        """The whole vertical force on the cutter, as a perfect sensor reads it: the sheath's contact (the
+        truth's vertical force) plus the cut's vertical component."""
         # Fault bookkeeping: step index at which each loop_overrun fired, s at each surface step's onset.
         self._overrun_fired_at: dict[int, int] = {}
         self._surface_step_from_mm: dict[int, float] = {}
@@ -423,18 +423,12 @@ class SimWorld(SimulatedWorld):
             # Engaged, the contact is the sheath's (on the bone, or on the dura): it drags as it slides.
             feed_n += sheath_drag_n(self._friction, contact_n, velocity_mm_s)
         cut_magnitude_n = abs(cut_n)
-        vertical_n = contact_n + self._vertical_fraction * cut_magnitude_n
         self._lateral_force_n = self._lateral_fraction * cut_magnitude_n
-        if deformation_mm < 0.0:
-            # On the dura the truth is never kinder than the dura's load: a cutting component that pulls
-            # the vertical force up must not hide it from dura_breach and true_min_vertical_n.
-            self._dura_force_n = contact_n
-            self._sensed_vertical_n = vertical_n
-            vertical_n = min(vertical_n, contact_n)
-        else:
-            self._dura_force_n = 0.0
-            self._sensed_vertical_n = vertical_n
-        self._vertical_force_n = vertical_n
+        # The sensor reads the whole vertical force on the cutter, the cut's component included; the
+        # truth is the sheath's contact alone (on the bone, or on the dura): the controlled quantity.
+        self._sensed_vertical_n = contact_n + self._vertical_fraction * cut_magnitude_n
+        self._dura_force_n = contact_n if deformation_mm < 0.0 else 0.0
+        self._vertical_force_n = contact_n
         self._s_mm = s_mm
         self._height_mm = height_mm
         self._deformation_mm = deformation_mm

@@ -1,0 +1,208 @@
+"""The sheath's contact force, separated from the cut's vertical component (issues 15 and 17).
+
+The controlled quantity is the vertical force between the sheath and the skull's lower surface (the
+paper's 2 N). A force sensor on the cutter does not read it alone: the burr's cut pushes (or pulls) the
+cutter along its axis too, by a fraction k of the feed force, so
+
+    F_sensed = F_contact + k·|F_feed|                                                     (1)
+
+and a loop that holds the *reading* at 2 N leaves the contact at 2 − k·|F_feed|: with k = 0.18 and a
+15 N feed the sheath leaves the bone and lies on the dura. k depends on the burr (its helix, its wear)
+and on the bone, so it is not a set-up constant: it is identified on the bone, at the start of milling.
+
+Identification (model-free, the paper's spirit: no cutting model, only the two readings). At the start
+of milling the feed force builds from about 0 to its set-point. The controller holds the vertical axis
+still over that build-up (it commands no vertical velocity), so the sheath's deformation, and with it
+the contact, stays what engagement left it (the cutter travels a few tenths of a mm along the path
+meanwhile; the lower surface's slope there changes the contact by a few hundredths of a newton per
+newton of feed, which is the estimate's bias). Then (1) is a straight line in |F_feed|,
+
+    F_sensed = c + k·|F_feed|,        c = F_contact (+ the sheath's drag, constant)
+
+and a least-squares fit over the window gives k̂ and its standard error σ_k from the residuals. The
+identification ends once the feed force has built up (``END_FRACTION`` of |F_feed,d|, having spanned
+``SPREAD_FRACTION`` of it) after at least ``MIN_WINDOW_S`` and σ_k ≤ ``MAX_STANDARD_ERROR``. Both
+axes' sensor noise and latency are the same sensor's: the noise on |F_feed| (≤ 0.08 N against a 5–15 N
+spread) attenuates k̂ by less than 10⁻⁴ of itself; the cut's own noise is force, in both readings.
+
+Bounds and fail-safe. |k| ≤ ``safety.limits.CUT_VERTICAL_FRACTION_MAX`` (0.3, the axial pull of a
+real spiral burr; derived there). The controllers then hold F_sensed − k̂·|F_feed| at the set-point,
+so the contact is F_d + (k̂ − k)·|F_feed|: an under-estimate pushes toward the dura, an over-estimate
+presses harder on the bone. So an identification that does not converge within ``MAX_WINDOW_S``, or
+whose k̂ lies outside the bound (a lying sensor, a contact that moved), falls back to +the bound: the
+contact is then at least its set-point for every burr within it (at the cost of pressing the bone
+harder, up to F_d + 2·bound·|F_feed| for a burr that pulls down), never a larger push toward the dura.
+The safety layer does not rely on any of this: its vertical limit holds for the contact floor
+F_sensed − bound·|F_feed| (``safety.limits.contact_floor_n``).
+
+Both controllers (the hybrid and the PID baseline) own one of these with the same constants and see
+the same kind of estimate of the same quantity, so their comparison stays fair.
+
+Pure: time and readings in, an estimate out; no I/O, no clock reads.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import StrEnum
+
+from safety.limits import CUT_VERTICAL_FRACTION_MAX
+
+MIN_WINDOW_S = 1.0
+"""The shortest identification window (s): several cut time constants (≤ 0.5 s in the envelope)."""
+MAX_WINDOW_S = 8.0
+"""The longest (s): a feed force that has not built up by then falls back. The hybrid's start ramp is
+1–3 s (``feed_physics.start_ramp_s``) and the cut's lag ≤ 0.5 s, so an honest start ends well within."""
+END_FRACTION = 0.9
+"""The window ends once |F_feed| ≥ this fraction of |F_feed,d| (the force has built up)."""
+SPREAD_FRACTION = 0.6
+"""... and the |F_feed| seen in it spans at least this fraction of |F_feed,d|: the slope's lever arm."""
+MAX_STANDARD_ERROR = 0.02
+"""σ_k above this is no estimate yet: 0.02·15 N = 0.3 N of contact, 15 % of the 2 N set-point."""
+FALLBACK_FRACTION = CUT_VERTICAL_FRACTION_MAX
+"""k̂ when the identification fails: the bound's upper end (module docstring: the side away from the
+dura)."""
+
+CUT_VERTICAL_FRACTION_EVENT = "cut_vertical_fraction"
+"""The event the milling phase logs when the controller's k̂ changes, ``{"fraction": k̂}``: the run's
+table and its recording carry it, so the summary's measured vertical force is the contact the
+controller saw (``cranifsm.results.summary.measured_contact_n``)."""
+
+
+class ContactState(StrEnum):
+    WAITING = "waiting"
+    """Milling has not started: k̂ = 0 (no feed force, no cut component)."""
+    IDENTIFYING = "identifying"
+    """The window is open: the vertical axis is held still."""
+    IDENTIFIED = "identified"
+    FALLBACK = "fallback"
+
+
+class CutComponentEstimator:
+    """The cut's vertical component per N of |F_feed| (k̂) and the sheath's contact it hides.
+
+    ``start(t_s)`` opens the identification window (the first milling tick); ``update(t_s, feed_n,
+    vertical_n)`` adds one tick's readings and returns whether the vertical axis must still be held
+    (the window is open). ``fraction`` is k̂ (0 before the window closes), ``contact_n(feed_n,
+    vertical_n)`` the contact it implies. Non-finite readings are skipped.
+    """
+
+    __slots__ = (
+        "_count",
+        "_feed_magnitude_n",
+        "_fraction",
+        "_max_abs_n",
+        "_min_abs_n",
+        "_started_s",
+        "_state",
+        "_sx",
+        "_sxx",
+        "_sxy",
+        "_sy",
+        "_syy",
+        "closed_s",
+        "standard_error",
+    )
+
+    def __init__(self, feed_magnitude_n: float) -> None:
+        if not (math.isfinite(feed_magnitude_n) and feed_magnitude_n > 0.0):
+            raise ValueError(f"feed_magnitude_n must be positive and finite, got {feed_magnitude_n!r}")
+        self._feed_magnitude_n = float(feed_magnitude_n)
+        self._state = ContactState.WAITING
+        self._fraction = 0.0
+        self.closed_s: float | None = None
+        """When the window closed (s), identified or fallen back; None while it is open or unopened."""
+        self.standard_error: float | None = None
+        """σ_k of the last fit (None before one)."""
+        self._clear()
+        self._started_s = 0.0
+
+    def _clear(self) -> None:
+        self._count = 0
+        self._sx = self._sy = self._sxx = self._sxy = self._syy = 0.0
+        self._min_abs_n = math.inf
+        self._max_abs_n = -math.inf
+
+    @property
+    def state(self) -> ContactState:
+        return self._state
+
+    @property
+    def fraction(self) -> float:
+        """k̂, within ±``CUT_VERTICAL_FRACTION_MAX``: 0 until the window closes."""
+        return self._fraction
+
+    @property
+    def holding(self) -> bool:
+        """Whether the vertical axis must be held still (the window is open)."""
+        return self._state is ContactState.IDENTIFYING
+
+    def contact_n(self, feed_n: float, vertical_n: float) -> float:
+        """The sheath's contact force (N) the readings imply: ``vertical_n − k̂·|feed_n|``."""
+        return vertical_n - self._fraction * abs(feed_n)
+
+    def start(self, t_s: float) -> None:
+        """Open the window at ``t_s`` unless one has opened already (a closed estimate is kept: the burr
+        and the bone are the same)."""
+        if self._state is ContactState.WAITING:
+            self._state = ContactState.IDENTIFYING
+            self._started_s = t_s
+            self._clear()
+
+    def fit(self) -> tuple[float, float] | None:
+        """(k̂, σ_k) of the window so far (unbounded), or None while the fit is not determined."""
+        n = self._count
+        if n < 3:
+            return None
+        sxx = self._sxx - self._sx * self._sx / n
+        if not sxx > 0.0:
+            return None
+        sxy = self._sxy - self._sx * self._sy / n
+        syy = self._syy - self._sy * self._sy / n
+        slope = sxy / sxx
+        residual = max(syy - slope * sxy, 0.0) / (n - 2)
+        return slope, math.sqrt(residual / sxx)
+
+    def update(self, t_s: float, feed_n: float, vertical_n: float) -> bool:
+        """Add one tick's readings; returns ``holding`` after them."""
+        if self._state is not ContactState.IDENTIFYING:
+            return False
+        if math.isfinite(feed_n) and math.isfinite(vertical_n):
+            x = abs(feed_n)
+            self._count += 1
+            self._sx += x
+            self._sy += vertical_n
+            self._sxx += x * x
+            self._sxy += x * vertical_n
+            self._syy += vertical_n * vertical_n
+            self._min_abs_n = min(self._min_abs_n, x)
+            self._max_abs_n = max(self._max_abs_n, x)
+        elapsed_s = t_s - self._started_s
+        if elapsed_s >= MIN_WINDOW_S and self._built_up(feed_n):
+            fitted = self.fit()
+            if fitted is not None:
+                slope, error = fitted
+                self.standard_error = error
+                if not abs(slope) <= CUT_VERTICAL_FRACTION_MAX:
+                    self._close(t_s, FALLBACK_FRACTION, ContactState.FALLBACK)
+                elif error <= MAX_STANDARD_ERROR:
+                    self._close(t_s, slope, ContactState.IDENTIFIED)
+        if self._state is ContactState.IDENTIFYING and elapsed_s >= MAX_WINDOW_S:
+            self._close(t_s, FALLBACK_FRACTION, ContactState.FALLBACK)
+        return self.holding
+
+    def _built_up(self, feed_n: float) -> bool:
+        d = self._feed_magnitude_n
+        return abs(feed_n) >= END_FRACTION * d and self._max_abs_n - self._min_abs_n >= SPREAD_FRACTION * d
+
+    def _close(self, t_s: float, fraction: float, state: ContactState) -> None:
+        self._fraction = fraction
+        self._state = state
+        self.closed_s = t_s
+
+    def running_fraction(self) -> float:
+        """The window's fit so far, within the bound (0 while undetermined): for a bumpless resume."""
+        fitted = self.fit()
+        if fitted is None or not math.isfinite(fitted[0]):
+            return 0.0
+        return min(max(fitted[0], -CUT_VERTICAL_FRACTION_MAX), CUT_VERTICAL_FRACTION_MAX)
