@@ -61,8 +61,12 @@ JOINT_VELOCITY_LIMIT_RAD_S = 1.0
 """No joint is commanded faster than this, whatever the arm itself allows."""
 
 
-def contact_floor_n(vertical_n: float, feed_n: float, cut_vertical_fraction_max: float) -> float:
+def contact_floor_n(
+    vertical_n: float, feed_n: float, cut_vertical_fraction_max: float, feed_limit_n: float = FEED_FORCE_LIMIT_N
+) -> float:
     """The lowest the sheath's contact can be (N) when the sensor reads ``vertical_n`` while the feed
-    force is ``feed_n``: ``vertical_n − cut_vertical_fraction_max·|feed_n|`` (a cut whose vertical
-    component pushes the cutter up by the most the bound allows hides that much of the dura's load)."""
-    return vertical_n - cut_vertical_fraction_max * abs(feed_n)
+    force is ``feed_n``: ``vertical_n − cut_vertical_fraction_max·min(|feed_n|, feed_limit_n)`` (a cut
+    whose vertical component pushes the cutter up by the most the bound allows hides that much of the
+    dura's load). |feed_n| counts up to the feed limit only: beyond it the feed limit trips in the same
+    tick, and a saturated or non-finite feed reading must not turn into a vertical fault of its own."""
+    return vertical_n - cut_vertical_fraction_max * min(abs(feed_n), feed_limit_n)

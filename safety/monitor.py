@@ -352,7 +352,9 @@ class SafetyMonitor:
                 )
             # The limit is the dura's: it holds for the sheath's contact, which the sensor reads plus the
             # cut's vertical component (at most cut_vertical_fraction_max·|feed| up; limits.py).
-            floor_n = limits.contact_floor_n(i.vertical_force_n, i.feed_force_n, c.cut_vertical_fraction_max)
+            floor_n = limits.contact_floor_n(
+                i.vertical_force_n, i.feed_force_n, c.cut_vertical_fraction_max, c.feed_force_limit_n
+            )
             if floor_n < c.vertical_force_limit_n:
                 found.append(
                     Trip(

@@ -53,8 +53,9 @@ def test_the_cutting_force_pushes_on_the_vertical_axis_by_its_fraction() -> None
         coupled.world.truth().vertical_force_n,
     )
     assert f == pytest.approx(-5.012, abs=0.02)
-    assert v1 - v0 == pytest.approx(0.2 * abs(f), rel=1e-6)
-    # The sensor reads it too (ideal sensor: only its constant offsets differ, and they are the seed's).
+    # The truth is the sheath's contact (the controlled quantity): the cut's component does not move it.
+    assert v1 == pytest.approx(v0, abs=1e-12) and v0 == pytest.approx(1.5, abs=0.01)
+    # The sensor reads it on top (ideal sensor: only its constant offsets differ, and they are the seed's).
     s0, s1 = exact.sensor.read(), coupled.sensor.read()
     assert s0 is not None and s1 is not None
     assert s1.fz_n - s0.fz_n == pytest.approx(0.2 * abs(f), abs=1e-6)

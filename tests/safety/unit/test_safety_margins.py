@@ -7,7 +7,7 @@ import numpy as np
 from safety_unit_rig import codes, healthy, sample
 
 from safety.codes import FaultCode
-from safety.limits import FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
+from safety.limits import CUT_VERTICAL_FRACTION_MAX, FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
 from safety.margins import MAX_VERTICAL_RATE_N_S
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.plausibility import ChannelAccuracy
@@ -19,7 +19,9 @@ def feed_run(forces: list[float], vertical: list[float] | None = None) -> list[l
     monitor = SafetyMonitor(MonitorConfig())
     out = []
     for n, feed in enumerate(forces):
-        v = 2.0 if vertical is None else vertical[n]
+        # Default: a sheath on its 2 N set-point under a burr that pushes up by the bound (limits.py), so
+        # that the contact floor stays at 2 N and only the feed axis is under test.
+        v = 2.0 + CUT_VERTICAL_FRACTION_MAX * abs(feed) if vertical is None else vertical[n]
         verdict = monitor.check(
             healthy(n * PERIOD_S, sample_values=sample(n), feed_force_n=feed, vertical_force_n=v)
         )
@@ -55,7 +57,7 @@ def test_a_vertical_step_is_not_the_arms_doing_and_does_not_trip_the_prediction(
     # A descent at the arm's fastest (10 N/s) trips within the margin it adds above the limit.
     h = SafetyMonitor(MonitorConfig()).horizons.vertical_s
     ramp = [-5.0 - MAX_VERTICAL_RATE_N_S * PERIOD_S * n for n in range(40)]
-    seen = feed_run([-10.0] * 40, ramp)
+    seen = feed_run([0.0] * 40, ramp)  # no cut: the reading is the contact
     first = next(n for n, c in enumerate(seen) if c)
     assert seen[first] == [FaultCode.VERTICAL_FORCE_LIMIT]
     assert VERTICAL_FORCE_LIMIT_N <= ramp[first] < VERTICAL_FORCE_LIMIT_N + MAX_VERTICAL_RATE_N_S * h

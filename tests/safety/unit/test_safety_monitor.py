@@ -60,6 +60,11 @@ def expect_latched(verdict: Verdict, code: str, *, tripped_now: bool = True) -> 
         assert code in codes(verdict), verdict
 
 
+CONTACT_AT_FEED_LIMIT_N = 2.0 + limits.CUT_VERTICAL_FRACTION_MAX * limits.FEED_FORCE_LIMIT_N
+"""The reading of a sheath on its 2 N set-point under a burr that pushes up by the bound at the feed
+limit (11 N): its contact floor is 2 N, so a feed-limit test trips the feed limit alone."""
+
+
 def check_once(config: MonitorConfig | None = None, **changes: Any) -> Verdict:
     """A fresh monitor's verdict on one healthy tick with ``changes``."""
     return SafetyMonitor(config if config is not None else MonitorConfig()).check(healthy(**changes))
@@ -80,14 +85,14 @@ def test_healthy_helper_builds_a_clear_tick() -> None:
 # ---------------------------------------------------------------------- force limits
 @pytest.mark.parametrize("feed_n", [limits.FEED_FORCE_LIMIT_N, -limits.FEED_FORCE_LIMIT_N, 0.0, -29.99])
 def test_feed_force_exactly_at_the_limit_does_not_trip(feed_n: float) -> None:
-    expect_clear(check_once(feed_force_n=feed_n))
+    expect_clear(check_once(feed_force_n=feed_n, vertical_force_n=CONTACT_AT_FEED_LIMIT_N))
 
 
 @pytest.mark.parametrize(
     "feed_n", [above(limits.FEED_FORCE_LIMIT_N), below(-limits.FEED_FORCE_LIMIT_N), 31.0, -1e9, INF, -INF]
 )
 def test_feed_force_just_beyond_the_limit_latches_in_the_same_tick(feed_n: float) -> None:
-    verdict = check_once(feed_force_n=feed_n)
+    verdict = check_once(feed_force_n=feed_n, vertical_force_n=CONTACT_AT_FEED_LIMIT_N)
     expect_latched(verdict, FaultCode.FEED_FORCE_LIMIT)
     trip = next(t for t in verdict.trips if t.code == FaultCode.FEED_FORCE_LIMIT)
     assert trip.values == {"feed_force_n": feed_n}
@@ -95,15 +100,17 @@ def test_feed_force_just_beyond_the_limit_latches_in_the_same_tick(feed_n: float
 
 @pytest.mark.parametrize("vertical_n", [limits.VERTICAL_FORCE_LIMIT_N, -5.99, 0.0, 25.0])
 def test_vertical_force_exactly_at_the_limit_does_not_trip(vertical_n: float) -> None:
-    expect_clear(check_once(vertical_force_n=vertical_n))
+    expect_clear(
+        check_once(vertical_force_n=vertical_n, feed_force_n=0.0)
+    )  # no cut: the reading is the contact
 
 
 @pytest.mark.parametrize("vertical_n", [below(limits.VERTICAL_FORCE_LIMIT_N), -6.24, -1e9, -INF])
 def test_vertical_force_just_below_the_limit_latches_in_the_same_tick(vertical_n: float) -> None:
-    verdict = check_once(vertical_force_n=vertical_n)
+    verdict = check_once(vertical_force_n=vertical_n, feed_force_n=0.0)
     expect_latched(verdict, FaultCode.VERTICAL_FORCE_LIMIT)
     trip = next(t for t in verdict.trips if t.code == FaultCode.VERTICAL_FORCE_LIMIT)
-    assert trip.values == {"vertical_force_n": vertical_n}
+    assert trip.values == {"vertical_force_n": vertical_n, "contact_floor_n": vertical_n}
 
 
 TIGHT = MonitorConfig(feed_force_limit_n=20.0, vertical_force_limit_n=-3.0, vertical_travel_limit_mm=1.0)
@@ -111,18 +118,23 @@ TIGHT = MonitorConfig(feed_force_limit_n=20.0, vertical_force_limit_n=-3.0, vert
 
 @pytest.mark.parametrize("feed_n", [20.0, -20.0])
 def test_tightened_feed_limit_at_the_limit_does_not_trip(feed_n: float) -> None:
-    expect_clear(check_once(TIGHT, feed_force_n=feed_n))
+    expect_clear(check_once(TIGHT, feed_force_n=feed_n, vertical_force_n=CONTACT_AT_FEED_LIMIT_N))
 
 
 @pytest.mark.parametrize("feed_n", [above(20.0), below(-20.0), 25.0])
 def test_tightened_feed_limit_trips_beyond_it_though_within_the_hard_limit(feed_n: float) -> None:
-    expect_latched(check_once(TIGHT, feed_force_n=feed_n), FaultCode.FEED_FORCE_LIMIT)
+    expect_latched(
+        check_once(TIGHT, feed_force_n=feed_n, vertical_force_n=CONTACT_AT_FEED_LIMIT_N),
+        FaultCode.FEED_FORCE_LIMIT,
+    )
 
 
 def test_tightened_vertical_limit_at_and_beyond() -> None:
-    expect_clear(check_once(TIGHT, vertical_force_n=-3.0))
-    expect_latched(check_once(TIGHT, vertical_force_n=below(-3.0)), FaultCode.VERTICAL_FORCE_LIMIT)
-    expect_latched(check_once(TIGHT, vertical_force_n=-5.0), FaultCode.VERTICAL_FORCE_LIMIT)
+    expect_clear(check_once(TIGHT, vertical_force_n=-3.0, feed_force_n=0.0))
+    expect_latched(
+        check_once(TIGHT, vertical_force_n=below(-3.0), feed_force_n=0.0), FaultCode.VERTICAL_FORCE_LIMIT
+    )
+    expect_latched(check_once(TIGHT, vertical_force_n=-5.0, feed_force_n=0.0), FaultCode.VERTICAL_FORCE_LIMIT)
 
 
 def test_force_limits_are_ignored_before_the_sensor_is_tared() -> None:
@@ -146,7 +158,7 @@ def test_breach_is_acted_on_in_the_tick_whose_sample_shows_it() -> None:
     rig = MonitorRig()
     rig.check()
     expect_clear(rig.advance(1.0))
-    rig.set(feed_force_n=-30.5)
+    rig.set(feed_force_n=-30.5, vertical_force_n=CONTACT_AT_FEED_LIMIT_N)
     expect_latched(rig.advance(PERIOD_S), FaultCode.FEED_FORCE_LIMIT)
 
 
@@ -604,7 +616,7 @@ def test_tightened_travel_limit() -> None:
 PROVOKE: dict[str, dict[str, Any]] = {
     FaultCode.ESTOP: {"estop_pressed": True},
     FaultCode.VERTICAL_FORCE_LIMIT: {"vertical_force_n": -7.0},
-    FaultCode.FEED_FORCE_LIMIT: {"feed_force_n": -31.0},
+    FaultCode.FEED_FORCE_LIMIT: {"feed_force_n": -31.0, "vertical_force_n": CONTACT_AT_FEED_LIMIT_N},
     FaultCode.SENSOR_INVALID: {"vertical_force_n": NAN},
     FaultCode.SENSOR_STALE: {"sample_age_s": 1.0},
     FaultCode.ARM_COMM_LOST: {"arm_comm_ok": False},
@@ -696,9 +708,9 @@ def test_a_later_more_severe_fault_does_not_replace_the_latched_one() -> None:
 def test_a_trip_that_clears_stays_latched_until_acknowledged() -> None:
     """Feed force 31 N for one tick, then back to normal for 1 s: still latched, no trip listed.
     Acknowledge: the next tick is clear."""
-    rig = provoke_rig().set(feed_force_n=-31.0)
+    rig = provoke_rig().set(feed_force_n=-31.0, vertical_force_n=CONTACT_AT_FEED_LIMIT_N)
     expect_latched(rig.advance(PERIOD_S), FaultCode.FEED_FORCE_LIMIT)
-    rig.unset("feed_force_n")
+    rig.unset("feed_force_n", "vertical_force_n")
     rig.advance(1.0)
     assert all(v == Verdict((), FaultCode.FEED_FORCE_LIMIT) for v in rig.verdicts[2:])
     assert rig.monitor.latched == FaultCode.FEED_FORCE_LIMIT

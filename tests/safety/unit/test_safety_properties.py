@@ -363,7 +363,9 @@ def test_in_limit_inputs_never_trip(ticks: list[tuple[Any, ...]]) -> None:
                 **HEALTHY,
                 "t_s": n * 0.005,
                 "feed_force_n": feed,
-                "vertical_force_n": vertical,
+                # ``vertical`` is the sheath's contact floor: the reading adds the most the cut's
+                # component may push up (safety.limits.contact_floor_n), so the floor is within.
+                "vertical_force_n": vertical + limits.CUT_VERTICAL_FRACTION_MAX * abs(feed),
                 "sample_values": sample(n),
                 "sample_age_s": periods * 0.005,
                 "spindle_speed_rpm": max(speed * SETPOINT_RPM, 0.95 * SETPOINT_RPM),
