@@ -62,7 +62,10 @@ JOINT_VELOCITY_LIMIT_RAD_S = 1.0
 
 
 def contact_floor_n(
-    vertical_n: float, feed_n: float, cut_vertical_fraction_max: float, feed_limit_n: float = FEED_FORCE_LIMIT_N
+    vertical_n: float,
+    feed_n: float,
+    cut_vertical_fraction_max: float,
+    feed_limit_n: float = FEED_FORCE_LIMIT_N,
 ) -> float:
     """The lowest the sheath's contact can be (N) when the sensor reads ``vertical_n`` while the feed
     force is ``feed_n``: ``vertical_n − cut_vertical_fraction_max·min(|feed_n|, feed_limit_n)`` (a cut

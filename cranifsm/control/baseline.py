@@ -32,6 +32,9 @@ class PidSettings(BaseModel):
     feed_output_scale_vref: Annotated[float, ranges.OUTPUT_SCALE_VREF] = 1.0
     """The feed loop's output scale as a multiple of V_ref (its output is a feed-velocity correction)."""
     derivative_filter_s: Annotated[float, ranges.DERIVATIVE_FILTER_S] = 0.05
+    identify_cut_component: bool = True
+    """As the hybrid's (``HybridSettings.identify_cut_component``): the vertical loop on the sheath's
+    contact; False: on the reading (Table II's PID as written)."""
 
 
 class PidMillingController:
@@ -40,6 +43,7 @@ class PidMillingController:
     def __init__(self, settings: PidSettings, setpoints: ForceSetpoints, period_s: float) -> None:
         gains = PidGains(settings.kp, settings.ki, settings.kd)
         self.setpoints = setpoints
+        self._identify = settings.identify_cut_component
         self._vertical = Pid(
             output_scale_mm_s=settings.vertical_output_scale_mm_s,
             output_min_mm_s=-VERTICAL_VELOCITY_LIMIT_MM_S,
@@ -48,6 +52,7 @@ class PidMillingController:
             derivative_filter_time_constant_s=settings.derivative_filter_s,
         )
         self._contact = CutComponentEstimator(setpoints.feed_magnitude_n)
+        self._last_feed_mm_s = 0.0
         self._milling = False
         vref = setpoints.vref_mm_s
         self._feed = Pid(
@@ -67,6 +72,7 @@ class PidMillingController:
         self._vertical.reset()
         self._feed.reset()
         self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n)
+        self._last_feed_mm_s = 0.0
         self._milling = False
 
     def engage(self, t_s: float, vertical_n: float) -> float:
@@ -77,7 +83,9 @@ class PidMillingController:
         """The vertical PID on the sheath's contact, as the hybrid's (``control.contact``: the same
         estimator and constants, so that the comparison stays fair); held still while identifying."""
         contact = self._contact
-        if contact.update(t_s, feed_n, vertical_n):
+        if not self._identify:
+            return self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
+        if contact.update(t_s, feed_n, vertical_n, self._last_feed_mm_s):
             self._vertical.track(t_s, vertical_n - contact.running_fraction() * abs(feed_n))
             return 0.0
         return self._vertical.update(t_s, self.setpoints.vertical_n, contact.contact_n(feed_n, vertical_n))
@@ -90,6 +98,7 @@ class PidMillingController:
         # The feed force is negative while cutting: -feed_n is its magnitude without rectifying noise.
         correction_mm_s = self._feed.update(t_s, self.setpoints.feed_magnitude_n, -feed_n)
         feed_mm_s = min(max(self.setpoints.vref_mm_s + correction_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
+        self._last_feed_mm_s = feed_mm_s  # the contact estimator's travel (control.contact)
         return MillingOutput(
             feed_velocity_mm_s=feed_mm_s,
             vertical_velocity_mm_s=vertical_mm_s,

@@ -10,20 +10,27 @@ and a loop that holds the *reading* at 2 N leaves the contact at 2 − k·|F_fee
 15 N feed the sheath leaves the bone and lies on the dura. k depends on the burr (its helix, its wear)
 and on the bone, so it is not a set-up constant: it is identified on the bone, at the start of milling.
 
-Identification (model-free, the paper's spirit: no cutting model, only the two readings). At the start
-of milling the feed force builds from about 0 to its set-point. The controller holds the vertical axis
-still over that build-up (it commands no vertical velocity), so the sheath's deformation, and with it
-the contact, stays what engagement left it (the cutter travels a few tenths of a mm along the path
-meanwhile; the lower surface's slope there changes the contact by a few hundredths of a newton per
-newton of feed, which is the estimate's bias). Then (1) is a straight line in |F_feed|,
+Identification (model-free, the paper's spirit: no cutting model, only the two readings and the
+controller's own feed command). At the start of milling the feed force builds from about 0 to its
+set-point. The controller holds the vertical axis still over that build-up (it commands no vertical
+velocity), so the sheath's deformation changes only as the lower surface under it rises or falls along
+the path the cutter travels meanwhile: the contact is c + g·s, with s the travel since the window opened
+(the integral of the controller's own feed-velocity command, mm) and g the contact's change per mm of
+path (the sheath's stiffness times the surface's slope, N/mm). Then (1) is linear in |F_feed| and s,
 
-    F_sensed = c + k·|F_feed|,        c = F_contact (+ the sheath's drag, constant)
+    F_sensed = c + k·|F_feed| + g·s                                                     (2)
 
-and a least-squares fit over the window gives k̂ and its standard error σ_k from the residuals. The
-identification ends once the feed force has built up (``END_FRACTION`` of |F_feed,d|, having spanned
+and a least-squares fit over the window gives k̂, ĝ and k̂'s standard error σ_k from the residuals.
+|F_feed| rises during the build-up and then stays, while s grows slowly during it (the feed starts slow)
+and steadily after it: the two regressors separate, and σ_k says how well (it grows with their
+correlation). Without the travel term a rising surface would read as a negative k (a 0.1 slope over the
+first 0.3 mm of path: −0.0075 on a 10 N dog set-point, 4 % of the contact). While the travel spans less
+than ``MIN_TRAVEL_MM`` the term is left out (the surface cannot move the contact measurably over it).
+The identification ends once the feed force has built up (``END_FRACTION`` of |F_feed,d|, having spanned
 ``SPREAD_FRACTION`` of it) after at least ``MIN_WINDOW_S`` and σ_k ≤ ``MAX_STANDARD_ERROR``. Both
 axes' sensor noise and latency are the same sensor's: the noise on |F_feed| (≤ 0.08 N against a 5–15 N
-spread) attenuates k̂ by less than 10⁻⁴ of itself; the cut's own noise is force, in both readings.
+spread) attenuates k̂ by less than 10⁻⁴ of itself; the cut's own noise is force, in both readings. A
+drifting sensor is not seen: its drift over the window enters (2) as part of c + g·s.
 
 Bounds and fail-safe. |k| ≤ ``safety.limits.CUT_VERTICAL_FRACTION_MAX`` (0.3, the axial pull of a
 real spiral burr; derived there). The controllers then hold F_sensed − k̂·|F_feed| at the set-point,
@@ -57,8 +64,12 @@ END_FRACTION = 0.9
 """The window ends once |F_feed| ≥ this fraction of |F_feed,d| (the force has built up)."""
 SPREAD_FRACTION = 0.6
 """... and the |F_feed| seen in it spans at least this fraction of |F_feed,d|: the slope's lever arm."""
-MAX_STANDARD_ERROR = 0.02
-"""σ_k above this is no estimate yet: 0.02·15 N = 0.3 N of contact, 15 % of the 2 N set-point."""
+MAX_STANDARD_ERROR = 0.001
+"""σ_k above this is no estimate yet: 0.001·15 N = 0.015 N of contact, 0.75 % of the 2 N set-point. The
+envelope's sensors (0.01–0.08 N noise, 1/16 N steps) reach it 1–2 s into milling; a noisier one holds
+the axis longer, up to ``MAX_WINDOW_S``."""
+MIN_TRAVEL_MM = 0.01
+"""Below this travel the fit leaves the path term out: 0.01 mm at a 0.1 slope and 5 N/mm is 0.005 N."""
 FALLBACK_FRACTION = CUT_VERTICAL_FRACTION_MAX
 """k̂ when the identification fails: the bound's upper end (module docstring: the side away from the
 dura)."""
@@ -91,15 +102,21 @@ class CutComponentEstimator:
         "_count",
         "_feed_magnitude_n",
         "_fraction",
+        "_last_t_s",
         "_max_abs_n",
         "_min_abs_n",
+        "_ss",
+        "_sss",
+        "_ssy",
         "_started_s",
         "_state",
         "_sx",
+        "_sxs",
         "_sxx",
         "_sxy",
         "_sy",
         "_syy",
+        "_travel_mm",
         "closed_s",
         "standard_error",
     )
@@ -120,6 +137,9 @@ class CutComponentEstimator:
     def _clear(self) -> None:
         self._count = 0
         self._sx = self._sy = self._sxx = self._sxy = self._syy = 0.0
+        self._ss = self._sss = self._sxs = self._ssy = 0.0
+        self._travel_mm = 0.0
+        self._last_t_s: float | None = None
         self._min_abs_n = math.inf
         self._max_abs_n = -math.inf
 
@@ -150,25 +170,45 @@ class CutComponentEstimator:
             self._clear()
 
     def fit(self) -> tuple[float, float] | None:
-        """(k̂, σ_k) of the window so far (unbounded), or None while the fit is not determined."""
+        """(k̂, σ_k) of eq. (2) over the window so far (unbounded), or None while it is not determined;
+        without the travel term while the travel spans less than ``MIN_TRAVEL_MM``."""
         n = self._count
-        if n < 3:
+        if n < 4:
             return None
         sxx = self._sxx - self._sx * self._sx / n
-        if not sxx > 0.0:
-            return None
         sxy = self._sxy - self._sx * self._sy / n
         syy = self._syy - self._sy * self._sy / n
+        if not sxx > 0.0:
+            return None
+        if self._travel_mm >= MIN_TRAVEL_MM:
+            sss = self._sss - self._ss * self._ss / n
+            sxs = self._sxs - self._sx * self._ss / n
+            ssy = self._ssy - self._ss * self._sy / n
+            det = sxx * sss - sxs * sxs
+            if det > 1e-12 * sxx * sss:
+                slope = (sss * sxy - sxs * ssy) / det
+                path = (sxx * ssy - sxs * sxy) / det
+                residual = max(syy - slope * sxy - path * ssy, 0.0) / (n - 3)
+                return slope, math.sqrt(residual * sss / det)
         slope = sxy / sxx
         residual = max(syy - slope * sxy, 0.0) / (n - 2)
         return slope, math.sqrt(residual / sxx)
 
-    def update(self, t_s: float, feed_n: float, vertical_n: float) -> bool:
-        """Add one tick's readings; returns ``holding`` after them."""
+    def update(self, t_s: float, feed_n: float, vertical_n: float, feed_velocity_mm_s: float = 0.0) -> bool:
+        """Add one tick's readings; returns ``holding`` after them. ``feed_velocity_mm_s`` is the feed
+        velocity the controller commanded in the previous tick (its integral is the travel s)."""
         if self._state is not ContactState.IDENTIFYING:
             return False
+        if self._last_t_s is not None and math.isfinite(feed_velocity_mm_s):
+            self._travel_mm += max(feed_velocity_mm_s, 0.0) * max(t_s - self._last_t_s, 0.0)
+        self._last_t_s = t_s
         if math.isfinite(feed_n) and math.isfinite(vertical_n):
             x = abs(feed_n)
+            travel = self._travel_mm
+            self._ss += travel
+            self._sss += travel * travel
+            self._sxs += x * travel
+            self._ssy += travel * vertical_n
             self._count += 1
             self._sx += x
             self._sy += vertical_n

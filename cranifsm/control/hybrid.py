@@ -256,6 +256,11 @@ class HybridSettings(BaseModel):
     hard spots (seed 1000; with V̂/V_ref scaling, no headroom) the MFAC's scaling alone gave 0.97 % and
     1.16 % true feed RMSE at 0.1 and 0.2 mm/s, both together 1.20 % and 1.70 % (a smaller K_f in the hard
     spots rejects their edges more slowly), neither 5.84 % and 1.27 %."""
+    identify_cut_component: bool = True
+    """Hold the sheath's contact (``cranifsm.control.contact``: the vertical axis held still while the
+    cut's vertical component is identified at the start of milling, then the reading less it); False:
+    the paper's law on the vertical reading as it is, which lets the sheath leave the bone under a burr
+    that pushes up (0.18·15 N = 2.7 N against the 2 N set-point)."""
 
     @model_validator(mode="after")
     def _consistent(self) -> HybridSettings:
@@ -380,6 +385,7 @@ class HybridController:
             change_window_s=CHANGE_WINDOW_S,
         )
         self._contact = CutComponentEstimator(setpoints.feed_magnitude_n)
+        self._last_feed_mm_s = 0.0
         self._milling = False
         self._milling_started_s = 0.0
         self._step_mm = self._initial_step_mm
@@ -418,6 +424,7 @@ class HybridController:
     def reset(self, t_s: float) -> None:
         self._vertical.reset()
         self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n)
+        self._last_feed_mm_s = 0.0
         self._mfac.reset(self._initial_step_mm)
         self._milling = False
         self._step_mm = self._initial_step_mm
@@ -439,7 +446,10 @@ class HybridController:
         component, ``control.contact``), F_vertical_e = F_vertical,d − contact. While the component is
         being identified the vertical axis is held still (0 mm/s) and the PID only follows."""
         contact = self._contact
-        if contact.update(t_s, feed_n, vertical_n):
+        if not self.settings.identify_cut_component:
+            sp_n = self.setpoints.vertical_n
+            return self._vertical.update(t_s, sp_n, vertical_n, feed_error_n + (sp_n - vertical_n))
+        if contact.update(t_s, feed_n, vertical_n, self._last_feed_mm_s):
             self._vertical.track(t_s, vertical_n - contact.running_fraction() * abs(feed_n))
             return 0.0
         contact_n = contact.contact_n(feed_n, vertical_n)
@@ -495,6 +505,7 @@ class HybridController:
             )
             feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
         self._previous_feed_error_n = feed_error_n
+        self._last_feed_mm_s = feed_mm_s  # the contact estimator's travel (control.contact)
         return MillingOutput(
             feed_velocity_mm_s=feed_mm_s,
             vertical_velocity_mm_s=vertical_mm_s,

@@ -150,7 +150,8 @@ def test_threshold_stops_the_feed_and_holds_the_mfac() -> None:
 
 
 def test_outputs_are_clamped_to_the_safety_limits() -> None:
-    c = HybridController(FIXED.model_copy(update={"admittance_kf_mm_s_per_n": 1.0}), DOG_01, TICK_S)
+    settings = FIXED.model_copy(update={"admittance_kf_mm_s_per_n": 1.0, "identify_cut_component": False})
+    c = HybridController(settings, DOG_01, TICK_S)
     # No feed force, sheath far below: (16) gives 0.1 + 1.0·5 = 5.1 mm/s, the PID 3·(2 + 20)/2 = 33 mm/s.
     out = c.mill(0.0, 0.0, -20.0)
     assert out.feed_velocity_mm_s == FEED_VELOCITY_LIMIT_MM_S
@@ -163,9 +164,12 @@ def test_outputs_are_clamped_to_the_safety_limits() -> None:
 def test_switching_between_engagement_and_milling_restarts_the_total_error_change() -> None:
     # F_total_e is the vertical error while engaging and feed + vertical error while milling: at each
     # switch its make-up changes, so the first tick after it schedules the gains with ΔF_total_e = 0,
-    # as a controller's first tick does. The default settings schedule the gains (FIXED does not).
+    # as a controller's first tick does. The default settings schedule the gains (FIXED does not); the
+    # vertical loop acts from the first milling tick on the reading (no hold to identify the cut's part).
+    paper = HybridSettings(identify_cut_component=False)
+
     def switched(previous_phase: str) -> HybridController:
-        c = HybridController(HybridSettings(), DOG_01, TICK_S)
+        c = HybridController(paper, DOG_01, TICK_S)
         for k in range(5):
             if previous_phase == "engage":
                 c.engage(k * TICK_S, 1.0)  # F_total_e = +1 N
@@ -175,18 +179,18 @@ def test_switching_between_engagement_and_milling_restarts_the_total_error_chang
 
     engaged = switched("engage")
     engaged.mill(1.0, -8.0, 0.5)  # F_total_e = 3 + 1.5 = 4.5 N: 3.5 N more than the last engage tick
-    first_mill = HybridController(HybridSettings(), DOG_01, TICK_S)
+    first_mill = HybridController(paper, DOG_01, TICK_S)
     first_mill.mill(1.0, -8.0, 0.5)
     assert engaged.vertical_gains == first_mill.vertical_gains
 
     milled = switched("mill")
     milled.engage(1.0, 0.5)  # F_total_e = 1.5 N: 1.5 N less than the last milling tick
-    first_engage = HybridController(HybridSettings(), DOG_01, TICK_S)
+    first_engage = HybridController(paper, DOG_01, TICK_S)
     first_engage.engage(1.0, 0.5)
     assert milled.vertical_gains == first_engage.vertical_gains
 
     # The schedule does depend on ΔF_total_e at these errors: without the restart the gains would differ.
-    continued = HybridController(HybridSettings(), DOG_01, TICK_S)
+    continued = HybridController(paper, DOG_01, TICK_S)
     continued.mill(0.0, -8.0, 1.0)  # F_total_e = 4 N
     continued.mill(TICK_S, -8.0, 0.5)  # 4.5 N, ΔF_total_e = +0.5 N
     assert continued.vertical_gains != first_mill.vertical_gains

@@ -1,0 +1,178 @@
+"""The cut's vertical component and the sheath's contact (``cranifsm.control.contact``): identified from
+the two readings at the start of milling, bounded, and failing toward the bone, never the dura."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cranifsm.control.base import ForceSetpoints
+from cranifsm.control.baseline import PidMillingController, PidSettings
+from cranifsm.control.contact import (
+    FALLBACK_FRACTION,
+    MAX_STANDARD_ERROR,
+    MAX_WINDOW_S,
+    MIN_WINDOW_S,
+    ContactState,
+    CutComponentEstimator,
+)
+from cranifsm.control.hybrid import HybridController, HybridSettings
+from safety.limits import CUT_VERTICAL_FRACTION_MAX
+
+PERIOD_S = 0.005
+FEED_N = 15.0
+CONTACT_N = 2.0
+
+
+def feed_build_up(t_s: float, ramp_s: float = 1.5) -> float:
+    """|F_feed| building up from 0 to 15 N over ``ramp_s``, then held (N)."""
+    return FEED_N * min(t_s / ramp_s, 1.0)
+
+
+def run(
+    fraction: float,
+    *,
+    noise_n: float = 0.03,
+    seconds: float = 6.0,
+    feed: object = feed_build_up,
+    seed: int = 1,
+) -> tuple[CutComponentEstimator, list[bool]]:
+    """An estimator fed the readings of a sheath held at 2 N (vertical axis still) under a cut of
+    ``fraction``, with the sensor's noise and 1/16 N resolution on both axes."""
+    rng = np.random.default_rng(seed)
+    estimator = CutComponentEstimator(FEED_N)
+    estimator.start(0.0)
+    holding = []
+    for n in range(round(seconds / PERIOD_S)):
+        t = n * PERIOD_S
+        magnitude = feed(t)  # type: ignore[operator]
+        feed_n = -magnitude + noise_n * rng.standard_normal()
+        vertical_n = CONTACT_N + fraction * magnitude + noise_n * rng.standard_normal()
+        feed_n, vertical_n = round(feed_n * 16) / 16, round(vertical_n * 16) / 16
+        holding.append(estimator.update(t, feed_n, vertical_n))
+    return estimator, holding
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.1, 0.1685, 0.25, -0.2])
+def test_a_known_fraction_is_identified_once_the_feed_has_built_up(fraction: float) -> None:
+    estimator, holding = run(fraction)
+    assert estimator.state is ContactState.IDENTIFIED
+    assert estimator.fraction == pytest.approx(fraction, abs=0.005)
+    # The axis is held from the first milling tick until the window closes, then released for good.
+    closed = holding.index(False)
+    assert all(holding[:closed]) and not any(holding[closed:])
+    assert estimator.closed_s is not None and MIN_WINDOW_S <= estimator.closed_s < MAX_WINDOW_S
+    assert estimator.closed_s == pytest.approx(closed * PERIOD_S)
+    # The contact it implies is the sheath's, whatever the feed.
+    assert estimator.contact_n(-FEED_N, CONTACT_N + fraction * FEED_N) == pytest.approx(CONTACT_N, abs=0.1)
+
+
+def test_nothing_is_estimated_before_the_window_opens() -> None:
+    estimator = CutComponentEstimator(FEED_N)
+    assert estimator.state is ContactState.WAITING and estimator.fraction == 0.0
+    assert estimator.update(0.0, -10.0, 4.0) is False
+    assert estimator.contact_n(-10.0, 4.0) == 4.0
+
+
+def test_a_feed_force_that_never_builds_up_falls_back_to_the_bound_toward_the_bone() -> None:
+    estimator, holding = run(0.1, feed=lambda t: 3.0 * min(t, 1.0), seconds=MAX_WINDOW_S + 1.0)
+    assert estimator.state is ContactState.FALLBACK
+    assert estimator.fraction == FALLBACK_FRACTION == CUT_VERTICAL_FRACTION_MAX
+    assert holding.index(False) * PERIOD_S == pytest.approx(MAX_WINDOW_S, abs=PERIOD_S)
+    # Held at +bound, the contact the controller holds is at least the set-point for any cut within it.
+    for k in (-CUT_VERTICAL_FRACTION_MAX, 0.0, CUT_VERTICAL_FRACTION_MAX):
+        reading = 2.0 + FALLBACK_FRACTION * FEED_N  # what the loop holds the reading at
+        assert reading - k * FEED_N >= 2.0 - 1e-12
+
+
+@pytest.mark.parametrize("fraction", [0.5, -0.45, 1.0])
+def test_a_fraction_beyond_the_physical_bound_is_not_believed(fraction: float) -> None:
+    """A slope no burr can have (a lying sensor, a contact that moved) falls back to +bound; it is not
+    clamped to the bound's nearer end, which for −0.45 would push the sheath toward the dura."""
+    estimator, _ = run(fraction)
+    assert estimator.state is ContactState.FALLBACK
+    assert estimator.fraction == CUT_VERTICAL_FRACTION_MAX
+
+
+def test_a_noisier_sensor_holds_the_axis_longer_and_a_too_noisy_one_falls_back() -> None:
+    """The window closes on the fit's standard error, not on time: 0.1 N of noise (5× the default
+    sensor's) closes later than 0.03 N, still right; 0.5 N never gets σ_k down to the bound within the
+    longest window and falls back to +bound (toward the bone)."""
+    quiet, quiet_holding = run(0.15, noise_n=0.03)
+    noisier, noisier_holding = run(0.15, noise_n=0.1, seconds=MAX_WINDOW_S + 1.0)
+    too_noisy, _ = run(0.15, noise_n=0.5, seconds=MAX_WINDOW_S + 1.0)
+    assert quiet.state is noisier.state is ContactState.IDENTIFIED
+    assert noisier.fraction == pytest.approx(0.15, abs=0.005)
+    assert noisier_holding.index(False) > quiet_holding.index(False)
+    assert noisier.standard_error is not None and noisier.standard_error <= MAX_STANDARD_ERROR
+    assert too_noisy.state is ContactState.FALLBACK
+    assert too_noisy.fraction == CUT_VERTICAL_FRACTION_MAX
+
+
+def test_the_travel_term_keeps_a_sloped_surface_out_of_the_estimate() -> None:
+    """A lower surface rising under the cutter: the contact falls by 0.5 N per mm of path (a 0.1 slope
+    on the sheath's 5 N/mm) while the feed builds up and the cutter travels at 0.1 mm/s. Without the
+    travel the fit reads it as a negative k; with it, k̂ is the cut's (0.1)."""
+
+    def readings(with_travel: bool) -> CutComponentEstimator:
+        estimator = CutComponentEstimator(FEED_N)
+        estimator.start(0.0)
+        travel = 0.0
+        for n in range(round(4.0 / PERIOD_S)):
+            t = n * PERIOD_S
+            velocity = 0.1 * min(t / 1.5, 1.0) + 0.01  # the feed accelerating from slow, as it starts
+            magnitude = feed_build_up(t)
+            vertical = CONTACT_N - 0.5 * travel + 0.1 * magnitude
+            estimator.update(t, -magnitude, vertical, velocity if with_travel else 0.0)
+            travel += velocity * PERIOD_S
+        return estimator
+
+    with_travel, without = readings(True).fraction, readings(False).fraction
+    assert without < 0.1 - 0.002  # the rising surface read as part of the cut's component
+    assert abs(with_travel - 0.1) < 0.2 * abs(without - 0.1)
+
+
+def test_non_finite_readings_are_skipped() -> None:
+    estimator = CutComponentEstimator(FEED_N)
+    estimator.start(0.0)
+    for n in range(round(3.0 / PERIOD_S)):
+        t = n * PERIOD_S
+        f = feed_build_up(t)
+        feed_n, vertical_n = (-f, 2.0 + 0.1 * f) if n % 7 else (math.nan, math.nan)
+        estimator.update(t, feed_n, vertical_n)
+    assert estimator.state is ContactState.IDENTIFIED
+    assert estimator.fraction == pytest.approx(0.1, abs=1e-9)
+
+
+SETPOINTS = ForceSetpoints(vertical_n=2.0, feed_magnitude_n=FEED_N, vref_mm_s=0.2)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: HybridController(HybridSettings(), SETPOINTS, PERIOD_S),
+        lambda: PidMillingController(PidSettings(), SETPOINTS, PERIOD_S),
+    ],
+    ids=["hybrid", "pid"],
+)
+def test_both_controllers_hold_the_axis_then_act_on_the_contact(make: object) -> None:
+    """A feed building up under a 0.2 cut with the contact at 2 N: both controllers command no vertical
+    velocity while identifying, then report k̂ and act on the contact (≈ 0 mm/s: it is on its
+    set-point), where a loop on the reading (4.8 N) would drive the sheath down hard."""
+    controller = make()  # type: ignore[operator]
+    controller.reset(0.0)
+    controller.engage(0.0, 2.0)
+    vertical = []
+    fractions = []
+    for n in range(1, round(4.0 / PERIOD_S)):
+        t = n * PERIOD_S
+        f = feed_build_up(t)
+        out = controller.mill(t, -f, 2.0 + 0.2 * f)
+        vertical.append(out.vertical_velocity_mm_s)
+        fractions.append(out.cut_vertical_fraction)
+    closed = next(i for i, k in enumerate(fractions) if k != 0.0)
+    assert all(v == 0.0 for v in vertical[:closed])
+    assert fractions[-1] == pytest.approx(0.2, abs=1e-6)
+    assert max(abs(v) for v in vertical[closed:]) < 0.01
