@@ -61,6 +61,13 @@ JOINT_VELOCITY_LIMIT_RAD_S = 1.0
 """No joint is commanded faster than this, whatever the arm itself allows."""
 
 
+SPINDLE_TURNING_RPM = 100.0
+"""Below this measured speed the burr is at rest for the cut's vertical component: that component is
+the turning helix's pull (and friction along the flutes as they turn); a burr that does not turn pushed
+sideways into bone meets friction that opposes sideways motion only, with no axial part. 100 rpm is
+1/800 of the craniotome's 80 000 rpm. Below it the vertical limit holds for the reading itself."""
+
+
 def contact_floor_n(
     vertical_n: float,
     feed_n: float,

@@ -352,8 +352,14 @@ class SafetyMonitor:
                 )
             # The limit is the dura's: it holds for the sheath's contact, which the sensor reads plus the
             # cut's vertical component (at most cut_vertical_fraction_max·|feed| up; limits.py).
+            # A burr at rest has no cut component (limits.SPINDLE_TURNING_RPM); an unknown speed (NaN)
+            # counts as turning.
+            turning = not i.spindle_speed_rpm <= limits.SPINDLE_TURNING_RPM
             floor_n = limits.contact_floor_n(
-                i.vertical_force_n, i.feed_force_n, c.cut_vertical_fraction_max, c.feed_force_limit_n
+                i.vertical_force_n,
+                i.feed_force_n if turning else 0.0,
+                c.cut_vertical_fraction_max,
+                c.feed_force_limit_n,
             )
             if floor_n < c.vertical_force_limit_n:
                 found.append(
