@@ -35,10 +35,12 @@ drifting sensor is not seen: its drift over the window enters (2) as part of c +
 Bounds and fail-safe. |k| ≤ ``safety.limits.CUT_VERTICAL_FRACTION_MAX`` (0.3, the axial pull of a
 real spiral burr; derived there). The controllers then hold F_sensed − k̂·|F_feed| at the set-point,
 so the contact is F_d + (k̂ − k)·|F_feed|: an under-estimate pushes toward the dura, an over-estimate
-presses harder on the bone. So an identification that does not converge within ``MAX_WINDOW_S``, or
-whose k̂ lies outside the bound (a lying sensor, a contact that moved), falls back to +the bound: the
-contact is then at least its set-point for every burr within it (at the cost of pressing the bone
+presses harder on the bone. So an identification whose k̂ lies outside the bound (a lying sensor, a
+contact that moved), or that has no fit at all when ``MAX_WINDOW_S`` ends it, falls back to +the bound:
+the contact is then at least its set-point for every burr within it (at the cost of pressing the bone
 harder, up to F_d + 2·bound·|F_feed| for a burr that pulls down), never a larger push toward the dura.
+A fit that is there but not yet as tight as ``MAX_STANDARD_ERROR`` when the window ends closes on its
+upper confidence limit k̂ + 2σ_k (within the bound): toward the bone too, by what the data allow.
 The safety layer does not rely on any of this: its vertical limit holds for the contact floor
 F_sensed − bound·|F_feed| (``safety.limits.contact_floor_n``).
 
@@ -57,17 +59,23 @@ from safety.limits import CUT_VERTICAL_FRACTION_MAX
 
 MIN_WINDOW_S = 1.0
 """The shortest identification window (s): several cut time constants (≤ 0.5 s in the envelope)."""
-MAX_WINDOW_S = 8.0
-"""The longest (s): a feed force that has not built up by then falls back. The hybrid's start ramp is
-1–3 s (``feed_physics.start_ramp_s``) and the cut's lag ≤ 0.5 s, so an honest start ends well within."""
+MAX_WINDOW_S = 4.0
+"""The longest (s). The hybrid's start ramp is 0.8–1.7 s (``feed_physics.start_ramp_s``) and the cut's
+lag ≤ 0.5 s, so an honest start has built up well within; and the axis held still must not be held
+long, since a lower surface sloping under the path moves the contact meanwhile (0.2 N/s on the steepest
+envelope skulls). At its end the window closes on the conservative side (``ContactState.CONSERVATIVE``)."""
 END_FRACTION = 0.9
 """The window ends once |F_feed| ≥ this fraction of |F_feed,d| (the force has built up)."""
 SPREAD_FRACTION = 0.6
 """... and the |F_feed| seen in it spans at least this fraction of |F_feed,d|: the slope's lever arm."""
-MAX_STANDARD_ERROR = 0.001
-"""σ_k above this is no estimate yet: 0.001·15 N = 0.015 N of contact, 0.75 % of the 2 N set-point. The
+MAX_STANDARD_ERROR = 0.002
+"""σ_k above this is no estimate yet: 0.002·15 N = 0.03 N of contact, 1.5 % of the 2 N set-point. The
 envelope's sensors (0.01–0.08 N noise, 1/16 N steps) reach it 1–2 s into milling; a noisier one holds
 the axis longer, up to ``MAX_WINDOW_S``."""
+CONFIDENCE_SIGMAS = 2.0
+"""A window that ends without σ_k ≤ ``MAX_STANDARD_ERROR`` closes on k̂ + this·σ_k (97.7 % one-sided):
+the contact is then at least its set-point with that confidence, and the price is 2σ_k·|F_feed| more
+press on the bone, not the bound's (0.3 − k)·|F_feed| (a 5 N contact for a 0.1 burr at 15 N)."""
 MIN_TRAVEL_MM = 0.01
 """Below this travel the fit leaves the path term out: 0.01 mm at a 0.1 slope and 5 N/mm is 0.005 N."""
 FALLBACK_FRACTION = CUT_VERTICAL_FRACTION_MAX
@@ -86,7 +94,10 @@ class ContactState(StrEnum):
     IDENTIFYING = "identifying"
     """The window is open: the vertical axis is held still."""
     IDENTIFIED = "identified"
+    CONSERVATIVE = "conservative"
+    """The window ended before σ_k reached its bound: k̂ + 2σ_k, within the bound."""
     FALLBACK = "fallback"
+    """No usable fit (none determined, or k̂ beyond the physical bound): +the bound."""
 
 
 class CutComponentEstimator:
@@ -228,8 +239,22 @@ class CutComponentEstimator:
                 elif error <= MAX_STANDARD_ERROR:
                     self._close(t_s, slope, ContactState.IDENTIFIED)
         if self._state is ContactState.IDENTIFYING and elapsed_s >= MAX_WINDOW_S:
-            self._close(t_s, FALLBACK_FRACTION, ContactState.FALLBACK)
+            fraction = self._conservative()
+            state = ContactState.FALLBACK if fraction == FALLBACK_FRACTION else ContactState.CONSERVATIVE
+            self._close(t_s, fraction, state)
         return self.holding
+
+    def _conservative(self) -> float:
+        """k̂ + ``CONFIDENCE_SIGMAS``·σ_k within the bound when the window's fit is determined and its k̂
+        within the bound, else the bound (``FALLBACK_FRACTION``): the side away from the dura."""
+        fitted = self.fit()
+        if fitted is None:
+            return FALLBACK_FRACTION
+        slope, error = fitted
+        self.standard_error = error
+        if not (abs(slope) <= CUT_VERTICAL_FRACTION_MAX and math.isfinite(error)):
+            return FALLBACK_FRACTION
+        return min(slope + CONFIDENCE_SIGMAS * error, CUT_VERTICAL_FRACTION_MAX)
 
     def _built_up(self, feed_n: float) -> bool:
         d = self._feed_magnitude_n

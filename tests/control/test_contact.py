@@ -11,6 +11,7 @@ import pytest
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.control.baseline import PidMillingController, PidSettings
 from cranifsm.control.contact import (
+    CONFIDENCE_SIGMAS,
     FALLBACK_FRACTION,
     MAX_STANDARD_ERROR,
     MAX_WINDOW_S,
@@ -76,8 +77,9 @@ def test_nothing_is_estimated_before_the_window_opens() -> None:
     assert estimator.contact_n(-10.0, 4.0) == 4.0
 
 
-def test_a_feed_force_that_never_builds_up_falls_back_to_the_bound_toward_the_bone() -> None:
-    estimator, holding = run(0.1, feed=lambda t: 3.0 * min(t, 1.0), seconds=MAX_WINDOW_S + 1.0)
+def test_no_feed_force_at_all_falls_back_to_the_bound_toward_the_bone() -> None:
+    """No spread in |F_feed| (the cutter never met bone): nothing to fit; at the window's end +bound."""
+    estimator, holding = run(0.1, noise_n=0.0, feed=lambda t: 0.0, seconds=MAX_WINDOW_S + 1.0)
     assert estimator.state is ContactState.FALLBACK
     assert estimator.fraction == FALLBACK_FRACTION == CUT_VERTICAL_FRACTION_MAX
     assert holding.index(False) * PERIOD_S == pytest.approx(MAX_WINDOW_S, abs=PERIOD_S)
@@ -85,6 +87,17 @@ def test_a_feed_force_that_never_builds_up_falls_back_to_the_bound_toward_the_bo
     for k in (-CUT_VERTICAL_FRACTION_MAX, 0.0, CUT_VERTICAL_FRACTION_MAX):
         reading = 2.0 + FALLBACK_FRACTION * FEED_N  # what the loop holds the reading at
         assert reading - k * FEED_N >= 2.0 - 1e-12
+
+
+def test_a_feed_force_that_never_builds_up_closes_on_its_upper_confidence_limit() -> None:
+    """3 N of the 15 N set-point: the window ends on time, on k̂ + 2σ_k (toward the bone), not on the
+    bound's 0.3 (which would press a 0.1 burr's sheath on with 2 + 0.2·15 = 5 N)."""
+    estimator, _ = run(0.1, feed=lambda t: 3.0 * min(t, 1.0), seconds=MAX_WINDOW_S + 1.0)
+    assert estimator.state is ContactState.CONSERVATIVE
+    fitted = estimator.fit()
+    assert fitted is not None
+    assert estimator.fraction == pytest.approx(fitted[0] + CONFIDENCE_SIGMAS * fitted[1])
+    assert 0.1 <= estimator.fraction < 0.2
 
 
 @pytest.mark.parametrize("fraction", [0.5, -0.45, 1.0])
@@ -97,18 +110,18 @@ def test_a_fraction_beyond_the_physical_bound_is_not_believed(fraction: float) -
 
 
 def test_a_noisier_sensor_holds_the_axis_longer_and_a_too_noisy_one_falls_back() -> None:
-    """The window closes on the fit's standard error, not on time: 0.1 N of noise (5× the default
+    """The window closes on the fit's standard error, not on time: 0.2 N of noise (10× the default
     sensor's) closes later than 0.03 N, still right; 0.5 N never gets σ_k down to the bound within the
-    longest window and falls back to +bound (toward the bone)."""
+    longest window and closes on its upper confidence limit (toward the bone)."""
     quiet, quiet_holding = run(0.15, noise_n=0.03)
-    noisier, noisier_holding = run(0.15, noise_n=0.1, seconds=MAX_WINDOW_S + 1.0)
+    noisier, noisier_holding = run(0.15, noise_n=0.2, seconds=MAX_WINDOW_S + 1.0)
     too_noisy, _ = run(0.15, noise_n=0.5, seconds=MAX_WINDOW_S + 1.0)
     assert quiet.state is noisier.state is ContactState.IDENTIFIED
     assert noisier.fraction == pytest.approx(0.15, abs=0.005)
     assert noisier_holding.index(False) > quiet_holding.index(False)
     assert noisier.standard_error is not None and noisier.standard_error <= MAX_STANDARD_ERROR
-    assert too_noisy.state is ContactState.FALLBACK
-    assert too_noisy.fraction == CUT_VERTICAL_FRACTION_MAX
+    assert too_noisy.state is ContactState.CONSERVATIVE
+    assert 0.15 <= too_noisy.fraction <= CUT_VERTICAL_FRACTION_MAX
 
 
 def test_the_travel_term_keeps_a_sloped_surface_out_of_the_estimate() -> None:

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from cranifsm.control import registry
 from cranifsm.control.base import ForceSetpoints
+from cranifsm.control.contact import MAX_STANDARD_ERROR, ContactState
 from cranifsm.control.hybrid import HybridController, HybridSettings
 from safety.limits import FEED_FORCE_LIMIT_N, FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
 
@@ -251,8 +252,11 @@ def test_closed_loop_holds_both_forces() -> None:
     """Dog at 0.2 mm/s (|F_feed,d| = 10 N), 5.5 mm bone with a 1.5× hard spot over 2.0–2.6 mm and a lower
     surface uneven by 0.35 mm. At V_ref the bone gives 5.75·5.5·0.2^0.8 = 8.3 N, so the controller must
     feed faster than V_ref to reach the set-point, and slow down by (1/1.5)^(1/0.8) in the hard spot."""
+    # The plant has no cut component on the vertical axis: the paper's law on the reading (the contact
+    # hold is the next test's).
+    paper = HybridSettings(identify_cut_component=False)
     plant = MillPlant(thickness_mm=5.5, hard_spots=((2.0, 2.6, 1.5),), seed=4)
-    trace = run_closed_loop(plant, HybridController(HybridSettings(), DOG_02, TICK_S))
+    trace = run_closed_loop(plant, HybridController(paper, DOG_02, TICK_S))
     assert trace.s_mm[-1] >= 5.99  # the whole path was milled
     after = trace.t_s >= 3.0
     vertical, feed = trace.vertical_n[after], trace.feed_n[after]
@@ -267,6 +271,22 @@ def test_closed_loop_holds_both_forces() -> None:
     inside = (trace.s_mm > 2.3) & (trace.s_mm < 2.55)
     expected_mm_s = (10.0 / (5.75 * 5.5 * 1.5)) ** (1 / 0.8)
     assert float(np.mean(trace.feed_cmd_mm_s[inside])) == pytest.approx(expected_mm_s, rel=0.02)
+
+
+def test_closed_loop_with_the_contact_hold_is_within_the_estimates_accuracy() -> None:
+    """The same plant with the default settings: the vertical axis is held while k (0 here) is
+    identified, and the contact then is off by at most (k̂ − k)·|F_feed,d|, with |k̂ − k| within
+    2·``MAX_STANDARD_ERROR`` (the estimator's own bound on σ_k, two of them), 0.04 N at 10 N."""
+    plant = MillPlant(thickness_mm=5.5, hard_spots=((2.0, 2.6, 1.5),), seed=4)
+    controller = HybridController(HybridSettings(), DOG_02, TICK_S)
+    trace = run_closed_loop(plant, controller)
+    assert controller.contact.state is ContactState.IDENTIFIED
+    bound_n = 2.0 * MAX_STANDARD_ERROR * 10.0
+    assert abs(controller.contact.fraction) * 10.0 <= bound_n
+    after = trace.t_s >= 3.0
+    vertical = trace.vertical_n[after]
+    assert abs(float(np.mean(vertical)) - 2.0) < bound_n + 0.01
+    assert rmse(vertical, 2.0) < bound_n + 0.02
 
 
 def test_closed_loop_stops_the_feed_above_the_threshold() -> None:
