@@ -54,16 +54,10 @@ def milling_rows(result: RunResult, feed_magnitude_n: float) -> tuple[dict[str, 
     return a, without_breakthrough(milling, a["feed_n"], a["true_feed_n"], feed_magnitude_n)
 
 
-TRUE_RMSE_LIMIT_PCT = {
-    ("goat", "hybrid"): 3.0,
-    ("dog", "hybrid"): 7.0,
-    ("goat", "pid"): 7.0,
-    ("dog", "pid"): 8.0,
-}
-"""What each run reaches (2.7, 6.1, 5.1 and 6.6 % measured), against 134 % (goat hybrid) and 62 % (dog
-PID) when the reading was held. The dog's and the PID's rest is not the cut's: a 0.06 N offset of the
-tared reading at zero feed (3 % of the set-point) and the estimate's bias from a lower surface that
-slopes by 0.17 under the first 2 mm of this skull (k̂ 0.005 high: 0.05 N on the dog's 10 N)."""
+TRUE_RMSE_LIMIT_PCT = {"hybrid": 3.0, "pid": 5.0}
+"""The hybrid within the paper's figures (< 3 %; measured 2.7 % goat, 0.5 % dog), the PID within 5 %
+(3.6 % and 4.0 %: its own vertical loop is the weaker, 2.5 % and 3.2 % measured), against 134 % (goat
+hybrid) and 62 % (dog PID) when the reading was held."""
 
 
 @pytest.mark.parametrize("species", ["goat", "dog"])
@@ -78,7 +72,7 @@ def test_envelope_seed_1005_holds_the_contact_on_the_bone(species: str, controll
     # The sheath never leaves the bone in milling (the old loop held it at 2 − 0.1685·|F_feed| < 0).
     assert float(np.min(a["true_vertical_n"][milling])) > 1.0
     assert not s["dura_breach"]
-    assert s["vertical"]["true_rmse_pct"] < TRUE_RMSE_LIMIT_PCT[species, controller]
+    assert s["vertical"]["true_rmse_pct"] < TRUE_RMSE_LIMIT_PCT[controller]
     # k̂ (logged once, when identified) is the reading's own slope over the contact per N of feed (the
     # cut's 0.1685 and the sensor's residual tilt), within 0.01.
     fractions = [e.values["fraction"] for e in result.record.events if e.event == CUT_VERTICAL_FRACTION_EVENT]
