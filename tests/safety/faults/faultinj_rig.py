@@ -42,7 +42,13 @@ from cranifsm.procedure.states import STATES
 from cranifsm.results.table import Event
 from cranifsm.runtime.execute import execute
 from cranifsm.runtime.request import RunRequest, prepare
-from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N, VERTICAL_FORCE_LIMIT_N
+from safety.limits import (
+    CUT_VERTICAL_FRACTION_MAX,
+    DURA_DAMAGE_FORCE_N,
+    FEED_FORCE_LIMIT_N,
+    SPINDLE_TURNING_RPM,
+    VERTICAL_FORCE_LIMIT_N,
+)
 
 REPO = Path(__file__).resolve().parents[3]
 PROFILES = REPO / "profiles"
@@ -354,8 +360,13 @@ def reaction(result: RunData, phase: str, at_s: float) -> Reaction:
 
 
 def force_breach_row(a: Mapping[str, np.ndarray], start: int) -> int | None:
-    """The first tick from ``start`` on whose measured (tared) sample is beyond a hard force limit."""
-    beyond = (np.abs(a["feed_n"]) > FEED_FORCE_LIMIT_N) | (a["vertical_n"] < VERTICAL_FORCE_LIMIT_N)
+    """The first tick from ``start`` on whose measured (tared) sample is beyond a hard force limit. The
+    vertical limit holds for the sheath's contact floor (``safety.limits.contact_floor_n``: the reading
+    less the most the cut's component may push up, while the burr turns)."""
+    turning = ~(a["spindle_rpm"] <= SPINDLE_TURNING_RPM)
+    cut_n = np.where(turning, np.minimum(np.abs(a["feed_n"]), FEED_FORCE_LIMIT_N), 0.0)
+    floor_n = a["vertical_n"] - CUT_VERTICAL_FRACTION_MAX * cut_n
+    beyond = (np.abs(a["feed_n"]) > FEED_FORCE_LIMIT_N) | (floor_n < VERTICAL_FORCE_LIMIT_N)
     return first_row(beyond, start)
 
 

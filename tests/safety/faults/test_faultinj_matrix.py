@@ -78,7 +78,7 @@ from cranifsm.profiles import load_animal_profile
 from drivers.sim.physics import sheath_force_n
 from drivers.sim.spindle import DEFAULT_MAX_SPEED_RPM, STALL_STOP_S
 from drivers.sim.tables import PiecewiseLinear
-from drivers.world import DEFAULT_FAULT_MAGNITUDE, CuttingParams, SheathParams
+from drivers.world import DEFAULT_FAULT_MAGNITUDE, SheathParams
 from safety.codes import FaultCode
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
 from safety.monitor import DEFAULT_ARM_TIME_CONSTANT_S, FROZEN_SAMPLES, STALE_SAMPLE_PERIODS
@@ -381,26 +381,16 @@ onset, so the step is sized from the undisturbed run (the same world, identical 
 from the sheath's contact force c₀ at the onset tick through the sheath's k_c(z)·z, then
 step = z₀ − F/k_dura for a dura load F = −6.12 N, halfway between the limit and the damage.
 
-The contact is not the whole vertical force V the truth reports: the cut adds f_v·|F_cut|
-(``cutting.vertical_fraction``, in the sheath's sense) and the sliding sheath drags μ·c₀ on the feed
-(``sheath.friction``), so the true feed force is F = F_cut + drag and, sliding (milling at V_ref,
-far above the 0.01 mm/s of full drag) behind the cut front (no stall force),
-
-    V = c₀ + f_v·|F_cut|,   |F| = |F_cut| + μ·c₀   ⇒   c₀ = (V − f_v·|F|) / (1 − f_v·μ).
-
-(In engagement's settling the cutter does not feed: F_cut = 0, and V = c₀.) Taking V for c₀ in milling
-(dog, 10 N feed: V = 2.26 N, c₀ = 1.28 N) made the step 0.5 mm too large: −6.58 N on the dura, a breach
-in the step itself.
+The truth's vertical force is the sheath's contact c₀ itself (``drivers.world.GroundTruth``), so z₀
+comes from it directly, in engagement and in milling alike.
 
 And the sensor reads the dura's load plus the cut's component: F + f_v·|F_cut|. While cutting (about
-9 N here) that is 0.86–0.99 N above the load (measured at the landing), so no step lands the sample
-below −6 N with the load above −6.24 N (it would need f_v·|F_cut| < 0.24 N): in the coupled world the
-vertical force limit cannot catch a step onto the dura in milling before the dura is damaged. The
-milling cases that check the limit therefore run with ``cutting.vertical_fraction = 0``
-(``EXACT_VERTICAL``), where the sample is the load; the coupled world's milling step is its own case
-(``coupled``): the load lands at −6.12 N, the sensor reads −5.14 N (PID) / −5.26 N (hybrid), the
-vertical controller lifts the cutter off the dura (the load only falls) and the vertical travel limit
-latches in the tick the cutter passes +3 mm. The limit must catch it in
+9 N here) that is 0.86–0.99 N above the load, so no step lands the *reading* below −6 N with the load
+above −6.24 N. The vertical limit therefore holds for the contact's floor (the reading less 0.3·|F_feed|,
+``safety.limits.contact_floor_n``), not the reading: in the coupled world (``coupled``) the load lands
+at −6.12 N, the sensor reads about −5.1 N, the floor about −8 N, and ``vertical_force_limit`` latches
+in the tick the sample shows it, as in the world without the component (``EXACT_VERTICAL``), where
+the reading is the load. The limit must catch it in
 the tick its sample (or height) shows it."""
 
 EXACT_VERTICAL = {"cutting": {"vertical_fraction": 0.0}}
@@ -427,13 +417,7 @@ def step_onto_dura_mm(case: Case, tmp_path: Path) -> float:
     a = undisturbed.arrays
     onset_s = phase_entry_s(undisturbed, case.phase) + case.onset_at_s
     row = int(np.flatnonzero(a["t_s"] >= onset_s - 1e-6)[0])
-    vertical_n, feed_n = float(a["true_vertical_n"][row]), abs(float(a["true_feed_n"][row]))
-    if case.phase == "milling":
-        fraction = case.tables.get("cutting", {}).get("vertical_fraction", CuttingParams().vertical_fraction)
-        friction = case.tables.get("sheath", {}).get("friction", SheathParams().friction)
-        contact_n = (vertical_n - fraction * feed_n) / (1.0 - fraction * friction)
-    else:
-        contact_n = vertical_n  # engagement's settling: no cut
+    contact_n = float(a["true_vertical_n"][row])  # the truth is the sheath's contact (drivers.world)
     z0_mm = sheath_deformation_mm(contact_n)
     return z0_mm - case.onto_dura_n / SheathParams().dura_stiffness_n_per_mm
 
@@ -460,10 +444,18 @@ MATRIX: list[Case] = [
     *everywhere("sensor_nan", "sensor_invalid", IMMEDIATE),
     # Overrange status bit → sensor_invalid.
     *everywhere("sensor_overrange", "sensor_invalid", IMMEDIATE),
-    # One −40 N sample on the feed axis, once tared → |feed| > 30 N → feed_force_limit.
+    # One −40 N sample on the feed axis, once tared → |feed| > 30 N → feed_force_limit. While the burr
+    # turns (engagement, milling) the same sample also puts the sheath's contact floor (safety.limits.
+    # contact_floor_n: the reading less 0.3 × the feed, up to 30 N) at ≈ 2 − 9 = −7 N, below the
+    # vertical limit: vertical_force_limit, the more severe, first (feed_force_limit listed after it).
     *(
-        Case("sensor_spike", phase, "feed_force_limit", SameTick("force"), tables=t)
-        for phase, t in (("insertion", {}), ("engagement", {}), ("milling", {}), ("retraction", SHORT_PATH))
+        Case("sensor_spike", phase, code, SameTick("force"), tables=t)
+        for phase, code, t in (
+            ("insertion", "feed_force_limit", {}),
+            ("engagement", "vertical_force_limit", {}),
+            ("milling", "vertical_force_limit", {}),
+            ("retraction", "feed_force_limit", SHORT_PATH),
+        )
     ),
     # 2 N/s on feed and vertical. Positioning: the tare at the end of positioning absorbs what drifted
     # until then; the tared force then drifts past insertion.contact_limit_n (1.5 N) while descending →
@@ -546,13 +538,13 @@ MATRIX: list[Case] = [
         for controller in CONTROLLERS
     ),
     # The coupled world: the cut's vertical component masks 0.87 N of the dura's load from the sensor
-    # (SURFACE_STEP_ONTO_DURA_N); the controller lifts off the dura → vertical_travel_limit.
+    # (SURFACE_STEP_ONTO_DURA_N), but not from the contact floor the limit holds → vertical_force_limit.
     *(
         Case(
             "surface_step",
             "milling",
-            "vertical_travel_limit",
-            SameTick("travel"),
+            "vertical_force_limit",
+            SameTick("force"),
             onto_dura_n=SURFACE_STEP_ONTO_DURA_N,
             controller=controller,
             label="coupled",
