@@ -160,6 +160,8 @@ class ProcedureModel:
         """Milling's approach speed v_a (mm/s, ``control.feed_physics``)."""
         self._approach_from_mm = math.nan
         self._bone_contact = BoneContact()
+        self.cut_vertical_fraction = 0.0
+        """The milling controller's last k̂ (``MillingOutput.cut_vertical_fraction``)."""
         self._cutting_seen_s: float | None = None
         """When the measured feed force last showed the burr cutting (``BREAKTHROUGH_CUT_FRACTION``)."""
         self._t_s = 0.0

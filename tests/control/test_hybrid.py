@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from cranifsm.control import registry
 from cranifsm.control.base import ForceSetpoints
+from cranifsm.control.contact import MAX_STANDARD_ERROR, ContactState
 from cranifsm.control.hybrid import HybridController, HybridSettings
 from safety.limits import FEED_FORCE_LIMIT_N, FEED_VELOCITY_LIMIT_MM_S, VERTICAL_VELOCITY_LIMIT_MM_S
 
@@ -150,7 +151,8 @@ def test_threshold_stops_the_feed_and_holds_the_mfac() -> None:
 
 
 def test_outputs_are_clamped_to_the_safety_limits() -> None:
-    c = HybridController(FIXED.model_copy(update={"admittance_kf_mm_s_per_n": 1.0}), DOG_01, TICK_S)
+    settings = FIXED.model_copy(update={"admittance_kf_mm_s_per_n": 1.0, "identify_cut_component": False})
+    c = HybridController(settings, DOG_01, TICK_S)
     # No feed force, sheath far below: (16) gives 0.1 + 1.0·5 = 5.1 mm/s, the PID 3·(2 + 20)/2 = 33 mm/s.
     out = c.mill(0.0, 0.0, -20.0)
     assert out.feed_velocity_mm_s == FEED_VELOCITY_LIMIT_MM_S
@@ -163,9 +165,12 @@ def test_outputs_are_clamped_to_the_safety_limits() -> None:
 def test_switching_between_engagement_and_milling_restarts_the_total_error_change() -> None:
     # F_total_e is the vertical error while engaging and feed + vertical error while milling: at each
     # switch its make-up changes, so the first tick after it schedules the gains with ΔF_total_e = 0,
-    # as a controller's first tick does. The default settings schedule the gains (FIXED does not).
+    # as a controller's first tick does. The default settings schedule the gains (FIXED does not); the
+    # vertical loop acts from the first milling tick on the reading (no hold to identify the cut's part).
+    paper = HybridSettings(identify_cut_component=False)
+
     def switched(previous_phase: str) -> HybridController:
-        c = HybridController(HybridSettings(), DOG_01, TICK_S)
+        c = HybridController(paper, DOG_01, TICK_S)
         for k in range(5):
             if previous_phase == "engage":
                 c.engage(k * TICK_S, 1.0)  # F_total_e = +1 N
@@ -175,18 +180,18 @@ def test_switching_between_engagement_and_milling_restarts_the_total_error_chang
 
     engaged = switched("engage")
     engaged.mill(1.0, -8.0, 0.5)  # F_total_e = 3 + 1.5 = 4.5 N: 3.5 N more than the last engage tick
-    first_mill = HybridController(HybridSettings(), DOG_01, TICK_S)
+    first_mill = HybridController(paper, DOG_01, TICK_S)
     first_mill.mill(1.0, -8.0, 0.5)
     assert engaged.vertical_gains == first_mill.vertical_gains
 
     milled = switched("mill")
     milled.engage(1.0, 0.5)  # F_total_e = 1.5 N: 1.5 N less than the last milling tick
-    first_engage = HybridController(HybridSettings(), DOG_01, TICK_S)
+    first_engage = HybridController(paper, DOG_01, TICK_S)
     first_engage.engage(1.0, 0.5)
     assert milled.vertical_gains == first_engage.vertical_gains
 
     # The schedule does depend on ΔF_total_e at these errors: without the restart the gains would differ.
-    continued = HybridController(HybridSettings(), DOG_01, TICK_S)
+    continued = HybridController(paper, DOG_01, TICK_S)
     continued.mill(0.0, -8.0, 1.0)  # F_total_e = 4 N
     continued.mill(TICK_S, -8.0, 0.5)  # 4.5 N, ΔF_total_e = +0.5 N
     assert continued.vertical_gains != first_mill.vertical_gains
@@ -247,8 +252,11 @@ def test_closed_loop_holds_both_forces() -> None:
     """Dog at 0.2 mm/s (|F_feed,d| = 10 N), 5.5 mm bone with a 1.5× hard spot over 2.0–2.6 mm and a lower
     surface uneven by 0.35 mm. At V_ref the bone gives 5.75·5.5·0.2^0.8 = 8.3 N, so the controller must
     feed faster than V_ref to reach the set-point, and slow down by (1/1.5)^(1/0.8) in the hard spot."""
+    # The plant has no cut component on the vertical axis: the paper's law on the reading (the contact
+    # hold is the next test's).
+    paper = HybridSettings(identify_cut_component=False)
     plant = MillPlant(thickness_mm=5.5, hard_spots=((2.0, 2.6, 1.5),), seed=4)
-    trace = run_closed_loop(plant, HybridController(HybridSettings(), DOG_02, TICK_S))
+    trace = run_closed_loop(plant, HybridController(paper, DOG_02, TICK_S))
     assert trace.s_mm[-1] >= 5.99  # the whole path was milled
     after = trace.t_s >= 3.0
     vertical, feed = trace.vertical_n[after], trace.feed_n[after]
@@ -263,6 +271,22 @@ def test_closed_loop_holds_both_forces() -> None:
     inside = (trace.s_mm > 2.3) & (trace.s_mm < 2.55)
     expected_mm_s = (10.0 / (5.75 * 5.5 * 1.5)) ** (1 / 0.8)
     assert float(np.mean(trace.feed_cmd_mm_s[inside])) == pytest.approx(expected_mm_s, rel=0.02)
+
+
+def test_closed_loop_with_the_contact_hold_is_within_the_estimates_accuracy() -> None:
+    """The same plant with the default settings: the vertical axis is held while k (0 here) is
+    identified, and the contact then is off by at most (k̂ − k)·|F_feed,d|, with |k̂ − k| within
+    2·``MAX_STANDARD_ERROR`` (the estimator's own bound on σ_k, two of them), 0.04 N at 10 N."""
+    plant = MillPlant(thickness_mm=5.5, hard_spots=((2.0, 2.6, 1.5),), seed=4)
+    controller = HybridController(HybridSettings(), DOG_02, TICK_S)
+    trace = run_closed_loop(plant, controller)
+    assert controller.contact.state is ContactState.IDENTIFIED
+    bound_n = 2.0 * MAX_STANDARD_ERROR * 10.0
+    assert abs(controller.contact.fraction) * 10.0 <= bound_n
+    after = trace.t_s >= 3.0
+    vertical = trace.vertical_n[after]
+    assert abs(float(np.mean(vertical)) - 2.0) < bound_n + 0.01
+    assert rmse(vertical, 2.0) < bound_n + 0.02
 
 
 def test_closed_loop_stops_the_feed_above_the_threshold() -> None:

@@ -19,6 +19,7 @@ import math
 
 from cranifsm.control import feed_physics
 from cranifsm.control.base import start_cut
+from cranifsm.control.contact import CUT_VERTICAL_FRACTION_EVENT
 from cranifsm.errors import ProcedureError
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
@@ -75,4 +76,9 @@ def step(p: ProcedureModel) -> Command:
         if command is not None:
             return command
     out = p.controller.mill(p._t_s, i.feed_force_n, i.vertical_force_n)
+    if out.cut_vertical_fraction != p.cut_vertical_fraction:
+        # The vertical loop's new estimate of the cut's component (control.contact): the summary's
+        # measured vertical force is the contact the controller saw (results.summary).
+        p.cut_vertical_fraction = out.cut_vertical_fraction
+        p._emit(CUT_VERTICAL_FRACTION_EVENT, p._t_s, {"fraction": out.cut_vertical_fraction})
     return p._velocity(out.feed_velocity_mm_s, out.vertical_velocity_mm_s)
