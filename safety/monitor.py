@@ -361,7 +361,13 @@ class SafetyMonitor:
                 c.cut_vertical_fraction_max,
                 c.feed_force_limit_n,
             )
-            if floor_n < c.vertical_force_limit_n:
+            # A floor below the limit only through the cut's margin, while the feed force itself is
+            # over its limit: the feed is the cause, and its reaction (stop the feed, back off) takes
+            # the cut's vertical component away with the cut, so the feed's code is the one latched.
+            margin_only = i.vertical_force_n >= c.vertical_force_limit_n and abs(i.feed_force_n) > (
+                c.feed_force_limit_n
+            )
+            if floor_n < c.vertical_force_limit_n and not margin_only:
                 found.append(
                     Trip(
                         FaultCode.VERTICAL_FORCE_LIMIT,

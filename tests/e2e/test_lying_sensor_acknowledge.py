@@ -23,7 +23,7 @@ pytestmark = pytest.mark.timeout(300)
 LIES = {
     # The cross-check finds a 15 N feed bias (the F/T lies for the rest of the run).
     "disagreement": (
-        '[[faults]]\nkind = "sensor_bias"\nphase = "milling"\nat_s = 1.5\nmagnitude = 15.0\naxis = "feed"\n'
+        '[[faults]]\nkind = "sensor_bias"\nphase = "milling"\nat_s = 8.0\nmagnitude = 15.0\naxis = "feed"\n'
     ),
     # No arm estimate: a 2 N/s vertical drift walks the cutter to the dura floor.
     "floor": (

@@ -85,3 +85,17 @@ def test_a_profile_may_raise_the_bound_and_never_lower_it() -> None:
             MonitorConfig(cut_vertical_fraction_max=looser)
     with pytest.raises(ValueError, match="finite"):
         MonitorConfig(cut_vertical_fraction_max=math.inf)
+
+
+def test_a_feed_over_its_limit_latches_the_feed_code_when_only_the_margin_puts_the_floor_low() -> None:
+    """A −40 N feed reading with the vertical on its set-point: the floor is 2 − 0.3·30 = −7 N, but the
+    feed is the cause and its reaction (stop, back off) removes the cut's component: feed_force_limit."""
+    v = verdict(feed_force_n=-40.0, vertical_force_n=2.0)
+    assert v.latched == FaultCode.FEED_FORCE_LIMIT and v.stop
+    assert FaultCode.VERTICAL_FORCE_LIMIT not in codes(v)
+
+
+def test_a_reading_itself_below_the_limit_trips_vertical_even_with_the_feed_over_its_limit() -> None:
+    v = verdict(feed_force_n=-40.0, vertical_force_n=-6.5)
+    assert FaultCode.VERTICAL_FORCE_LIMIT in codes(v) and FaultCode.FEED_FORCE_LIMIT in codes(v)
+    assert v.latched == FaultCode.VERTICAL_FORCE_LIMIT
