@@ -8,25 +8,35 @@ them on all six channels, bit for bit.
 **Why a live sensor repeats.** Its samples are quantised to a resolution Δ. A channel whose true value
 sits still (at rest, in free air: the case of positioning, insertion and the spin-up) and whose noise
 σ is small against Δ lands in the same quantisation bin again and again. With the true value at an
-offset u (in bins) from a bin's centre, one channel repeats with probability
+offset u (in bins) from a bin's centre, one sample lands in bin k with probability
 
-    q(u) = Σ_k P_k(u)²,   P_k(u) = Φ((k + ½ − u)/s) − Φ((k − ½ − u)/s),   s = σ/Δ,
+    P_k(u) = Φ((k + ½ − u)/s) − Φ((k − ½ − u)/s),   s = σ/Δ,
 
-and all six together with Π_c q(u_c). At s = 0.32 (the stated 0.02 N on 1/16 N) q ≤ 0.78; at
-s = 0.16 (a 0.01 N sensor, issue 15's quieter one) q reaches 0.996 near a bin's centre, so a sensor
-whose six offsets happen to sit near their bins' centres repeats all six about 98 % of the time, and
-40 repeats in a row (the former fixed N) come within a few seconds at rest: a nuisance trip.
+and N repeats in a row (N + 1 samples, each equal to the one before) are N + 1 samples in one bin:
+
+    r_N(u) = Σ_k P_k(u)^(N+1).
+
+(Not q(u)^N with q = Σ_k P_k² the chance of one repeat: successive repeats are not independent, a
+channel that repeated is known to sit in its likely bin. Near a bin's centre r_N ≈ P_0^(N+1) ≈
+q^((N+1)/2), so q^N squares the true chance and asks for half the samples: the former derivation's
+N = 271 kept a 0.01 N sensor at about 10⁻² false trips per run, not 10⁻⁴.) At s = 0.16 (0.01 N on
+1/16 N, issue 15's quieter sensor) P_0 reaches 0.998 at a bin's centre; at s = 0.32 (the stated
+0.02 N) 0.88.
 
 **N.** The channels' offsets against the grid are arbitrary (a tare offset, a bias, the tool's weight),
 so they are taken as independent and uniform over a bin. Then the chance that some window of N
-samples within M samples at rest repeats all six is at most M · (E_u[q(u)^N])⁶ (a union bound over the
-windows' starts). N is the smallest integer that keeps this below ``NUISANCE_PROBABILITY`` for a
-sensor as quiet as ``QUIETEST_NOISE_FRACTION`` of its stated noise, with M = ``REST_S`` × the sample
-rate. Defaults (stated 0.02 N on 1/16 N, so s = 0.16 at the quietest; 200 Hz): see
-``frozen_samples_for``; the value is ``monitor.FROZEN_SAMPLES``. Below s ≈ 0.1 no N of a reasonable
-length separates a live sensor at rest from a frozen one; N is then capped at ``MAX_FROZEN_S`` of
-samples, and the cross-check against the arm's estimate (``safety.plausibility``) is what catches a
-frozen reading whose truth moves.
+repeats within M samples at rest shows on all six channels is at most M · (E_u[r_N(u)])⁶ (a union
+bound over the windows' starts; M · (E_u r_N)⁶ is the expected number of such windows, which
+``tests/safety/unit/test_safety_frozen.py`` checks against a simulated quantised sensor). N is the
+smallest integer that keeps this below ``NUISANCE_PROBABILITY`` for a sensor as quiet as
+``QUIETEST_NOISE_FRACTION`` of its stated noise, with M = ``REST_S`` × the sample rate. Defaults
+(stated 0.02 N on 1/16 N, so s = 0.16 at the quietest; 200 Hz, M = 12,000): N = 540 (2.7 s): 2·10⁻⁴
+at N = 500, 10⁻⁴ at 540, 10⁻² at the former 271; the value is ``monitor.FROZEN_SAMPLES``. Below
+s ≈ 0.157 (a quietest 0.0098 N on 1/16 N) no N within ``MAX_FROZEN_S`` separates a live sensor at rest from a frozen one; N is then
+capped, and the cross-check against the arm's estimate (``safety.plausibility``) is what catches a
+frozen reading whose truth moves. A channel whose true value sits exactly on a bin's centre (a torque
+that reads exactly 0) repeats more often than the uniform offset assumes: one such channel among the
+six raises the 0.01 N sensor's chance at N = 540 to about 8·10⁻⁴ per run.
 
 **What N costs.** A frozen sensor is called frozen N sample periods after it froze. Meanwhile the
 cross-check sees any hidden change beyond its tolerance (5.35 N by default) within its window, and the
@@ -52,10 +62,11 @@ REST_S = 60.0
 """The time a run's sensor spends at rest (free air: positioning, insertion, spin-up; a minute covers
 them with room to spare)."""
 
-MAX_FROZEN_S = 2.0
-"""The longest N is allowed to be, in sensor time: a frozen sensor is called frozen within 2 s however
-quiet the live sensor is said to be (below s ≈ 0.1 the cap decides, and the nuisance bound is not met:
-the README states the window)."""
+MAX_FROZEN_S = 3.0
+"""The longest N is allowed to be, in sensor time: a frozen sensor is called frozen within 3 s however
+quiet the live sensor is said to be (below s ≈ 0.157 the cap decides, and the nuisance bound is not met:
+docs/safety.md states the window). 3 s: the 0.01 N sensor's 540 samples at 200 Hz fit; what a freeze
+hides meanwhile is bounded by the cross-check's window and the geometric limits (see the module)."""
 
 MIN_FROZEN_SAMPLES = 5
 """The fewest repeats ever called frozen: a sensor whose noise is far above its resolution repeats all
@@ -79,9 +90,39 @@ def channel_repeat_probability(offset_bins: float, noise_bins: float) -> float:
     return total
 
 
-def _mean_power(noise_bins: float, n: int, table: tuple[float, ...]) -> float:
-    """E_u[q(u)^n] over u uniform in a bin (midpoint quadrature on ``table``)."""
-    return sum(q**n for q in table) / len(table)
+def bin_probabilities(offset_bins: float, noise_bins: float) -> tuple[float, ...]:
+    """P_k(u) for the bins k within reach of a true value ``offset_bins`` from a bin's centre, noise of
+    ``noise_bins`` bins (s = σ/Δ): the chance that one sample lands in bin k."""
+    reach = math.ceil(6.0 * noise_bins) + 2
+    return tuple(
+        _phi((k + 0.5 - offset_bins) / noise_bins) - _phi((k - 0.5 - offset_bins) / noise_bins)
+        for k in range(-reach, reach + 1)
+    )
+
+
+def channel_run_probability(offset_bins: float, noise_bins: float, repeats: int) -> float:
+    """r_N(u): the chance that ``repeats`` + 1 samples of a still channel all land in one bin (N repeats
+    in a row), for a true value ``offset_bins`` from a bin's centre and noise of ``noise_bins`` bins."""
+    return sum(p ** (repeats + 1) for p in bin_probabilities(offset_bins, noise_bins))
+
+
+def _mean_run(n: int, table: tuple[tuple[float, ...], ...]) -> float:
+    """E_u[r_n(u)] over u uniform in a bin (midpoint quadrature on ``table``: P_k per offset)."""
+    return sum(sum(p ** (n + 1) for p in probabilities) for probabilities in table) / len(table)
+
+
+def nuisance_probability(noise_n: float, resolution_n: float, sample_rate_hz: float, repeats: int) -> float:
+    """M · (E_u[r_N])⁶: the bound on a live sensor of noise std ``noise_n`` at rest reading as frozen
+    after ``repeats`` repeats, per run (see the module; offsets uniform on the grid)."""
+    s = noise_n / resolution_n
+    table = _offset_table(s)
+    return REST_S * sample_rate_hz * _mean_run(repeats, table) ** SIX_CHANNELS
+
+
+def _offset_table(noise_bins: float) -> tuple[tuple[float, ...], ...]:
+    return tuple(
+        bin_probabilities(-0.5 + (i + 0.5) / _QUADRATURE_POINTS, noise_bins) for i in range(_QUADRATURE_POINTS)
+    )
 
 
 @lru_cache(maxsize=32)
@@ -89,7 +130,7 @@ def frozen_samples_for(noise_n: float, resolution_n: float, sample_rate_hz: floa
     """N: the repeats (after the first sample) that make the sensor frozen, for a stated noise std
     ``noise_n`` and resolution ``resolution_n`` (N; 0: not quantised) at ``sample_rate_hz``.
 
-    The smallest N ≥ ``MIN_FROZEN_SAMPLES`` with M · (E_u[q^N])⁶ ≤ ``NUISANCE_PROBABILITY`` for
+    The smallest N ≥ ``MIN_FROZEN_SAMPLES`` with M · (E_u[r_N])⁶ ≤ ``NUISANCE_PROBABILITY`` for
     σ = ``QUIETEST_NOISE_FRACTION`` · ``noise_n``, at most ``MAX_FROZEN_S`` × the rate (see the module).
     """
     for name, value in (("noise_n", noise_n), ("resolution_n", resolution_n)):
@@ -103,13 +144,16 @@ def frozen_samples_for(noise_n: float, resolution_n: float, sample_rate_hz: floa
     sigma_n = QUIETEST_NOISE_FRACTION * noise_n
     if sigma_n == 0.0:
         return most  # a noiseless live sensor at rest repeats for ever: only the cap can decide
-    s = sigma_n / resolution_n
-    table = tuple(
-        channel_repeat_probability(-0.5 + (i + 0.5) / _QUADRATURE_POINTS, s)
-        for i in range(_QUADRATURE_POINTS)
-    )
+    table = _offset_table(sigma_n / resolution_n)
     windows = REST_S * sample_rate_hz
-    for n in range(MIN_FROZEN_SAMPLES, most):
-        if windows * _mean_power(s, n, table) ** SIX_CHANNELS <= NUISANCE_PROBABILITY:
-            return n
-    return most
+    # The bound falls monotonically in n: bisect for the smallest n that meets it.
+    if windows * _mean_run(most, table) ** SIX_CHANNELS > NUISANCE_PROBABILITY:
+        return most
+    low, high = MIN_FROZEN_SAMPLES, most
+    while low < high:
+        mid = (low + high) // 2
+        if windows * _mean_run(mid, table) ** SIX_CHANNELS <= NUISANCE_PROBABILITY:
+            high = mid
+        else:
+            low = mid + 1
+    return low

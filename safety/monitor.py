@@ -35,11 +35,13 @@ FROZEN_SAMPLES = frozen_samples_for(
     _STATED.ft_noise_n, _STATED.ft_resolution_n, 1.0 / _STATED.sample_period_s
 )
 """A new sample repeating the previous one (all six channels identical) this many times in a row, i.e.
-FROZEN_SAMPLES + 1 identical samples, is a frozen sensor: 271 at 200 Hz (1.36 s) for the stated
+FROZEN_SAMPLES + 1 identical samples, is a frozen sensor: 540 at 200 Hz (2.7 s) for the stated
 0.02 N noise on a 1/16 N grid. Derived in ``safety.frozen`` so that a live sensor half as noisy as
 stated (0.01 N), at rest with its channels anywhere on the grid, reads as frozen less than once in
-10⁴ runs; a fixed 40 did for about one run in a hundred. ``MonitorConfig.frozen_samples`` None derives
-it from the config's own stated accuracy and sample period."""
+10⁴ runs (the former 271 came from squaring the chance of a run and did for about one run in a
+hundred). ``MonitorConfig.frozen_samples`` None derives it from the config's own stated accuracy and
+sample period."""
+
 
 OVERRUN_PERIODS = 1.0
 """A tick that finishes later than this many periods after its deadline left the arm without a command

@@ -177,8 +177,8 @@ FROZEN = Within(FROZEN_TICKS, "FROZEN_SAMPLES sensor periods")
 # of the force): far below the 1/16 N resolution. Over a window of T it wanders like a Brownian motion of
 # variance rate 2σ_c²/θ; the chance that it stays within one bin (survival in an interval of width Δ)
 # times the five other channels' at-rest repeat chance, over ten minutes of cutting, falls below the
-# frozen count's 10⁻⁴ only at about 235 samples: no shorter than the at-rest 271. Measured with the
-# quiet sensor (0.01 N): live all-six runs while cutting of 31 and 38 samples (dog 0.1 mm/s, seeds 0/1),
+# frozen count's 10⁻⁴ only at about 235 samples (by the former q^N, which understates runs): no
+# shorter than the at-rest 540. Measured with the quiet sensor (0.01 N): live all-six runs while cutting of 31 and 38 samples (dog 0.1 mm/s, seeds 0/1),
 # 25 (goat 0.1 mm/s), 14 (dog 0.2 mm/s); a cutting count of 38 tripped the live dog run (seed 1). The
 # cross-check, 0.59 s after the freeze here, is what catches a frozen sensor while the truth moves.
 
@@ -448,7 +448,7 @@ MATRIX: list[Case] = [
     # New sequence numbers with the last good values: the frozen-sample check → sensor_stale.
     # In milling the feed controller goes on feeding against a frozen reading, so the true feed force
     # departs from it and the cross-check (safety.plausibility) sees the difference before the frozen
-    # count (1.36 s): force_implausible, within the frozen count's bound. A shorter count while cutting
+    # count (2.7 s): force_implausible, within the frozen count's bound. A shorter count while cutting
     # is not justified by the cut's own variation: its fluctuation is slow (correlated over 0.3 s), and
     # a live sensor as quiet as the frozen count allows (0.01 N) repeats all six channels 38 samples in
     # a row while cutting (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.

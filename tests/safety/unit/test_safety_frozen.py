@@ -16,7 +16,9 @@ from safety.frozen import (
     MIN_FROZEN_SAMPLES,
     QUIETEST_NOISE_FRACTION,
     channel_repeat_probability,
+    channel_run_probability,
     frozen_samples_for,
+    nuisance_probability,
 )
 from safety.monitor import FROZEN_SAMPLES, STALE_SAMPLE_PERIODS, MonitorConfig, MonitorInputs, SafetyMonitor
 from safety.plausibility import ChannelAccuracy
@@ -32,10 +34,62 @@ def test_a_channel_near_its_bins_centre_repeats_almost_always_when_quiet() -> No
     assert channel_repeat_probability(0.5, 0.16) < 0.6  # on a bin's edge half the samples cross it
 
 
+def test_n_repeats_are_n_plus_one_samples_in_one_bin_not_n_independent_repeats() -> None:
+    """r_N = Σ P_k^(N+1): at a bin's centre (s = 0.16) P_0 = 0.99822, so 100 repeats happen with
+    probability 0.84, where q^100 (the former formula) says 0.70."""
+    assert channel_run_probability(0.0, 0.16, 0) == pytest.approx(1.0)
+    assert channel_run_probability(0.0, 0.16, 1) == pytest.approx(channel_repeat_probability(0.0, 0.16))
+    assert channel_run_probability(0.0, 0.16, 100) == pytest.approx(0.99822**101, rel=1e-3)
+    assert channel_repeat_probability(0.0, 0.16) ** 100 < 0.71
+
+
+def all_six_windows(values: np.ndarray, repeats: int) -> np.ndarray:
+    """Per run (first axis): how many windows of ``repeats`` repeats in a row on all six channels (a
+    window per start: the count the union bound sums)."""
+    same = np.all(values[:, 1:] == values[:, :-1], axis=2)
+    counts = np.cumsum(np.concatenate((np.zeros((same.shape[0], 1)), same), axis=1), axis=1)
+    return np.sum(counts[:, repeats:] - counts[:, :-repeats] == repeats, axis=1)
+
+
+def test_the_run_probability_is_what_a_simulated_quantised_sensor_shows() -> None:
+    """200 runs of 2,000 samples, six channels at 0.25 bin from their centres, s = 0.16: the mean count
+    of 8-repeat windows is (M − N)·Π r_N(u) within 4 standard errors (measured 74.0 against 74.3);
+    the former q^N formula predicts 7.0, ten times too few."""
+    rng = np.random.default_rng(1715)
+    s, repeats, samples, runs = 0.16, 8, 2000, 200
+    offsets = np.full(6, 0.25)
+    counts = all_six_windows(np.round(offsets + rng.normal(0.0, s, (runs, samples, 6))), repeats)
+    predicted = (samples - repeats) * math.prod(channel_run_probability(u, s, repeats) for u in offsets)
+    former = (samples - repeats) * math.prod(channel_repeat_probability(u, s) ** repeats for u in offsets)
+    standard_error = float(np.std(counts)) / math.sqrt(runs)
+    assert abs(float(np.mean(counts)) - predicted) <= 4.0 * standard_error
+    assert former < predicted / 5.0
+
+
+def test_the_mean_over_uniform_offsets_is_what_a_simulated_quiet_channel_shows() -> None:
+    """E_u[r_N], the factor the bound raises to the sixth power (six independent channels, checked
+    above): one quiet channel (0.01 N on 1/16 N) at 400 offsets spread evenly over a bin, 2,000
+    samples each; the mean count of 60-repeat windows is (M − N)·E_u[r_N] within 4 standard errors,
+    and the former E_u[q^N] is 30 % short of it (measured 498 predicted, 349 by q^N)."""
+    rng = np.random.default_rng(1716)
+    s, repeats, samples, runs = 0.01 / RESOLUTION_N, 60, 2000, 400
+    offsets = -0.5 + (np.arange(runs) + 0.5) / runs
+    raw = offsets[:, None, None] + rng.normal(0.0, s, (runs, samples, 1))
+    counts = all_six_windows(np.round(raw), repeats)
+    predicted = (samples - repeats) * float(np.mean([channel_run_probability(u, s, repeats) for u in offsets]))
+    former = (samples - repeats) * float(np.mean([channel_repeat_probability(u, s) ** repeats for u in offsets]))
+    standard_error = float(np.std(counts)) / math.sqrt(runs)
+    assert abs(float(np.mean(counts)) - predicted) <= 4.0 * standard_error
+    assert former < 0.75 * predicted
+
+
 def test_the_default_count_is_derived_from_the_stated_accuracy() -> None:
     stated = ChannelAccuracy()
     assert frozen_samples_for(stated.ft_noise_n, stated.ft_resolution_n, RATE_HZ) == FROZEN_SAMPLES
-    assert 100 < FROZEN_SAMPLES < MAX_FROZEN_S * RATE_HZ  # 271 at 200 Hz
+    assert 500 < FROZEN_SAMPLES < MAX_FROZEN_S * RATE_HZ  # 540 at 200 Hz
+    assert nuisance_probability(0.01, RESOLUTION_N, RATE_HZ, FROZEN_SAMPLES) <= 1e-4
+    assert nuisance_probability(0.01, RESOLUTION_N, RATE_HZ, FROZEN_SAMPLES - 1) > 1e-4
+    assert nuisance_probability(0.01, RESOLUTION_N, RATE_HZ, 271) > 5e-3  # the former count: ~10⁻²
     assert SafetyMonitor(MonitorConfig()).frozen_samples == FROZEN_SAMPLES
     assert SafetyMonitor(MonitorConfig(frozen_samples=7)).frozen_samples == 7
 
