@@ -24,19 +24,19 @@ N = 271 kept a 0.01 N sensor at about 10⁻² false trips per run, not 10⁻⁴.
 0.02 N) 0.88.
 
 **N.** The channels' offsets against the grid are arbitrary (a tare offset, a bias, the tool's weight),
-so they are taken as independent and uniform over a bin. Then the chance that some window of N
-repeats within M samples at rest shows on all six channels is at most M · (E_u[r_N(u)])⁶ (a union
-bound over the windows' starts; M · (E_u r_N)⁶ is the expected number of such windows, which
+so they are taken as independent and uniform over a bin. Then the chance that some window of N repeats
+within M samples at rest shows on all six channels is at most M · (E_u[r_N(u)])⁶ (a union bound over the
+windows' starts; M · (E_u r_N)⁶ is the expected number of such windows, which
 ``tests/safety/unit/test_safety_frozen.py`` checks against a simulated quantised sensor). N is the
 smallest integer that keeps this below ``NUISANCE_PROBABILITY`` for a sensor as quiet as
-``QUIETEST_NOISE_FRACTION`` of its stated noise, with M = ``REST_S`` × the sample rate. Defaults
-(stated 0.02 N on 1/16 N, so s = 0.16 at the quietest; 200 Hz, M = 12,000): N = 540 (2.7 s): 2·10⁻⁴
-at N = 500, 10⁻⁴ at 540, 10⁻² at the former 271; the value is ``monitor.FROZEN_SAMPLES``. Below
-s ≈ 0.157 (a quietest 0.0098 N on 1/16 N) no N within ``MAX_FROZEN_S`` separates a live sensor at rest from a frozen one; N is then
-capped, and the cross-check against the arm's estimate (``safety.plausibility``) is what catches a
-frozen reading whose truth moves. A channel whose true value sits exactly on a bin's centre (a torque
-that reads exactly 0) repeats more often than the uniform offset assumes: one such channel among the
-six raises the 0.01 N sensor's chance at N = 540 to about 8·10⁻⁴ per run.
+``QUIETEST_NOISE_FRACTION`` of its stated noise, with M = ``REST_S`` × the sample rate. Defaults (stated
+0.02 N on 1/16 N, so s = 0.16 at the quietest; 200 Hz, M = 12,000): N = 540 (2.7 s): 2·10⁻⁴ at N = 500,
+10⁻⁴ at 540, 10⁻² at the former 271; the value is ``monitor.FROZEN_SAMPLES``. Below s ≈ 0.157 (a
+quietest 0.0098 N on 1/16 N) no N within ``MAX_FROZEN_S`` separates a live sensor at rest from a frozen
+one; N is then capped, and the cross-check against the arm's estimate (``safety.plausibility``) is what
+catches a frozen reading whose truth moves. A channel whose true value sits exactly on a bin's centre (a
+torque that reads exactly 0) repeats more often than the uniform offset assumes: one such channel among
+the six raises the 0.01 N sensor's chance at N = 540 to about 8·10⁻⁴ per run.
 
 **What N costs.** A frozen sensor is called frozen N sample periods after it froze. Meanwhile the
 cross-check sees any hidden change beyond its tolerance (5.35 N by default) within its window, and the
@@ -120,9 +120,8 @@ def nuisance_probability(noise_n: float, resolution_n: float, sample_rate_hz: fl
 
 
 def _offset_table(noise_bins: float) -> tuple[tuple[float, ...], ...]:
-    return tuple(
-        bin_probabilities(-0.5 + (i + 0.5) / _QUADRATURE_POINTS, noise_bins) for i in range(_QUADRATURE_POINTS)
-    )
+    points = _QUADRATURE_POINTS
+    return tuple(bin_probabilities(-0.5 + (i + 0.5) / points, noise_bins) for i in range(points))
 
 
 @lru_cache(maxsize=32)

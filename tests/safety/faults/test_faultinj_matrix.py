@@ -170,17 +170,18 @@ FROZEN_TICKS = math.ceil(FROZEN_SAMPLES * SENSOR_PERIOD_S / PERIOD_S)
 """FROZEN_SAMPLES repeats of the last good sample, one per sensor period."""
 FROZEN = Within(FROZEN_TICKS, "FROZEN_SAMPLES sensor periods")
 
-# Why a frozen sensor in milling is ``force_implausible``, not ``sensor_stale``. A cutting sample of a
-# live sensor does not fluctuate much faster than one at rest: the cut's noise is band-limited (an
-# Ornstein-Uhlenbeck process correlated over 0.3 s, ``CuttingParams.noise_correlation_s``), so from one
-# 5 ms sample to the next it moves by 18 % of its std, 0.005 N at the slowest feed (5 N, 0.1 mm/s, 0.5 %
-# of the force): far below the 1/16 N resolution. Over a window of T it wanders like a Brownian motion of
-# variance rate 2σ_c²/θ; the chance that it stays within one bin (survival in an interval of width Δ)
-# times the five other channels' at-rest repeat chance, over ten minutes of cutting, falls below the
-# frozen count's 10⁻⁴ only at about 235 samples (by the former q^N, which understates runs): no
-# shorter than the at-rest 540. Measured with the quiet sensor (0.01 N): live all-six runs while cutting of 31 and 38 samples (dog 0.1 mm/s, seeds 0/1),
-# 25 (goat 0.1 mm/s), 14 (dog 0.2 mm/s); a cutting count of 38 tripped the live dog run (seed 1). The
-# cross-check, 0.59 s after the freeze here, is what catches a frozen sensor while the truth moves.
+# Why a frozen sensor in milling is ``force_implausible``, not ``sensor_stale``. A cutting sample of a live
+# sensor does not fluctuate much faster than one at rest: the cut's noise is band-limited (an
+# Ornstein-Uhlenbeck process correlated over 0.3 s, ``CuttingParams.noise_correlation_s``), so from one 5 ms
+# sample to the next it moves by 18 % of its std, 0.005 N at the slowest feed (5 N, 0.1 mm/s, 0.5 % of the
+# force): far below the 1/16 N resolution. Over a window of T it wanders like a Brownian motion of variance
+# rate 2σ_c²/θ; the chance that it stays within one bin (survival in an interval of width Δ) times the five
+# other channels' at-rest repeat chance, over ten minutes of cutting, falls below the frozen count's 10⁻⁴
+# only at about 235 samples (by the former q^N, which understates runs): no shorter than the at-rest 540.
+# Measured with the quiet sensor (0.01 N): live all-six runs while cutting of 31 and 38 samples (dog 0.1
+# mm/s, seeds 0/1), 25 (goat 0.1 mm/s), 14 (dog 0.2 mm/s); a cutting count of 38 tripped the live dog run
+# (seed 1). The cross-check, 0.59 s after the freeze here, is what catches a frozen sensor while the truth
+# moves.
 
 STALL_TICKS = math.ceil(
     (1.0 - PROFILE.engagement.at_speed_fraction)

@@ -76,8 +76,9 @@ def test_the_mean_over_uniform_offsets_is_what_a_simulated_quiet_channel_shows()
     offsets = -0.5 + (np.arange(runs) + 0.5) / runs
     raw = offsets[:, None, None] + rng.normal(0.0, s, (runs, samples, 1))
     counts = all_six_windows(np.round(raw), repeats)
-    predicted = (samples - repeats) * float(np.mean([channel_run_probability(u, s, repeats) for u in offsets]))
-    former = (samples - repeats) * float(np.mean([channel_repeat_probability(u, s) ** repeats for u in offsets]))
+    windows = samples - repeats
+    predicted = windows * float(np.mean([channel_run_probability(u, s, repeats) for u in offsets]))
+    former = windows * float(np.mean([channel_repeat_probability(u, s) ** repeats for u in offsets]))
     standard_error = float(np.std(counts)) / math.sqrt(runs)
     assert abs(float(np.mean(counts)) - predicted) <= 4.0 * standard_error
     assert former < 0.75 * predicted
