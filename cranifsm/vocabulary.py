@@ -34,6 +34,7 @@ class Stage(StrEnum):
     AWAITING_CONFIRM = "awaiting_confirm"
     SPIN_UP = "spin_up"
     RAISING = "raising"
+    PROBING = "probing"
     SETTLING = "settling"
     UNLOAD = "unload"
     BACKTRACK = "backtrack"

@@ -62,7 +62,7 @@ BREAKTHROUGH_AIR_FRACTION = 0.2
 dog's 5 N, 40 sensor-noise standard deviations above a burr cutting air, 0 ± 0.02 N; a real hard spot
 or a thinner stretch changes the force by tens of percent, never to a fifth)."""
 
-SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.SETTLING})
+SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.SETTLING})
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
 EventSink = Callable[[str, float, dict[str, Any]], None]
@@ -163,6 +163,7 @@ class ProcedureModel:
         self._settle_filter = SettleFilter()
         self._at_rest_since_s: float | None = None
         self._raise_start_height_mm = 0.0
+        self._engagement_probed = False
         self._unload_start_height_mm = 0.0
         self.contact_height_mm = math.nan
         """The cutter height at engagement's sheath contact (NaN before it): the safety layer's dura

@@ -20,10 +20,18 @@ from cranifsm.motion.frame import PathFrame, PathPosition
 from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian
 from cranifsm.motion.reference import Motion
 from cranifsm.procedure import Procedure, ProcedureConfig
+from cranifsm.procedure.engagement_probe import (
+    FOOT_MARGIN_MM,
+    PROBE_DURA_N,
+    PROBE_LOWEST_MM,
+    SURFACE_UNCERTAINTY_MM,
+    probe_bottom_mm,
+)
 from cranifsm.procedure.io import TickInputs
 from cranifsm.procedure.machine import BREAKTHROUGH_ZONE_MM
 from cranifsm.profiles import load_animal_profile, load_hardware_profile
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
+from safety.plausibility import DURA_ALLOWANCE_MM
 
 REPO = Path(__file__).resolve().parents[2]
 PROFILE = load_animal_profile(REPO / "profiles" / "dog.toml")
@@ -298,13 +306,74 @@ def test_engagement_spindle_timeout_is_a_fault(proc: Procedure) -> None:
     assert info.value.code == "spindle_fault"
 
 
-def test_engagement_without_contact_fails(proc: Procedure) -> None:
-    to_engagement(proc)
+def raise_without_contact(proc: Procedure) -> None:
+    """Spin-up done, then a raise of max_raise_mm + 0.1 mm that meets nothing."""
     proc.step(engaged_inputs(12.005, vertical_n=0.0))  # spin-up done → raising
+    raised = PathPosition(0.0, 0.0, DEPTH_MM + PROFILE.engagement.max_raise_mm + 0.1)
+    proc.step(engaged_inputs(12.5, vertical_n=0.0, path=raised))
+
+
+def test_a_raise_without_contact_probes_below_the_insertion_depth(proc: Procedure) -> None:
+    """The real lower surface may be lower than planned (registration, calibration): the first raise
+    that meets nothing descends, at the raise speed, to PROBE_LOWEST_MM below the planned surface, then
+    raises again."""
+    to_engagement(proc)
+    raise_without_contact(proc)
+    assert proc.stage == "probing"
+    command = proc.step(engaged_inputs(12.51, vertical_n=0.0, path=AT_DEPTH))
+    assert proc.stage == "probing"
+    assert command.vertical_velocity_mm_s == pytest.approx(-PROFILE.engagement.raise_speed_mm_s)
+    bottom = PathPosition(0.0, 0.0, -PROBE_LOWEST_MM)
+    command = proc.step(engaged_inputs(12.52, vertical_n=0.0, path=bottom))
+    assert proc.stage == "raising"
+    assert command.vertical_velocity_mm_s == 0.0
+    command = proc.step(engaged_inputs(12.53, vertical_n=0.0, path=bottom))
+    assert command.vertical_velocity_mm_s == pytest.approx(PROFILE.engagement.raise_speed_mm_s)
+
+
+def test_the_probe_stops_where_the_reading_shows_the_dura(proc: Procedure) -> None:
+    """A reading PROBE_DURA_N below zero: the foot is under the lower surface; raise from there and
+    settle on the contact the second raise finds."""
+    to_engagement(proc)
+    raise_without_contact(proc)
+    above_bottom = PathPosition(0.0, 0.0, DEPTH_MM - 0.1)
+    proc.step(engaged_inputs(12.51, vertical_n=-PROBE_DURA_N + 0.05, path=above_bottom))
+    assert proc.stage == "probing"
+    proc.step(engaged_inputs(12.52, vertical_n=-PROBE_DURA_N - 0.01, path=above_bottom))
+    assert proc.stage == "raising"
+    proc.step(engaged_inputs(12.53, vertical_n=2.0, path=AT_DEPTH))
+    assert proc.stage == "settling"
+
+
+def test_engagement_without_contact_after_the_probe_fails(proc: Procedure) -> None:
+    """No bone found by the raise, the probe and a second raise: engagement_failed, saying so."""
+    to_engagement(proc)
+    raise_without_contact(proc)
+    bottom = PathPosition(0.0, 0.0, -PROBE_LOWEST_MM)
+    proc.step(engaged_inputs(12.6, vertical_n=0.0, path=bottom))
+    assert proc.stage == "raising"
     with pytest.raises(ProcedureError) as info:
-        raised = PathPosition(0.0, 0.0, DEPTH_MM + PROFILE.engagement.max_raise_mm + 0.1)
-        proc.step(engaged_inputs(12.5, vertical_n=0.0, path=raised))
+        raised = PathPosition(0.0, 0.0, -PROBE_LOWEST_MM + PROFILE.engagement.max_raise_mm + 0.1)
+        proc.step(engaged_inputs(13.0, vertical_n=0.0, path=raised))
     assert info.value.code == "engagement_failed"
+    assert "after probing" in info.value.detail
+
+
+def test_a_profile_inserting_as_deep_as_the_probe_may_go_gets_no_probe() -> None:
+    assert probe_bottom_mm(PROFILE.insertion_below_surface_mm) == -PROBE_LOWEST_MM
+    assert probe_bottom_mm(PROBE_LOWEST_MM) is None
+    # The shipped profiles: the probe reaches a real surface SURFACE_UNCERTAINTY_MM below the plan with
+    # FOOT_MARGIN_MM to spare, and indents a surface just under the insertion depth by no more than the
+    # stiffest dura allows at the limit.
+    for name in ("dog", "goat"):
+        depth_mm = load_animal_profile(REPO / "profiles" / f"{name}.toml").insertion_below_surface_mm
+        bottom_mm = probe_bottom_mm(depth_mm)
+        assert bottom_mm is not None
+        assert -bottom_mm >= SURFACE_UNCERTAINTY_MM + FOOT_MARGIN_MM - 1e-9
+        assert -bottom_mm - depth_mm <= DURA_ALLOWANCE_MM
+    # An insertion that stops above the planned surface: the probe goes no more than the dura's
+    # allowance below it.
+    assert probe_bottom_mm(-0.5) == pytest.approx(-1.0)  # 1.5 mm below an insertion 0.5 mm above
 
 
 def test_engagement_that_never_settles_fails_at_its_time_limit(proc: Procedure) -> None:

@@ -1,14 +1,17 @@
 """Engagement: start the spindle (once the supervisor holds the pedal), rise until the sheath touches
-the skull's lower surface, then let the vertical force controller alone settle the vertical force at
-its set-point, the feed stopped. Settled: the filtered vertical force has stayed within the settle band
-for ``engagement.settle_s`` (``cranifsm.procedure.engagement_settle``: the filter, and the band judged
-against the sensor's noise measured at the tare)."""
+the skull's lower surface (if a raise of ``engagement.max_raise_mm`` finds none, probe once below the
+insertion depth for a real surface lower than planned, then rise again:
+``cranifsm.procedure.engagement_probe``), then let the vertical force controller alone settle the
+vertical force at its set-point, the feed stopped. Settled: the filtered vertical force has stayed
+within the settle band for ``engagement.settle_s`` (``cranifsm.procedure.engagement_settle``: the
+filter, and the band judged against the sensor's noise measured at the tare)."""
 
 from __future__ import annotations
 
 import math
 
 from cranifsm.errors import ProcedureError
+from cranifsm.procedure.engagement_probe import PROBE_LOWEST_MM, probe_bottom_mm, probe_done
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
 from cranifsm.vocabulary import Stage
@@ -20,6 +23,7 @@ def enter(p: ProcedureModel) -> None:
     e = p.profile.engagement
     p._spindle = CutterCommand(enabled=True, spindle_speed_rpm=e.spindle_speed_rpm)
     p._settled_since_s = None
+    p._engagement_probed = False
     p._settle_filter.reset()
     p.controller.reset(p._t_s)
     p._set_stage(Stage.SPIN_UP)
@@ -59,11 +63,29 @@ def step(p: ProcedureModel) -> Command:
             path = p._path()
             raised = (path.height_mm if path is not None else 0.0) - p._raise_start_height_mm
             if raised > e.max_raise_mm:
-                raise ProcedureError(
-                    FaultCode.ENGAGEMENT_FAILED,
-                    f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm)",
-                )
+                bottom = probe_bottom_mm(p.profile.insertion_below_surface_mm)
+                if p._engagement_probed or bottom is None:
+                    probed = ""
+                    if p._engagement_probed:
+                        probed = f", after probing {PROBE_LOWEST_MM:.2f} mm below the plan"
+                    raise ProcedureError(
+                        FaultCode.ENGAGEMENT_FAILED,
+                        f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm){probed}",
+                    )
+                p._engagement_probed = True
+                p._emit("engagement_probe", p._t_s, {"height_mm": path.height_mm if path else 0.0})
+                p._set_stage(Stage.PROBING)
+                return p._velocity(0.0, 0.0)
             return p._velocity(0.0, e.raise_speed_mm_s)
+    if p._stage == Stage.PROBING:
+        path = p._path()
+        height = path.height_mm if path is not None else 0.0
+        bottom = probe_bottom_mm(p.profile.insertion_below_surface_mm)
+        if bottom is None or probe_done(height, bottom, i.vertical_force_n):
+            p._raise_start_height_mm = height
+            p._set_stage(Stage.RAISING)
+            return p._velocity(0.0, 0.0)
+        return p._velocity(0.0, -e.raise_speed_mm_s)
     # settling: the vertical force controller alone, feed stopped
     vz = p.controller.engage(p._t_s, i.vertical_force_n)
     if i.new_sample and math.isfinite(i.vertical_force_n):

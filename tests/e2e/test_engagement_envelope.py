@@ -1,0 +1,64 @@
+"""Engagement on envelope worlds whose real lower surface is lower than planned (issue 15): the burr
+hole registered 0.23-0.29 mm too high and the arm's calibration adding to it left the sheath's foot
+above the real surface after the insertion, so the raise met nothing and the run ended in
+``engagement_failed`` (seeds 1002 and 1008, every species and controller). Engagement now probes below
+the insertion depth (``cranifsm.procedure.engagement_probe``); a world with no bone within the probe's
+reach still fails with ``engagement_failed``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from cranifsm.campaign.envelope import envelope_scenario
+from cranifsm.procedure.engagement_probe import PROBE_DURA_N, PROBE_LOWEST_MM
+from cranifsm.profiles import load_animal_profile
+from cranifsm.runtime.execute import RunResult, execute
+from cranifsm.runtime.request import RunRequest, prepare
+from safety.limits import VERTICAL_FORCE_LIMIT_N
+
+pytestmark = pytest.mark.timeout(300)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def run_envelope(species: str, seed: int, controller: str, **registration: Any) -> RunResult:
+    profile = REPO / "profiles" / f"{species}.toml"
+    scenario = envelope_scenario(load_animal_profile(profile).skull, species, seed)
+    if registration:
+        scenario = scenario.model_copy(
+            update={"registration": scenario.registration.model_copy(update=registration)}
+        )
+    return execute(prepare(RunRequest(profile, 0.1, scenario=scenario, seed=seed, controller=controller)))
+
+
+@pytest.mark.parametrize(
+    ("species", "seed", "controller"),
+    [("dog", 1002, "hybrid"), ("goat", 1008, "pid")],
+)
+def test_a_real_surface_below_the_plan_is_found_by_the_probe(
+    species: str, seed: int, controller: str
+) -> None:
+    result = run_envelope(species, seed, controller)
+    summary = result.summary
+    assert summary["final_state"] == "done", summary["faults"]
+    assert not summary["dura_breach"] and not summary["feed_breach"]
+    probes = [e for e in result.record.events if e.event == "engagement_probe"]
+    assert len(probes) == 1
+    # The probe stopped on the dura's reading: the true dura load stayed near PROBE_DURA_N.
+    assert summary["true_min_vertical_n"] > -2.0 * PROBE_DURA_N > VERTICAL_FORCE_LIMIT_N
+
+
+def test_no_bone_within_the_probes_reach_is_still_engagement_failed() -> None:
+    """The burr hole 2 mm below the plan (inside the scenario contract's ±5 mm, beyond any lab's set-up):
+    the probe's bottom (PROBE_LOWEST_MM below the plan) is above the real surface, nothing is found."""
+    result = run_envelope("dog", 1002, "hybrid", entry_offset_mm=(0.0, 0.0, -2.0))
+    summary = result.summary
+    assert summary["final_state"] == "fault"
+    assert [f["code"] for f in summary["faults"]] == ["engagement_failed"]
+    assert "after probing" in summary["faults"][0]["detail"]
+    assert f"{PROBE_LOWEST_MM:.2f} mm" in summary["faults"][0]["detail"]
+    assert not summary["dura_breach"]
