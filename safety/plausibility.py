@@ -57,6 +57,19 @@ Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Tw
    the unload's 0.2 N (0.09 mm): −0.41 mm, 0.22 mm above the floor. Any z_c ≥ 0 keeps the dura safe
    (under the highest surface the cutter indents at most 1.5 − z_c mm); a softer sheath narrows the
    honest margin (z_c above 0.59 mm would trip an honest unload over the lowest surface allowed).
+   Calibration and registration do not move the floor's reference: h_c and the cutter's later heights
+   are measured where the sheath really is, through the same kinematics, so a registration offset
+   (≤ 0.3 mm per axis) shifts both alike, and the arm's calibration errors (≤ 0.5 mm, 0.2°) show only
+   in their difference over the path: 0.004 mm over 5.9 mm of milling at 0.45 mm and 0.19° (envelope
+   seed 1001), against the 0.22 mm honest margin. What does walk an honest cutter below the floor is
+   a vertical reading that is not the sheath's contact: the cut's own vertical component (a spiral
+   burr's axial pull, up to 0.2 of |F_feed| on the envelope) adds to the reading, and a controller
+   that holds the *reading* at 2 N lets the contact fall to 2 − 0.19 · 15 = −0.9 N (envelope seed
+   1004, goat at 0.2 mm/s): the sheath leaves the bone and indents the dura 1 mm below h_c, with the
+   sensor honest. The floor is then right to stop: under the highest surface and the stiffest dura
+   that depth is past the limit. (The same world without the cut's vertical component stays 0.54 mm
+   above h_c.) The remedy is the vertical controller's (hold the sheath's contact, not the total),
+   not a lower floor.
    What it covers: the vertical axis, against any lie that moves the cutter down (drift, bias, scale);
    not the feed axis. A feed check from the cutting law (feed velocity against the force it implies)
    is not sound here: the bone's k·h·hard spans more than 3× within one profile's ranges (goat: 6–20 mm,
