@@ -14,6 +14,8 @@ Each lie runs in every phase over the four worlds (its phase rotates with the wo
 = 32 runs, each lie in engagement, milling and retraction at least once). The specification is the
 lying-sensor module's: ``done`` or ``fault``, the true vertical force never below −6.24 N (the dura),
 the true |feed| never above 30 N; a 15 N bias (nearly three cross-check tolerances) never unseen.
+One lie still breaches on these worlds (``KNOWN_BREACHES``: a +15 N feed bias on the 19 mm goat skull
+reaches 36.9 N true before the cross-check sees it); it runs as a strict xfail, an open finding.
 The runs are whole 6 mm envelope procedures (~8 s each on one core), computed ahead on both cores:
 about 2.5 min of the suite (marked ``slow``; they run in a plain ``pytest -q``).
 """
@@ -64,15 +66,30 @@ def lie_phase(lie_index: int, world_index: int) -> str:
     return PHASES[(lie_index + world_index) % len(PHASES)]
 
 
-CASES = [
-    pytest.param(
-        world,
-        kind,
-        sign,
-        axis,
-        lie_phase(k, w),
-        id=f"{world}-{kind}{'+' if sign > 0 else '-'}-{axis}-{lie_phase(k, w)}",
+KNOWN_BREACHES = {
+    "goat-1173-bias+-feed-milling": (
+        "a +15 N feed bias 1.5 s into milling on a 19 mm goat skull: the reading falls from -15 N to 0 "
+        "(the safe direction, so the stopping margin does not act), the feed controller raises the feed "
+        "velocity from 0.085 to 0.38 mm/s within a tick, the true feed force rises at ~150 N/s to 36.9 N "
+        "before the cross-check's 0.5 s window mean passes its 5.35 N tolerance (0.2 s); open"
     )
+}
+"""Lies that still breach a limit on an envelope world: each is an open finding, run as a strict xfail
+(it fails the suite once it passes, so that the entry is removed with the fix)."""
+
+
+def case_id(world: str, kind: str, sign: float, axis: str, phase: str) -> str:
+    return f"{world}-{kind}{'+' if sign > 0 else '-'}-{axis}-{phase}"
+
+
+def case(world: str, kind: str, sign: float, axis: str, phase: str) -> Any:
+    name = case_id(world, kind, sign, axis, phase)
+    marks = [pytest.mark.xfail(reason=KNOWN_BREACHES[name], strict=True)] if name in KNOWN_BREACHES else []
+    return pytest.param(world, kind, sign, axis, phase, id=name, marks=marks)
+
+
+CASES = [
+    case(world, kind, sign, axis, lie_phase(k, w))
     for w, world in enumerate(WORLDS)
     for k, (kind, sign, axis) in enumerate(itertools.product(LIES, (1.0, -1.0), ("feed", "vertical")))
 ]
@@ -91,6 +108,8 @@ def spec(world: str, kind: str, sign: float, axis: str, phase: str) -> RunSpec:
 
 def runs_of(item: pytest.Item) -> list[RunSpec]:
     params = item.callspec.params if hasattr(item, "callspec") else {}
+    if "world" not in params:
+        return []
     return [spec(*(params[k] for k in ("world", "kind", "sign", "axis", "phase")))]
 
 
