@@ -170,17 +170,18 @@ FROZEN_TICKS = math.ceil(FROZEN_SAMPLES * SENSOR_PERIOD_S / PERIOD_S)
 """FROZEN_SAMPLES repeats of the last good sample, one per sensor period."""
 FROZEN = Within(FROZEN_TICKS, "FROZEN_SAMPLES sensor periods")
 
-# Why a frozen sensor in milling is ``force_implausible``, not ``sensor_stale``. A cutting sample of a
-# live sensor does not fluctuate much faster than one at rest: the cut's noise is band-limited (an
-# Ornstein-Uhlenbeck process correlated over 0.3 s, ``CuttingParams.noise_correlation_s``), so from one
-# 5 ms sample to the next it moves by 18 % of its std, 0.005 N at the slowest feed (5 N, 0.1 mm/s, 0.5 %
-# of the force): far below the 1/16 N resolution. Over a window of T it wanders like a Brownian motion of
-# variance rate 2σ_c²/θ; the chance that it stays within one bin (survival in an interval of width Δ)
-# times the five other channels' at-rest repeat chance, over ten minutes of cutting, falls below the
-# frozen count's 10⁻⁴ only at about 235 samples: no shorter than the at-rest 271. Measured with the
-# quiet sensor (0.01 N): live all-six runs while cutting of 31 and 38 samples (dog 0.1 mm/s, seeds 0/1),
-# 25 (goat 0.1 mm/s), 14 (dog 0.2 mm/s); a cutting count of 38 tripped the live dog run (seed 1). The
-# cross-check, 0.59 s after the freeze here, is what catches a frozen sensor while the truth moves.
+# Why a frozen sensor in milling is ``force_implausible``, not ``sensor_stale``. A cutting sample of a live
+# sensor does not fluctuate much faster than one at rest: the cut's noise is band-limited (an
+# Ornstein-Uhlenbeck process correlated over 0.3 s, ``CuttingParams.noise_correlation_s``), so from one 5 ms
+# sample to the next it moves by 18 % of its std, 0.005 N at the slowest feed (5 N, 0.1 mm/s, 0.5 % of the
+# force): far below the 1/16 N resolution. Over a window of T it wanders like a Brownian motion of variance
+# rate 2σ_c²/θ; the chance that it stays within one bin (survival in an interval of width Δ) times the five
+# other channels' at-rest repeat chance, over ten minutes of cutting, falls below the frozen count's 10⁻⁴
+# only at about 235 samples (by the former q^N, which understates runs): no shorter than the at-rest 540.
+# Measured with the quiet sensor (0.01 N): live all-six runs while cutting of 31 and 38 samples (dog 0.1
+# mm/s, seeds 0/1), 25 (goat 0.1 mm/s), 14 (dog 0.2 mm/s); a cutting count of 38 tripped the live dog run
+# (seed 1). The cross-check, 0.59 s after the freeze here, is what catches a frozen sensor while the truth
+# moves.
 
 STALL_TICKS = math.ceil(
     (1.0 - PROFILE.engagement.at_speed_fraction)
@@ -430,16 +431,17 @@ MATRIX: list[Case] = [
     # No samples: the sample's age grows past STALE_SAMPLE_PERIODS periods → sensor_stale.
     *everywhere("sensor_dropout", "sensor_stale", STALE),
     # New sequence numbers with the last good values: the frozen-sample check → sensor_stale.
-    # In milling too, now that the fault comes while cutting at the set-point (AT_S, after the
-    # approach): the frozen reading sits on the set-point, so the feed controller holds its feed and the
-    # true force departs from the reading only slowly; the frozen count (1.36 s) comes first (the
-    # cross-check follows 0.45 s later, measured: 5.37 N against its 5.35 N tolerance). (When the fault
-    # came 1.5 s into milling, during the start's ramp, the controller fed on against a frozen reading
-    # below the set-point and the cross-check came first: force_implausible.) A shorter count while
-    # cutting is not justified by the cut's own variation: its fluctuation is slow (correlated over
-    # 0.3 s), and a live sensor as quiet as the frozen count allows (0.01 N) repeats all six channels 38
-    # samples in a row while cutting (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
-    *everywhere("sensor_freeze", "sensor_stale", FROZEN),
+    # In milling the fault comes while cutting at the set-point (AT_S, after the approach): the frozen
+    # reading sits on the set-point, the feed controller holds its feed and the true force departs from
+    # the reading only slowly; the cross-check (safety.plausibility) still sees the difference before
+    # the frozen count (2.7 s): force_implausible. A shorter count while cutting is not justified by the
+    # cut's own variation: its fluctuation is slow (correlated over 0.3 s), and a live sensor as quiet
+    # as the frozen count allows (0.01 N) repeats all six channels 38 samples in a row while cutting
+    # (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
+    *(
+        replace(c, code="force_implausible") if c.phase == "milling" else c
+        for c in everywhere("sensor_freeze", "sensor_stale", FROZEN)
+    ),
     # Non-finite channels → sensor_invalid (checked before tare too).
     *everywhere("sensor_nan", "sensor_invalid", IMMEDIATE),
     # Overrange status bit → sensor_invalid.
