@@ -431,31 +431,30 @@ MATRIX: list[Case] = [
     # No samples: the sample's age grows past STALE_SAMPLE_PERIODS periods → sensor_stale.
     *everywhere("sensor_dropout", "sensor_stale", STALE),
     # New sequence numbers with the last good values: the frozen-sample check → sensor_stale.
-    # In milling the fault comes while cutting at the set-point (AT_S, after the approach): the frozen
-    # reading sits on the set-point, the feed controller holds its feed and the true force departs from
-    # the reading only slowly; the cross-check (safety.plausibility) still sees the difference before
-    # the frozen count (2.7 s): force_implausible. A shorter count while cutting is not justified by the
-    # cut's own variation: its fluctuation is slow (correlated over 0.3 s), and a live sensor as quiet
-    # as the frozen count allows (0.01 N) repeats all six channels 38 samples in a row while cutting
-    # (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
-    *(
-        replace(c, code="force_implausible") if c.phase == "milling" else c
-        for c in everywhere("sensor_freeze", "sensor_stale", FROZEN)
-    ),
+    # In milling too, now that the fault comes while cutting at the set-point (AT_S, after the
+    # approach): the frozen reading sits on the set-point, so the feed controller holds its feed and the
+    # true force departs from the reading only slowly; the frozen count (2.7 s) comes first (the
+    # cross-check follows 0.35 s later, measured: 5.38 N against its 5.35 N tolerance). (When the fault
+    # came 1.5 s into milling, during the start's ramp, the controller fed on against a frozen reading
+    # below the set-point and the cross-check came first: force_implausible.) A shorter count while
+    # cutting is not justified by the cut's own variation: its fluctuation is slow (correlated over
+    # 0.3 s), and a live sensor as quiet as the frozen count allows (0.01 N) repeats all six channels 38
+    # samples in a row while cutting (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
+    *everywhere("sensor_freeze", "sensor_stale", FROZEN),
     # Non-finite channels → sensor_invalid (checked before tare too).
     *everywhere("sensor_nan", "sensor_invalid", IMMEDIATE),
     # Overrange status bit → sensor_invalid.
     *everywhere("sensor_overrange", "sensor_invalid", IMMEDIATE),
     # One −40 N sample on the feed axis, once tared → |feed| > 30 N → feed_force_limit. While the burr
     # turns (engagement, milling) the same sample also puts the sheath's contact floor (safety.limits.
-    # contact_floor_n: the reading less 0.3 × the feed, up to 30 N) at ≈ 2 − 9 = −7 N, below the
-    # vertical limit: vertical_force_limit, the more severe, first (feed_force_limit listed after it).
+    # contact_floor_n: the reading less 0.3 × the feed, up to 30 N) at ≈ 2 − 9 = −7 N, but only through
+    # the cut's margin: the feed is the cause and its code is latched (safety.monitor, margin_only).
     *(
         Case("sensor_spike", phase, code, SameTick("force"), tables=t)
         for phase, code, t in (
             ("insertion", "feed_force_limit", {}),
-            ("engagement", "vertical_force_limit", {}),
-            ("milling", "vertical_force_limit", {}),
+            ("engagement", "feed_force_limit", {}),
+            ("milling", "feed_force_limit", {}),
             ("retraction", "feed_force_limit", SHORT_PATH),
         )
     ),
