@@ -155,3 +155,23 @@ ARM_NOISE_N = Range(
 )
 ARM_BIAS_N = Range(0.0, 20.0, "N", "the arm's force estimate bias (std over runs): 0.5-5 N")
 ARM_LATENCY_S = Range(0.0, 0.1, "s", "the arm estimate's age: 1-8 ms (RTDE at 500 Hz, FCI at 1 kHz)")
+
+# ---- hardware profile [mount]: the F/T sensor on the flange and the tool below it -------------------
+MOUNT_ANGLE_DEG = Range(
+    -180.0, 180.0, "°",
+    "roll, pitch, yaw of the sensor's axes about the flange's x, y, z: every rotation has angles "
+    "within ±180°",
+)  # fmt: skip
+MOUNT_OFFSET_MM = Range(
+    -200.0, 200.0, "mm",
+    "the sensor's origin in the flange frame: a sensor with its adapters is 10-60 mm thick (ATI Mini45 "
+    "16 mm, Bota SensONE 40 mm); 200 mm is a long extension",
+)  # fmt: skip
+TOOL_MASS_KG = Range(
+    0.1, 5.0, "kg",
+    "the tool below the sensor: a craniotome with its holder weighs 0.2-2 kg; 5 kg (49 N) already "
+    "takes a third of a Mini45's range before any contact force",
+)  # fmt: skip
+TOOL_CENTRE_OF_MASS_MM = Range(
+    -300.0, 300.0, "mm", "the tool's centre of mass in the sensor frame: within a 0.1-0.3 m craniotome"
+)

@@ -20,6 +20,7 @@ from cranifsm.errors import InputError
 from drivers import scenario_ranges as world_ranges
 from drivers.dh import ArmModel, DHJoint
 from drivers.errors import DriverConfigError
+from drivers.mount import DEFAULT_TOOL_CENTRE_OF_MASS_M, DEFAULT_TOOL_MASS_KG, SensorMount
 from drivers.world import SkullSpec, first_error, read_toml
 from safety import limits
 from safety.overrun import GapLimitError, gap_limit_s, unsafe_gap_s
@@ -29,6 +30,7 @@ from safety.overrun import GapLimitError, gap_limit_s, unsafe_gap_s
 MAX_VERTICAL_DESIRED_N = ranges.VERTICAL_DESIRED_N.high
 """A vertical set-point above this would press the sheath far harder than clinical practice (2 N)."""
 
+MM_PER_M = 1000.0
 MAX_INSERTION_BELOW_SURFACE_MM = 1.0
 """Insertion may end at most this far below the lower surface (on the dura): deeper risks the dura."""
 
@@ -341,6 +343,36 @@ class Channels(Strict):
     arm_latency_s: Annotated[float, ranges.ARM_LATENCY_S] = 0.0
 
 
+MountAngle = Annotated[float, ranges.MOUNT_ANGLE_DEG]
+MountOffset = Annotated[float, ranges.MOUNT_OFFSET_MM]
+CentreOfMass = Annotated[float, ranges.TOOL_CENTRE_OF_MASS_MM]
+
+
+class Mount(Strict):
+    """The F/T sensor's mount on the arm's flange and the tool below it (``drivers.mount``): the core
+    turns every sample from the sensor's axes into the path frame with the arm's kinematics and removes
+    the tool's weight at the current orientation (``cranifsm.motion.sensor_frame``); the simulated sensor
+    reports in these axes. The defaults: a sensor whose axes are the flange's, at the flange, carrying
+    the simulated world's 0.5 kg craniotome."""
+
+    sensor_rpy_deg: tuple[MountAngle, MountAngle, MountAngle] = (0.0, 0.0, 0.0)
+    """Roll, pitch, yaw (°) of the sensor's axes about the flange's fixed x, y, z axes, in that order."""
+    sensor_offset_mm: tuple[MountOffset, MountOffset, MountOffset] = (0.0, 0.0, 0.0)
+    """The sensor's origin in the flange frame (mm)."""
+    tool_mass_kg: Annotated[float, ranges.TOOL_MASS_KG] = DEFAULT_TOOL_MASS_KG
+    tool_centre_of_mass_mm: tuple[CentreOfMass, CentreOfMass, CentreOfMass] = (
+        MM_PER_M * DEFAULT_TOOL_CENTRE_OF_MASS_M[0],
+        MM_PER_M * DEFAULT_TOOL_CENTRE_OF_MASS_M[1],
+        MM_PER_M * DEFAULT_TOOL_CENTRE_OF_MASS_M[2],
+    )
+    """The tool's centre of mass in the sensor frame (mm)."""
+
+    def sensor_mount(self) -> SensorMount:
+        return SensorMount.from_rpy_deg(
+            self.sensor_rpy_deg, self.sensor_offset_mm, self.tool_mass_kg, self.tool_centre_of_mass_mm
+        )
+
+
 RoleName = Literal["world", "arm", "force_sensor", "cutter", "console"]
 
 
@@ -352,6 +384,7 @@ class HardwareProfile(Strict):
     setup: Setup
     force_sensor: dict[str, Any] = {}
     channels: Channels = Channels()
+    mount: Mount = Mount()
     cutter: dict[str, Any] = {}
     console: dict[str, Any] = {}
     world: dict[str, Any] = {}

@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, ValidationInfo, fie
 from drivers import scenario_ranges as ranges
 from drivers.bounds import Range
 from drivers.errors import DriverConfigError
+from drivers.mount import SensorMount
 
 # --------------------------------------------------------------------------------------------------
 # Runtime interface
@@ -395,6 +396,8 @@ class WorldSetup:
 
     ``entry_point_m`` is the skull's lower surface at the start of the path (the burr hole's edge) in
     the arm's base frame; ``feed_direction`` the unit vector of the straight milling path (horizontal).
+    ``mount``: the force sensor's mount and tool (the hardware profile's ``[mount]``): the simulated
+    sensor reports in that frame; None: in the path frame (the world's own unit tests).
     """
 
     skull: SkullSpec
@@ -403,3 +406,4 @@ class WorldSetup:
     feed_direction: tuple[float, float, float]
     seed: int
     loop_rate_hz: float
+    mount: SensorMount | None = None

@@ -81,6 +81,7 @@ def _world_setup(args: argparse.Namespace) -> tuple[Path, Any, Any]:
         feed_direction=hardware.setup.feed_direction,
         seed=args.seed,
         loop_rate_hz=hardware.loop.rate_hz,
+        mount=hardware.mount.sensor_mount(),
     )
     return hardware_path, hardware, setup
 

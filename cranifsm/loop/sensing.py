@@ -1,8 +1,11 @@
-"""Stage 1 of the tick, read: every driver once, the sensor tared, the arm's kinematics evaluated once.
+"""Stage 1 of the tick, read: every driver once, the arm's kinematics evaluated once, the sensor's
+sample turned into the path frame with its tool's weight removed (``cranifsm.motion.sensor_frame``), and
+tared.
 
 A driver that raises is not fatal here: its error goes into ``TickInputs.read_errors`` and the safety
-monitor decides (a lost arm link is a fault, and so on). The forces handed on are tared path-frame
-values, NaN while there is no valid sample.
+monitor decides (a lost arm link is a fault, and so on). The forces handed on are tared, weight-
+compensated path-frame values, NaN while there is no valid sample or before the first joint state (the
+sensor's orientation comes from the arm's kinematics; a tick whose arm read fails uses the last one).
 """
 
 from __future__ import annotations
@@ -11,9 +14,11 @@ import math
 
 from cranifsm.motion.frame import MM_PER_M, PathFrame
 from cranifsm.motion.kinematics import geometric_jacobian
+from cranifsm.motion.sensor_frame import SensorFrame
 from cranifsm.procedure.io import TickInputs
 from drivers.dh import ArmModel
 from drivers.errors import DriverError
+from drivers.mount import SensorMount, Vector
 from drivers.registry import Hardware
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
 
@@ -35,8 +40,13 @@ class ForceTare:
     """Software tare: the mean of ``n`` new samples taken at rest, subtracted from every later sample.
 
     Done in the core rather than by the sensor's own bias command so that every sensor is tared the
-    same way and the recording holds both raw and tared values. A tare whose samples span more than
-    ``TARE_SPREAD_LIMIT_N`` on an axis is refused: ``rejected`` holds why, and ``done`` stays False.
+    same way and the recording holds both raw and tared values. What is averaged is the sample in the
+    sensor's own axes with the tool's weight at the current orientation already removed
+    (``SensorFrame.weight_in_sensor_n``): ``offset_n`` is then the sensor's own zero offset, a constant of
+    its frame, so a later change of orientation brings back neither the weight nor the offset.
+
+    A tare whose samples span more than ``TARE_SPREAD_LIMIT_N`` on the path's feed or vertical axis is
+    refused: ``rejected`` holds why, and ``done`` stays False.
 
     ``noise_fz_n``: the sample standard deviation of the vertical force over the tare (N; 0 before a
     tare holds): the sensor's own noise at rest, quantisation included, as measured on this sensor in
@@ -44,13 +54,13 @@ class ForceTare:
     """
 
     def __init__(self) -> None:
-        self.offset_fx_n = 0.0
-        self.offset_fz_n = 0.0
+        self.offset_n: Vector = (0.0, 0.0, 0.0)
+        """The sensor's zero offset in its own axes (N), weight removed; subtracted from every sample."""
         self.done = False
         self.active = False
         self.rejected: str | None = None
         self._needed = 0
-        self._sum_fx = 0.0
+        self._sums = [0.0, 0.0, 0.0]
         self._sum_fz = 0.0
         self._sum_sq_fz = 0.0
         self._count = 0
@@ -60,20 +70,25 @@ class ForceTare:
 
     def begin(self, samples: int) -> None:
         self.active, self.done, self.rejected = True, False, None
-        self._needed, self._count, self._sum_fx, self._sum_fz = samples, 0, 0.0, 0.0
+        self._needed, self._count, self._sums, self._sum_fz = samples, 0, [0.0, 0.0, 0.0], 0.0
         self._sum_sq_fz = 0.0
         self._range_fx = self._range_fz = (math.inf, -math.inf)
 
-    def add(self, sample: WrenchSample) -> None:
-        """Use one new sample while a tare is under way; non-finite samples are skipped."""
-        fx, fz = sample.fx_n, sample.fz_n
-        if not (math.isfinite(fx) and math.isfinite(fz)):
+    def add(self, sensor_force_n: Vector, feed_n: float, vertical_n: float) -> None:
+        """Use one new sample while a tare is under way: ``sensor_force_n`` in the sensor's axes with the
+        tool's weight removed, ``feed_n``/``vertical_n`` the same sample in the path frame (untared);
+        non-finite samples are skipped."""
+        fx, fy, fz = sensor_force_n
+        if not all(math.isfinite(v) for v in (fx, fy, fz, feed_n, vertical_n)):
             return
-        self._sum_fx += fx
-        self._sum_fz += fz
-        self._sum_sq_fz += fz * fz
-        self._range_fx = (min(self._range_fx[0], fx), max(self._range_fx[1], fx))
-        self._range_fz = (min(self._range_fz[0], fz), max(self._range_fz[1], fz))
+        sums = self._sums
+        sums[0] += fx
+        sums[1] += fy
+        sums[2] += fz
+        self._sum_fz += vertical_n
+        self._sum_sq_fz += vertical_n * vertical_n
+        self._range_fx = (min(self._range_fx[0], feed_n), max(self._range_fx[1], feed_n))
+        self._range_fz = (min(self._range_fz[0], vertical_n), max(self._range_fz[1], vertical_n))
         self._count += 1
         if self._count >= self._needed:
             self.active = False
@@ -85,19 +100,29 @@ class ForceTare:
                     f"more than {TARE_SPREAD_LIMIT_N} N means the sensor was not at rest or is faulty"
                 )
                 return
-            self.offset_fx_n = self._sum_fx / self._count
-            self.offset_fz_n = self._sum_fz / self._count
-            self.noise_fz_n = _sample_std(self._sum_fz, self._sum_sq_fz, self._count)
+            n = self._count
+            self.offset_n = (sums[0] / n, sums[1] / n, sums[2] / n)
+            self.noise_fz_n = _sample_std(self._sum_fz, self._sum_sq_fz, n)
             self.done = True
 
 
 class Sensing:
-    def __init__(self, hardware: Hardware, model: ArmModel, frame: PathFrame, tare: ForceTare) -> None:
+    def __init__(
+        self,
+        hardware: Hardware,
+        model: ArmModel,
+        frame: PathFrame,
+        tare: ForceTare,
+        mount: SensorMount | None = None,
+    ) -> None:
+        """``mount``: the sensor's mount and tool (the hardware profile's ``[mount]``; None: the
+        defaults, ``SensorMount()``)."""
         self._hw = hardware
         self._model = model
         if frame.z.tolist() != [0.0, 0.0, 1.0]:
             raise ValueError("the path frame's z must be the base frame's (vertical_row_mm_per_rad)")
         self._frame = frame
+        self.sensor_frame = SensorFrame(mount or SensorMount(), frame, model.tool_offset_m)
         self.tare = tare
         self._last_sequence = -1
 
@@ -138,15 +163,27 @@ class Sensing:
         except DriverError as exc:
             errors["console"] = str(exc)
 
+        tool = jacobian = None
+        sensor_frame = self.sensor_frame
+        if joints is not None:
+            jacobian, tool = geometric_jacobian(self._model, joints.positions_rad)
+            r0, r1, r2 = tool[:3, :3].tolist()
+            sensor_frame.orient(((r0[0], r0[1], r0[2]), (r1[0], r1[1], r1[2]), (r2[0], r2[1], r2[2])))
+
         new_sample = wrench is not None and wrench.sequence != self._last_sequence
         feed_n = vertical_n = math.nan
         if wrench is not None:
             if new_sample:
                 self._last_sequence = wrench.sequence
-                if self.tare.active:
-                    self.tare.add(wrench)
-            feed_n = wrench.fx_n - self.tare.offset_fx_n
-            vertical_n = wrench.fz_n - self.tare.offset_fz_n
+            if sensor_frame.oriented:
+                tare = self.tare
+                raw = (wrench.fx_n, wrench.fy_n, wrench.fz_n)
+                if new_sample and tare.active:
+                    wx, wy, wz = sensor_frame.weight_in_sensor_n()
+                    untared_feed, _, untared_vertical = sensor_frame.force_to_path(raw)
+                    tare.add((raw[0] - wx, raw[1] - wy, raw[2] - wz), untared_feed, untared_vertical)
+                ox, oy, oz = tare.offset_n
+                feed_n, _, vertical_n = sensor_frame.force_to_path((raw[0] - ox, raw[1] - oy, raw[2] - oz))
 
         inputs = TickInputs(
             t_s=t_s,
@@ -159,8 +196,7 @@ class Sensing:
             console=console,
             read_errors=errors,
         )
-        if joints is not None:
-            jacobian, tool = geometric_jacobian(self._model, joints.positions_rad)
+        if joints is not None and tool is not None:
             inputs.jacobian = jacobian
             inputs.tool_pose = tool
             inputs.path = self._frame.to_path(tool[:3, 3])

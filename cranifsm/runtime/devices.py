@@ -29,6 +29,7 @@ def open_devices(
             feed_direction=hw_profile.setup.feed_direction,
             seed=seed,
             loop_rate_hz=rate_hz,
+            mount=hw_profile.mount.sensor_mount(),
         )
     session = DriverSession(
         arm_model=model, loop_rate_hz=rate_hz, world=world_setup, seed=seed, realtime=realtime

@@ -175,7 +175,7 @@ def build_pipeline(
     on_tick = hooks.on_tick
     loop = ControlLoop(
         hardware,
-        Sensing(hardware, model, frame, tare),
+        Sensing(hardware, model, frame, tare, prepared.hardware.mount.sensor_mount()),
         monitor,
         procedure,
         controller,

@@ -20,10 +20,14 @@ in every motion from there (about 0.1-0.2 mm at the burr hole, 0.1 m from home, 
 and a slightly tilted, slightly curved path). What is left of the registration itself is the scenario's
 ``[registration] entry_offset_mm``.
 
-The force sensor is on the tool, so it is tilted with it: it reports the path-frame force turned by the
-rotation between the frame the profile predicts for it and the frame it really has (taken at home; over
-the few centimetres of a procedure it changes by less than a thousandth of a degree), so a little of
-the feed force reads as vertical force and the other way round.
+The force sensor is on the tool, so it is tilted with it (``tool_tilt``). With the hardware profile's
+mount the world turns every force into the sensor's true axes at the arm's joints
+(``drivers.sim.sensor_pose``) and the core turns them back with the profile's kinematics, so the error
+shows where it belongs. Without a mount (the world's own unit tests) the sensor's axes are the path
+frame's turned by ``sensor_rotation``: the rotation between the frame the profile predicts for the
+sensor and the frame it really has, taken at home (over the few centimetres of a procedure it changes by
+less than a thousandth of a degree), so a little of the feed force reads as vertical force and the
+other way round.
 """
 
 from __future__ import annotations
@@ -48,11 +52,13 @@ Matrix = tuple[Vector, Vector, Vector]
 class Calibration:
     """The world's arm: ``model`` its true kinematics, ``tip_offset_m`` what is added to that model's tool
     position (base frame) so that it agrees with the profile's at home, and ``sensor_rotation`` the
-    path-frame matrix E with reported force = E · true force (None: the identity)."""
+    path-frame matrix E with reported force = E · true force (None: the identity), ``tool_tilt`` the
+    tool's (and the sensor's) rotation on the flange, rows."""
 
     model: ArmModel
     tip_offset_m: Vector
     sensor_rotation: Matrix | None
+    tool_tilt: Matrix = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
     @property
     def exact(self) -> bool:
@@ -112,7 +118,10 @@ def calibrate(
     axes = np.array((x_axis, y_axis, (0.0, 0.0, 1.0)))  # rows: the path frame's axes in the base frame
     rotation = axes @ to_base @ axes.T
     return Calibration(
-        world, _vector(offset), (_vector(rotation[0]), _vector(rotation[1]), _vector(rotation[2]))
+        world,
+        _vector(offset),
+        (_vector(rotation[0]), _vector(rotation[1]), _vector(rotation[2])),
+        (_vector(tilt[0]), _vector(tilt[1]), _vector(tilt[2])),
     )
 
 

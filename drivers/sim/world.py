@@ -24,8 +24,10 @@ The less kind world. The cutting force (lagged, with its noise) also pushes on t
 sideways: ``vertical_fraction`` and ``lateral_fraction`` of its magnitude, added to the vertical force
 and carried as the lateral one. The engaged sheath drags on what it presses (bone, or the dura):
 ``friction`` times its contact force, against the feed (``physics.sheath_drag_n``). The arm's tool is
-where the world's own, miscalibrated kinematics put it (``drivers.sim.calibration``), and the sensor,
-tilted with the tool, reports the forces turned into its own axes. ``GroundTruth.vertical_force_n`` is
+where the world's own, miscalibrated kinematics put it (``drivers.sim.calibration``), and the sensor
+reports in its own axes: those of the setup's mount on the world's own flange, tilted with the tool
+(``drivers.sim.sensor_pose``; without a mount, the path frame's turned by the tilt), its tool's weight
+included. ``GroundTruth.vertical_force_n`` is
 the whole vertical force on the cutter (what a perfect sensor reads) except while the sheath presses on
 the dura, where it is the lower of that and the dura's load (``dura_force_n``), so that a cutting
 component pulling up never hides the dura's load from ``dura_breach``.
@@ -56,6 +58,7 @@ from drivers.sim.physics import (
 )
 from drivers.sim.records import make_ground_truth
 from drivers.sim.sensor import SensorModel
+from drivers.sim.sensor_pose import SensorPose
 from drivers.sim.skull import Skull
 from drivers.sim.spindle import SpindleDrive
 from drivers.sim.supervisor import Supervisor
@@ -147,11 +150,19 @@ class SimWorld(SimulatedWorld):
             self._y_axis,
         )
         self._tip_offset_m = self.calibration.tip_offset_m
-        self._sensor_rotation = self.calibration.sensor_rotation
         self.arm = ArmDynamics(arm_model, arm_params.time_constant_s)
         self.kinematics = ToolKinematics(self.calibration.model)
         self.spindle = SpindleDrive(scenario.spindle.spin_up_s, scenario.spindle.spin_down_s)
-        self.sensor = SensorModel(scenario.sensor, sensor_setup_rng, sensor_noise_rng)
+        # The sensor's true axes: the mount's on the world's own flange at the arm's joints (every
+        # step), or without a mount the path frame's turned by the tool's tilt (fixed).
+        self._sensor_pose = (
+            None
+            if setup.mount is None
+            else SensorPose(
+                self.calibration.model, self.calibration.tool_tilt, setup.mount, self._x_axis, self._y_axis
+            )
+        )
+        self.sensor = self._new_sensor(scenario.sensor, sensor_setup_rng, sensor_noise_rng)
         self._cutting_noise = OrnsteinUhlenbeck(cutting.noise_correlation_s, NormalStream(cutting_rng))
 
         ox_mm, oy_mm, oz_mm = scenario.registration.entry_offset_mm
@@ -218,8 +229,19 @@ class SimWorld(SimulatedWorld):
             return
         new = SensorParams.model_validate({**params.model_dump(), **update})
         setup_rng, noise_rng, _ = np.random.default_rng(self.setup.seed).spawn(3)
-        self.sensor = SensorModel(new, setup_rng, noise_rng)
+        self.sensor = self._new_sensor(new, setup_rng, noise_rng)
         self._sense(0.0, arm_estimate=False)
+
+    def _new_sensor(
+        self, params: SensorParams, setup_rng: np.random.Generator, noise_rng: np.random.Generator
+    ) -> SensorModel:
+        pose, mount = self._sensor_pose, self.setup.mount
+        if pose is None or mount is None:
+            sensor = SensorModel(params, setup_rng, noise_rng)
+            if self.calibration.sensor_rotation is not None:
+                sensor.orient(self.calibration.sensor_rotation)
+            return sensor
+        return SensorModel(params, setup_rng, noise_rng, mount, pose.tip_m)
 
     # ----------------------------------------------------------------------------------------------
     # SimulatedWorld
@@ -327,17 +349,13 @@ class SimWorld(SimulatedWorld):
         return x + dx, y + dy, z + dz
 
     def _sense(self, t_s: float, *, arm_estimate: bool = True) -> None:
-        """The sensor (in its own, tilted axes) and the arm's estimate take the forces at ``t_s``."""
+        """The sensor (in its own axes at the arm's true orientation) and the arm's estimate take the
+        forces at ``t_s``."""
         feed_n, lateral_n, vertical_n = self._feed_force_n, self._lateral_force_n, self._sensed_vertical_n
-        rotation = self._sensor_rotation
-        if rotation is None:
-            fx, fy, fz = feed_n, lateral_n, vertical_n
-        else:
-            rx, ry, rz = rotation
-            fx = rx[0] * feed_n + rx[1] * lateral_n + rx[2] * vertical_n
-            fy = ry[0] * feed_n + ry[1] * lateral_n + ry[2] * vertical_n
-            fz = rz[0] * feed_n + rz[1] * lateral_n + rz[2] * vertical_n
-        self.sensor.advance(t_s, fx, fz, self.faults, fy)
+        pose = self._sensor_pose
+        if pose is not None:
+            self.sensor.orient(pose.sensor_from_path(self.arm.positions_rad))
+        self.sensor.advance(t_s, feed_n, vertical_n, self.faults, lateral_n)
         if arm_estimate and self.wrench_estimate is not None:
             self.wrench_estimate.update(feed_n, vertical_n, lateral_n)
 

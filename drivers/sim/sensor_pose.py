@@ -1,0 +1,85 @@
+"""Where the simulated sensor's axes really point: the world's own (miscalibrated) flange rotation at the
+arm's true joints, the tool's tilt on the flange, and the hardware profile's mount.
+
+The simulated sensor reports in its own frame, as a real one does, so the world turns the path-frame
+forces it computes into the sensor's axes with the *true* rotation
+
+    R_SP = (R_PB · R_BF_true(q) · T · R_FS)ᵀ
+
+(R_PB the path axes in the base frame, R_BF_true the world arm's flange rotation, T the tool's tilt on
+the flange from ``drivers.sim.calibration``, R_FS the mount's rotation, ``drivers.mount``), while the
+core turns them back with the profile's nominal kinematics: the difference is the calibration error a
+real arm has (a few hundredths of a degree per joint).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from drivers.dh import ArmModel
+from drivers.mount import Matrix, SensorMount, Vector, apply, matmul, transpose
+
+
+class FlangeRotation:
+    """The flange's rotation in the base frame from the joint angles (standard DH, rotation only, on
+    Python floats: per joint a cos, a sin and 18 multiplications)."""
+
+    __slots__ = ("_links",)
+
+    def __init__(self, model: ArmModel) -> None:
+        # Per joint, base first: (theta_offset, cos α, sin α).
+        self._links = tuple(
+            (j.theta_offset_rad, math.cos(j.alpha_rad), math.sin(j.alpha_rad)) for j in model.joints
+        )
+
+    def rows(self, q_rad: Sequence[float]) -> Matrix:
+        """R_BF as rows."""
+        r00 = r11 = r22 = 1.0
+        r01 = r02 = r10 = r12 = r20 = r21 = 0.0
+        cos, sin = math.cos, math.sin
+        for (offset, ca, sa), q in zip(self._links, q_rad, strict=True):
+            theta = q + offset
+            ct, st = cos(theta), sin(theta)
+            # The link's rotation Rz(θ)·Rx(α): columns (ct, st, 0), (−st·ca, ct·ca, sa), (st·sa, −ct·sa, ca).
+            b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+                r00 * ct + r01 * st,
+                r00 * b01 + r01 * b11 + r02 * sa,
+                r00 * b02 + r01 * b12 + r02 * ca,
+                r10 * ct + r11 * st,
+                r10 * b01 + r11 * b11 + r12 * sa,
+                r10 * b02 + r11 * b12 + r12 * ca,
+                r20 * ct + r21 * st,
+                r20 * b01 + r21 * b11 + r22 * sa,
+                r20 * b02 + r21 * b12 + r22 * ca,
+            )
+        return ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+
+
+class SensorPose:
+    """The true sensor frame of the world's arm (see the module)."""
+
+    __slots__ = ("_flange", "_mount", "_path", "tip_m")
+
+    def __init__(
+        self,
+        model: ArmModel,
+        tool_tilt: Matrix,
+        mount: SensorMount,
+        x_axis: Vector,
+        y_axis: Vector,
+    ) -> None:
+        """``model``: the world's own arm (its tool offset the true one, tilt included); ``x_axis`` and
+        ``y_axis``: the path frame's feed and lateral unit vectors in the base frame (z is the base's)."""
+        self._flange = FlangeRotation(model)
+        self._mount = matmul(tool_tilt, mount.rotation)
+        self._path: Matrix = (x_axis, y_axis, (0.0, 0.0, 1.0))
+        o, t = mount.offset_m, model.tool_offset_m
+        # The tool tip from the sensor's origin, in the sensor's axes: contact forces at the tip show
+        # as torques r × f about that origin.
+        self.tip_m: Vector = apply(transpose(self._mount), (t[0] - o[0], t[1] - o[1], t[2] - o[2]))
+
+    def sensor_from_path(self, q_rad: Sequence[float]) -> Matrix:
+        """R_SP at the joints ``q_rad``: a path-frame vector in the sensor's axes is R_SP · v."""
+        return transpose(matmul(matmul(self._path, self._flange.rows(q_rad)), self._mount))
