@@ -1,9 +1,12 @@
 """Data exchanged between the core and the drivers; every field carries its unit in its name.
 
-Frames. The force/torque sensor reports in the *path frame*: x along the milling feed direction, z up
-(vertical, away from the brain), y = z × x. So ``fx_n`` is the feed force (negative while the bone
-resists the feed) and ``fz_n`` the vertical force (positive while the sheath is pressed up against the
-skull's lower surface, negative while it presses down on the dura mater).
+Frames. The force/torque sensor reports in its *own frame* at its mount, as the device sends it (no
+driver turns it); the core turns each sample into the *path frame* with the arm's kinematics and the
+hardware profile's ``[mount]`` and removes the tool's weight (``cranifsm.motion.sensor_frame``). The
+path frame: x along the milling feed direction, z up (vertical, away from the brain), y = z × x; there
+the feed force is negative while the bone resists the feed and the vertical force positive while the
+sheath is pressed up against the skull's lower surface, negative while it presses down on the dura
+mater. Forces are those the environment exerts on the tool.
 """
 
 from __future__ import annotations

@@ -22,8 +22,10 @@ tip to the sensor's origin (the mount's offset minus the tool offset, in the fla
 
 A point contact at the tip then shows no torque. The loop needs only the forces (``force_to_path``).
 
-Cost: R_FS and R_PB are constants; per tick ``orient`` does two 3×3 products on Python floats and
-``force_to_path`` nine multiplications (for 3-vectors Python floats are several times cheaper than numpy).
+Cost: R_FS and R_PB are constants; per tick ``orient`` only keeps R_BF and ``force_to_path`` turns the
+one vector three times (27 multiplications on Python floats: cheaper than forming R_PS, two 3×3
+products, and for 3-vectors several times cheaper than numpy). R_PS itself is formed only when asked for
+(``to_path``, ``weight_in_sensor_n``: during a tare, and for torques).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ class NotOrientedError(RuntimeError):
 class SensorFrame:
     """The mount's constants and the newest flange rotation (``orient``); see the module."""
 
-    __slots__ = ("_com_m", "_flange_to_path", "_lever_m", "_mount", "_path", "_to_path", "_weight_n")
+    __slots__ = ("_com_m", "_flange", "_lever_m", "_mount", "_path", "_to_path", "_weight_n")
 
     def __init__(self, mount: SensorMount, frame: PathFrame, tool_offset_m: Vector) -> None:
         """``tool_offset_m``: the tool tip in the flange frame (``ArmModel.tool_offset_m``)."""
@@ -53,26 +55,30 @@ class SensorFrame:
         self._com_m = mount.tool_centre_of_mass_m
         o, t = mount.offset_m, tool_offset_m
         self._lever_m: Vector = (o[0] - t[0], o[1] - t[1], o[2] - t[2])
+        self._flange: Matrix | None = None
         self._to_path: Matrix | None = None
-        self._flange_to_path: Matrix | None = None
 
     @property
     def oriented(self) -> bool:
         """True once a flange rotation is known."""
-        return self._to_path is not None
+        return self._flange is not None
+
+    def _flange_rotation(self) -> Matrix:
+        if self._flange is None:
+            raise NotOrientedError("the sensor frame has no flange rotation yet")
+        return self._flange
 
     @property
     def to_path(self) -> Matrix:
         """R_PS: the sensor's axes (columns) in the path frame. Raises ``NotOrientedError``."""
         if self._to_path is None:
-            raise NotOrientedError("the sensor frame has no flange rotation yet")
+            self._to_path = matmul(matmul(self._path, self._flange_rotation()), self._mount)
         return self._to_path
 
     def orient(self, flange_rotation: Matrix) -> None:
         """The flange's rotation R_BF in the base frame (rows), from the forward kinematics now."""
-        flange_to_path = matmul(self._path, flange_rotation)
-        self._flange_to_path = flange_to_path
-        self._to_path = matmul(flange_to_path, self._mount)
+        self._flange = flange_rotation
+        self._to_path = None
 
     def weight_in_sensor_n(self) -> Vector:
         """The tool's weight in the sensor's axes at the current orientation (N)."""
@@ -81,8 +87,9 @@ class SensorFrame:
         return (w * row[0], w * row[1], w * row[2])
 
     def force_to_path(self, force_n: Vector) -> Vector:
-        """A sensor-frame force (N) as path-frame (feed, lateral, vertical), the tool's weight removed."""
-        fx, fy, fz = apply(self.to_path, force_n)
+        """A sensor-frame force (N) as path-frame (feed, lateral, vertical), the tool's weight removed.
+        Raises ``NotOrientedError`` before the first ``orient``."""
+        fx, fy, fz = apply(self._path, apply(self._flange_rotation(), apply(self._mount, force_n)))
         return (fx, fy, fz + self._weight_n)
 
     def wrench_to_path(self, force_n: Vector, torque_nm: Vector) -> tuple[Vector, Vector]:
@@ -93,7 +100,6 @@ class SensorFrame:
         force = apply(to_path, (force_n[0] - weight[0], force_n[1] - weight[1], force_n[2] - weight[2]))
         tw = cross(self._com_m, weight)
         torque = apply(to_path, (torque_nm[0] - tw[0], torque_nm[1] - tw[1], torque_nm[2] - tw[2]))
-        assert self._flange_to_path is not None  # set together with _to_path
-        lever = apply(self._flange_to_path, self._lever_m)
+        lever = apply(self._path, apply(self._flange_rotation(), self._lever_m))
         moment = cross(lever, force)
         return force, (torque[0] + moment[0], torque[1] + moment[1], torque[2] + moment[2])

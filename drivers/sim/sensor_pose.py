@@ -10,6 +10,13 @@ forces it computes into the sensor's axes with the *true* rotation
 the flange from ``drivers.sim.calibration``, R_FS the mount's rotation, ``drivers.mount``), while the
 core turns them back with the profile's nominal kinematics: the difference is the calibration error a
 real arm has (a few hundredths of a degree per joint).
+
+Cost. The rotation is recomputed only when the joints have moved by more than ``REUSE_BELOW_RAD`` in all
+(Σ|Δq|) since it was last computed; while milling at 0.1 mm/s that is about every fortieth step. The
+rotation between R(q) and R(q') is at most Σ|q_i − q'_i| (each joint turns the flange by its own angle
+change at most), and a force f turned by θ moves by at most θ·|f|: with the tool's weight (4.9 N) and
+contact forces up to the feed-force limit (30 N) the reused rotation errs by at most 1e-4 × 35 N =
+3.5 mN, an eighteenth of the simulated sensor's resolution (1/16 N) and a sixth of its noise (0.02 N).
 """
 
 from __future__ import annotations
@@ -18,7 +25,10 @@ import math
 from collections.abc import Sequence
 
 from drivers.dh import ArmModel
-from drivers.mount import Matrix, SensorMount, Vector, apply, matmul, transpose
+from drivers.mount import IDENTITY, Matrix, SensorMount, Vector, apply, matmul, transpose
+
+REUSE_BELOW_RAD = 1e-4
+"""Joint motion (Σ|Δq|, rad) below which the last rotation is reused (see the module for its error)."""
 
 
 class FlangeRotation:
@@ -33,10 +43,9 @@ class FlangeRotation:
             (j.theta_offset_rad, math.cos(j.alpha_rad), math.sin(j.alpha_rad)) for j in model.joints
         )
 
-    def rows(self, q_rad: Sequence[float]) -> Matrix:
-        """R_BF as rows."""
-        r00 = r11 = r22 = 1.0
-        r01 = r02 = r10 = r12 = r20 = r21 = 0.0
+    def rows(self, q_rad: Sequence[float], before: Matrix = IDENTITY) -> Matrix:
+        """``before`` · R_BF as rows (``before`` another rotation applied on the base's side)."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = before
         cos, sin = math.cos, math.sin
         for (offset, ca, sa), q in zip(self._links, q_rad, strict=True):
             theta = q + offset
@@ -60,7 +69,7 @@ class FlangeRotation:
 class SensorPose:
     """The true sensor frame of the world's arm (see the module)."""
 
-    __slots__ = ("_flange", "_mount", "_path", "tip_m")
+    __slots__ = ("_flange", "_last_q", "_mount", "_path", "_rotation", "tip_m")
 
     def __init__(
         self,
@@ -79,7 +88,19 @@ class SensorPose:
         # The tool tip from the sensor's origin, in the sensor's axes: contact forces at the tip show
         # as torques r × f about that origin.
         self.tip_m: Vector = apply(transpose(self._mount), (t[0] - o[0], t[1] - o[1], t[2] - o[2]))
+        self._last_q: list[float] | None = None
+        self._rotation: Matrix = IDENTITY
 
     def sensor_from_path(self, q_rad: Sequence[float]) -> Matrix:
-        """R_SP at the joints ``q_rad``: a path-frame vector in the sensor's axes is R_SP · v."""
-        return transpose(matmul(matmul(self._path, self._flange.rows(q_rad)), self._mount))
+        """R_SP at the joints ``q_rad``: a path-frame vector in the sensor's axes is R_SP · v (the last
+        one while the joints moved by at most ``REUSE_BELOW_RAD`` since it was computed)."""
+        last = self._last_q
+        if last is not None:
+            moved = 0.0
+            for a, b in zip(q_rad, last, strict=True):
+                moved += abs(a - b)
+            if moved <= REUSE_BELOW_RAD:
+                return self._rotation
+        self._last_q = list(q_rad)
+        self._rotation = transpose(matmul(self._flange.rows(q_rad, self._path), self._mount))
+        return self._rotation

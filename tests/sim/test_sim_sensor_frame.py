@@ -14,7 +14,7 @@ from cranifsm.profiles import load_hardware_profile
 from cranifsm.runtime.request import REPO_ROOT
 from drivers.dh import tool_pose
 from drivers.mount import IDENTITY, SensorMount, transpose
-from drivers.sim.sensor_pose import SensorPose
+from drivers.sim.sensor_pose import REUSE_BELOW_RAD, SensorPose
 from drivers.sim.world import SimWorld
 from drivers.world import WorldSetup
 
@@ -131,10 +131,58 @@ def test_the_calibration_error_leaves_hundredths_of_a_newton() -> None:
     """With the default world's errors (0.1° per joint zero and tool tilt, 0.3 mm) the sensor's axes are
     off the profile's by ~0.3° (nine errors of 0.1°): the contact forces' cross-talk is ~5.4 N · 5 mrad
     ≈ 0.03 N, and the weight's (4.9 N), tared at home, comes back only as far as the error changes over
-    the poses. Bounded by 0.1 N on every seed: 5 % of the 2 N set-point, a thirtieth of the engagement
-    band's noise floor and far inside the safety limits (docs/devices.md, Frames). Not zero: the world
-    really is miscalibrated."""
+    the poses. Bounded by 0.1 N on every seed: 5 % of the 2 N set-point and 1.25 % of the 8 N between it
+    and the vertical-force limit (−6 N; docs/devices.md, Frames). Not zero: the world really is
+    miscalibrated."""
     errors = [calibration_error_n(seed) for seed in range(8)]
     print("calibration error per seed (N):", " ".join(f"{e:.4f}" for e in errors))
     assert max(errors) < 0.1
     assert min(errors) > 1e-4
+
+
+@pytest.mark.parametrize("name", ["hil-ur", "hil-netft-cia402", "hil-bota-cia402"])
+def test_the_emulators_world_serves_sensor_frame_data_of_the_profiles_mount(name: str) -> None:
+    """``cranifsm emulate`` builds its world with the profile's mount, so what the emulated sensor sends
+    is in the axes the core will turn back with the same profile: at rest, nothing but the sensor's
+    seeded zero offset once the weight is removed, and the weight itself in the raw sample."""
+    import argparse
+
+    from cranifsm.cli.emulate import _world_setup
+
+    path = REPO_ROOT / "profiles" / "hardware" / f"{name}.toml"  # this tree's, not the installed copy
+    args = argparse.Namespace(hardware=path, scenario=None, seed=0, profile=None)
+    _, hardware, setup = _world_setup(args)
+    mount = hardware.mount.sensor_mount()
+    assert setup.mount == mount and not np.allclose(np.array(mount.rotation), np.array(IDENTITY))
+    model = hardware.arm.model()
+    w = SimWorld(setup, model)
+    w.step(0.005)
+    sample = w.sensor.latest
+    assert sample is not None
+    frame = SensorFrame(mount, PathFrame(setup.entry_point_m, setup.feed_direction), model.tool_offset_m)
+    r = tool_pose(model, np.asarray(model.home_rad))[:3, :3]
+    frame.orient(tuple(tuple(float(c) for c in row) for row in r))  # type: ignore[arg-type]
+    raw = (sample.fx_n, sample.fy_n, sample.fz_n)
+    bias_n = 0.5 * 3**0.5 + 0.1  # the seeded zero offset, ±0.5 N per axis; 0.1 N for calibration and noise
+    assert np.linalg.norm(frame.force_to_path(raw)) < bias_n
+    assert np.linalg.norm(raw) == pytest.approx(mount.tool_weight_n, abs=bias_n)
+
+
+def test_a_rotation_reused_for_a_small_joint_motion_errs_by_at_most_that_motion() -> None:
+    w = world(SIM_MOUNT)
+    pose = SensorPose(w.calibration.model, w.calibration.tool_tilt, SIM_MOUNT, *_axes(w))
+    home = np.asarray(ARM_MODEL.home_rad, dtype=float)
+    first = np.array(pose.sensor_from_path(home.tolist()))
+    nudged = home.copy()
+    nudged[[0, 3, 5]] += 0.3 * REUSE_BELOW_RAD  # Σ|Δq| = 0.9 of the threshold: reused
+    exact = np.array(
+        SensorPose(w.calibration.model, w.calibration.tool_tilt, SIM_MOUNT, *_axes(w)).sensor_from_path(
+            nudged.tolist()
+        )
+    )
+    reused = np.array(pose.sensor_from_path(nudged.tolist()))
+    assert np.array_equal(reused, first) and not np.array_equal(exact, first)
+    assert np.abs(reused - exact).max() <= REUSE_BELOW_RAD
+    nudged[1] += 0.2 * REUSE_BELOW_RAD  # now 1.1 of it: computed afresh
+    fresh = np.array(pose.sensor_from_path(nudged.tolist()))
+    assert not np.array_equal(fresh, first)
