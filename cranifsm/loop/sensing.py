@@ -125,6 +125,9 @@ class Sensing:
         self.sensor_frame = SensorFrame(mount or SensorMount(), frame, model.tool_offset_m)
         self.tare = tare
         self._last_sequence = -1
+        # The last sample's path-frame forces and the tare offset they were computed with: a sample read
+        # again (no new one this tick) keeps the forces it had, turned with the orientation at its arrival.
+        self._last_forces: tuple[int, Vector, float, float] | None = None
 
     @property
     def frame(self) -> PathFrame:
@@ -175,15 +178,21 @@ class Sensing:
         if wrench is not None:
             if new_sample:
                 self._last_sequence = wrench.sequence
-            if sensor_frame.oriented:
-                tare = self.tare
+            tare = self.tare
+            last = self._last_forces
+            repeated = not new_sample and last is not None and last[0] == wrench.sequence
+            if repeated and last is not None and last[1] is tare.offset_n:
+                feed_n, vertical_n = last[2], last[3]
+            elif sensor_frame.oriented:
                 raw = (wrench.fx_n, wrench.fy_n, wrench.fz_n)
                 if new_sample and tare.active:
                     wx, wy, wz = sensor_frame.weight_in_sensor_n()
                     untared_feed, _, untared_vertical = sensor_frame.force_to_path(raw)
                     tare.add((raw[0] - wx, raw[1] - wy, raw[2] - wz), untared_feed, untared_vertical)
-                ox, oy, oz = tare.offset_n
+                offset = tare.offset_n
+                ox, oy, oz = offset
                 feed_n, _, vertical_n = sensor_frame.force_to_path((raw[0] - ox, raw[1] - oy, raw[2] - oz))
+                self._last_forces = (wrench.sequence, offset, feed_n, vertical_n)
 
         inputs = TickInputs(
             t_s=t_s,

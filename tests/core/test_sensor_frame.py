@@ -208,3 +208,17 @@ def test_a_wrong_tool_mass_shows_when_the_orientation_changes() -> None:
     inputs = s.read(0.0)
     error_n = math.hypot(inputs.feed_force_n, inputs.vertical_force_n)
     assert 0.3 < error_n <= 2 * 0.3 * G
+
+
+def test_a_sample_read_again_keeps_the_forces_of_its_arrival() -> None:
+    """No new sample this tick: the old one is not turned again with the arm's newer orientation."""
+    s, arm = sensing(MOUNT.tool_mass_kg + 0.3)  # a mass error, so the orientation shows in the force
+    sensor = cast(FakeSensor, s._hw.force_sensor)
+    first = s.read(0.0)
+    arm.q = POSES[2]
+    sensor.sequence -= 1  # the sensor sends the same sample again
+    again = s.read(0.0)
+    assert not again.new_sample
+    assert (again.feed_force_n, again.vertical_force_n) == (first.feed_force_n, first.vertical_force_n)
+    fresh = s.read(0.0)  # a new sample at the new orientation: turned with it
+    assert fresh.new_sample and abs(fresh.feed_force_n - first.feed_force_n) > 0.05
