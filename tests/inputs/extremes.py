@@ -18,6 +18,7 @@ from typing import Any
 from cranifsm.control import registry as controllers
 from cranifsm.control.hybrid import PER_SECOND_SPELLINGS
 from cranifsm.input_ranges import InputKey
+from cranifsm.profiles import Mount
 from cranifsm.runtime.request import DEFAULT_HARDWARE, REPO_ROOT
 from drivers.bounds import Range
 
@@ -54,6 +55,8 @@ def base_documents() -> dict[str, dict[str, Any]]:
         defaults = controllers.settings_class(name)().model_dump()
         profile["controller"][name] = {**_lists(defaults), **profile["controller"].get(name, {})}
     hardware = tomllib.loads(DEFAULT_HARDWARE.read_text())
+    # The [mount] written out, so that one of its vectors' components can be set (a profile may omit it).
+    hardware.setdefault("mount", _lists(Mount().model_dump()))
     return {"scenario": copy.deepcopy(BASE_SCENARIO), "profile": profile, "hardware": hardware}
 
 
