@@ -21,17 +21,20 @@ or when the control script is not running (``FAULT_PROGRAM_STOPPED``); ``externa
 Commanding: ``speedJ`` returns in ~0.1 ms in steady state, but ur-rtde waits inside it (up to 3 s) when
 the script is not ready, reconnects inside it when the link broke, and ``speedStop`` waits until the
 arm has stopped. So neither runs in the tick: ``command_velocity`` and ``hold`` post the newest intent
-to a single-slot mailbox and a command thread carries it out (a post costs a few µs). That thread:
+to a single-slot mailbox (the latest wins; a post costs a few µs) and a command loop
+(``drivers.ur.command_loop``) carries it out: speedJ, speedStop on the first hold, the watchdog kick,
+the deadman (a velocity not renewed within ``deadman_s`` becomes a speedStop: ``deadman_stops``).
 
-- speedJ for a velocity; a velocity not renewed within ``deadman_s`` is replaced by speedStop (the
-  arm stops if the core stops commanding: ``deadman_stops``);
-- speedStop on the first hold after motion; later holds (and an idle thread every half watchdog
-  period) write the watchdog register, so that the controller's RTDE watchdog (``setWatchdog``,
-  ``watchdog_hz``) stops the program only when this process stops talking;
+Where the loop runs is the command link's choice. ``open_ur`` gives the driver a ``ControlProcess``
+(``drivers.ur.control_process``): ur-rtde's control interface in a child process, because ur-rtde can
+abort the process it runs in after a killed connection; the child's end is a lost link here
+(``URLinkLostError`` from every read and command, ``counters.timeouts`` once) and the controller's RTDE
+watchdog stops the arm. A ``control`` object given directly (the unit tests' stand-in) runs the loop on
+a thread (``ThreadLink``). Either way:
+
 - a call still running after its bound (``command_timeout_s``; speedStop's plus the time to stop at
-  ``stop_deceleration``) makes ``command_velocity`` raise ``URCommandTimeoutError`` (``timeouts``).
-
-``hold()`` never raises: it posts the hold (the command thread is never waited for).
+  ``stop_deceleration``) makes ``command_velocity`` raise ``URCommandTimeoutError`` (``timeouts``);
+- ``hold()`` never raises and never waits: it posts the hold.
 """
 
 from __future__ import annotations
@@ -49,6 +52,16 @@ import numpy as np
 from drivers.dh import ArmModel
 from drivers.interfaces import Arm
 from drivers.types import ArmCommand, JointState
+from drivers.ur.command_loop import (
+    CALL_NAMES,
+    HOLD,
+    CommandLoop,
+    Intent,
+    LocalStatus,
+    LoopTiming,
+    finite,
+    shutdown,
+)
 from drivers.ur.errors import URCommandTimeoutError, URLinkLostError
 
 LOG = logging.getLogger("drivers.ur")
@@ -57,11 +70,11 @@ SAFETY_REDUCED = 2
 RUNTIME_PLAYING = 2
 FAULT_PROGRAM_STOPPED = 1000
 """``fault_code`` when the control script is not running (not a UR safety mode: those are 1-11)."""
-_HOLD = "hold"
 CLOSE_TIMEOUT_S = 5.0
-"""How long ``close()`` waits for ur-rtde to stop the arm and disconnect (about 1 s when healthy)."""
-_UNFINISHED: list[tuple[threading.Thread, Any, Any]] = []
-"""Shutdowns that did not finish in time, with the interfaces they hold (see ``URArm.close``)."""
+"""How long ``close()`` waits for each of ur-rtde's shutdowns on this process's threads (the thread
+link's stop and disconnect, the receive interface's disconnect: about 0.5 s each when healthy)."""
+_UNFINISHED: list[tuple[threading.Thread, Any]] = []
+"""Shutdowns that did not finish in time, with what they hold (see ``_bounded``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,10 +104,12 @@ class URArm(Arm):
         where: str = "UR",
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
+        """``control`` is a command link (``ControlProcess``, or anything with its methods) or an
+        object with ur-rtde's control methods, which then runs on a ``ThreadLink``. A
+        ``ControlProcess`` compares the tick's clock with its own ``time.monotonic``: keep ``clock``."""
         super().__init__()
         self._model = model
         self._receive = receive
-        self._control = control
         self._s = settings
         self._where = where
         self._clock = clock
@@ -102,24 +117,14 @@ class URArm(Arm):
         self._last_ts = math.nan
         self._last_advance_s = clock()
         self._silent = False
-        self._last_safety = SAFETY_NORMAL
+        self._link_ended = False
         self._program_running = True
-        # The command thread's mailbox and state (an intent: joint speeds, or _HOLD).
-        self._intent: tuple[float, ...] | str = _HOLD
-        self._intent_s = clock()
-        self._wake = threading.Event()
-        self._closing = False
-        self._call: str | None = None
-        self._call_started_s = 0.0
-        self._call_bound_s = 0.0
         self._stuck = False
-        self.deadman_stops = 0
-        self.command_failures = 0
-        self.command_calls = 0
-        self.max_command_call_s = 0.0
-        self._max_stop_s = float(np.max(model.max_velocity_rad_s)) / settings.stop_deceleration_rad_s2
-        self._thread = threading.Thread(target=self._run, name="ur-command", daemon=True)
-        self._thread.start()
+        self._link: Any = (
+            control
+            if hasattr(control, "ended")
+            else ThreadLink(control, loop_timing(model, settings), where, clock)
+        )
 
     @property
     def model(self) -> ArmModel:
@@ -131,6 +136,7 @@ class URArm(Arm):
     def _read_state(self) -> JointState:
         r = self._receive
         now_s = self._clock()
+        self._check_link(now_s)
         if not r.isConnected():
             self._lost(now_s)
             raise URLinkLostError(f"{self._where}: the RTDE receive link is closed")
@@ -158,8 +164,9 @@ class URArm(Arm):
         force = r.getActualTCPForce()
         safety = int(r.getSafetyMode())
         running = int(r.getRuntimeState()) == RUNTIME_PLAYING
-        self._last_safety = safety
-        self._program_running = running
+        if running != self._program_running:
+            self._program_running = running
+            self._link.set_program_running(running)
         if safety not in (SAFETY_NORMAL, SAFETY_REDUCED):
             fault, code = True, safety
         elif not running:
@@ -177,6 +184,8 @@ class URArm(Arm):
         )
 
     def _lost(self, now_s: float) -> None:
+        if self._link_ended:
+            return  # counted once, when the command link ended
         if not self._silent:
             self._silent = True
             self.counters.timeouts += 1
@@ -185,153 +194,168 @@ class URArm(Arm):
     # Commanding (the tick's side: post only)
 
     def _command_velocity(self, command: ArmCommand) -> None:
+        self._check_link(self._clock())
         self._check_stuck()
-        velocities = command.joint_velocities_rad_s
-        values = tuple(float(v) for v in velocities)
+        values = tuple(float(v) for v in command.joint_velocities_rad_s)
         if len(values) != self._model.dof:
             raise ValueError(f"command has {len(values)} joint velocities for {self._model.dof} joints")
-        if not math.isfinite(sum(values)):
-            self._post(_HOLD)  # a controller refuses such a command; hold instead
+        if not finite(values):
+            self._post(HOLD)  # a controller refuses such a command; hold instead
             return
         self._post(values)
 
     def _hold(self) -> None:
-        self._post(_HOLD)
+        self._post(HOLD)
 
-    def _post(self, intent: tuple[float, ...] | str) -> None:
-        self._intent_s = self._clock()
-        self._intent = intent
-        self._wake.set()
+    def _post(self, intent: Intent) -> None:
+        self._link.post(intent, self._clock())
+
+    def _check_link(self, now_s: float) -> None:
+        why = self._link.ended()
+        if why is not None:
+            if not self._link_ended:
+                self._lost(now_s)
+                self._link_ended = True
+            raise URLinkLostError(f"{self._where}: {why}")
 
     def _check_stuck(self) -> None:
-        call = self._call
-        if call is None:
+        status = self._link.status
+        code = status.call_code
+        if code == 0:
             self._stuck = False
             return
-        running_s = self._clock() - self._call_started_s
-        if running_s > self._call_bound_s:
+        running_s = self._clock() - status.call_started_s
+        bound_s = status.call_bound_s
+        if running_s > bound_s:
             if not self._stuck:
                 self._stuck = True
                 self.counters.timeouts += 1
             raise URCommandTimeoutError(
-                f"{self._where}: {call} has not returned for {running_s * 1000:.0f} ms "
-                f"(limit {self._call_bound_s * 1000:.0f} ms)"
+                f"{self._where}: {CALL_NAMES[code]} has not returned for {running_s * 1000:.0f} ms "
+                f"(limit {bound_s * 1000:.0f} ms)"
             )
 
     # ----------------------------------------------------------------------------------------------
-    # The command thread
+    # The command loop's figures
 
-    def _run(self) -> None:
-        s = self._s
-        kick_s = 0.5 / s.watchdog_hz
-        holding = True
-        last_sent: tuple[float, ...] | str = _HOLD
-        while not self._closing:
-            woke = self._wake.wait(timeout=min(kick_s, s.deadman_s / 2.0))
-            self._wake.clear()
-            if self._closing:
-                break
-            intent = self._intent
-            if not self._program_running or not _connected(self._control):
-                # The script stopped or the link is down (read_state reports it): ur-rtde would refuse
-                # every call (printing a line for each), or wait for an answer that cannot come.
-                holding = True
-                last_sent = _HOLD
-                continue
-            stale = self._clock() - self._intent_s > s.deadman_s
-            if isinstance(intent, tuple) and not stale:
-                if intent != last_sent or woke:
-                    self._do(
-                        "speedJ",
-                        s.command_timeout_s,
-                        self._control.speedJ,
-                        list(intent),
-                        s.speedj_acceleration_rad_s2,
-                        self._period_s,
-                    )
-                    last_sent = intent
-                holding = False
-                continue
-            if isinstance(intent, tuple):
-                self.deadman_stops += 1
-                LOG.warning(
-                    "%s: no new velocity for %.0f ms: stopping the arm", self._where, s.deadman_s * 1e3
-                )
-                self._intent = _HOLD
-            if not holding:
-                self._do(
-                    "speedStop",
-                    s.command_timeout_s + self._max_stop_s,
-                    self._control.speedStop,
-                    s.stop_deceleration_rad_s2,
-                )
-                holding = True
-                last_sent = _HOLD
-            else:
-                self._do("kickWatchdog", s.command_timeout_s, self._control.kickWatchdog)
+    @property
+    def command_in_progress(self) -> str | None:
+        """The ur-rtde call the command loop is in, or None."""
+        return CALL_NAMES[self._link.status.call_code] or None
 
-    def _do(self, name: str, bound_s: float, call: Callable[..., Any], *args: Any) -> None:
-        self._call_bound_s = bound_s
-        self._call_started_s = self._clock()
-        self._call = name
-        try:
-            ok = call(*args)
-        except Exception as exc:  # ur-rtde raises RuntimeError for a lost link
-            self.command_failures += 1
-            LOG.error("%s: %s failed: %s", self._where, name, exc)
-        else:
-            if ok is False:
-                self.command_failures += 1
-        finally:
-            elapsed_s = self._clock() - self._call_started_s
-            self._call = None
-            self.command_calls += 1
-            if elapsed_s > self.max_command_call_s:
-                self.max_command_call_s = elapsed_s
+    @property
+    def deadman_stops(self) -> int:
+        return int(self._link.status.deadman_stops)
 
-    # ----------------------------------------------------------------------------------------------
+    @property
+    def command_failures(self) -> int:
+        return int(self._link.status.command_failures)
+
+    @property
+    def command_calls(self) -> int:
+        return int(self._link.status.command_calls)
+
+    @property
+    def max_command_call_s(self) -> float:
+        return float(self._link.status.max_command_call_s)
+
+    def stop_script(self) -> None:
+        """End the control script on the controller (bring-up and tests; the next reads report it)."""
+        self._link.stop_script()
 
     def close(self) -> None:
-        """Stop the arm, end the control script and disconnect, within ``CLOSE_TIMEOUT_S``.
+        """Stop the arm, end the control script and disconnect, each link within its bound
+        (``CLOSE_TIMEOUT_S``): the command link first, then the receive interface."""
+        self._link.close()
+        _bounded("receive disconnect", self._receive.disconnect, self._where)
 
-        ur-rtde's disconnects wait 0.5 s each, and after a lost link its speedStop can wait up to 300 s
-        for a "done" that never comes (its last state says the script is busy) and its destructors
-        join threads that may be reconnecting; so the shutdown runs in a thread of its own, and if it
-        has not finished in time it is left to finish (or not) on its own, logged, with the
-        interfaces kept alive so that no garbage collection runs their blocking destructors."""
+
+def loop_timing(model: ArmModel, settings: URArmSettings) -> LoopTiming:
+    """The command loop's timing from the driver's settings."""
+    return LoopTiming(
+        period_s=1.0 / settings.rtde_rate_hz,
+        deadman_s=settings.deadman_s,
+        command_timeout_s=settings.command_timeout_s,
+        speedj_acceleration_rad_s2=settings.speedj_acceleration_rad_s2,
+        stop_deceleration_rad_s2=settings.stop_deceleration_rad_s2,
+        watchdog_hz=settings.watchdog_hz,
+        max_stop_s=float(np.max(model.max_velocity_rad_s)) / settings.stop_deceleration_rad_s2,
+    )
+
+
+class ThreadLink:
+    """The command loop on a thread of this process, over a ``control`` object with ur-rtde's control
+    methods (the unit tests' stand-in; ``open_ur`` uses ``ControlProcess``)."""
+
+    def __init__(self, control: Any, timing: LoopTiming, where: str, clock: Callable[[], float]) -> None:
+        self._control = control
+        self._timing = timing
+        self._where = where
+        self.status = LocalStatus()
+        self._seq = 0
+        self._mail: tuple[int, Intent, float] = (0, HOLD, clock())
+        self._wake = threading.Event()
+        self._closing = False
+        self._running = True
+        self._loop = CommandLoop(control, self, self.status, timing, where, clock)
+        self._thread = threading.Thread(target=self._loop.run, name="ur-command", daemon=True)
+        self._thread.start()
+
+    # the loop's Slot
+    def read(self) -> tuple[int, Intent, float]:
+        return self._mail
+
+    def wait(self, timeout_s: float) -> bool:
+        woke = self._wake.wait(timeout_s)
+        self._wake.clear()
+        return woke
+
+    def closing(self) -> bool:
+        return self._closing
+
+    def program_running(self) -> bool:
+        return self._running
+
+    # the driver's side
+    def post(self, intent: Intent, t_s: float) -> None:
+        self._seq += 1
+        self._mail = (self._seq, intent, t_s)  # one assignment: the loop sees a whole intent
+        self._wake.set()
+
+    def set_program_running(self, running: bool) -> None:
+        self._running = running
+
+    def ended(self) -> str | None:
+        return None
+
+    def stop_script(self) -> None:
+        self._control.stopScript()
+
+    def close(self) -> None:
         self._closing = True
         self._wake.set()
-        self._thread.join(timeout=self._s.command_timeout_s + self._max_stop_s + 1.0)
-        shutdown = threading.Thread(target=self._shutdown, name="ur-close", daemon=True)
-        shutdown.start()
-        shutdown.join(timeout=CLOSE_TIMEOUT_S)
-        if shutdown.is_alive():
-            LOG.error(
-                "%s: ur-rtde did not shut down within %.0f s; left running", self._where, CLOSE_TIMEOUT_S
-            )
-            _UNFINISHED.append((shutdown, self._control, self._receive))
-
-    def _shutdown(self) -> None:
-        control = self._control
-        steps: list[tuple[str, Callable[[], Any]]] = []
-        if _connected(control):
-            steps += [
-                ("speedStop", lambda: control.speedStop(self._s.stop_deceleration_rad_s2)),
-                ("stopScript", control.stopScript),
-            ]
-        steps += [
-            ("control disconnect", control.disconnect),
-            ("receive disconnect", self._receive.disconnect),
-        ]
-        for name, call in steps:
-            try:
-                call()
-            except Exception as exc:
-                LOG.warning("%s: %s at close: %s", self._where, name, exc)
+        t = self._timing
+        self._thread.join(timeout=t.command_timeout_s + t.max_stop_s + 1.0)
+        _bounded(
+            "control shutdown",
+            lambda: shutdown(self._control, t.stop_deceleration_rad_s2, self._where),
+            self._where,
+        )
 
 
-def _connected(control: Any) -> bool:
-    try:
-        return bool(control.isConnected())
-    except Exception:
-        return False
+def _bounded(name: str, call: Callable[[], Any], where: str) -> None:
+    """Run ``call`` on a thread for at most ``CLOSE_TIMEOUT_S``; if it has not finished, leave it
+    running (logged), its objects kept alive so that no garbage collection runs blocking destructors."""
+
+    def run() -> None:
+        try:
+            call()
+        except Exception as exc:
+            LOG.warning("%s: %s at close: %s", where, name, exc)
+
+    thread = threading.Thread(target=run, name=f"ur-{name}", daemon=True)
+    thread.start()
+    thread.join(timeout=CLOSE_TIMEOUT_S)
+    if thread.is_alive():
+        LOG.error("%s: %s did not finish within %.0f s; left running", where, name, CLOSE_TIMEOUT_S)
+        _UNFINISHED.append((thread, call))

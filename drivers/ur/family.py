@@ -38,7 +38,8 @@ from drivers.errors import DriverConfigError, DriverUnavailableError
 from drivers.interfaces import Driver
 from drivers.options import OPTIONS_SOURCE, check_keys, number, text
 from drivers.registry import DriverFamily, Role
-from drivers.ur.driver import URArm, URArmSettings
+from drivers.ur.control_process import ControlProcess
+from drivers.ur.driver import URArm, URArmSettings, loop_timing
 from drivers.ur.errors import URSetupError
 from drivers.ur.model import MODELS, mismatch
 from drivers.ur.probe import probe
@@ -144,13 +145,14 @@ def ur_settings(options: Mapping[str, Any], role: str = OPTIONS_TABLE) -> tuple[
 
 
 def open_ur(host: str, model: Any, settings: URArmSettings, connect_timeout_s: float) -> URArm:
-    """Check the controller (``probe``), then open ur-rtde's receive and control interfaces and set the
-    controller's RTDE watchdog. Raises ``URNoAnswerError``, ``URSetupError`` and, without ur-rtde,
-    ``DriverUnavailableError`` (one line each). ur-rtde is imported here, not with the module, so that
-    the emulator (``drivers.ur.emulator``) works without it."""
+    """Check the controller (``probe``), then open ur-rtde's receive interface here and its control
+    interface in the control process (``drivers.ur.control_process``: ur-rtde's abort after a lost link
+    ends that process only), which sets the controller's RTDE watchdog. Raises ``URNoAnswerError``,
+    ``URSetupError`` and, without ur-rtde, ``DriverUnavailableError`` (one line each). ur-rtde is
+    imported here, not with the module, so that the emulator (``drivers.ur.emulator``) works without it."""
     try:
         rtde_receive = importlib.import_module("rtde_receive")
-        rtde_control = importlib.import_module("rtde_control")
+        importlib.import_module("rtde_control")  # imported again by the control process
     except ModuleNotFoundError as exc:
         raise DriverUnavailableError(
             f"driver family 'ur_rtde' needs the module {exc.name!r} (package ur-rtde), which is not "
@@ -163,14 +165,10 @@ def open_ur(host: str, model: Any, settings: URArmSettings, connect_timeout_s: f
     except RuntimeError as exc:
         raise URSetupError(f"{where}: ur-rtde's receive interface: {_one_line(exc)}") from None
     try:
-        control = rtde_control.RTDEControlInterface(host, settings.rtde_rate_hz)
-    except (RuntimeError, ValueError) as exc:
+        control = ControlProcess(host, settings.rtde_rate_hz, loop_timing(model, settings), model.dof, where)
+    except URSetupError:
         receive.disconnect()
-        raise URSetupError(f"{where}: ur-rtde's control interface: {_one_line(exc)}") from None
-    if not control.setWatchdog(settings.watchdog_hz):
-        control.disconnect()
-        receive.disconnect()
-        raise URSetupError(f"{where}: the control script did not accept the RTDE watchdog")
+        raise
     return URArm(model, receive, control, settings, where=where)
 
 

@@ -231,7 +231,7 @@ def test_a_stuck_speedj_fails_the_next_commands_but_never_the_tick_or_hold() -> 
     arm, _, control = make()
     control.block.clear()  # speedJ now waits (ur-rtde's wait for a ready script)
     arm.command_velocity(ArmCommand(np.full(6, 0.01)))  # returns at once
-    assert until(lambda: arm._call == "speedJ")
+    assert until(lambda: arm.command_in_progress == "speedJ")
     time.sleep(SETTINGS.command_timeout_s * 1.5)
     started = time.monotonic()
     with pytest.raises(URCommandTimeoutError, match="speedJ has not returned"):

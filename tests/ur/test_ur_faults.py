@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -22,14 +21,11 @@ pytestmark = pytest.mark.timeout(180)
 
 CHILD = Path(__file__).resolve().parent / "ur_fault_child.py"
 CHILD_TIMEOUT_S = 150.0
-UR_RTDE_ABORT = "terminate called without an active exception"
-"""What ur-rtde 1.6.5 prints when it aborts the process (std::terminate) after a lost link: in about 1
-of 6 runs of the kill scenario here, while its control interface's thread was reconnecting."""
 
 
-def run(scenario: str) -> dict[str, Any]:
+def run(scenario: str, *extra: str) -> dict[str, Any]:
     done = subprocess.run(
-        [sys.executable, str(CHILD), scenario, free_loopback_host()],
+        [sys.executable, str(CHILD), scenario, free_loopback_host(), *extra],
         capture_output=True,
         text=True,
         timeout=CHILD_TIMEOUT_S,
@@ -37,16 +33,9 @@ def run(scenario: str) -> dict[str, Any]:
     )
     lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
     assert lines, f"the scenario printed no result (exit {done.returncode}): {done.stderr[-2000:]}"
-    if done.returncode != 0 and UR_RTDE_ABORT in done.stderr:
-        # ur-rtde 1.6.5's own abort after a lost link (its control interface's reconnect thread); the
-        # driver's behaviour above was already reported. Shown in the summary, never hidden.
-        warnings.warn(
-            f"{scenario}: ur-rtde aborted the process after the lost link ({UR_RTDE_ABORT!r})", stacklevel=2
-        )
-    else:
-        assert done.returncode == 0, (
-            f"the scenario's process ended with {done.returncode}: {done.stderr[-2000:]}"
-        )
+    # ur-rtde's control interface runs in the driver's control process: its abort after a lost link
+    # (ur-rtde 1.6.5, about 1 run in 6) ends that process, never the driver's.
+    assert done.returncode == 0, f"the scenario's process ended with {done.returncode}: {done.stderr[-2000:]}"
     result: dict[str, Any] = json.loads(lines[-1])
     return result
 
@@ -71,6 +60,32 @@ def test_a_killed_connection_is_a_lost_link_and_hold_never_raises() -> None:
     seen = run("kill")
     assert seen["error_type"] == "URLinkLostError"
     assert seen["still_lost"] and seen["safe_stop_failures"] == 0
+
+
+KILL_RUNS = 12
+"""Runs of the killed connection in one process: at ur-rtde's one abort in six, the chance that none
+of twelve aborts is (5/6)^12, 11 %; the test does not need one (``test_an_aborted_control_process``
+makes it certain), it needs every run to end in the driver's process with its result."""
+
+
+def test_a_killed_connection_again_and_again_ends_every_run_in_this_process_with_a_lost_link() -> None:
+    seen = run("kill_loop", str(KILL_RUNS))
+    runs = seen["runs"]
+    assert len(runs) == KILL_RUNS
+    for one in runs:
+        assert one["error_type"] == "URLinkLostError", one
+        assert one["still_lost"] and one["safe_stop_failures"] == 0, one
+        assert one["close_s"] < 30.0, one  # bounded (the close's own bounds), not a timing assertion
+    aborted = [one["control_process"] for one in runs if one["control_process"]]
+    print(f"{len(aborted)} of {KILL_RUNS} control processes ended on their own: {aborted}")
+
+
+def test_an_aborted_control_process_is_a_lost_link_and_hold_never_raises() -> None:
+    seen = run("abort_control")
+    assert seen["error_type"] == "URLinkLostError"
+    assert "control process" in seen["error"] and "SIGABRT" in seen["error"]
+    assert seen["command_raised"] == "URLinkLostError"
+    assert seen["timeouts"] == 1 and seen["safe_stop_failures"] == 0
 
 
 def test_a_protective_stop_is_a_fault_with_its_safety_mode() -> None:
