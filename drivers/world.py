@@ -111,6 +111,7 @@ FaultKind = Literal[
     "spindle_stall",
     "spindle_no_start",
     "spindle_fault",
+    "cutter_comm_loss",
     "pedal_release",
     "estop",
     "loop_overrun",

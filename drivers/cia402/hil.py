@@ -14,10 +14,11 @@ The drive owns the world's spindle: it ramps it by its own state machine and ram
 - ``spindle_fault``: a drive fault at its onset (FAULT REACTION, FAULT with 0x603F = 0x2310,
   over-current, and an EMCY), its condition cleared at its end (the master must reset it);
 - ``spindle_stall``, ``spindle_no_start``, ``estop``: the drive's conditions (the burr blocked, no
-  torque, safe torque off), reported through the statusword and the speed as a real drive does.
-
-No scenario fault kind stops the drive's heartbeat (the cutter box never stops answering in-process);
-``CutterDriveEmulator.stop_heartbeat``/``resume_heartbeat`` are there for one once the contract has it.
+  torque, safe torque off), reported through the statusword and the speed as a real drive does;
+- ``cutter_comm_loss``: the drive's heartbeat stops at its onset (its PDOs and SDO server go on: a
+  heartbeat producer that died) and resumes at its end. Only the driver's heartbeat supervision can
+  see it (canopen has no consumer timeout): ``CutterCommunicationError`` after
+  ``heartbeat_timeout_ms``, the safety layer's ``spindle_fault`` ("cutter box does not answer").
 """
 
 from __future__ import annotations
@@ -109,6 +110,7 @@ class CiA402Emulation(Emulation):
             raise
         world.spindle = _DriveSpindle(spindle)  # type: ignore[assignment]
         self._drive_fault = False
+        self._heartbeat_stopped = False
         super().__init__([Endpoint(str(context.role), PROTOCOL, f"{options.channel} node {options.node_id}")])
 
     def wire_faults(self, active: frozenset[str]) -> None:
@@ -119,6 +121,12 @@ class CiA402Emulation(Emulation):
         elif self._drive_fault and not fault:
             drive.clear_drive_fault()
         self._drive_fault = fault
+        silent = "cutter_comm_loss" in active
+        if silent and not self._heartbeat_stopped:
+            drive.stop_heartbeat()
+        elif self._heartbeat_stopped and not silent:
+            drive.resume_heartbeat()
+        self._heartbeat_stopped = silent
         drive.stalled = "spindle_stall" in active
         drive.no_start = "spindle_no_start" in active
         drive.estop = "estop" in active

@@ -12,7 +12,7 @@ import threading
 import numpy as np
 
 from drivers.dh import ArmModel
-from drivers.errors import ArmCommunicationError
+from drivers.errors import ArmCommunicationError, CutterCommunicationError
 from drivers.interfaces import Arm, Console, CutterBox, ForceSensor
 from drivers.sim.arm import ARM_FAULT_JOINT_LIMIT, ARM_FAULT_NONE, ARM_FAULT_PROTECTIVE_STOP
 from drivers.sim.records import make_console_state, make_cutter_status, make_joint_state
@@ -108,6 +108,10 @@ class SimCutterBox(CutterBox):
 
     ``spindle_fault``: the drive reports a CiA 402 fault (``CIA402_OVERCURRENT``) and spins down; after
     it, as after an e-stop, the drive restarts only once it was commanded disabled and enabled again.
+    ``cutter_comm_loss``: the box does not answer: ``read_status`` raises ``CutterCommunicationError``
+    and commands do not reach the drive; ``stop()`` still stops the spindle (a real drive's own
+    deadline monitoring quick-stops it when its master's commands stop; over CiA 402 the kind stops
+    the drive's heartbeat, which the cia402 driver supervises).
     """
 
     time_calls = False  # in-memory reads of the world: not worth two clock reads a call
@@ -119,6 +123,8 @@ class SimCutterBox(CutterBox):
 
     def _read_status(self) -> CutterStatus:
         world = self._world
+        if world.faults.armed and world.fault_active("cutter_comm_loss"):
+            raise CutterCommunicationError("simulated cutter box: no answer (cutter_comm_loss)")
         spindle = world.spindle
         fault = world.faults.armed and world.fault_active("spindle_fault")
         setpoint_rpm = spindle.command[1]
@@ -133,7 +139,10 @@ class SimCutterBox(CutterBox):
         )
 
     def _command(self, command: CutterCommand) -> None:
-        self._world.spindle.set_command(command.enabled, command.spindle_speed_rpm)
+        world = self._world
+        if world.faults.armed and world.fault_active("cutter_comm_loss"):
+            raise CutterCommunicationError("simulated cutter box: no answer (cutter_comm_loss)")
+        world.spindle.set_command(command.enabled, command.spindle_speed_rpm)
 
     def _stop(self) -> None:
         self._world.spindle.quick_stop()

@@ -30,6 +30,7 @@ CASES = [
     ("netft", "sensor_overrange", "RDT status word's saturation bit", "sensor_invalid"),
     ("netft", "arm_comm_loss", "sim_net arm connection killed", "arm_comm_lost"),
     ("netft", "spindle_fault", "CiA 402 drive fault 0x2310 + EMCY", "spindle_fault"),
+    ("netft", "cutter_comm_loss", "CiA 402 heartbeat stopped, PDOs go on", "spindle_fault"),
     ("netft", "estop", "console e-stop level", "estop"),
     ("bota", "sensor_dropout", "a burst of Bota CRC errors", "sensor_stale"),
     ("bota", "sensor_freeze", "Bota frame repeated, same timestamp", "sensor_stale"),

@@ -19,7 +19,7 @@ import pytest
 from pydantic import ValidationError
 from simrig import ARM_MODEL, Rig, make_rig, scenario
 
-from drivers.errors import ArmCommunicationError
+from drivers.errors import ArmCommunicationError, CutterCommunicationError
 from drivers.sim.arm import ARM_COMM_TIMEOUT_S, ARM_FAULT_PROTECTIVE_STOP
 from drivers.sim.faults import FaultSchedule
 from drivers.sim.sensor import SENSOR_STATUS_OVERRANGE
@@ -64,6 +64,7 @@ class Observation:
     software: SoftwareFaults
     truth: GroundTruth
     command_raised: bool
+    cutter_raised: bool
     baseline: dict[str, float] = field(default_factory=dict)
 
 
@@ -152,6 +153,7 @@ CASES = [
         settle_off_s=0.006,
         scenario={"spindle": {"spin_up_s": 8.0, "spin_down_s": 1.0}},  # still spinning up at the end
     ),
+    Case("cutter_comm_loss", lambda o: o.cutter_raised),
     Case("spindle_fault", lambda o: o.status.fault and o.status.fault_code == CIA402_OVERCURRENT),
     Case("pedal_release", lambda o: not o.status.pedal_held and o.t_s > 0.3 + EDGE_S),
     Case("estop", lambda o: o.console.estop_pressed),
@@ -200,7 +202,11 @@ def run_case(case: Case, *, enter_milling: bool) -> list[tuple[float, bool]]:
             state: JointState | None = rig.arm.read_state()
         except ArmCommunicationError:
             state = None
-        status = rig.cutter.read_status()
+        try:
+            status = rig.cutter.read_status()
+            cutter_raised = False
+        except CutterCommunicationError:
+            status, cutter_raised = previous_status, True
         command_raised = command(rig, case, t)
         observation = Observation(
             t_s=t,
@@ -213,6 +219,7 @@ def run_case(case: Case, *, enter_milling: bool) -> list[tuple[float, bool]]:
             software=world.software_faults(),
             truth=world.truth(),
             command_raised=command_raised,
+            cutter_raised=cutter_raised,
             baseline=baseline,
         )
         if t > EDGE_S:  # the first tick has no previous one to compare with
@@ -224,7 +231,8 @@ def run_case(case: Case, *, enter_milling: bool) -> list[tuple[float, bool]]:
 
 def command(rig: Rig, case: Case, t: float) -> bool:
     """This tick's commands; True if the arm's link refused them."""
-    rig.spin(SPIN_RPM)
+    with contextlib.suppress(CutterCommunicationError):  # cutter_comm_loss: the box does not answer
+        rig.spin(SPIN_RPM)
     s_mm = START_S_MM + (FEED_MM_S * (t - FEED_START_S) if case.feed and t > FEED_START_S else 0.0)
     try:
         rig.move(s_mm, HEIGHT_MM, v_s_mm_s=FEED_MM_S if case.feed and t > FEED_START_S else 0.0)

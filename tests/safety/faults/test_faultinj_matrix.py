@@ -503,6 +503,8 @@ MATRIX: list[Case] = [
     Case("spindle_no_start", "engagement", "spindle_fault", NO_START, at_s=0.0, label="spin_up"),
     # The drive's CiA 402 fault flag → spindle_fault, whatever the phase (the flag is checked always).
     *everywhere("spindle_fault", "spindle_fault", IMMEDIATE),
+    # The cutter box stops answering (over CiA 402: its heartbeat stops) → spindle_fault, in any phase.
+    *everywhere("cutter_comm_loss", "spindle_fault", IMMEDIATE),
     # The supervisor's foot leaves the pedal while the spindle must run → pedal_released.
     Case("pedal_release", "engagement", "pedal_released", IMMEDIATE),
     Case("pedal_release", "milling", "pedal_released", IMMEDIATE),
@@ -651,7 +653,8 @@ def test_fault_is_latched_and_held(case: Case, tmp_path: Path) -> None:
     held = rx.after_latch("motion_held") == 1.0
     assert (held | relieving).all(), "the gate let a motion through after the latch outside a relieve"
     assert (rx.after_latch("spindle_enabled") == 0.0).all(), "the spindle was commanded on after the latch"
-    assert spindle_decays(rx.after_latch("spindle_rpm")), rx.after_latch("spindle_rpm")[:5]
+    if case.kind != "cutter_comm_loss":  # a box that does not answer reports no speed (NaN, unknown)
+        assert spindle_decays(rx.after_latch("spindle_rpm")), rx.after_latch("spindle_rpm")[:5]
 
     # (d) the true forces over the whole run
     assert s["dura_breach"] is False, (
