@@ -48,7 +48,7 @@ from cranifsm.operator.script import (
     run_main,
 )
 from cranifsm.operator.self_test import SelfTestSettings, run_self_test
-from cranifsm.operator.status import format_status
+from cranifsm.operator.status import STATUS_VIEW, StatusFeed, format_status
 from cranifsm.operator.tare_check import AXES as TARE_AXES
 from cranifsm.operator.tare_check import (
     CHECK_SAMPLES,
@@ -79,6 +79,7 @@ __all__ = [
     "KEY_SPACE",
     "MAX_NOISE_N",
     "MAX_RESIDUAL_OFFSET_N",
+    "STATUS_VIEW",
     "TARE_AXES",
     "TARE_SAMPLES",
     "Check",
@@ -95,6 +96,7 @@ __all__ = [
     "SelfTestSettings",
     "SoftwareButtons",
     "State",
+    "StatusFeed",
     "TareReport",
     "TareSettings",
     "Terminal",

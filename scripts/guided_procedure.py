@@ -51,6 +51,7 @@ from cranifsm.api import (
     KEY_EOF,
     KEY_SPACE,
     KEYS_FAULT,
+    STATUS_VIEW,
     Check,
     GuidedRun,
     InputError,
@@ -63,6 +64,7 @@ from cranifsm.api import (
     RunResult,
     SoftwareButtons,
     State,
+    StatusFeed,
     Terminal,
     add_realtime_option,
     close_safely,
@@ -181,7 +183,11 @@ class Guide:
             options=LoopOptions(stop_after_fault_s=None, max_duration_s=MAX_DURATION_S),
             on_tick=self.session.on_tick,
             record_path=record_path,
+            status_view=STATUS_VIEW if realtime else None,
         )
+        if realtime:
+            # The status view is drawn by the recording process, off the loop's interpreter.
+            self.session.status_feed = StatusFeed(self.limits, self._send_status)
         self.log = logger("cranifsm.operator")
         self._step = ""
         self._fault_t_s: float | None = None
@@ -259,7 +265,7 @@ class Guide:
                     continue
                 self.follow(s)
                 now = time.monotonic()
-                if now - last_status_s >= STATUS_PERIOD_S:
+                if self.session.status_feed is None and now - last_status_s >= STATUS_PERIOD_S:
                     last_status_s = now
                     self.term.status(format_status(s, self.limits, self.term.width))
         finally:
@@ -268,10 +274,17 @@ class Guide:
                 self.session.stop_when_faulted()
             thread.join(JOIN_TIMEOUT_S)
         self.term.pump()
-        if self.session.latest is not None:
+        feed = self.session.status_feed
+        if feed is not None:
+            self.log.info("status_view", sent=feed.sent, dropped=feed.dropped)
+        elif self.session.latest is not None:
             self.term.status(format_status(self.session.latest, self.limits, self.term.width))
         self.term.end_status()
         return self.report()
+
+    def _send_status(self, payload: bytes) -> bool:
+        sink = self.run_handle.status_sink
+        return sink is not None and sink(payload)
 
     def _stop_run(self) -> None:
         self.run_handle.stop()

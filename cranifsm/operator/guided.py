@@ -33,7 +33,14 @@ from typing import Any
 
 from cranifsm.logs import logger
 from cranifsm.operator.hardware import SoftwareButtons
-from cranifsm.operator.status import FeedVelocity, Limits, SafeStopCheck, SafeStopReport, Snapshot
+from cranifsm.operator.status import (
+    FeedVelocity,
+    Limits,
+    SafeStopCheck,
+    SafeStopReport,
+    Snapshot,
+    StatusFeed,
+)
 from cranifsm.procedure import Procedure
 from cranifsm.procedure.io import TickInputs
 from cranifsm.procedure.machine import SPINDLE_STOPPED_RPM
@@ -93,6 +100,9 @@ class GuidedRun:
         self._milled_mm = 0.0
         self._stop_check: SafeStopCheck | None = None
         self._pedal_seen = False
+        self.status_feed: StatusFeed | None = None
+        """Under ``--realtime``: the status view's feed to the recording process (``StatusFeed``),
+        which draws it; the UI thread then draws none."""
 
     # ------------------------------------------------------------------ loop thread
     def on_tick(self, inputs: TickInputs, proc: Procedure, hw: Hardware) -> None:
@@ -124,6 +134,8 @@ class GuidedRun:
             fault_t_s=fault.t_s if fault is not None else math.nan,
         )
         self.latest = snapshot
+        if self.status_feed is not None:
+            self.status_feed.offer(snapshot)
         self._carry_out_actions()
         if snapshot.state == State.ENGAGEMENT and snapshot.pedal_held and not self._pedal_seen:
             self._pedal_seen = True

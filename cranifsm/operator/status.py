@@ -1,14 +1,19 @@
 """The guided procedure's live status: a snapshot per tick, its one-line rendering, the measured feed
 velocity, and the check that a stop after a fault really stopped the feed and the spindle.
 
-All pure: times are arguments, nothing reads a clock or a device.
+All pure: times are arguments, nothing reads a clock or a device. ``StatusFeed`` and ``StatusView``
+carry the status view to another process under ``--realtime`` (the end of this module).
 """
 
 from __future__ import annotations
 
+import json
 import math
+import shutil
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TextIO
 
 FEED_VELOCITY_WINDOW_S = 0.1
 """The feed velocity shown is the path position's change over this window (measured, from the arm's
@@ -179,3 +184,100 @@ class SafeStopCheck:
             )
             return self.report
         return None
+
+
+# --------------------------------------------------------------------------------------------------
+# The status view off the loop's interpreter (``--realtime``): the loop hands a snapshot to the
+# recording process (``recording.process``, the same bounded pipe as the ticks) at the view's rate;
+# that process renders and draws it.
+
+STATUS_VIEW = "cranifsm.operator.status:StatusView"
+"""The view ``Run(status_view=...)`` names for the recording process."""
+
+STATUS_VIEW_PERIOD_S = 0.1
+"""How often the loop hands the status view a snapshot (loop time): 10 lines a second is what an
+operator can read; a new fault goes at once."""
+
+_SNAPSHOT_FIELDS = tuple(Snapshot.__dataclass_fields__)
+_LIMIT_FIELDS = tuple(Limits.__dataclass_fields__)
+
+
+def encode_view(s: Snapshot, limits: Limits) -> bytes:
+    """A status view frame's payload: the snapshot and the limits it is shown against (JSON)."""
+    values = [getattr(s, name) for name in _SNAPSHOT_FIELDS]
+    bounds = [getattr(limits, name) for name in _LIMIT_FIELDS]
+    return json.dumps([values, bounds], allow_nan=True).encode()
+
+
+def decode_view(payload: bytes) -> tuple[Snapshot, Limits]:
+    """The inverse of ``encode_view``. Raises ``ValueError`` for a payload it did not write."""
+    try:
+        values, bounds = json.loads(payload)
+        return Snapshot(*values), Limits(*bounds)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"not a status view frame: {exc}") from None
+
+
+class StatusFeed:
+    """The loop's side: ``offer`` each tick's snapshot; one goes to ``send`` every
+    ``STATUS_VIEW_PERIOD_S`` of loop time, and at once when the fault changes. ``send`` must never
+    block: it returns False when its queue is full (the snapshot is dropped and counted)."""
+
+    def __init__(self, limits: Limits, send: Callable[[bytes], bool], period_s: float = STATUS_VIEW_PERIOD_S):
+        self.limits = limits
+        self._send = send
+        self.period_s = period_s
+        self.sent = 0
+        self.dropped = 0
+        self._next_s = -math.inf
+        self._fault: str | None = None
+
+    def offer(self, s: Snapshot) -> None:
+        if s.t_s < self._next_s and s.fault_code == self._fault:
+            return
+        self._next_s = s.t_s + self.period_s
+        self._fault = s.fault_code
+        if self._send(encode_view(s, self.limits)):
+            self.sent += 1
+        else:
+            self.dropped += 1
+
+
+class StatusView:
+    """The drawing side (the recording process): each frame's line, redrawn in place on a terminal
+    (``CLEAR_LINE``), or one line per ``PLAIN_PERIOD_S`` on anything else (a log file, a pipe)."""
+
+    PLAIN_PERIOD_S = 1.0
+    CLEAR_LINE = "\r\x1b[2K"
+
+    def __init__(self, out: TextIO, clock: Callable[[], float]) -> None:
+        self._out = out
+        self._clock = clock
+        self._interactive = out.isatty()
+        self._plain_at = -math.inf
+        self.drawn = 0
+        self.bad_frames = 0
+
+    def show(self, payload: bytes) -> None:
+        try:
+            snapshot, limits = decode_view(payload)
+        except ValueError:
+            self.bad_frames += 1
+            return
+        width = shutil.get_terminal_size((100, 24)).columns
+        line = format_status(snapshot, limits, width)
+        if self._interactive:
+            self._out.write(self.CLEAR_LINE + line)
+        elif self._clock() - self._plain_at >= self.PLAIN_PERIOD_S or snapshot.fault_code is not None:
+            self._plain_at = self._clock()
+            self._out.write(line + "\n")
+        else:
+            return
+        self._out.flush()
+        self.drawn += 1
+
+    def end(self) -> None:
+        """Move below the status line (the run's end)."""
+        if self._interactive and self.drawn:
+            self._out.write("\n")
+            self._out.flush()

@@ -52,6 +52,8 @@ TICK: Final = 2
 EVENT: Final = 3
 LOG: Final = 4
 FINISH: Final = 5
+STATUS: Final = 6
+"""The operator's status view (``operator.status.encode_view``): the child draws it on its stderr."""
 READY: Final = b"R"
 """What the child writes on its standard output once it is ready for ticks."""
 
@@ -77,14 +79,16 @@ class RecorderProcess:
     with the file written by a child process. ``dropped_ticks``/``dropped_events``: records the full
     pipe did not take. ``log_sink()``: a stream whose lines the child writes to its standard error."""
 
-    def __init__(self, path: Path | None, period_s: float) -> None:
-        """``path`` None: no recording, the child only writes the log lines."""
+    def __init__(self, path: Path | None, period_s: float, view: str | None = None) -> None:
+        """``path`` None: no recording, the child only writes the log lines. ``view``: the status
+        view the child draws the ``status`` frames with (``MODULE:CLASS``, ``service.load_view``)."""
         self.path = path
         self.period_s = period_s
         self.failed: str | None = None
         self.ticks = 0
         self.dropped_ticks = 0
         self.dropped_events = 0
+        self.dropped_status = 0
         self._pending = b""
         self._finished = False
         self._log = logger("cranifsm.recording")
@@ -97,6 +101,7 @@ class RecorderProcess:
                     "-" if path is None else str(path),
                     repr(period_s),
                     str(os.getpid()),
+                    *([view] if view is not None else []),
                 ],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
@@ -127,6 +132,14 @@ class RecorderProcess:
         payload = EVENT_HEADER.pack(t_s, time.time_ns(), len(message)) + message + line
         if not self._send(frame(EVENT, payload)):
             self.dropped_events += 1
+
+    def status(self, payload: bytes) -> bool:
+        """Hand one status view frame to the child (``operator.status.StatusFeed``'s ``send``); False,
+        counted in ``dropped_status``, when the pipe did not take it. Never blocks."""
+        if self._send(frame(STATUS, payload)):
+            return True
+        self.dropped_status += 1
+        return False
 
     def log_sink(self) -> TextIO:
         """A text stream for ``logs.redirect``: each flushed line goes to the child (dropped when full)."""

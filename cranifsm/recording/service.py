@@ -1,6 +1,7 @@
-"""The recording process (``python -m cranifsm.recording.service PATH PERIOD_S PARENT_PID``): reads the
+"""The recording process (``python -m cranifsm.recording.service PATH PERIOD_S PARENT_PID [VIEW]``): reads the
 frames of ``recording.process`` on its standard input, writes the MCAP file with the ordinary
-``Recorder`` and the log lines to its standard error. ``PATH`` ``-``: no recording, log lines only.
+``Recorder``, and the log lines and the operator's status view (``operator.status.StatusView``) to its
+standard error. ``PATH`` ``-``: no recording, log lines only.
 
 It asks the kernel to kill it when its parent, the run, dies (Linux ``PR_SET_PDEATHSIG``; elsewhere it
 ends at the pipe's end of file), so a killed run leaves the chunks already written and nothing after.
@@ -12,11 +13,13 @@ was finished whole, 1 when a write failed, 2 for bad arguments.
 from __future__ import annotations
 
 import ctypes
+import importlib
 import os
 import signal
 import sys
+import time
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, TextIO
 
 import orjson
 
@@ -28,6 +31,7 @@ from cranifsm.recording.process import (
     LOG,
     READY,
     START,
+    STATUS,
     TICK,
     TICK_HEADER,
 )
@@ -60,11 +64,33 @@ class _NoRecording:
         return lambda *args: None
 
 
-def serve(path: Path | None, period_s: float, stream: BinaryIO, ready: BinaryIO) -> int:
+class _NoView:
+    """No status view was named: its frames are ignored."""
+
+    drawn = 0
+
+    def show(self, payload: bytes) -> None:
+        pass
+
+    def end(self) -> None:
+        pass
+
+
+def load_view(name: str, out: TextIO) -> Any:
+    """The status view ``MODULE:CLASS`` (``RecorderProcess``'s ``view``), built as ``CLASS(out,
+    time.monotonic)``: it has ``show(payload)``, ``end()`` and ``drawn``. By name, as driver families are
+    loaded, because the view belongs to a layer above this one (``cranifsm.operator``)."""
+    module, _, attr = name.partition(":")
+    return getattr(importlib.import_module(module), attr)(out, time.monotonic)
+
+
+def serve(path: Path | None, period_s: float, stream: BinaryIO, ready: BinaryIO, view: Any = None) -> int:
     """Write the recording (None: none) from the frames on ``stream``; the exit status. ``READY`` is
-    written to ``ready`` once the start frame is handled (at once without a recording)."""
+    written to ``ready`` once the start frame is handled (at once without a recording). ``view`` draws
+    the status frames (None: they are ignored)."""
     recorder: Any = Recorder(path, period_s, worker=False) if path is not None else _NoRecording()
     err = sys.stderr
+    view = view if view is not None else _NoView()
     if path is None:
         _ready(ready)
     while True:
@@ -83,13 +109,18 @@ def serve(path: Path | None, period_s: float, stream: BinaryIO, ready: BinaryIO)
             start = EVENT_HEADER.size
             recorder.add_event(t_s, publish_ns, payload[start : start + size], payload[start + size :])
         elif kind == LOG:
+            if view.drawn and err.isatty():
+                err.write("\r\x1b[2K")  # the log line above the status line, which the next frame redraws
             err.write(payload.decode())
             err.flush()
+        elif kind == STATUS:
+            view.show(payload)
         elif kind == START:
             begin = orjson.loads(payload)
             recorder.start(begin["run_start"], begin["metadata"])
             _ready(ready)
         elif kind == FINISH:
+            view.end()
             recorder.finish(orjson.loads(payload))
             return 0 if recorder.failed is None else 1
 
@@ -100,12 +131,13 @@ def _ready(ready: BinaryIO) -> None:
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) != 3:
-        print("usage: python -m cranifsm.recording.service PATH PERIOD_S PARENT_PID", file=sys.stderr)
+    if len(argv) not in (3, 4):
+        print("usage: python -m cranifsm.recording.service PATH PERIOD_S PARENT_PID [VIEW]", file=sys.stderr)
         return 2
     _die_with_parent(int(argv[2]))
     path = None if argv[0] == "-" else Path(argv[0])
-    return serve(path, float(argv[1]), sys.stdin.buffer, sys.stdout.buffer)
+    view = load_view(argv[3], sys.stderr) if len(argv) == 4 else None
+    return serve(path, float(argv[1]), sys.stdin.buffer, sys.stdout.buffer, view)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,8 +59,13 @@ class Run:
         stage_timer: TickTimer | None = None,
         tick_starts_s: list[float] | None = None,
         record_path: Path | None = None,
+        status_view: str | None = None,
     ) -> None:
+        """``status_view`` (``MODULE:CLASS``): under ``--realtime``, the recording process draws the
+        operator's status view with it, fed through ``status_sink`` while the run executes."""
         self.prepared = prepared
+        self.status_view = status_view
+        self.status_sink: Callable[[bytes], bool] | None = None
         self.options = options
         self.hooks = PipelineHooks(on_tick=on_tick, stage_timer=stage_timer, tick_starts_s=tick_starts_s)
         self.record_path = record_path
@@ -91,7 +97,8 @@ class Run:
         if prepared.request.realtime:
             # Under the wall clock the recording and the log lines are written by another process
             # (``recording.process``), fed through a pipe that never blocks the tick.
-            service = RecorderProcess(self.record_path, period_s)
+            service = RecorderProcess(self.record_path, period_s, self.status_view)
+            self.status_sink = service.status
             recorder = service if self.record_path is not None else None
             if recorder is None:
                 service.wait_ready()
@@ -108,6 +115,7 @@ class Run:
             with redirect_logs(service.log_sink()) if service is not None else contextlib.nullcontext():
                 result = self._run(started)
         except BaseException as exc:
+            self.status_sink = None
             if service is not None and recorder is None:
                 service.finish({})
             if recorder is not None:
@@ -121,6 +129,7 @@ class Run:
                     }
                 )
             raise
+        self.status_sink = None
         if service is not None:
             result.summary["recording_dropped"] = service.dropped_ticks
             if recorder is None:
