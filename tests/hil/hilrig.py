@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from drivers.bota.codec import period_s
 
 REPO = Path(__file__).resolve().parents[2]
@@ -59,12 +61,37 @@ def _realtime_prefix() -> list[str]:
     return [chrt, "-f", "45"]
 
 
+UR_PORTS = (29999, 30003, 30004)
+SOURCES = {"netft": "hil-netft-cia402.toml", "bota": "hil-bota-cia402.toml", "ur": "hil-ur.toml"}
+
+
+def free_ur_host() -> str | None:
+    """A 127.x.y.z address whose three UR ports are free (ur-rtde cannot use other ports), or None."""
+    for last in range(2, 250):
+        host = f"127.0.{last}.17"
+        try:
+            for port in UR_PORTS:
+                with socket.socket() as s:
+                    s.bind((host, port))
+        except OSError:
+            continue
+        return host
+    return None
+
+
 def hil_profile(tmp_path: Path, sensor: str = "netft", *, shared_host: bool = True) -> Path:
-    """A copy of the shipped HIL profile on free ports (and ``SHARED_HOST`` settings)."""
-    source = HARDWARE / ("hil-netft-cia402.toml" if sensor == "netft" else "hil-bota-cia402.toml")
+    """A copy of the shipped HIL profile (``SOURCES``: ``netft``, ``bota``, or ``ur``, hil-ur.toml's UR
+    arm with the ATI sensor) on free ports (and ``SHARED_HOST`` settings); the UR arm on a loopback
+    address of its own (``free_ur_host``; ``pytest.skip`` when none is free)."""
+    source = HARDWARE / SOURCES[sensor]
     text = source.read_text()
     text = re.sub(r"^port = \d+", lambda _m: f"port = {free_port()}", text, flags=re.MULTILINE)
     text = re.sub(r"ws://127\.0\.0\.1:\d+/", lambda _m: f"ws://127.0.0.1:{free_port()}/", text)
+    if sensor == "ur":
+        host = free_ur_host()
+        if host is None:
+            pytest.skip("no loopback address with the UR ports 29999, 30003 and 30004 free")
+        text = text.replace('[arm.options]\nhost = "127.0.0.1"', f'[arm.options]\nhost = "{host}"')
     text = text.replace('"/tmp/cranifsm-hil-bota"', f'"{tmp_path / "bota-tty"}"')
     if shared_host:
         rate = SHARED_HOST["loop_rate_hz"]
@@ -148,6 +175,10 @@ def in_process(hardware: Path, animal: str, vref: float, seed: int) -> dict[str,
     sensor = profile["force_sensor"]
     sensor_rate_hz = sensor["rate_hz"] if "rate_hz" in sensor else 1.0 / period_s(sensor["sinc_length"])
     text = (HARDWARE / "sim.toml").read_text()
+    if profile["drivers"]["arm"] == "ur_rtde":  # the same arm and set-up on the simulated drivers
+        hil_text = hardware.read_text()
+        for name in ("arm", "setup"):
+            text = text.replace(_section(text, name), _section(hil_text, name))
     text = text.replace("[loop]\nrate_hz = 200.0", f"[loop]\nrate_hz = {profile['loop']['rate_hz']}")
     text += f"\n[force_sensor]\nrate_hz = {sensor_rate_hz}\n"
     path = hardware.with_name("in-process.toml")
@@ -158,3 +189,10 @@ def in_process(hardware: Path, animal: str, vref: float, seed: int) -> dict[str,
     assert proc.returncode in (0, 3), proc.stderr
     summary: dict[str, Any] = json.loads(proc.stdout)
     return summary
+
+
+def _section(text: str, name: str) -> str:
+    """A TOML table's text, from its header to the next table's."""
+    found = re.search(r"^\[" + re.escape(name) + r"\]\n.*?(?=^\[)", text, re.S | re.M)
+    assert found is not None, name
+    return found.group(0)

@@ -5,29 +5,20 @@ reaches like a real controller's."""
 from __future__ import annotations
 
 import re
-import socket
 from pathlib import Path
 
 import pytest
-from hilrig import REPO, emulate, free_port
+from hilrig import REPO, emulate, free_port, free_ur_host
 
 from drivers.ur.probe import probe
-
-UR_PORTS = (29999, 30003, 30004)
 
 
 def _free_loopback_host() -> str:
     """A 127.x.y.z address whose three UR ports are free (ur-rtde cannot use other ports)."""
-    for last in range(2, 250):
-        host = f"127.0.{last}.17"
-        try:
-            for port in UR_PORTS:
-                with socket.socket() as s:
-                    s.bind((host, port))
-        except OSError:
-            continue
-        return host
-    pytest.skip("no loopback address with the UR ports 29999, 30003 and 30004 free")
+    host = free_ur_host()
+    if host is None:
+        pytest.skip("no loopback address with the UR ports 29999, 30003 and 30004 free")
+    return host
 
 
 def test_emulate_serves_the_ur_profile_to_the_drivers_preflight(tmp_path: Path) -> None:
