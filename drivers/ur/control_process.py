@@ -35,6 +35,7 @@ import os
 import select
 import signal
 import socket
+import threading
 import time
 from multiprocessing.connection import Connection
 from typing import Any
@@ -183,6 +184,7 @@ class ControlProcess:
         ctx = multiprocessing.get_context("spawn")
         self._where = where
         self._dof = dof
+        self._post_lock = threading.Lock()
         self._slot = ctx.RawArray("d", _SPEEDS + dof)
         self._slot[_RUNNING] = 1.0
         self._status_array = ctx.RawArray("d", len(_STATUS_FIELDS))
@@ -227,16 +229,19 @@ class ControlProcess:
     # The tick's side -------------------------------------------------------------------------------
 
     def post(self, intent: Intent, t_s: float) -> None:
+        """Write the slot (the tick's ``command_velocity``/``hold`` and the watchdog's ``hold`` may post
+        from two threads: a lock held for the few writes keeps the seqlock's one writer)."""
         a = self._slot
-        seq = a[_SEQ]
-        a[_SEQ] = seq + 1.0
-        if isinstance(intent, tuple):
-            a[_SPEEDS : _SPEEDS + self._dof] = intent
-            a[_KIND] = 1.0
-        else:
-            a[_KIND] = 0.0
-        a[_INTENT_S] = t_s
-        a[_SEQ] = seq + 2.0
+        with self._post_lock:
+            seq = a[_SEQ]
+            a[_SEQ] = seq + 1.0
+            if isinstance(intent, tuple):
+                a[_SPEEDS : _SPEEDS + self._dof] = intent
+                a[_KIND] = 1.0
+            else:
+                a[_KIND] = 0.0
+            a[_INTENT_S] = t_s
+            a[_SEQ] = seq + 2.0
         with contextlib.suppress(OSError):  # full (the loop is behind) or the process is gone
             self._wake.send(b"\0")
 

@@ -293,6 +293,7 @@ class ThreadLink:
         self._where = where
         self.status = LocalStatus()
         self._seq = 0
+        self._post_lock = threading.Lock()
         self._mail: tuple[int, Intent, float] = (0, HOLD, clock())
         self._wake = threading.Event()
         self._closing = False
@@ -318,8 +319,9 @@ class ThreadLink:
 
     # the driver's side
     def post(self, intent: Intent, t_s: float) -> None:
-        self._seq += 1
-        self._mail = (self._seq, intent, t_s)  # one assignment: the loop sees a whole intent
+        with self._post_lock:  # the tick and the watchdog may post from two threads
+            self._seq += 1
+            self._mail = (self._seq, intent, t_s)  # one assignment: the loop sees a whole intent
         self._wake.set()
 
     def set_program_running(self, running: bool) -> None:
