@@ -79,7 +79,9 @@ def free_ur_host() -> str | None:
     return None
 
 
-def hil_profile(tmp_path: Path, sensor: str = "netft", *, shared_host: bool = True) -> Path:
+def hil_profile(
+    tmp_path: Path, sensor: str = "netft", *, shared_host: bool = True, shared_rates: bool = True
+) -> Path:
     """A copy of the shipped HIL profile (``SOURCES``: ``netft``, ``bota``, or ``ur``, hil-ur.toml's UR
     arm with the ATI sensor) on free ports (and ``SHARED_HOST`` settings); the UR arm on a loopback
     address of its own (``free_ur_host``; ``pytest.skip`` when none is free)."""
@@ -93,7 +95,7 @@ def hil_profile(tmp_path: Path, sensor: str = "netft", *, shared_host: bool = Tr
             pytest.skip("no loopback address with the UR ports 29999, 30003 and 30004 free")
         text = text.replace('[arm.options]\nhost = "127.0.0.1"', f'[arm.options]\nhost = "{host}"')
     text = text.replace('"/tmp/cranifsm-hil-bota"', f'"{tmp_path / "bota-tty"}"')
-    if shared_host:
+    if shared_host and shared_rates:
         rate = SHARED_HOST["loop_rate_hz"]
         text = text.replace("[loop]\nrate_hz = 200.0", f"[loop]\nrate_hz = {rate}")
         text = text.replace(
@@ -101,6 +103,7 @@ def hil_profile(tmp_path: Path, sensor: str = "netft", *, shared_host: bool = Tr
             f"rate_hz = {SHARED_HOST['sensor_rate_hz']}  # the loop's rate",
         )
         text = text.replace("sinc_length = 256", "sinc_length = 512")  # Bota's slowest: 100 Hz
+    if shared_host:  # the device links' receive timeouts of a shared host (shared_rates: the rates too)
         text = text.replace(
             "node_id = 1\n",
             "node_id = 1\nheartbeat_timeout_ms = 500.0\npdo_timeout_ms = 300.0\nrpdo_deadline_ms = 500\n"
