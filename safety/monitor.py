@@ -363,13 +363,7 @@ class SafetyMonitor:
                 c.cut_vertical_fraction_max,
                 c.feed_force_limit_n,
             )
-            # A floor below the limit only through the cut's margin, while the feed force itself is
-            # over its limit: the feed is the cause, and its reaction (stop the feed, back off) takes
-            # the cut's vertical component away with the cut, so the feed's code is the one latched.
-            margin_only = i.vertical_force_n >= c.vertical_force_limit_n and abs(i.feed_force_n) > (
-                c.feed_force_limit_n
-            )
-            if floor_n < c.vertical_force_limit_n and not margin_only:
+            if floor_n < c.vertical_force_limit_n:
                 found.append(
                     Trip(
                         FaultCode.VERTICAL_FORCE_LIMIT,
@@ -379,6 +373,12 @@ class SafetyMonitor:
                     )
                 )
             self._predicted(i, found, floor_n)
+            # A floor (sampled or predicted) below the limit only through the cut's margin, while the
+            # feed force itself is over its limit and the vertical reading within its own: the feed is
+            # the cause, and its reaction (stop the feed, back off) takes the cut's vertical component
+            # away with the cut, so the feed's code is the one latched.
+            if i.vertical_force_n >= c.vertical_force_limit_n and abs(i.feed_force_n) > c.feed_force_limit_n:
+                found[:] = [trip for trip in found if trip.code != FaultCode.VERTICAL_FORCE_LIMIT]
         else:
             self._margin.reset()
         if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
