@@ -121,7 +121,11 @@ class GuidedRun:
             state=proc.state,
             stage=proc.stage,
             awaiting=proc.awaiting_operator,
-            vertical_n=inputs.vertical_force_n if tared else math.nan,
+            # The sheath's contact as the controller holds it: the reading less the cut's vertical
+            # component (k̂·|feed|, cranifsm.control.contact; 0 until identified).
+            vertical_n=inputs.vertical_force_n - proc.cut_vertical_fraction * abs(inputs.feed_force_n)
+            if tared
+            else math.nan,
             feed_n=inputs.feed_force_n if tared else math.nan,
             feed_velocity_mm_s=velocity,
             milled_mm=self._milled_mm,

@@ -50,6 +50,7 @@ class Snapshot:
     stage: str
     awaiting: str | None
     vertical_n: float
+    """The sheath's contact as the controller holds it (the reading less the cut's vertical component)."""
     feed_n: float
     feed_velocity_mm_s: float
     milled_mm: float
