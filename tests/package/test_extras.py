@@ -4,11 +4,9 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import structlog
 from pkgrig import REPO
 
 from cranifsm.cli import main
@@ -20,15 +18,6 @@ from drivers.registry import check_installed, load_family
 
 pytestmark = pytest.mark.timeout(120)
 PLOTS_LINE = "--plot: matplotlib: not installed; install the extra: pip install 'cranifsm[plots]'"
-
-
-@pytest.fixture(autouse=True)
-def _logging_as_it_was() -> Iterator[None]:
-    """``main`` configures the logs onto this test's captured stderr, which closes after it: put the
-    configuration back, or a later test's log line goes to a closed file."""
-    saved = structlog.get_config()
-    yield
-    structlog.configure(**saved)
 
 
 @pytest.fixture
