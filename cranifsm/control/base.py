@@ -60,3 +60,18 @@ def start_cut(controller: object, t_s: float, feed_velocity_mm_s: float, feed_ma
     """Call ``controller``'s :class:`CutStart` hook if it has one (a wrapper forwards through this)."""
     if isinstance(controller, CutStart):
         controller.start_cut(t_s, feed_velocity_mm_s, feed_magnitude_n)
+
+
+@runtime_checkable
+class SheathDrag(Protocol):
+    """The optional hook of a milling controller told the sheath's sliding drag in the feed reading
+    (``procedure.bone_contact``: measured in the approach, N), before its cut starts: the part of
+    |F_feed| that is no cut and so has no vertical component (``control.contact``)."""
+
+    def sheath_drag(self, drag_n: float) -> None: ...
+
+
+def sheath_drag(controller: object, drag_n: float) -> None:
+    """Call ``controller``'s :class:`SheathDrag` hook if it has one (a wrapper forwards through this)."""
+    if isinstance(controller, SheathDrag):
+        controller.sheath_drag(drag_n)

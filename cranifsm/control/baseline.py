@@ -75,6 +75,11 @@ class PidMillingController:
         self._last_feed_mm_s = 0.0
         self._milling = False
 
+    def sheath_drag(self, drag_n: float) -> None:
+        """The sheath's sliding drag in the feed reading (``control.base.SheathDrag``): the contact
+        estimate takes it off |F_feed| before the cut's component (``control.contact``)."""
+        self._contact.sheath_drag(drag_n)
+
     def engage(self, t_s: float, vertical_n: float) -> float:
         self._milling = False
         return self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
@@ -86,7 +91,7 @@ class PidMillingController:
         if not self._identify:
             return self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
         if contact.update(t_s, feed_n, vertical_n, self._last_feed_mm_s):
-            self._vertical.track(t_s, vertical_n - contact.running_fraction() * abs(feed_n))
+            self._vertical.track(t_s, contact.running_contact_n(feed_n, vertical_n))
             return 0.0
         return self._vertical.update(t_s, self.setpoints.vertical_n, contact.contact_n(feed_n, vertical_n))
 

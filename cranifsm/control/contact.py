@@ -32,6 +32,19 @@ axes' sensor noise and latency are the same sensor's: the noise on |F_feed| (≤
 spread) attenuates k̂ by less than 10⁻⁴ of itself; the cut's own noise is force, in both readings. A
 drifting sensor is not seen: its drift over the window enters (2) as part of c + g·s.
 
+The sheath's drag. The feed reading is not the cut alone: the engaged sheath slides on the skull's
+lower surface and drags against the feed, D = μ·F_contact (μ 0.1–0.4, ``procedure.bone_contact``), and
+that drag, a friction along the path, has no vertical component. So the cut's magnitude is |F_feed| − D
+and (1) reads F_sensed = F_contact + k·(|F_feed| − D). Leaving D out made the estimate k·D low, and the
+loop held the true contact k·D above its set-point: 0.1·0.4 N = 0.04 N (2 %) on the default dog world,
+0.1685·0.8 N = 0.13 N (7 %) on the envelope's worst. The fit (2) is unaffected (a constant offset of the
+regressor goes into c); the contact estimate is ``vertical − k̂·(|F_feed| − D̂)``, with D̂ the sliding
+drag the approach measured just before the bone contact (``sheath_drag``, ``BoneContact.drag_n``), at the
+same held contact: D̂ is μ·2 N while the contact is held at 2 N, and a contact that wanders by δ moves D
+by μ·δ, which moves the estimate by k·μ·δ (0.3·0.4·0.1 N = 0.012 N at most for a 0.1 N excursion).
+Without a measured drag (a cutter that met bone in the approach's baseline window) D̂ = 0: the estimate
+is then k·D low and the true contact that much above its set-point, toward the bone, never the dura.
+
 Bounds and fail-safe. |k| ≤ ``safety.limits.CUT_VERTICAL_FRACTION_MAX`` (0.3, the axial pull of a
 real spiral burr; derived there). The controllers then hold F_sensed − k̂·|F_feed| at the set-point,
 so the contact is F_d + (k̂ − k)·|F_feed|: an under-estimate pushes toward the dura, an over-estimate
@@ -111,6 +124,7 @@ class CutComponentEstimator:
 
     __slots__ = (
         "_count",
+        "_drag_n",
         "_feed_magnitude_n",
         "_fraction",
         "_last_t_s",
@@ -138,6 +152,7 @@ class CutComponentEstimator:
         self._feed_magnitude_n = float(feed_magnitude_n)
         self._state = ContactState.WAITING
         self._fraction = 0.0
+        self._drag_n = 0.0
         self.closed_s: float | None = None
         """When the window closed (s), identified or fallen back; None while it is open or unopened."""
         self.standard_error: float | None = None
@@ -168,9 +183,22 @@ class CutComponentEstimator:
         """Whether the vertical axis must be held still (the window is open)."""
         return self._state is ContactState.IDENTIFYING
 
+    @property
+    def drag_n(self) -> float:
+        """D̂: the sheath's sliding drag in the feed reading (N), 0 until ``sheath_drag`` tells it."""
+        return self._drag_n
+
+    def sheath_drag(self, drag_n: float) -> None:
+        """The sheath's sliding drag the approach measured (N, ≥ 0; non-finite: 0, no drag known)."""
+        self._drag_n = max(float(drag_n), 0.0) if math.isfinite(drag_n) else 0.0
+
     def contact_n(self, feed_n: float, vertical_n: float) -> float:
-        """The sheath's contact force (N) the readings imply: ``vertical_n − k̂·|feed_n|``."""
-        return vertical_n - self._fraction * abs(feed_n)
+        """The sheath's contact force (N) the readings imply: ``vertical_n − k̂·(|feed_n| − D̂)``."""
+        return vertical_n - self._fraction * (abs(feed_n) - self._drag_n)
+
+    def running_contact_n(self, feed_n: float, vertical_n: float) -> float:
+        """As ``contact_n`` with the window's fit so far (``running_fraction``): for a bumpless resume."""
+        return vertical_n - self.running_fraction() * (abs(feed_n) - self._drag_n)
 
     def start(self, t_s: float) -> None:
         """Open the window at ``t_s`` unless one has opened already (a closed estimate is kept: the burr

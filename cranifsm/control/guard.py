@@ -4,7 +4,7 @@ controller's failure from a bug in the core's own code (``internal_error``) exac
 
 from __future__ import annotations
 
-from cranifsm.control.base import MillingController, MillingOutput, start_cut
+from cranifsm.control.base import MillingController, MillingOutput, sheath_drag, start_cut
 from cranifsm.errors import ControllerError
 
 
@@ -44,6 +44,15 @@ class GuardedController:
         """``inner.start_cut`` if ``inner`` has that hook (``control.base.CutStart``), else nothing."""
         try:
             start_cut(self.inner, t_s, feed_velocity_mm_s, feed_magnitude_n)
+        except ControllerError:
+            raise
+        except Exception as exc:
+            raise ControllerError(str(exc)) from exc
+
+    def sheath_drag(self, drag_n: float) -> None:
+        """``inner.sheath_drag`` if ``inner`` has that hook (``control.base.SheathDrag``), else nothing."""
+        try:
+            sheath_drag(self.inner, drag_n)
         except ControllerError:
             raise
         except Exception as exc:

@@ -448,6 +448,11 @@ class HybridController:
         sp = self.setpoints
         return self._vertical.update(t_s, sp.vertical_n, vertical_n, sp.vertical_n - vertical_n)
 
+    def sheath_drag(self, drag_n: float) -> None:
+        """The sheath's sliding drag in the feed reading (``control.base.SheathDrag``): the contact
+        estimate takes it off |F_feed| before the cut's component (``control.contact``)."""
+        self._contact.sheath_drag(drag_n)
+
     def start_cut(self, t_s: float, feed_velocity_mm_s: float, feed_magnitude_n: float) -> None:
         """The cut starts at ``t_s`` (the procedure's approach met bone; ``feed_physics``: the approach):
         the ramp is timed from here and starts at the contact's measured force ``feed_magnitude_n`` (N),
@@ -473,7 +478,7 @@ class HybridController:
             sp_n = self.setpoints.vertical_n
             return self._vertical.update(t_s, sp_n, vertical_n, feed_error_n + (sp_n - vertical_n))
         if contact.update(t_s, feed_n, vertical_n, self._last_feed_mm_s):
-            self._vertical.track(t_s, vertical_n - contact.running_fraction() * abs(feed_n))
+            self._vertical.track(t_s, contact.running_contact_n(feed_n, vertical_n))
             return 0.0
         contact_n = contact.contact_n(feed_n, vertical_n)
         sp_n = self.setpoints.vertical_n

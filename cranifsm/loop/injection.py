@@ -6,7 +6,7 @@ real hardware there is no world and it stays False.
 
 from __future__ import annotations
 
-from cranifsm.control.base import MillingController, MillingOutput, start_cut
+from cranifsm.control.base import MillingController, MillingOutput, sheath_drag, start_cut
 from cranifsm.errors import ControllerError
 
 
@@ -38,3 +38,7 @@ class InjectableController:
     def start_cut(self, t_s: float, feed_velocity_mm_s: float, feed_magnitude_n: float) -> None:
         """The inner controller's ``start_cut`` hook, if it has one (``control.base.CutStart``)."""
         start_cut(self.inner, t_s, feed_velocity_mm_s, feed_magnitude_n)
+
+    def sheath_drag(self, drag_n: float) -> None:
+        """The inner controller's ``sheath_drag`` hook, if it has one (``control.base.SheathDrag``)."""
+        sheath_drag(self.inner, drag_n)

@@ -90,6 +90,18 @@ class BoneContact:
         """The threshold the last sample was judged against (N)."""
         self.contact = False
 
+    @property
+    def drag_n(self) -> float:
+        """The sheath's sliding drag (N) for the contact estimate (``control.contact``): the baseline b,
+        at most what the sliding sheath can drag, ``SHEATH_FRICTION_MAX`` times the window's mean
+        vertical force (a baseline lifted by a cut that started in the window would otherwise read as
+        drag and put the estimate above the contact, toward the dura); 0 without a baseline (the
+        estimate is then low by k·D: the contact above its set-point, toward the bone)."""
+        if self.baseline_n is None or not self._count:
+            return 0.0
+        bound_n = SHEATH_FRICTION_MAX * self._sum_vertical / self._count
+        return min(max(self.baseline_n, 0.0), bound_n)
+
     def _window_std_n(self) -> float:
         """σ from the window's successive differences, √(Σ(Δ)²/(2(n−1))): the noise without the trend
         of a force still building (a cutter that met bone at once)."""

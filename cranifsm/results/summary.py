@@ -277,9 +277,14 @@ def without_breakthrough(
     return kept
 
 
+BONE_CONTACT_EVENT = "bone_contact"
+"""The approach's event; its ``drag_n`` is the drag the contact estimate takes off the feed."""
+
+
 def measured_contact_n(record: RunRecord, arrays: dict[str, np.ndarray] | None = None) -> np.ndarray:
     """The vertical force the controller held, per row: the reading less the cut's vertical component
-    it estimated, ``vertical_n − k̂(t)·|feed_n|``, with k̂(t) the last ``cut_vertical_fraction`` event at
+    it estimated, ``vertical_n − k̂(t)·(|feed_n| − D̂)``, D̂ the sheath's drag of the ``bone_contact``
+    event (0 without one), with k̂(t) the last ``cut_vertical_fraction`` event at
     or before the row (0 before the first: the raw reading). The run's table keeps the raw reading."""
     a = record.arrays() if arrays is None else arrays
     t, vertical = a["t_s"], a["vertical_n"]
@@ -288,10 +293,13 @@ def measured_contact_n(record: RunRecord, arrays: dict[str, np.ndarray] | None =
     ]
     if not changes:
         return vertical
+    # The sheath's drag the approach measured (control.contact): no cut, so no vertical component.
+    drags = [float(e.values.get("drag_n", 0.0)) for e in record.events if e.event == BONE_CONTACT_EVENT]
+    drag_n = drags[-1] if drags and math.isfinite(drags[-1]) else 0.0
     fraction = np.zeros_like(t)
     for t_s, k in changes:
         fraction[t >= t_s - 1e-9] = k
-    return vertical - fraction * np.abs(a["feed_n"])
+    return vertical - fraction * (np.abs(a["feed_n"]) - drag_n)
 
 
 def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> RunSummary:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from cranifsm.control import feed_physics
-from cranifsm.control.base import start_cut
+from cranifsm.control.base import sheath_drag, start_cut
 from cranifsm.control.contact import CUT_VERTICAL_FRACTION_EVENT
 from cranifsm.errors import ProcedureError
 from cranifsm.procedure.io import Command
@@ -51,8 +51,11 @@ def _approach(p: ProcedureModel) -> Command | None:
                 "feed_n": i.feed_force_n,
                 "threshold_n": contact.threshold_n,
                 "approach_mm": (path.s_mm - p._approach_from_mm) if path is not None else math.nan,
+                "drag_n": contact.drag_n,
             },
         )
+        # The sliding drag is no cut: the contact estimate takes it off |F_feed| (control.contact).
+        sheath_drag(p.controller, contact.drag_n)
         start_cut(p.controller, p._t_s, v_a, -i.feed_force_n)
         return None
     path = p._path()
