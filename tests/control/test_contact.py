@@ -189,3 +189,55 @@ def test_both_controllers_hold_the_axis_then_act_on_the_contact(make: object) ->
     assert all(v == 0.0 for v in vertical[:closed])
     assert fractions[-1] == pytest.approx(0.2, abs=1e-6)
     assert max(abs(v) for v in vertical[closed:]) < 0.01
+
+
+DRAG_N = 0.8
+"""The sheath's sliding drag at 2 N on the envelope's roughest bone (μ 0.4): no cut, no vertical part."""
+
+
+def test_the_sheath_drag_is_taken_off_the_feed_before_the_cut_component() -> None:
+    """|F_feed| = cut + D: the estimate is vertical − k̂·(|F_feed| − D̂); without D̂ it was k·D low (the
+    loop then held the true contact 0.135 N above its set-point for this burr)."""
+    fraction = 0.1685
+    estimator, _ = run(fraction, feed=lambda t: DRAG_N + feed_build_up(t))
+    assert estimator.fraction == pytest.approx(fraction, abs=0.005)  # a constant offset: into c
+    vertical_n = CONTACT_N + fraction * FEED_N
+    assert estimator.contact_n(-(FEED_N + DRAG_N), vertical_n) == pytest.approx(
+        CONTACT_N - estimator.fraction * DRAG_N + (fraction - estimator.fraction) * FEED_N
+    )
+    estimator.sheath_drag(DRAG_N)
+    assert estimator.drag_n == DRAG_N
+    assert estimator.contact_n(-(FEED_N + DRAG_N), vertical_n) == pytest.approx(CONTACT_N, abs=0.005 * FEED_N)
+    estimator.sheath_drag(math.nan)  # no drag known: 0, the estimate low, the contact toward the bone
+    assert estimator.drag_n == 0.0
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: HybridController(HybridSettings(), SETPOINTS, PERIOD_S),
+        lambda: PidMillingController(PidSettings(), SETPOINTS, PERIOD_S),
+    ],
+    ids=["hybrid", "pid"],
+)
+def test_both_controllers_take_the_drag_they_are_told_off_the_feed(make: object) -> None:
+    """Told the drag (``control.base.sheath_drag``), both act on the contact on its set-point (≈ 0 mm/s),
+    where without it they would read it k·D low and push the sheath up onto the bone."""
+    from cranifsm.control.base import sheath_drag
+
+    def run_one(tell: bool) -> float:
+        controller = make()  # type: ignore[operator]
+        controller.reset(0.0)
+        controller.engage(0.0, 2.0)
+        if tell:
+            sheath_drag(controller, DRAG_N)
+        out = None
+        for n in range(1, round(6.0 / PERIOD_S)):
+            t = n * PERIOD_S
+            f = feed_build_up(t)
+            out = controller.mill(t, -(f + DRAG_N), 2.0 + 0.2 * f)
+        assert out is not None
+        return out.vertical_velocity_mm_s
+
+    assert abs(run_one(True)) < 0.01
+    assert run_one(False) > 0.0  # untold: the estimate is 0.16 N low, so the loop presses up

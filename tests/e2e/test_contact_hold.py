@@ -60,6 +60,10 @@ TRUE_RMSE_LIMIT_PCT = {"hybrid": 3.0, "pid": 5.0}
 hybrid) and 62 % (dog PID) when the reading was held."""
 
 
+TRUE_MEAN_LIMIT_N = 0.05
+"""k̂'s error over the window (≤ 0.005 per N, ``tests/control/test_contact.py``) times the 10 N feed."""
+
+
 @pytest.mark.parametrize("species", ["goat", "dog"])
 @pytest.mark.parametrize("controller", ["hybrid", "pid"])
 def test_envelope_seed_1005_holds_the_contact_on_the_bone(species: str, controller: str) -> None:
@@ -81,10 +85,17 @@ def test_envelope_seed_1005_holds_the_contact_on_the_bone(species: str, controll
     slope = np.polyfit(np.abs(a["feed_n"][milling]), excess, 1)[0]
     assert fractions[0] == pytest.approx(slope, abs=0.01)
     # What the controller saw (the summary's measured figure) is that contact, not the raw reading.
-    late = milling & (a["t_s"] >= result.procedure.milling_started_s + METRIC_SKIP_S)
+    # Counted as the summary counts: from the bone contact (the cut's start), past the held window.
+    cut_start_s = result.procedure.bone_contact_s
+    assert cut_start_s is not None
+    late = milling & (a["t_s"] >= cut_start_s + METRIC_SKIP_S)
     contact = measured_contact_n(result.record)[late]
     assert abs(float(np.mean(contact)) - 2.0) < 0.05 and s["vertical"]["rmse_pct"] < 4.0
     assert float(np.mean(a["vertical_n"][late])) > 3.0  # the raw reading: 2 N + the cut's part
+    # And the true contact is held there too: the estimate takes the sheath's drag (0.42 N here) off
+    # the feed before the cut's part. Without it the true contact sat k·D ≈ 0.07 N high (measured
+    # 2.077–2.084 N for three of the four); what is left is k̂'s error, ≤ 0.005 × 10 N = 0.05 N.
+    assert abs(float(np.mean(a["true_vertical_n"][late])) - 2.0) < TRUE_MEAN_LIMIT_N
 
 
 @pytest.mark.parametrize("controller", ["hybrid", "pid"])
