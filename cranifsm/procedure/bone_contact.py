@@ -61,6 +61,7 @@ class BoneContact:
 
     __slots__ = (
         "_count",
+        "_first_n",
         "_last_n",
         "_noise_n",
         "_started_s",
@@ -83,6 +84,7 @@ class BoneContact:
         self._sum_feed = 0.0
         self._sum_sq_diff = 0.0
         self._last_n = math.nan
+        self._first_n = math.nan
         self._sum_vertical = 0.0
         self.baseline_n: float | None = None
         """The sliding drag's mean over the baseline window (N), once it is over."""
@@ -96,8 +98,14 @@ class BoneContact:
         at most what the sliding sheath can drag, ``SHEATH_FRICTION_MAX`` times the window's mean
         vertical force (a baseline lifted by a cut that started in the window would otherwise read as
         drag and put the estimate above the contact, toward the dura); 0 without a baseline (the
-        estimate is then low by k·D: the contact above its set-point, toward the bone)."""
+        estimate is then low by k·D: the contact above its set-point, toward the bone), and 0 when the
+        feed rose across the window by more than ``CONTACT_NOISE_Z``·σ·√2 (the difference of two samples
+        of noise σ): a sliding drag is flat once past its saturation, so a rising baseline is a cut
+        that began in it (seen: 0.7 → 1.0 N over the window, D̂ 0.81 N against a drag near 0.5 N)."""
         if self.baseline_n is None or not self._count:
+            return 0.0
+        sigma_n = max(self._noise_n, self._window_std_n())
+        if self._last_n - self._first_n > CONTACT_NOISE_Z * sigma_n * math.sqrt(2.0):
             return 0.0
         bound_n = SHEATH_FRICTION_MAX * self._sum_vertical / self._count
         return min(max(self.baseline_n, 0.0), bound_n)
@@ -140,6 +148,8 @@ class BoneContact:
             if self._count:
                 diff = feed_magnitude_n - self._last_n
                 self._sum_sq_diff += diff * diff
+            else:
+                self._first_n = feed_magnitude_n
             self._count += 1
             self._last_n = feed_magnitude_n
             self._sum_feed += feed_magnitude_n

@@ -107,3 +107,23 @@ def test_a_cut_that_starts_at_once_is_found_though_it_builds_during_the_window()
         t += TICK_S
     assert found is not None and found <= BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.01
     assert c.threshold_n < 0.27 + 0.75 / 2.0  # far below the settled 1.02 N
+
+
+def test_the_drag_handed_on_is_the_flat_baseline_bounded_by_the_most_the_sheath_can_drag() -> None:
+    """``drag_n`` (the contact estimate's D̂, ``control.contact``): the baseline when it is a flat
+    slide; at most 0.4 × the window's vertical force; 0 before a baseline and 0 when the feed rose
+    through the window (a cut that began in it, which as drag would put the estimate toward the dura)."""
+    c = fresh()
+    assert c.drag_n == 0.0
+    slide(c, 0.5, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)
+    assert c.drag_n == pytest.approx(0.5)
+    c = fresh()
+    slide(c, 0.9, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)  # above 0.4 × 2 N: bounded
+    assert c.drag_n == pytest.approx(SHEATH_FRICTION_MAX * VERTICAL_N)
+    c = fresh()  # a feed rising 0.3 N across the window, each step within the threshold
+    t = 0.0
+    while t < BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.02:
+        force = 0.4 + 0.3 * min(max(t - BASELINE_DELAY_S, 0.0) / BASELINE_WINDOW_S, 1.0)
+        assert not c.update(t, force, VERTICAL_N)
+        t += TICK_S
+    assert c.baseline_n is not None and c.drag_n == 0.0
