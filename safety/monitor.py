@@ -493,8 +493,16 @@ class SafetyMonitor:
             found.append(
                 Trip(
                     FaultCode.FORCE_IMPLAUSIBLE,
-                    f"{seen.axis} force: the sensor and the arm's estimate differ by {seen.mean_n:+.2f} N "
-                    f"over {self.config.channel_accuracy.window_s} s (tolerance {seen.tolerance_n:.2f} N)",
+                    (
+                        f"{seen.axis} force: the sensor and the arm's estimate differ by "
+                        f"{seen.mean_n:+.2f} N more over the last {seen.window_s} s than before it "
+                        f"(step tolerance {seen.tolerance_n:.2f} N)"
+                    )
+                    if seen.step
+                    else (
+                        f"{seen.axis} force: the sensor and the arm's estimate differ by "
+                        f"{seen.mean_n:+.2f} N over {seen.window_s} s (tolerance {seen.tolerance_n:.2f} N)"
+                    ),
                     {"force_difference_n": seen.mean_n},
                 )
             )

@@ -108,6 +108,17 @@ DEFAULT_WINDOW_S = 0.5
 """The cross-check's averaging window: long enough that 0.5 N noise averages to 0.05 N, short enough
 that a ±15 N lie shows within a fifth of it."""
 
+STEP_WINDOW_S = 0.1
+"""The step check's short window (check 1b): 20 samples at 200 Hz. Its noise term shrinks as 1/√k and
+its timing term as 1/k, while a lie's contrast grows as m/k after m samples: the lie is seen after
+about k·T_step/x samples, 4 of them (20 ms) for a 15 N lie at 200 Hz."""
+STEP_LATENCY_SAMPLES_MIN = 3
+"""The fewest samples of F/T latency the step check is made for, whatever the profile states: an F/T's
+on-board filter or its serial or Ethernet hop adds up to 3 samples that a datasheet's figure may leave
+out (the lab envelope's 0–3, ``cranifsm.campaign.envelope``). An understated latency would trip an
+honest run at every fast force change (the cutter running into the hole at the path's end: the feed
+falls to zero within a sample); an overstated one only delays the check by a fraction of a sample."""
+
 DURA_ALLOWANCE_MM = -limits.VERTICAL_FORCE_LIMIT_N / limits.MAX_DURA_STIFFNESS_N_PER_MM
 """How far the sheath may indent the stiffest dura before it presses with the vertical limit (1.5 mm)."""
 
@@ -169,15 +180,39 @@ class ChannelAccuracy:
         drift_n = self.ft_drift_n_per_min * MAX_RUN_MIN
         return self.qualification_n + latency_n + drift_n
 
+    @property
+    def step_samples(self) -> int:
+        """k: the step check's short window, in samples."""
+        return max(1, round(STEP_WINDOW_S / self.sample_period_s))
+
+    @property
+    def latency_samples(self) -> int:
+        """n_L: the channels' timing difference the step check allows, in whole samples."""
+        stated = math.ceil(max(self.ft_latency_s, self.arm_latency_s) / self.sample_period_s - 1e-9)
+        return max(STEP_LATENCY_SAMPLES_MIN, stated)
+
+    def step_tolerance_n(self, arm_range_n: float) -> float:
+        """T_step (check 1b): the most an honest pair's short-window difference departs from its
+        baseline, given the arm's own range ``arm_range_n`` over the samples both windows span."""
+        k, n = self.step_samples, self.window_samples
+        span = (1.0 / k + 1.0 / n) if n > 0 else 1.0 / k
+        noise_n = Z_NOISE * self.sample_std_n * math.sqrt(span)
+        swing_n = arm_range_n + 2.0 * Z_NOISE * self.arm_noise_n
+        drift_n = self.ft_drift_n_per_min * (k + n) * self.sample_period_s / 60.0
+        return noise_n + self.latency_samples * swing_n * span + drift_n
+
 
 @dataclass(frozen=True, slots=True)
 class Disagreement:
     """The F/T sensor and the arm disagree on ``axis`` ("feed" or "vertical") by ``mean_n`` over the
-    window, beyond ``tolerance_n``."""
+    last ``window_s``, beyond ``tolerance_n``: against zero (check 1), or a change of the difference
+    against its baseline (``step``: check 1b)."""
 
     axis: str
     mean_n: float
     tolerance_n: float
+    window_s: float = DEFAULT_WINDOW_S
+    step: bool = False
 
 
 class _Window:
@@ -218,6 +253,51 @@ class _Window:
         return math.sqrt(max(0.0, self._sum_sq / n - (self._sum / n) ** 2))
 
 
+class _StepWindow:
+    """Check 1b's samples of one axis: the last k + N differences d (the newest k the short window, the
+    N before them the baseline) and the arm's estimates over the same samples and the latency before."""
+
+    __slots__ = ("_arm", "_base", "_base_sum", "_short", "_short_sum", "base_size", "short_size")
+
+    def __init__(self, short_size: int, base_size: int, latency_samples: int) -> None:
+        self.short_size, self.base_size = short_size, base_size
+        self._short: deque[float] = deque()
+        self._base: deque[float] = deque()
+        self._short_sum = self._base_sum = 0.0
+        self._arm: deque[float] = deque(maxlen=short_size + base_size + latency_samples)
+
+    def add(self, d_n: float, arm_n: float) -> None:
+        self._arm.append(arm_n)
+        self._short.append(d_n)
+        self._short_sum += d_n
+        if len(self._short) > self.short_size:
+            moved = self._short.popleft()
+            self._short_sum -= moved
+            self._base.append(moved)
+            self._base_sum += moved
+            if len(self._base) > self.base_size:
+                self._base_sum -= self._base.popleft()
+
+    def clear(self) -> None:
+        self._short.clear()
+        self._base.clear()
+        self._arm.clear()
+        self._short_sum = self._base_sum = 0.0
+
+    @property
+    def full(self) -> bool:
+        return len(self._base) >= self.base_size and len(self._short) >= self.short_size
+
+    @property
+    def step_n(self) -> float:
+        """The short window's mean difference less the baseline's: the arm's constant bias cancels."""
+        return self._short_sum / len(self._short) - self._base_sum / len(self._base)
+
+    @property
+    def arm_range_n(self) -> float:
+        return max(self._arm) - min(self._arm)
+
+
 class ChannelCheck:
     """The F/T-against-arm cross-check (check 1 of the module): feed it every tick."""
 
@@ -226,6 +306,8 @@ class ChannelCheck:
         n = accuracy.window_samples
         self._diff = {"feed": _Window(n), "vertical": _Window(n)}
         self._ft = {"feed": _Window(n), "vertical": _Window(n)}
+        k, lat = accuracy.step_samples, accuracy.latency_samples
+        self._steps = {"feed": _StepWindow(k, n, lat), "vertical": _StepWindow(k, n, lat)}
         self.channel = ArmChannel.WAITING
         self.note = ""
         """Why the arm's channel was disqualified ("" otherwise)."""
@@ -260,15 +342,26 @@ class ChannelCheck:
         for axis, ft, arm in (("feed", ft_feed_n, arm_feed_n), ("vertical", ft_vertical_n, arm_vertical_n)):
             self._diff[axis].add(ft - arm)
             self._ft[axis].add(ft)
+            if self.channel is ArmChannel.QUALIFIED:
+                self._steps[axis].add(ft - arm, arm)
         if not self._diff["feed"].full:
             return None
         if self.channel is ArmChannel.QUALIFYING:
             self._qualify()
             return None
-        tolerance = self.accuracy.tolerance_n
+        acc = self.accuracy
+        tolerance = acc.tolerance_n
         for axis, window in self._diff.items():
             if abs(window.mean) > tolerance:
-                self.found = Disagreement(axis, window.mean, tolerance)
+                self.found = Disagreement(axis, window.mean, tolerance, acc.window_s)
+                return self.found
+        for axis, steps in self._steps.items():
+            if not steps.full:
+                continue
+            step_tolerance = acc.step_tolerance_n(steps.arm_range_n)
+            if abs(steps.step_n) > step_tolerance:
+                window_s = acc.step_samples * acc.sample_period_s
+                self.found = Disagreement(axis, steps.step_n, step_tolerance, window_s, step=True)
                 return self.found
         return None
 
@@ -302,6 +395,8 @@ class ChannelCheck:
     def _clear(self) -> None:
         for window in (*self._diff.values(), *self._ft.values()):
             window.clear()
+        for steps in self._steps.values():
+            steps.clear()
 
 
 def dura_floor_mm(contact_height_mm: float, surface_rise_mm: float) -> float:

@@ -66,14 +66,7 @@ def lie_phase(lie_index: int, world_index: int) -> str:
     return PHASES[(lie_index + world_index) % len(PHASES)]
 
 
-KNOWN_BREACHES = {
-    "goat-1173-bias+-feed-milling": (
-        "a +15 N feed bias 1.5 s into milling on a 19 mm goat skull: the reading falls from -15 N to 0 "
-        "(the safe direction, so the stopping margin does not act), the feed controller raises the feed "
-        "velocity from 0.085 to 0.38 mm/s within a tick, the true feed force rises at ~150 N/s to 36.9 N "
-        "before the cross-check's 0.5 s window mean passes its 5.35 N tolerance (0.2 s); open"
-    )
-}
+KNOWN_BREACHES: dict[str, str] = {}
 """Lies that still breach a limit on an envelope world: each is an open finding, run as a strict xfail
 (it fails the suite once it passes, so that the entry is removed with the fix)."""
 

@@ -15,6 +15,7 @@ from safety.limits import MAX_DURA_STIFFNESS_N_PER_MM, VERTICAL_FORCE_LIMIT_N
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.plausibility import (
     DURA_ALLOWANCE_MM,
+    STEP_LATENCY_SAMPLES_MIN,
     ArmChannel,
     ChannelAccuracy,
     ChannelCheck,
@@ -85,17 +86,69 @@ def test_honest_channels_never_disagree(bias: tuple[float, float]) -> None:
 
 @pytest.mark.parametrize("axis", [0, 1])
 @pytest.mark.parametrize("lie_n", [15.0, -15.0])
-def test_a_15_n_bias_is_seen_within_a_fifth_of_the_window(axis: int, lie_n: float) -> None:
+def test_a_15_n_bias_is_seen_by_the_step_check_within_four_samples(axis: int, lie_n: float) -> None:
+    """The lie appears while cutting (the forces up for a second): the difference's short-window mean
+    departs from its baseline by 15·m/k after m samples, past T_step (2.5 N with the arm's noise range
+    over the windows, ~3 N) at m = ceil(20 · 2.5 / 15) = 4: the fourth sample, 15 ms after the first."""
     rng = np.random.default_rng(2)
     check = qualified(rng)
+    seen, _ = feed(check, 1.0, rng=rng, start_s=FREE_AIR_S)
+    assert seen is None
     lie = (lie_n, 0.0) if axis == 0 else (0.0, lie_n)
-    seen, t = feed(check, 5.0, rng=rng, ft_lie=lie, start_s=FREE_AIR_S)
-    assert seen is not None and seen.axis == ("feed", "vertical")[axis]
-    assert seen.mean_n == pytest.approx(seen.tolerance_n * np.sign(lie_n), abs=0.3)
-    assert t <= 0.2  # (5.35 / 15) · 0.5 s = 0.18 s
+    seen, t = feed(check, 5.0, rng=rng, ft_lie=lie, start_s=FREE_AIR_S + 1.0)
+    assert seen is not None and seen.axis == ("feed", "vertical")[axis] and seen.step
+    assert np.sign(seen.mean_n) == np.sign(lie_n) and abs(seen.mean_n) > seen.tolerance_n
+    assert seen.tolerance_n == pytest.approx(2.5, abs=0.3)
+    assert t <= 3 * PERIOD_S + 1e-9
     # Reported once: the sensor is known to lie, and the operator must be able to acknowledge.
     again, _ = feed(check, 2.0, rng=rng, ft_lie=lie, start_s=FREE_AIR_S)
     assert again is None and check.found == seen
+
+
+@pytest.mark.parametrize("lie_n", [15.0, -15.0])
+def test_a_15_n_bias_with_the_force_step_is_seen_within_a_fifth_of_the_window(lie_n: float) -> None:
+    """A lie that comes with a true step of the force (here: the forces come up in the same sample)
+    widens the step check's tolerance by the arm's own range; the window check still sees it within
+    (5.35 / 15) · 0.5 s = 0.18 s."""
+    rng = np.random.default_rng(2)
+    check = qualified(rng)
+    seen, t = feed(check, 5.0, rng=rng, ft_lie=(lie_n, 0.0), start_s=FREE_AIR_S)
+    assert seen is not None and seen.axis == "feed"
+    assert t <= 0.2
+
+
+def test_the_step_tolerance_is_the_docstrings_arithmetic() -> None:
+    acc = ChannelAccuracy()
+    assert (acc.step_samples, acc.latency_samples) == (20, STEP_LATENCY_SAMPLES_MIN) == (20, 3)
+    noise = 6 * acc.sample_std_n * math.sqrt(1 / 20 + 1 / 100)
+    assert noise == pytest.approx(0.735, abs=0.005)
+    drift = 0.03 * 120 * 0.005 / 60
+    assert acc.step_tolerance_n(0.0) == pytest.approx(noise + 3 * 6.0 * 0.06 + drift)
+    assert acc.step_tolerance_n(3.0) == pytest.approx(noise + 3 * 9.0 * 0.06 + drift)
+    slow = ChannelAccuracy(ft_latency_s=0.03)  # a stated latency beyond the floor is used
+    assert slow.latency_samples == 6
+
+
+@pytest.mark.parametrize("latency_samples", [0, 1, 3])
+@pytest.mark.parametrize("step_n", [30.0, -30.0])
+def test_an_honest_force_step_seen_late_by_the_sensor_does_not_trip(
+    latency_samples: int, step_n: float
+) -> None:
+    """The cutter runs into the hole (the feed falls from −30 N, the limit, to 0 within a sample) or
+    the cut comes up at once: the arm sees it at once, the F/T up to STEP_LATENCY_SAMPLES_MIN samples
+    later. The difference is then the whole step for those samples; the arm's own range widens the
+    step tolerance by it, and neither check trips."""
+    rng = np.random.default_rng(7)
+    check = qualified(rng)
+    before, after = (-30.0, 0.0) if step_n > 0 else (0.0, -30.0)
+    history: list[float] = []
+    for k in range(round(3.0 / PERIOD_S)):
+        true_n = before if k < 200 else after
+        history.append(true_n)
+        ft_n = history[max(0, len(history) - 1 - latency_samples)] + 0.02 * rng.standard_normal()
+        arm_n = true_n + 0.5 * rng.standard_normal()
+        seen = check.check(True, True, ft_n, 2.0, arm_n, 2.0 + 0.5 * rng.standard_normal())
+        assert seen is None, (k, seen)
 
 
 def test_a_drift_is_seen_when_it_reaches_the_tolerance() -> None:
@@ -108,10 +161,23 @@ def test_a_drift_is_seen_when_it_reaches_the_tolerance() -> None:
 
 
 def test_a_lie_under_the_tolerance_is_not_seen() -> None:
+    """A 4.5 N lie (under T = 5.35 N) that builds up over 2 s: its short-window step is r·(k + N)/2
+    samples = 2.25 N/s · 0.3 s = 0.68 N, under T_step; the true force is then off by it."""
     rng = np.random.default_rng(4)
     check = qualified(rng)
-    seen, _ = feed(check, 60.0, rng=rng, ft_lie=(4.5, -4.5), start_s=FREE_AIR_S)
+    seen, _ = feed(check, 2.0, rng=rng, ft_drift_n_s=(2.25, -2.25), start_s=FREE_AIR_S)
     assert seen is None
+    seen, _ = feed(check, 60.0, rng=rng, ft_lie=(4.5, -4.5), start_s=FREE_AIR_S + 2.0)
+    assert seen is None
+
+
+def test_a_4_5_n_lie_that_appears_at_once_is_seen_by_the_step_check() -> None:
+    rng = np.random.default_rng(4)
+    check = qualified(rng)
+    seen, _ = feed(check, 1.0, rng=rng, start_s=FREE_AIR_S)
+    assert seen is None
+    seen, t = feed(check, 1.0, rng=rng, ft_lie=(4.5, 0.0), start_s=FREE_AIR_S + 1.0)
+    assert seen is not None and seen.step and t <= 0.1
 
 
 @pytest.mark.parametrize(
