@@ -378,7 +378,7 @@ class SafetyMonitor:
                         {"vertical_force_n": i.vertical_force_n, "contact_floor_n": floor_n},
                     )
                 )
-            self._predicted(i, found, floor_n)
+            self._predicted(i, found, floor_n, margin_only)
         else:
             self._margin.reset()
         if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
@@ -400,10 +400,13 @@ class SafetyMonitor:
                     )
                 )
 
-    def _predicted(self, i: MonitorInputs, found: list[Trip], floor_n: float) -> None:
+    def _predicted(self, i: MonitorInputs, found: list[Trip], floor_n: float, margin_only: bool) -> None:
         """The stopping margin (``safety.margins``): a force limit trips on the force predicted over the
         stopping horizon too, while the sample itself is still within it. The vertical prediction is of
-        the sheath's contact floor ``floor_n`` (the quantity the vertical limit holds for)."""
+        the sheath's contact floor ``floor_n`` (the quantity the vertical limit holds for); like the
+        sampled floor it does not trip while ``margin_only`` (the feed itself is over its limit, so the
+        floor's fall is the cut's margin growing with it: a −40 N feed spike moves the floor by up to
+        0.3 × 30 N in one sample, which the clamped vertical rate extrapolates past the limit)."""
         c = self.config
         p = self._margin.prediction
         if i.sample_new:
@@ -419,7 +422,11 @@ class SafetyMonitor:
                     {"feed_force_n": i.feed_force_n, "predicted_abs_feed_force_n": p.feed_magnitude_n},
                 )
             )
-        if floor_n >= c.vertical_force_limit_n and p.vertical_n < c.vertical_force_limit_n:
+        if (
+            not margin_only
+            and floor_n >= c.vertical_force_limit_n
+            and p.vertical_n < c.vertical_force_limit_n
+        ):
             found.append(
                 Trip(
                     FaultCode.VERTICAL_FORCE_LIMIT,

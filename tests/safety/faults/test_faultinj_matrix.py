@@ -617,6 +617,28 @@ def matrix_runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPat
         Path(target).write_text(text)
 
 
+def latched_state(case: Case, rx: Reaction) -> str:
+    """The state the first fault is latched in: the case's, except for a sensor frozen in engagement.
+    Engagement's settle hold counts only while the raw vertical force has changed within the last
+    ``engagement.settle_s`` (``cranifsm.procedure.engagement_settle``, "a live sensor"): a freeze less
+    than settle_s before a hold ends cannot be told from a live sensor that repeats one value for that
+    long, so the hold may end and milling begin on the frozen reading; the frozen count (FROZEN_SAMPLES,
+    2.7 s) then latches sensor_stale in milling. Whether it does depends on where the freeze falls
+    against the hold, not on the safety layer; what must hold is that milling never began later than
+    settle_s (+ a tick) after the freeze: a frozen sensor never *starts* a hold."""
+    if not (case.kind == "sensor_freeze" and case.phase == "engagement"):
+        return case.expected_state
+    entered = [
+        e.t_s
+        for e in rx.result.events
+        if e.event == "state_entered" and e.values.get("state") == "milling" and e.t_s <= rx.latch_s
+    ]
+    if not entered:
+        return "engagement"
+    assert entered[0] - rx.onset_s <= PROFILE.engagement.settle_s + PERIOD_S + 1e-9, (entered, rx.onset_s)
+    return "milling"
+
+
 @pytest.mark.parametrize("case", MATRIX, ids=[c.id for c in MATRIX])
 def test_fault_is_latched_and_held(case: Case, tmp_path: Path) -> None:
     rx = inject(case, tmp_path)
@@ -667,6 +689,6 @@ def test_fault_is_latched_and_held(case: Case, tmp_path: Path) -> None:
         assert s["true_max_abs_feed_n"] <= FEED_FORCE_LIMIT_N, s["true_max_abs_feed_n"]
 
     # (e) the summary's fault entry
-    assert rx.first_fault["state"] == case.expected_state
+    assert rx.first_fault["state"] == latched_state(case, rx)
     assert rx.first_fault["t_s"] >= rx.onset_s - 1e-6
     assert rx.first_fault["t_s"] == pytest.approx(rx.latch_s, abs=1e-6)
