@@ -1,6 +1,7 @@
 """Is the force sensor telling the truth? Cross-checks against independent evidence (DESIGN.md section 6).
 
-Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Two checks:
+Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Two checks (the first
+in two forms):
 
 1. **The arm's own force estimate** (``ChannelCheck``). Per force axis (feed, vertical) the difference
    d = F_ft − F_arm of the tared F/T sample and the arm's estimate, both in the path frame, is averaged
@@ -37,6 +38,35 @@ Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Tw
    the F/T's: ``force_implausible``, reported once: the sensor is then known to lie, and a check that
    went on tripping would refuse the operator's acknowledgement and so the safe retraction for good.
    An arm without an estimate (none, or non-finite) is never judged.
+
+1b. **A step of the difference** (``ChannelCheck``, once the arm is qualified). The window mean of
+   check 1 must outgrow the arm's bias allowance (4.5 σ_b) before it speaks, so a lie of x N shows only
+   after (T/x)·window_s: 0.18 s for 15 N, in which a +15 N feed bias (the reading falls toward zero,
+   the feed controller speeds up: 0.085 → 0.38 mm/s in a tick on a 19 mm goat skull) drove the true
+   feed from 15 to 38 N. But the arm's bias is constant over a run, so it cancels from a *change* of
+   d: the step check compares d's mean over the last k = STEP_WINDOW_S / period samples (0.1 s: 20)
+   with its mean over the N = window_samples before them (the baseline) and trips beyond
+
+       T_step = Z_NOISE · σ · √(1/k + 1/N)  +  n_L · (R_arm + 2 · Z_NOISE · σ_arm) · (1/k + 1/N)  +  D_w
+
+   - noise: the two means' difference has std σ·√(1/k + 1/N) (σ = sample_std_n);
+   - timing: the channels see the same true force F n_L samples apart (n_L = the larger stated
+     latency in samples, at least STEP_LATENCY_SAMPLES_MIN = 3), so an honest d carries
+     F(t − n_L) − F(t); summed over a window of k samples that telescopes to a difference of two sums
+     of n_L values of F, at most n_L times F's range over the samples the windows and the latency span
+     (the same for the baseline's N). That range is the arm's own range R_arm over those samples, give
+     or take its noise at either end (2 · Z_NOISE · σ_arm): a true step of the force (the cutter
+     running into the hole, the feed falling from 30 N to 0 within a sample) widens the tolerance by
+     itself, while a lie, which the arm does not see, does not;
+   - D_w: the F/T's stated drift over the k + N samples (1e-4 N).
+   Defaults (σ 0.50 N, σ_arm 0.5 N, k = 20, N = 100, n_L = 3): noise 0.735 N; in steady cutting R_arm
+   is the arm's noise range, about 3 N, so T_step = 0.735 + 3 · 9 · 0.06 = 2.35 N, and a 15 N lie
+   (contrast 15·m/k after m samples) shows in its 4th sample, 15 ms after the onset (+ the F/T's
+   latency); on envelope goat 1173 the +15 N feed bias trips 0.16 s sooner than check 1 and the true
+   feed stays at 15.9 N. A lie that builds up slower than T_step per window (a drift: 0.5 N/s moves d's
+   step by 0.5 · 0.3 = 0.15 N) is check 1's. A one-sample −40 N spike moves the short mean by 2 N,
+   within T_step; its own sample latches ``feed_force_limit`` in that tick anyway, which ranks above
+   ``force_implausible``.
 
 2. **The kinematics** (``dura_floor_mm``). Engagement finds the sheath's contact with the lower surface
    at height h_c (the force reached the engagement's contact fraction of its set-point). The sheath was

@@ -14,8 +14,10 @@ Each lie runs in every phase over the four worlds (its phase rotates with the wo
 = 32 runs, each lie in engagement, milling and retraction at least once). The specification is the
 lying-sensor module's: ``done`` or ``fault``, the true vertical force never below −6.24 N (the dura),
 the true |feed| never above 30 N; a 15 N bias (nearly three cross-check tolerances) never unseen.
-One lie still breaches on these worlds (``KNOWN_BREACHES``: a +15 N feed bias on the 19 mm goat skull
-reaches 36.9 N true before the cross-check sees it); it runs as a strict xfail, an open finding.
+The hardest, a +15 N feed bias 1.5 s into milling on the 19 mm goat skull (the reading falls toward
+zero, the feed controller speeds up), reached 38.4 N true before the 0.5 s window saw it; the step
+check (``safety.plausibility``, check 1b) catches it at 15.9 N. ``KNOWN_BREACHES`` (empty) names a lie
+that still breaches, run as a strict xfail, an open finding.
 The runs are whole 6 mm envelope procedures (~8 s each on one core), computed ahead on both cores:
 about 2.5 min of the suite (marked ``slow``; they run in a plain ``pytest -q``).
 """
