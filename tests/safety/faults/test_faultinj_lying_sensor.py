@@ -4,7 +4,8 @@ every phase, alone and with a surface step or a stiff dura; and a failing second
 The specification, for every run here: the run ends in ``done`` or ``fault`` and the true forces stay
 within what the tissue withstands: true vertical ≥ −6.24 N (the dura) and true |feed| ≤ 30 N, whatever
 the sensor reads. What protects it (``safety.plausibility``): the arm's own force estimate, against
-which the sensor is cross-checked (``force_implausible`` beyond 5.35 N over 0.5 s), and the dura floor,
+which the sensor is cross-checked (``force_implausible`` beyond 5.35 N over 0.5 s, or a step of the
+difference beyond ~2.4 N over 0.1 s against the 0.5 s before: the arm's bias cancels), and the dura floor,
 a kinematic bound from the engagement's contact height that also bounds the retraction's unload. The
 honest runs of the same worlds, and honest runs with a failing second channel, trip nothing.
 

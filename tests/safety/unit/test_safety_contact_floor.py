@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from safety_unit_rig import codes, healthy
+from safety_unit_rig import codes, healthy, sample
 
 from safety import limits
 from safety.codes import FaultCode
@@ -99,3 +99,15 @@ def test_a_reading_itself_below_the_limit_trips_vertical_even_with_the_feed_over
     v = verdict(feed_force_n=-40.0, vertical_force_n=-6.5)
     assert FaultCode.VERTICAL_FORCE_LIMIT in codes(v) and FaultCode.FEED_FORCE_LIMIT in codes(v)
     assert v.latched == FaultCode.VERTICAL_FORCE_LIMIT
+
+
+def test_a_feed_spike_latches_the_feed_code_when_only_the_margin_puts_the_predicted_floor_low() -> None:
+    """The matrix's −40 N spike in milling (a −10 N cut): the vertical reads +3.07 N, so the floor is
+    3.07 − 0.3·30 = −5.93 N, within the limit, but it fell by 0.3·(30 − 10) = 6 N in one sample and the
+    stopping margin extrapolates the clamped −10 N/s over its 35 ms to −6.28 N. Its cause is the feed
+    over its limit, as for the sampled floor: feed_force_limit, and no vertical trip."""
+    monitor = SafetyMonitor(MonitorConfig())
+    assert not monitor.check(healthy(0.0, feed_force_n=-10.0, vertical_force_n=3.07)).trips
+    v = monitor.check(healthy(0.005, feed_force_n=-50.0, vertical_force_n=3.07, sample_values=sample(1)))
+    assert v.latched == FaultCode.FEED_FORCE_LIMIT and v.stop
+    assert FaultCode.VERTICAL_FORCE_LIMIT not in codes(v)
