@@ -363,7 +363,14 @@ class SafetyMonitor:
                 c.cut_vertical_fraction_max,
                 c.feed_force_limit_n,
             )
-            if floor_n < c.vertical_force_limit_n:
+            # A floor below the limit only through the cut's margin, while the feed force itself is
+            # over its limit and the vertical reading within its own: the feed is the cause, and its
+            # reaction (stop the feed, back off) takes the cut's vertical component away with the cut,
+            # so the feed's code is the one latched (the prediction follows the same rule).
+            margin_only = i.vertical_force_n >= c.vertical_force_limit_n and abs(i.feed_force_n) > (
+                c.feed_force_limit_n
+            )
+            if floor_n < c.vertical_force_limit_n and not margin_only:
                 found.append(
                     Trip(
                         FaultCode.VERTICAL_FORCE_LIMIT,
@@ -372,13 +379,7 @@ class SafetyMonitor:
                         {"vertical_force_n": i.vertical_force_n, "contact_floor_n": floor_n},
                     )
                 )
-            self._predicted(i, found, floor_n)
-            # A floor (sampled or predicted) below the limit only through the cut's margin, while the
-            # feed force itself is over its limit and the vertical reading within its own: the feed is
-            # the cause, and its reaction (stop the feed, back off) takes the cut's vertical component
-            # away with the cut, so the feed's code is the one latched.
-            if i.vertical_force_n >= c.vertical_force_limit_n and abs(i.feed_force_n) > c.feed_force_limit_n:
-                found[:] = [trip for trip in found if trip.code != FaultCode.VERTICAL_FORCE_LIMIT]
+            self._predicted(i, found, floor_n, margin_only)
         else:
             self._margin.reset()
         if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
@@ -400,10 +401,13 @@ class SafetyMonitor:
                     )
                 )
 
-    def _predicted(self, i: MonitorInputs, found: list[Trip], floor_n: float) -> None:
+    def _predicted(self, i: MonitorInputs, found: list[Trip], floor_n: float, margin_only: bool) -> None:
         """The stopping margin (``safety.margins``): a force limit trips on the force predicted over the
         stopping horizon too, while the sample itself is still within it. The vertical prediction is of
-        the sheath's contact floor ``floor_n`` (the quantity the vertical limit holds for)."""
+        the sheath's contact floor ``floor_n`` (the quantity the vertical limit holds for); like the
+        sampled floor it does not trip while ``margin_only`` (the feed itself is over its limit, so the
+        floor's fall is the cut's margin growing with it: a −40 N feed spike moves the floor by up to
+        0.3 × 30 N in one sample, which the clamped vertical rate extrapolates past the limit)."""
         c = self.config
         p = self._margin.prediction
         if i.sample_new:
@@ -419,7 +423,11 @@ class SafetyMonitor:
                     {"feed_force_n": i.feed_force_n, "predicted_abs_feed_force_n": p.feed_magnitude_n},
                 )
             )
-        if floor_n >= c.vertical_force_limit_n and p.vertical_n < c.vertical_force_limit_n:
+        if (
+            not margin_only
+            and floor_n >= c.vertical_force_limit_n
+            and p.vertical_n < c.vertical_force_limit_n
+        ):
             found.append(
                 Trip(
                     FaultCode.VERTICAL_FORCE_LIMIT,
@@ -493,8 +501,16 @@ class SafetyMonitor:
             found.append(
                 Trip(
                     FaultCode.FORCE_IMPLAUSIBLE,
-                    f"{seen.axis} force: the sensor and the arm's estimate differ by {seen.mean_n:+.2f} N "
-                    f"over {self.config.channel_accuracy.window_s} s (tolerance {seen.tolerance_n:.2f} N)",
+                    (
+                        f"{seen.axis} force: the sensor and the arm's estimate differ by "
+                        f"{seen.mean_n:+.2f} N more over the last {seen.window_s} s than before it "
+                        f"(step tolerance {seen.tolerance_n:.2f} N)"
+                    )
+                    if seen.step
+                    else (
+                        f"{seen.axis} force: the sensor and the arm's estimate differ by "
+                        f"{seen.mean_n:+.2f} N over {seen.window_s} s (tolerance {seen.tolerance_n:.2f} N)"
+                    ),
                     {"force_difference_n": seen.mean_n},
                 )
             )

@@ -1,6 +1,7 @@
 """Is the force sensor telling the truth? Cross-checks against independent evidence (DESIGN.md section 6).
 
-Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Two checks:
+Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Two checks (the first
+in two forms):
 
 1. **The arm's own force estimate** (``ChannelCheck``). Per force axis (feed, vertical) the difference
    d = F_ft − F_arm of the tared F/T sample and the arm's estimate, both in the path frame, is averaged
@@ -37,6 +38,35 @@ Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Tw
    the F/T's: ``force_implausible``, reported once: the sensor is then known to lie, and a check that
    went on tripping would refuse the operator's acknowledgement and so the safe retraction for good.
    An arm without an estimate (none, or non-finite) is never judged.
+
+1b. **A step of the difference** (``ChannelCheck``, once the arm is qualified). The window mean of
+   check 1 must outgrow the arm's bias allowance (4.5 σ_b) before it speaks, so a lie of x N shows only
+   after (T/x)·window_s: 0.18 s for 15 N, in which a +15 N feed bias (the reading falls toward zero,
+   the feed controller speeds up: 0.085 → 0.38 mm/s in a tick on a 19 mm goat skull) drove the true
+   feed from 15 to 38 N. But the arm's bias is constant over a run, so it cancels from a *change* of
+   d: the step check compares d's mean over the last k = STEP_WINDOW_S / period samples (0.1 s: 20)
+   with its mean over the N = window_samples before them (the baseline) and trips beyond
+
+       T_step = Z_NOISE · σ · √(1/k + 1/N)  +  n_L · (R_arm + 2 · Z_NOISE · σ_arm) · (1/k + 1/N)  +  D_w
+
+   - noise: the two means' difference has std σ·√(1/k + 1/N) (σ = sample_std_n);
+   - timing: the channels see the same true force F n_L samples apart (n_L = the larger stated
+     latency in samples, at least STEP_LATENCY_SAMPLES_MIN = 3), so an honest d carries
+     F(t − n_L) − F(t); summed over a window of k samples that telescopes to a difference of two sums
+     of n_L values of F, at most n_L times F's range over the samples the windows and the latency span
+     (the same for the baseline's N). That range is the arm's own range R_arm over those samples, give
+     or take its noise at either end (2 · Z_NOISE · σ_arm): a true step of the force (the cutter
+     running into the hole, the feed falling from 30 N to 0 within a sample) widens the tolerance by
+     itself, while a lie, which the arm does not see, does not;
+   - D_w: the F/T's stated drift over the k + N samples (1e-4 N).
+   Defaults (σ 0.50 N, σ_arm 0.5 N, k = 20, N = 100, n_L = 3): noise 0.735 N; in steady cutting R_arm
+   is the arm's noise range, about 3 N, so T_step = 0.735 + 3 · 9 · 0.06 = 2.35 N, and a 15 N lie
+   (contrast 15·m/k after m samples) shows in its 4th sample, 15 ms after the onset (+ the F/T's
+   latency); on envelope goat 1173 the +15 N feed bias trips 0.16 s sooner than check 1 and the true
+   feed stays at 15.9 N. A lie that builds up slower than T_step per window (a drift: 0.5 N/s moves d's
+   step by 0.5 · 0.3 = 0.15 N) is check 1's. A one-sample −40 N spike moves the short mean by 2 N,
+   within T_step; its own sample latches ``feed_force_limit`` in that tick anyway, which ranks above
+   ``force_implausible``.
 
 2. **The kinematics** (``dura_floor_mm``). Engagement finds the sheath's contact with the lower surface
    at height h_c (the force reached the engagement's contact fraction of its set-point). The sheath was
@@ -108,6 +138,17 @@ DEFAULT_WINDOW_S = 0.5
 """The cross-check's averaging window: long enough that 0.5 N noise averages to 0.05 N, short enough
 that a ±15 N lie shows within a fifth of it."""
 
+STEP_WINDOW_S = 0.1
+"""The step check's short window (check 1b): 20 samples at 200 Hz. Its noise term shrinks as 1/√k and
+its timing term as 1/k, while a lie's contrast grows as m/k after m samples: the lie is seen after
+about k·T_step/x samples, 4 of them (20 ms) for a 15 N lie at 200 Hz."""
+STEP_LATENCY_SAMPLES_MIN = 3
+"""The fewest samples of F/T latency the step check is made for, whatever the profile states: an F/T's
+on-board filter or its serial or Ethernet hop adds up to 3 samples that a datasheet's figure may leave
+out (the lab envelope's 0–3, ``cranifsm.campaign.envelope``). An understated latency would trip an
+honest run at every fast force change (the cutter running into the hole at the path's end: the feed
+falls to zero within a sample); an overstated one only delays the check by a fraction of a sample."""
+
 DURA_ALLOWANCE_MM = -limits.VERTICAL_FORCE_LIMIT_N / limits.MAX_DURA_STIFFNESS_N_PER_MM
 """How far the sheath may indent the stiffest dura before it presses with the vertical limit (1.5 mm)."""
 
@@ -169,15 +210,39 @@ class ChannelAccuracy:
         drift_n = self.ft_drift_n_per_min * MAX_RUN_MIN
         return self.qualification_n + latency_n + drift_n
 
+    @property
+    def step_samples(self) -> int:
+        """k: the step check's short window, in samples."""
+        return max(1, round(STEP_WINDOW_S / self.sample_period_s))
+
+    @property
+    def latency_samples(self) -> int:
+        """n_L: the channels' timing difference the step check allows, in whole samples."""
+        stated = math.ceil(max(self.ft_latency_s, self.arm_latency_s) / self.sample_period_s - 1e-9)
+        return max(STEP_LATENCY_SAMPLES_MIN, stated)
+
+    def step_tolerance_n(self, arm_range_n: float) -> float:
+        """T_step (check 1b): the most an honest pair's short-window difference departs from its
+        baseline, given the arm's own range ``arm_range_n`` over the samples both windows span."""
+        k, n = self.step_samples, self.window_samples
+        span = (1.0 / k + 1.0 / n) if n > 0 else 1.0 / k
+        noise_n = Z_NOISE * self.sample_std_n * math.sqrt(span)
+        swing_n = arm_range_n + 2.0 * Z_NOISE * self.arm_noise_n
+        drift_n = self.ft_drift_n_per_min * (k + n) * self.sample_period_s / 60.0
+        return noise_n + self.latency_samples * swing_n * span + drift_n
+
 
 @dataclass(frozen=True, slots=True)
 class Disagreement:
     """The F/T sensor and the arm disagree on ``axis`` ("feed" or "vertical") by ``mean_n`` over the
-    window, beyond ``tolerance_n``."""
+    last ``window_s``, beyond ``tolerance_n``: against zero (check 1), or a change of the difference
+    against its baseline (``step``: check 1b)."""
 
     axis: str
     mean_n: float
     tolerance_n: float
+    window_s: float = DEFAULT_WINDOW_S
+    step: bool = False
 
 
 class _Window:
@@ -218,6 +283,51 @@ class _Window:
         return math.sqrt(max(0.0, self._sum_sq / n - (self._sum / n) ** 2))
 
 
+class _StepWindow:
+    """Check 1b's samples of one axis: the last k + N differences d (the newest k the short window, the
+    N before them the baseline) and the arm's estimates over the same samples and the latency before."""
+
+    __slots__ = ("_arm", "_base", "_base_sum", "_short", "_short_sum", "base_size", "short_size")
+
+    def __init__(self, short_size: int, base_size: int, latency_samples: int) -> None:
+        self.short_size, self.base_size = short_size, base_size
+        self._short: deque[float] = deque()
+        self._base: deque[float] = deque()
+        self._short_sum = self._base_sum = 0.0
+        self._arm: deque[float] = deque(maxlen=short_size + base_size + latency_samples)
+
+    def add(self, d_n: float, arm_n: float) -> None:
+        self._arm.append(arm_n)
+        self._short.append(d_n)
+        self._short_sum += d_n
+        if len(self._short) > self.short_size:
+            moved = self._short.popleft()
+            self._short_sum -= moved
+            self._base.append(moved)
+            self._base_sum += moved
+            if len(self._base) > self.base_size:
+                self._base_sum -= self._base.popleft()
+
+    def clear(self) -> None:
+        self._short.clear()
+        self._base.clear()
+        self._arm.clear()
+        self._short_sum = self._base_sum = 0.0
+
+    @property
+    def full(self) -> bool:
+        return len(self._base) >= self.base_size and len(self._short) >= self.short_size
+
+    @property
+    def step_n(self) -> float:
+        """The short window's mean difference less the baseline's: the arm's constant bias cancels."""
+        return self._short_sum / len(self._short) - self._base_sum / len(self._base)
+
+    @property
+    def arm_range_n(self) -> float:
+        return max(self._arm) - min(self._arm)
+
+
 class ChannelCheck:
     """The F/T-against-arm cross-check (check 1 of the module): feed it every tick."""
 
@@ -226,6 +336,8 @@ class ChannelCheck:
         n = accuracy.window_samples
         self._diff = {"feed": _Window(n), "vertical": _Window(n)}
         self._ft = {"feed": _Window(n), "vertical": _Window(n)}
+        k, lat = accuracy.step_samples, accuracy.latency_samples
+        self._steps = {"feed": _StepWindow(k, n, lat), "vertical": _StepWindow(k, n, lat)}
         self.channel = ArmChannel.WAITING
         self.note = ""
         """Why the arm's channel was disqualified ("" otherwise)."""
@@ -260,15 +372,26 @@ class ChannelCheck:
         for axis, ft, arm in (("feed", ft_feed_n, arm_feed_n), ("vertical", ft_vertical_n, arm_vertical_n)):
             self._diff[axis].add(ft - arm)
             self._ft[axis].add(ft)
+            if self.channel is ArmChannel.QUALIFIED:
+                self._steps[axis].add(ft - arm, arm)
         if not self._diff["feed"].full:
             return None
         if self.channel is ArmChannel.QUALIFYING:
             self._qualify()
             return None
-        tolerance = self.accuracy.tolerance_n
+        acc = self.accuracy
+        tolerance = acc.tolerance_n
         for axis, window in self._diff.items():
             if abs(window.mean) > tolerance:
-                self.found = Disagreement(axis, window.mean, tolerance)
+                self.found = Disagreement(axis, window.mean, tolerance, acc.window_s)
+                return self.found
+        for axis, steps in self._steps.items():
+            if not steps.full:
+                continue
+            step_tolerance = acc.step_tolerance_n(steps.arm_range_n)
+            if abs(steps.step_n) > step_tolerance:
+                window_s = acc.step_samples * acc.sample_period_s
+                self.found = Disagreement(axis, steps.step_n, step_tolerance, window_s, step=True)
                 return self.found
         return None
 
@@ -302,6 +425,8 @@ class ChannelCheck:
     def _clear(self) -> None:
         for window in (*self._diff.values(), *self._ft.values()):
             window.clear()
+        for steps in self._steps.values():
+            steps.clear()
 
 
 def dura_floor_mm(contact_height_mm: float, surface_rise_mm: float) -> float:
