@@ -7,6 +7,7 @@ does) and the core's resolved-rate control. Pure numpy, no I/O.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,26 +145,35 @@ class Chain:
     tool_pose: FloatArray
 
 
-def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
-    """The same transforms as :func:`joint_frames`, chained on Python floats.
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+"""A 3×3 rotation as three row tuples of Python floats."""
+JointFrame = tuple[float, float, float, float, float, float]
+"""One joint's axis z_i and origin o_i in the base frame: (zx, zy, zz, ox, oy, oz)."""
+FloatLinks = tuple[tuple[float, float, float, float, float], ...]
+"""Per joint (cos α, sin α, a, d, θ offset) on Python floats."""
+ROWS_IDENTITY: Rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
-    For a 7-joint arm this is about three times faster than the numpy version (small-array numpy calls
-    cost more than the arithmetic); ``joint_frames`` stays as the plain reference the tests check it
-    against.
+
+def chain_links(
+    links: FloatLinks, q_rad: Sequence[float], start: Rows = ROWS_IDENTITY
+) -> tuple[list[JointFrame], Rows, tuple[float, float, float]]:
+    """Chain the DH links at the joints ``q_rad`` on Python floats, the one place this is written.
+
+    Returns each joint's axis and origin (the frame the joint turns in, before its own rotation), and the
+    flange's rotation and position. ``start`` is a rotation applied on the base's side (start · R_BF; the
+    positions are then in the rotated axes too). For a 7-joint arm plain floats are about three times
+    faster than small-array numpy; ``joint_frames`` stays as the plain reference the tests check against.
+    Every caller (the core's Jacobian, ``forward_kinematics``, the simulated sensor's true rotation)
+    runs these same operations in this order, so they agree to the last bit.
     """
-    links, (tx, ty, tz) = _cached(model)[2]
-    r00 = r11 = r22 = 1.0
-    r01 = r02 = r10 = r12 = r20 = r21 = 0.0
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = start
     px = py = pz = 0.0
-    axes: list[tuple[float, float, float]] = []
-    origins: list[tuple[float, float, float]] = []
+    frames: list[JointFrame] = []
     cos, sin = math.cos, math.sin
-    q_list = q_rad.tolist() if isinstance(q_rad, np.ndarray) else [float(q) for q in q_rad]
-    for (ca, sa, a, d, off), q in zip(links, q_list, strict=True):
-        axes.append((r02, r12, r22))
-        origins.append((px, py, pz))
+    for (ca, sa, a, d, off), q in zip(links, q_rad, strict=True):
+        frames.append((r02, r12, r22, px, py, pz))
         ct, st = cos(q + off), sin(q + off)
-        # Link rotation columns: (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca);
+        # Link rotation Rz(θ)·Rx(α), columns (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca);
         # translation (a·ct, a·st, d).
         b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
         lx, ly = a * ct, a * st
@@ -183,6 +193,14 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
             r20 * b01 + r21 * b11 + r22 * sa,
             r20 * b02 + r21 * b12 + r22 * ca,
         )
+    return frames, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (px, py, pz)
+
+
+def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
+    """The same transforms as :func:`joint_frames`, chained on Python floats (:func:`chain_links`)."""
+    links, (tx, ty, tz) = _cached(model)[2]
+    q_list = q_rad.tolist() if isinstance(q_rad, np.ndarray) else [float(q) for q in q_rad]
+    frames, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (px, py, pz) = chain_links(links, q_list)
     pose = np.array(
         (
             (r00, r01, r02, px + r00 * tx + r01 * ty + r02 * tz),
@@ -191,7 +209,7 @@ def forward_kinematics(model: ArmModel, q_rad: FloatArray) -> Chain:
             (0.0, 0.0, 0.0, 1.0),
         )
     )
-    return Chain(axes, origins, pose)
+    return Chain([f[:3] for f in frames], [f[3:] for f in frames], pose)
 
 
 def tool_pose(model: ArmModel, q_rad: FloatArray) -> FloatArray:

@@ -30,7 +30,7 @@ import numpy as np
 from numpy._core import _ufunc_config
 from numpy.linalg import _umath_linalg
 
-from drivers.dh import ArmModel
+from drivers.dh import ArmModel, chain_links
 from drivers.types import FloatArray
 
 TWIST_SIZE = 6
@@ -104,41 +104,14 @@ def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, 
     of frame i (``joint_frames(model, q)[i]``) through that frame's origin o_i, so the column is
     (z_i × (p − o_i), z_i) with p the tool tip.
 
-    One pass on Python floats: the frames are chained as in ``drivers.dh.forward_kinematics`` (the same
-    operations in the same order, so the same bits), each joint's axis and origin kept as plain floats,
-    and the columns formed from them and the tip. For 7 joints small-array numpy calls would cost more
+    One pass on Python floats: the frames are chained by ``drivers.dh.chain_links`` (as
+    ``forward_kinematics`` does, so the same bits), each joint's axis and origin kept as plain floats, and
+    the columns formed from them and the tip. For 7 joints small-array numpy calls would cost more
     than the arithmetic; the two arrays are built once, at the end.
     """
     links, (tx, ty, tz) = _links(model)
-    r00 = r11 = r22 = 1.0
-    r01 = r02 = r10 = r12 = r20 = r21 = 0.0
-    px = py = pz = 0.0
-    frames: list[tuple[float, float, float, float, float, float]] = []
-    cos, sin = math.cos, math.sin
     q_list = q_rad.tolist() if isinstance(q_rad, np.ndarray) else [float(q) for q in q_rad]
-    for (ca, sa, a, d, off), q in zip(links, q_list, strict=True):
-        frames.append((r02, r12, r22, px, py, pz))  # joint i's axis z_i and origin o_i
-        ct, st = cos(q + off), sin(q + off)
-        # Link rotation columns: (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca);
-        # translation (a·ct, a·st, d).
-        b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
-        lx, ly = a * ct, a * st
-        px, py, pz = (
-            px + r00 * lx + r01 * ly + r02 * d,
-            py + r10 * lx + r11 * ly + r12 * d,
-            pz + r20 * lx + r21 * ly + r22 * d,
-        )
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-            r00 * ct + r01 * st,
-            r00 * b01 + r01 * b11 + r02 * sa,
-            r00 * b02 + r01 * b12 + r02 * ca,
-            r10 * ct + r11 * st,
-            r10 * b01 + r11 * b11 + r12 * sa,
-            r10 * b02 + r11 * b12 + r12 * ca,
-            r20 * ct + r21 * st,
-            r20 * b01 + r21 * b11 + r22 * sa,
-            r20 * b02 + r21 * b12 + r22 * ca,
-        )
+    frames, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (px, py, pz) = chain_links(links, q_list)
     tip_x = px + r00 * tx + r01 * ty + r02 * tz
     tip_y = py + r10 * tx + r11 * ty + r12 * tz
     tip_z = pz + r20 * tx + r21 * ty + r22 * tz

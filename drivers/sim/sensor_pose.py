@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from drivers.dh import ArmModel
+from drivers.dh import ArmModel, chain_links
 from drivers.mount import IDENTITY, Matrix, SensorMount, Vector, apply, matmul, transpose
 
 REUSE_BELOW_RAD = 1e-4
@@ -32,38 +32,20 @@ REUSE_BELOW_RAD = 1e-4
 
 
 class FlangeRotation:
-    """The flange's rotation in the base frame from the joint angles (standard DH, rotation only, on
-    Python floats: per joint a cos, a sin and 18 multiplications)."""
+    """The flange's rotation in the base frame from the joint angles (standard DH through
+    ``drivers.dh.chain_links``, the translation unused)."""
 
     __slots__ = ("_links",)
 
     def __init__(self, model: ArmModel) -> None:
-        # Per joint, base first: (theta_offset, cos α, sin α).
+        # Rotation only: a and d do not change it, so they are left at zero.
         self._links = tuple(
-            (j.theta_offset_rad, math.cos(j.alpha_rad), math.sin(j.alpha_rad)) for j in model.joints
+            (math.cos(j.alpha_rad), math.sin(j.alpha_rad), 0.0, 0.0, j.theta_offset_rad) for j in model.joints
         )
 
     def rows(self, q_rad: Sequence[float], before: Matrix = IDENTITY) -> Matrix:
         """``before`` · R_BF as rows (``before`` another rotation applied on the base's side)."""
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = before
-        cos, sin = math.cos, math.sin
-        for (offset, ca, sa), q in zip(self._links, q_rad, strict=True):
-            theta = q + offset
-            ct, st = cos(theta), sin(theta)
-            # The link's rotation Rz(θ)·Rx(α): columns (ct, st, 0), (−st·ca, ct·ca, sa), (st·sa, −ct·sa, ca).
-            b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-                r00 * ct + r01 * st,
-                r00 * b01 + r01 * b11 + r02 * sa,
-                r00 * b02 + r01 * b12 + r02 * ca,
-                r10 * ct + r11 * st,
-                r10 * b01 + r11 * b11 + r12 * sa,
-                r10 * b02 + r11 * b12 + r12 * ca,
-                r20 * ct + r21 * st,
-                r20 * b01 + r21 * b11 + r22 * sa,
-                r20 * b02 + r21 * b12 + r22 * ca,
-            )
-        return ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+        return chain_links(self._links, q_rad, before)[1]
 
 
 class SensorPose:
