@@ -39,7 +39,7 @@ torque that reads exactly 0) repeats more often than the uniform offset assumes:
 the six raises the 0.01 N sensor's chance at N = 540 to about 8·10⁻⁴ per run.
 
 **What N costs.** A frozen sensor is called frozen N sample periods after it froze. Meanwhile the
-cross-check sees any hidden change beyond its tolerance (5.35 N by default) within its window, and the
+cross-check sees any hidden change beyond its tolerance (5.3 N by default) within its window, and the
 kinematic dura floor and the travel limits bound the cutter's vertical motion whatever the sensor
 reads; so a freeze is caught within N periods, and what it can hide until then is bounded by them.
 """

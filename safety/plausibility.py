@@ -11,22 +11,47 @@ in two forms):
    the F/T's latency against the arm. With N = window_s / sample_period samples and the channels' stated
    accuracies (σ_arm noise std, σ_b bias std, σ_ft noise std, q = resolution / √12 quantisation):
 
-       σ_mean = √(σ_arm² + σ_ft² + q²) / √N                         the window mean's noise
-       T_q = Z_BIAS · σ_b + Z_NOISE · σ_mean                        the arm's qualification bound
-       T   = T_q + L + D, L = max(ft_latency_s, arm_latency_s)      the cross-check's tolerance
-                            · MAX_FORCE_RATE_N_S,
-           D = ft_drift_n_per_min · MAX_RUN_MIN
+       σ_mean = √(σ_arm² + σ_ft² + q²) / √N                      the window mean's noise
+       T_q = Z_BIAS · σ_b + Z_NOISE · σ_mean                     the arm's qualification bound
+       T   = T_q + L + D                                         the cross-check's tolerance
+       L   = n_L · (R_arm + 2 · Z_NOISE · σ_arm) / N              the channels' timing
+       D   = ft_drift_n_per_min · MAX_RUN_MIN                    the F/T's drift over a run
+
+   The timing term L. The channels see the same true force F n_L samples apart (n_L = the larger
+   stated latency in samples, at least STEP_LATENCY_SAMPLES_MIN = 3, as check 1b), so an honest d
+   carries F(j − n_L) − F(j); summed over the window's N samples that telescopes to the n_L values of F
+   before the window less the window's last n_L, at most n_L times F's range over the window and the
+   n_L samples before it, and its mean to n_L/N of that. F's range there is the arm's own range R_arm
+   over those samples give or take its noise at either end (2 · Z_NOISE · σ_arm). It holds whatever
+   the true force does, and a lie, which the arm does not see, does not widen it. (It assumes the
+   arm's estimate is not older than the F/T sample, arm_latency_s ≤ ft_latency_s as in every shipped
+   profile and the simulated arm: otherwise the newest true values are in neither the arm's range nor
+   check 1b's.)
+   It replaces a rate bound, max(ft_latency_s, arm_latency_s) · MAX_FORCE_RATE_N_S = 0.25 N (the
+   stated 5 ms at the fastest honest *cutting* rate, 50 N/s), that an honest collision broke: on the
+   lab envelope's seed 1060 (both species, both feed rates) the cutter's true position, 0.47 mm off
+   the plan by the arm's calibration error (0.23 mm, 0.09°) and the burr hole's registration
+   (−0.19 mm), drifted 0.03 mm further during the descent and crossed the burr hole's edge zone
+   (0.5 mm) at 1.2 mm above the lower surface; the simulated bone pushed back with 200 N/mm · 4.1 mm
+   = 819 N within one sample. The arm saw it at once, the F/T (2 samples of latency; the envelope
+   draws 0–3, the profile states 1) two samples later, and in the first the window mean moved by
+   819 / 100 = 8.2 N, past T = 5.35 N: ``force_implausible (insertion)`` with both channels honest.
+   No rate bounds a collision; the arm's range does: there L = 3 · (819 + 6) / 100 = 24.8 N, and the
+   run ends in the F/T's own, honest, overrange (``sensor_invalid``) one sample later.
 
    The stated accuracies (and both latencies) come from the hardware profile's ``[channels]``, whose
    defaults are the simulated world's (and today's shipped profiles' values: a 1 kHz sensor's latency is
    its datasheet's, not one sample period).
-   Defaults (σ_arm 0.5 N, σ_b 1.0 N, σ_ft 0.02 N, q 0.018 N, 200 Hz, 0.5 s: N = 100): σ_mean = 0.050 N,
-   T_q = 4.5 + 0.30 = 4.80 N, L = 0.005 s · 50 N/s = 0.25 N, D = 0.03 N/min · 10 min = 0.30 N,
-   T = 5.35 N. Z_BIAS 4.5: an honest arm's bias exceeds it with probability 7·10⁻⁶ per axis and run;
-   Z_NOISE 6: a window's noise exceeds it with probability 2·10⁻⁹, about 10⁻⁶ over a 10-minute run's
-   ~1200 independent windows. A lie of x N shows after the window has seen it for (T/x)·window_s: a
-   ±15 N bias within 0.18 s, a 0.5 N/s drift when it reaches T, 11 s after its onset (the geometric
-   bound of check 2 holds meanwhile).
+   Defaults (σ_arm 0.5 N, σ_b 1.0 N, σ_ft 0.02 N, q 0.018 N, 200 Hz, 0.5 s: N = 100, n_L = 3):
+   σ_mean = 0.050 N, T_q = 4.5 + 0.30 = 4.80 N, L = 3 · 6 / 100 = 0.18 N at R_arm = 0 and 0.27 N over
+   the arm's noise range in steady cutting (about 3 N), D = 0.03 N/min · 10 min = 0.30 N: T = 5.28 N
+   (``tolerance_n``, the least it allows) to 5.37 N in steady cutting. Z_BIAS 4.5: an honest arm's
+   bias exceeds it with probability 7·10⁻⁶ per axis and run; Z_NOISE 6: a window's noise exceeds it
+   with probability 2·10⁻⁹, about 10⁻⁶ over a 10-minute run's ~1200 independent windows. A lie of x N
+   shows after the window has seen it for (T/x)·window_s: a ±15 N bias within 0.18 s, a 0.5 N/s drift
+   when it reaches T, 11 s after its onset (the geometric bound of check 2 holds meanwhile). A lie
+   that comes with a true step of R N is seen later, by the step's n_L · R / N while the step is in
+   the window (a 15 N lie with a true 100 N step: 0.38 s instead of 0.28 s).
 
    Which channel lies? Right after the tare the cutter is in free air (the tare needs it at rest
    there): the first full window after it *qualifies* the arm's estimate. If the F/T then reads zero
@@ -126,8 +151,9 @@ std: with N = 100 samples the sample std's own relative std is 1/√(2N) = 7 %, 
 MAX_FORCE_RATE_N_S = 50.0
 """The fastest an honest force changes in milling over a window: the feed's first-order cut lag from
 0 to 16 N in 0.15 s starts at ~100 N/s, but averaged over the window it is far below 50 N/s; the stall
-spring (200 N/mm at 0.2 mm/s) gives 40 N/s. Times the F/T's latency it is the honest disagreement
-from the two channels' different timing."""
+spring (200 N/mm at 0.2 mm/s) gives 40 N/s. Milling's rate, not a bound on every force (a collision
+in insertion steps by hundreds of N within a sample): the cross-check's timing term uses the arm's own
+range instead (the module's check 1); the admittance controller's overshoot bound uses this rate."""
 MAX_RUN_MIN = 10.0
 """The run length the F/T's stated drift rate is allowed for (the loop's max_duration_s is 600 s)."""
 FT_FREE_AIR_N = 0.25
@@ -203,12 +229,19 @@ class ChannelAccuracy:
         """T_q: the most an honest arm's window mean differs from the truth."""
         return Z_BIAS * self.arm_bias_n + Z_NOISE * self.sample_std_n / math.sqrt(self.window_samples)
 
+    def window_tolerance_n(self, arm_range_n: float) -> float:
+        """T (check 1): the most an honest F/T and an honest, qualified arm disagree over a window,
+        given the arm's own range ``arm_range_n`` over the window's samples and the n_L before them."""
+        swing_n = arm_range_n + 2.0 * Z_NOISE * self.arm_noise_n
+        timing_n = self.latency_samples * swing_n / self.window_samples
+        drift_n = self.ft_drift_n_per_min * MAX_RUN_MIN
+        return self.qualification_n + timing_n + drift_n
+
     @property
     def tolerance_n(self) -> float:
-        """T: the most an honest F/T and an honest, qualified arm disagree over a window."""
-        latency_n = max(self.ft_latency_s, self.arm_latency_s) * MAX_FORCE_RATE_N_S
-        drift_n = self.ft_drift_n_per_min * MAX_RUN_MIN
-        return self.qualification_n + latency_n + drift_n
+        """T with the arm's range at 0 (a constant true force): the least check 1 ever allows, and
+        about what it allows in steady cutting (the arm's noise range adds n_L · 3 N / N = 0.09 N)."""
+        return self.window_tolerance_n(0.0)
 
     @property
     def step_samples(self) -> int:
@@ -337,6 +370,11 @@ class ChannelCheck:
         self._diff = {"feed": _Window(n), "vertical": _Window(n)}
         self._ft = {"feed": _Window(n), "vertical": _Window(n)}
         k, lat = accuracy.step_samples, accuracy.latency_samples
+        # The arm's estimates over check 1's window and the n_L samples before it (its timing term).
+        self._arm: dict[str, deque[float]] = {
+            "feed": deque(maxlen=n + lat),
+            "vertical": deque(maxlen=n + lat),
+        }
         self._steps = {"feed": _StepWindow(k, n, lat), "vertical": _StepWindow(k, n, lat)}
         self.channel = ArmChannel.WAITING
         self.note = ""
@@ -372,6 +410,7 @@ class ChannelCheck:
         for axis, ft, arm in (("feed", ft_feed_n, arm_feed_n), ("vertical", ft_vertical_n, arm_vertical_n)):
             self._diff[axis].add(ft - arm)
             self._ft[axis].add(ft)
+            self._arm[axis].append(arm)
             if self.channel is ArmChannel.QUALIFIED:
                 self._steps[axis].add(ft - arm, arm)
         if not self._diff["feed"].full:
@@ -380,10 +419,15 @@ class ChannelCheck:
             self._qualify()
             return None
         acc = self.accuracy
-        tolerance = acc.tolerance_n
+        least = acc.tolerance_n
         for axis, window in self._diff.items():
-            if abs(window.mean) > tolerance:
-                self.found = Disagreement(axis, window.mean, tolerance, acc.window_s)
+            mean = window.mean
+            if abs(mean) <= least:
+                continue  # within T at any range: the arm's range need not be looked at
+            arms = self._arm[axis]
+            tolerance = acc.window_tolerance_n(max(arms) - min(arms))
+            if abs(mean) > tolerance:
+                self.found = Disagreement(axis, mean, tolerance, acc.window_s)
                 return self.found
         for axis, steps in self._steps.items():
             if not steps.full:
@@ -425,6 +469,8 @@ class ChannelCheck:
     def _clear(self) -> None:
         for window in (*self._diff.values(), *self._ft.values()):
             window.clear()
+        for arms in self._arm.values():
+            arms.clear()
         for steps in self._steps.values():
             steps.clear()
 

@@ -70,7 +70,7 @@ def test_the_tolerances_are_the_docstrings_arithmetic() -> None:
     assert acc.sample_std_n == pytest.approx(math.sqrt(0.5**2 + 0.02**2 + 0.0625**2 / 12))
     assert acc.qualification_n == pytest.approx(4.5 + 6 * acc.sample_std_n / 10, abs=1e-9)
     assert acc.qualification_n == pytest.approx(4.80, abs=0.01)
-    assert acc.tolerance_n == pytest.approx(acc.qualification_n + 0.25 + 0.30)
+    assert acc.tolerance_n == pytest.approx(acc.qualification_n + 3 * 6.0 / 100 + 0.30)
     assert DURA_ALLOWANCE_MM == pytest.approx(-VERTICAL_FORCE_LIMIT_N / MAX_DURA_STIFFNESS_N_PER_MM) == 1.5
     assert dura_floor_mm(0.37, 0.5) == pytest.approx(-0.63)
 
@@ -108,8 +108,9 @@ def test_a_15_n_bias_is_seen_by_the_step_check_within_four_samples(axis: int, li
 @pytest.mark.parametrize("lie_n", [15.0, -15.0])
 def test_a_15_n_bias_with_the_force_step_is_seen_within_a_fifth_of_the_window(lie_n: float) -> None:
     """A lie that comes with a true step of the force (here: the forces come up in the same sample)
-    widens the step check's tolerance by the arm's own range; the window check still sees it within
-    (5.35 / 15) · 0.5 s = 0.18 s."""
+    widens the step check's tolerance by the arm's own range, and the window check's by n_L/N of it
+    (3 · (10 + 3 + 6) / 100 = 0.57 N over the 10 N step and the arm's noise): it still sees the lie
+    within (5.67 / 15) · 0.5 s = 0.19 s."""
     rng = np.random.default_rng(2)
     check = qualified(rng)
     seen, t = feed(check, 5.0, rng=rng, ft_lie=(lie_n, 0.0), start_s=FREE_AIR_S)
@@ -151,17 +152,83 @@ def test_an_honest_force_step_seen_late_by_the_sensor_does_not_trip(
         assert seen is None, (k, seen)
 
 
+COLLISION_N = 819.25
+"""Envelope seed 1060's collision in insertion: the cutter's true position crossed the burr hole's edge
+zone at 1.2 mm above the lower surface, and the world's collision law pushed back with
+200 N/mm · (top − height) = 819 N from one tick to the next; the arm saw it at once, the F/T (2 ticks of
+latency) two samples later."""
+
+
+@pytest.mark.parametrize("latency_samples", [1, 2, 3])
+@pytest.mark.parametrize("axis", ["feed", "vertical"])
+def test_an_honest_collision_seen_late_by_the_sensor_does_not_trip(latency_samples: int, axis: str) -> None:
+    """A true step far beyond any cutting force's rate (819 N within a sample) in free air, as in the
+    insertion of envelope seed 1060: the difference is the whole step for the latency's samples, so the
+    window mean moves by n_L · 819 / N = 8.2 N per sample of latency, beyond the 5.35 N the former
+    fixed-rate term allowed (50 N/s · 5 ms). The arm's own range widens check 1's timing term by it
+    (n_L · (819 + 6) / 100 ≥ 8.25 N), as it does check 1b's, and neither trips."""
+    rng = np.random.default_rng(11)
+    check = qualified(rng, true_feed_n=0.0, true_vertical_n=0.0)
+    history: list[float] = []
+    for k in range(round(3.0 / PERIOD_S)):
+        true_n = 0.0 if k < 200 else COLLISION_N
+        history.append(true_n)
+        ft_n = history[max(0, len(history) - 1 - latency_samples)] + 0.02 * rng.standard_normal()
+        arm_n = true_n + 0.5 * rng.standard_normal()
+        quiet_ft, quiet_arm = 0.02 * rng.standard_normal(), 0.5 * rng.standard_normal()
+        if axis == "feed":
+            seen = check.check(True, True, ft_n, quiet_ft, arm_n, quiet_arm)
+        else:
+            seen = check.check(True, True, quiet_ft, ft_n, quiet_arm, arm_n)
+        assert seen is None, (k, seen)
+
+
+def test_the_window_tolerance_grows_with_the_arms_range_only() -> None:
+    """T = T_q + n_L · (R_arm + 2 · Z_NOISE · σ_arm) / N + D: 5.28 N at R_arm = 0, 5.37 N over the arm's
+    noise range in steady cutting (~3 N), 30 N more for a 1000 N range."""
+    acc = ChannelAccuracy()
+    assert acc.tolerance_n == pytest.approx(acc.qualification_n + 3 * 6.0 / 100 + 0.30)
+    assert acc.tolerance_n == pytest.approx(5.28, abs=0.01)
+    assert acc.window_tolerance_n(3.0) == pytest.approx(5.37, abs=0.01)
+    assert acc.window_tolerance_n(1000.0) - acc.tolerance_n == pytest.approx(30.0)
+
+
+def test_a_lie_is_seen_by_the_window_check_whatever_the_true_force_does_meanwhile() -> None:
+    """A +15 N vertical lie that appears with a true 100 N step of the vertical force (the arm sees the
+    step at once, the F/T 3 samples late, plus the lie). The step widens both checks: check 1b's by
+    3 · 106 · 0.06 = 19 N, beyond the lie; check 1's by 3 · 106 / 100 = 3.2 N, to T = 8.4 N. The lie
+    is still seen by check 1: the first 3 samples add −85 N each to the window's sum (the step not yet
+    in the F/T), then +15 N each, so the mean crosses T after m = 3 + (100 · T + 255) / 15 = 76 samples
+    (0.38 s; with the former fixed T of 5.35 N: 56)."""
+    rng = np.random.default_rng(12)
+    check = qualified(rng, true_feed_n=0.0, true_vertical_n=0.0)
+    history: list[float] = []
+    for k in range(round(2.0 / PERIOD_S)):
+        true_n = 0.0 if k < 200 else 100.0
+        history.append(true_n)
+        lie_n = 15.0 if k >= 200 else 0.0
+        ft_n = history[max(0, len(history) - 4)] + lie_n + 0.02 * rng.standard_normal()
+        arm_n = true_n + 0.5 * rng.standard_normal()
+        seen = check.check(True, True, 0.02 * rng.standard_normal(), ft_n, 0.5 * rng.standard_normal(), arm_n)
+        if seen is not None:
+            break
+    assert seen is not None and seen.axis == "vertical" and seen.mean_n > 0.0 and not seen.step
+    assert seen.tolerance_n == pytest.approx(8.4, abs=0.1)
+    expected = 3 + (100 * seen.tolerance_n + 3 * 85) / 15
+    assert abs((k - 200 + 1) - expected) <= 2, (k - 200 + 1, expected)
+
+
 def test_a_drift_is_seen_when_it_reaches_the_tolerance() -> None:
     rng = np.random.default_rng(3)
     check = qualified(rng)
     seen, t = feed(check, 30.0, rng=rng, ft_drift_n_s=(0.0, 0.5), start_s=FREE_AIR_S)
-    # The window mean lags the drift by half a window: 5.35 N / 0.5 N/s + 0.25 s = 10.95 s.
+    # The window mean lags the drift by half a window: 5.37 N / 0.5 N/s + 0.25 s = 10.99 s.
     assert seen is not None and seen.axis == "vertical"
     assert 10.3 <= t <= 11.6
 
 
 def test_a_lie_under_the_tolerance_is_not_seen() -> None:
-    """A 4.5 N lie (under T = 5.35 N) that builds up over 2 s: its short-window step is r·(k + N)/2
+    """A 4.5 N lie (under T = 5.28–5.37 N) that builds up over 2 s: its short-window step is r·(k + N)/2
     samples = 2.25 N/s · 0.3 s = 0.68 N, under T_step; the true force is then off by it."""
     rng = np.random.default_rng(4)
     check = qualified(rng)
