@@ -35,6 +35,7 @@ class Stage(StrEnum):
     SPIN_UP = "spin_up"
     RAISING = "raising"
     PROBING = "probing"
+    HOOKING = "hooking"
     SETTLING = "settling"
     UNLOAD = "unload"
     BACKTRACK = "backtrack"

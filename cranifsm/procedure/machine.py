@@ -25,6 +25,7 @@ from cranifsm.motion.frame import PathPosition
 from cranifsm.motion.reference import Motion
 from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.bone_contact import BoneContact
+from cranifsm.procedure.engagement_hook import SpinUpMean
 from cranifsm.procedure.engagement_settle import SettleFilter
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
@@ -64,7 +65,7 @@ BREAKTHROUGH_AIR_FRACTION = 0.2
 dog's 5 N, 40 sensor-noise standard deviations above a burr cutting air, 0 ± 0.02 N; a real hard spot
 or a thinner stretch changes the force by tens of percent, never to a fifth)."""
 
-SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.SETTLING})
+SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.SETTLING})
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
 EventSink = Callable[[str, float, dict[str, Any]], None]
@@ -176,7 +177,15 @@ class ProcedureModel:
         self._at_rest_since_s: float | None = None
         self._raise_start_height_mm = 0.0
         self._engagement_probed = False
+        self._engagement_hooked = False
+        self._raise_on_dura = False
+        """The raise under way began with the foot on the dura (``engagement_hook``)."""
+        self._hook_from_s_mm = math.nan
+        self._spin_up_mean = SpinUpMean()
         self._unload_start_height_mm = 0.0
+        self.insertion_dura_height_mm = math.nan
+        """The cutter height where insertion's descent met the dura (NaN: it has not; then it ends at
+        the planned depth). ``cranifsm.procedure.insertion_dura``."""
         self.contact_height_mm = math.nan
         """The cutter height at engagement's sheath contact (NaN before it): the safety layer's dura
         floor and the retraction's unload bound are measured from it."""
@@ -339,6 +348,9 @@ class ProcedureModel:
         return not self.config.operator_confirms or self._operator_confirmed
 
     def at_insertion_depth(self) -> bool:
+        """The descent is over: it met the dura (``insertion_dura``), or it is at the planned depth."""
+        if math.isfinite(self.insertion_dura_height_mm):
+            return True
         path = self._path()
         target = -self.profile.insertion_below_surface_mm
         return path is not None and abs(path.height_mm - target) <= INSERTION_ARRIVAL_TOLERANCE_MM

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from cranifsm.errors import ProcedureError
+from cranifsm.procedure.engagement_hook import COAST_S, HOOK_MM
 from cranifsm.procedure.engagement_probe import PROBE_LOWEST_MM, probe_bottom_mm, probe_done
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
@@ -24,6 +25,10 @@ def enter(p: ProcedureModel) -> None:
     p._spindle = CutterCommand(enabled=True, spindle_speed_rpm=e.spindle_speed_rpm)
     p._settled_since_s = None
     p._engagement_probed = False
+    p._engagement_hooked = False
+    p._raise_on_dura = False
+    p._hook_from_s_mm = math.nan
+    p._spin_up_mean.reset()
     p._settle_filter.reset()
     p.controller.reset(p._t_s)
     p._set_stage(Stage.SPIN_UP)
@@ -43,9 +48,12 @@ def step(p: ProcedureModel) -> Command:
             if elapsed > e.pedal_timeout_s:
                 raise ProcedureError(FaultCode.PEDAL_RELEASED, f"pedal not held within {e.pedal_timeout_s} s")
             return p._velocity(0.0, 0.0)
+        if i.new_sample and elapsed >= COAST_S and math.isfinite(i.vertical_force_n):
+            p._spin_up_mean.add(i.vertical_force_n)
         if p.spindle_at_speed():
             path = p._path()
             p._raise_start_height_mm = path.height_mm if path is not None else 0.0
+            p._raise_on_dura = p._spin_up_mean.on_dura()
             p._set_stage(Stage.RAISING)
         elif p._t_s - p._stage_entered_s > e.spindle_timeout_s:
             raise ProcedureError(
@@ -63,11 +71,20 @@ def step(p: ProcedureModel) -> Command:
             path = p._path()
             raised = (path.height_mm if path is not None else 0.0) - p._raise_start_height_mm
             if raised > e.max_raise_mm:
+                if p._raise_on_dura and not p._engagement_hooked:
+                    # The foot was under the real lower surface and met no bone: short of the edge.
+                    p._engagement_hooked = True
+                    p._hook_from_s_mm = math.nan
+                    p._emit("engagement_hook", p._t_s, {"height_mm": path.height_mm if path else 0.0})
+                    p._set_stage(Stage.HOOKING)
+                    return p._velocity(0.0, 0.0)
                 bottom = probe_bottom_mm(p.profile.insertion_below_surface_mm)
-                if p._engagement_probed or bottom is None:
+                if p._engagement_probed or p._engagement_hooked or bottom is None:
                     probed = ""
                     if p._engagement_probed:
                         probed = f", after probing {PROBE_LOWEST_MM:.2f} mm below the plan"
+                    if p._engagement_hooked:
+                        probed += f", after a hook of {HOOK_MM:.2f} mm forward"
                     raise ProcedureError(
                         FaultCode.ENGAGEMENT_FAILED,
                         f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm){probed}",
@@ -83,9 +100,12 @@ def step(p: ProcedureModel) -> Command:
         bottom = probe_bottom_mm(p.profile.insertion_below_surface_mm)
         if bottom is None or probe_done(height, bottom, i.vertical_force_n):
             p._raise_start_height_mm = height
+            p._raise_on_dura = bottom is not None and height > bottom  # stopped on the dura's reading
             p._set_stage(Stage.RAISING)
             return p._velocity(0.0, 0.0)
         return p._velocity(0.0, -e.raise_speed_mm_s)
+    if p._stage == Stage.HOOKING:
+        return _hook(p)
     # settling: the vertical force controller alone, feed stopped
     vz = p.controller.engage(p._t_s, i.vertical_force_n)
     if i.new_sample and math.isfinite(i.vertical_force_n):
@@ -100,3 +120,31 @@ def step(p: ProcedureModel) -> Command:
         else:
             p._settled_since_s = None
     return p._velocity(0.0, vz)
+
+
+def _hook(p: ProcedureModel) -> Command:
+    """Back down to where the failed raise began (the foot on the dura there), then forward along the
+    feed by ``HOOK_MM``, then raise again (``engagement_hook``)."""
+    i = p._in
+    assert i is not None
+    e = p.profile.engagement
+    limit = p.profile.insertion.contact_limit_n
+    if abs(i.feed_force_n) > limit:
+        raise ProcedureError(
+            FaultCode.ENGAGEMENT_FAILED,
+            f"feed force {i.feed_force_n:+.2f} N beyond ±{limit} N while hooking under the edge",
+        )
+    path = p._path()
+    if path is None:
+        return p._velocity(0.0, 0.0)
+    if math.isnan(p._hook_from_s_mm):
+        if path.height_mm > p._raise_start_height_mm:
+            return p._velocity(0.0, -e.raise_speed_mm_s)
+        p._hook_from_s_mm = path.s_mm
+    if path.s_mm - p._hook_from_s_mm < HOOK_MM:
+        speed = min(e.raise_speed_mm_s, p.profile.limits.feed_velocity_limit_mm_s)
+        return p._velocity(speed, 0.0)
+    p._raise_start_height_mm = path.height_mm
+    p._raise_on_dura = False
+    p._set_stage(Stage.RAISING)
+    return p._velocity(0.0, 0.0)
