@@ -14,7 +14,9 @@ and never meets bone. On the envelope's worlds this is every ``engagement_failed
 more at the raise speed, through the insertion depth, until the reading shows the dura
 (``PROBE_DURA_N`` below zero: the foot is under the lower surface) or the cutter reaches
 ``PROBE_LOWEST_MM`` below the planned surface, then raises again. A second raise without contact is
-``engagement_failed``: no bone there (a foot in a burr hole far off the plan, no skull at all).
+``engagement_failed``: no bone there (a foot in a burr hole far off the plan, no skull at all). A raise
+that began with the foot already on the dura is not this case but a foot short of the burr hole's edge:
+``cranifsm.procedure.engagement_hook`` (envelope seed 1048).
 
 **How deep.** The probe must reach below the lowest real surface the set-up allows: the plan's
 surface less ``SURFACE_UNCERTAINTY_MM`` (registration 0.3 mm + calibration 0.6 mm), and then
