@@ -13,14 +13,33 @@ cutting force then adds k·h·hard·v_a^a through the cut's lag.
 
 **The test.** A new sample shows contact when its feed magnitude exceeds the threshold:
 
-- *absolute*, always: ``SHEATH_FRICTION_MAX``·max(F_vertical, 0) + ``CONTACT_NOISE_Z``·σ: the most
-  the sliding sheath can drag, plus the noise;
-- *relative to the sliding drag measured*, once the baseline window is over: the mean feed magnitude
-  b over ``BASELINE_WINDOW_S`` of sliding (it starts ``BASELINE_DELAY_S`` into the approach, when the
-  feed has passed the drag's 0.01 mm/s saturation), plus what a higher vertical force
-  adds to the drag (``SHEATH_FRICTION_MAX``·(F_vertical − its window mean), if higher), plus
-  Z·σ. The lower of the two counts: on a low-friction sheath the relative test sees a small cut (a
-  4 mm dog skull at the approach speed gives 0.9 N) that the absolute test would miss.
+- *absolute*, always: ``SHEATH_FRICTION_MAX``·max(F_vertical, 0) + ``CONTACT_NOISE_Z``·σ + Δ/2: the
+  most the sliding sheath can drag, plus the noise, plus the half step a quantised reading may round up;
+- *relative to the sliding drag measured*, once the baseline window is over: the sliding drag b
+  (first the mean feed magnitude over ``BASELINE_WINDOW_S`` of sliding, which starts
+  ``BASELINE_DELAY_S`` into the approach, when the feed has passed the drag's 0.01 mm/s saturation;
+  from then on *tracked*, below), plus what a higher vertical force adds to the drag
+  (``SHEATH_FRICTION_MAX``·(F_vertical − its tracked mean), if higher), plus Z·σ, plus one
+  resolution step Δ. The lower of the two counts: on a low-friction sheath the relative test sees a
+  small cut (a 4 mm dog skull at the approach speed gives 0.9 N) that the absolute test would miss.
+
+**The sensor's resolution Δ** (the hardware profile's stated ``ft_resolution_n``, 1/16 N on the
+simulated sensor). A reading is the force rounded to a multiple of Δ, so a force x reads within x ± Δ/2,
+and a flat drag whose noise σ is below Δ reads one level most of the time and the next one up now and
+then. The baseline, the mean of such readings, is within Δ/2 of x, a single reading up to
+x + n + Δ/2: a reading can exceed the baseline by the noise n plus a whole step Δ with no cut at all.
+Without Δ a quiet sensor's step read as contact (measured: envelope goat seed 1092, σ 0.0155 N: a
+0.0625 N step over 5σ = 0.05 N, the ramp then ran in air and met the face at the 0.5 mm/s cap, 204 %
+of |F_d|; dog seed 1021 163 %).
+
+**Tracking the drag.** The approach may slide for seconds before the face (1 mm at 0.018 mm/s is 55 s),
+and the reading moves meanwhile without any cut: the sensor's bias drifts (up to 0.2 N/min in the lab
+envelope, a step of Δ in 20 s) and the drag follows the contact the vertical loop holds. So after the
+window the baseline b and the vertical force's mean follow every sample that shows no contact with a
+first-order filter of ``BASELINE_TRACK_S``. It lags a drift of rate r by r·T (0.0033 N at 0.2 N/min),
+and absorbs of a cut's rise only the fraction t/T of what rose in the t it takes to cross the threshold
+(the cut at the approach speed crosses Z·σ + Δ within a few of its 0.15 s lags: t/T ≤ 0.1). Without it a
+drift of one step over an 11 s approach read as contact (measured: envelope goat seed 1038, 184 %).
 
 σ is the larger of the sensor's noise measured over the tare at rest (``ForceTare.noise_fz_n``, the
 same sensor's noise, quantisation included) and the feed force's noise over the baseline window (the
@@ -54,6 +73,11 @@ BASELINE_WINDOW_S = 0.05
 """The sliding drag's baseline is the mean over this long (10 samples at 200 Hz): short and early, so
 that a cut which started at once (no gap) has built little of its force into it."""
 
+BASELINE_TRACK_S = 1.0
+"""After the window the baseline follows the samples that show no contact with this time constant
+(module docstring, *Tracking the drag*): it lags a 0.2 N/min drift by 0.0033 N, a twentieth of the
+1/16 N step, and moves by under a tenth of what a cut builds while it crosses the threshold."""
+
 
 class BoneContact:
     """Contact test of the approach (module docstring). ``reset`` at the approach's start, then
@@ -64,10 +88,13 @@ class BoneContact:
         "_first_n",
         "_last_n",
         "_noise_n",
+        "_resolution_n",
         "_started_s",
         "_sum_feed",
         "_sum_sq_diff",
         "_sum_vertical",
+        "_tracked_s",
+        "_vertical_mean_n",
         "baseline_n",
         "contact",
         "threshold_n",
@@ -76,10 +103,14 @@ class BoneContact:
     def __init__(self) -> None:
         self.reset(0.0, 0.0)
 
-    def reset(self, t_s: float, noise_n: float) -> None:
-        """A new approach at ``t_s`` on a sensor whose noise at rest is ``noise_n`` (N)."""
+    def reset(self, t_s: float, noise_n: float, resolution_n: float = 0.0) -> None:
+        """A new approach at ``t_s`` on a sensor whose noise at rest is ``noise_n`` (N) and whose readings
+        are quantised to ``resolution_n`` (N, the stated resolution; 0: not quantised)."""
         self._started_s = t_s
         self._noise_n = max(float(noise_n), 0.0) if math.isfinite(noise_n) else 0.0
+        self._resolution_n = max(float(resolution_n), 0.0) if math.isfinite(resolution_n) else 0.0
+        self._tracked_s = math.nan
+        self._vertical_mean_n = 0.0
         self._count = 0
         self._sum_feed = 0.0
         self._sum_sq_diff = 0.0
@@ -87,7 +118,7 @@ class BoneContact:
         self._first_n = math.nan
         self._sum_vertical = 0.0
         self.baseline_n: float | None = None
-        """The sliding drag's mean over the baseline window (N), once it is over."""
+        """The sliding drag (N) once the baseline window is over: the window's mean, then tracked."""
         self.threshold_n = math.inf
         """The threshold the last sample was judged against (N)."""
         self.contact = False
@@ -107,7 +138,7 @@ class BoneContact:
         sigma_n = max(self._noise_n, self._window_std_n())
         if self._last_n - self._first_n > CONTACT_NOISE_Z * sigma_n * math.sqrt(2.0):
             return 0.0
-        bound_n = SHEATH_FRICTION_MAX * self._sum_vertical / self._count
+        bound_n = SHEATH_FRICTION_MAX * self._vertical_mean_n
         return min(max(self.baseline_n, 0.0), bound_n)
 
     def _window_std_n(self) -> float:
@@ -128,23 +159,32 @@ class BoneContact:
         elapsed_s = t_s - self._started_s
         pressed_n = max(vertical_n, 0.0)
         sigma_n = max(self._noise_n, self._window_std_n())
-        threshold_n = SHEATH_FRICTION_MAX * pressed_n + CONTACT_NOISE_Z * sigma_n
+        step_n = self._resolution_n
+        threshold_n = SHEATH_FRICTION_MAX * pressed_n + CONTACT_NOISE_Z * sigma_n + 0.5 * step_n
         window_end_s = BASELINE_DELAY_S + BASELINE_WINDOW_S
         if self._count and elapsed_s >= window_end_s:
-            baseline_n = self._sum_feed / self._count
-            vertical_mean_n = self._sum_vertical / self._count
-            self.baseline_n = baseline_n
+            if self.baseline_n is None:
+                self.baseline_n = self._sum_feed / self._count
+                self._vertical_mean_n = self._sum_vertical / self._count
+                self._tracked_s = t_s
             relative_n = (
-                baseline_n
-                + SHEATH_FRICTION_MAX * max(0.0, pressed_n - vertical_mean_n)
+                self.baseline_n
+                + SHEATH_FRICTION_MAX * max(0.0, pressed_n - self._vertical_mean_n)
                 + CONTACT_NOISE_Z * sigma_n
+                + step_n
             )
             threshold_n = min(threshold_n, relative_n)
         self.threshold_n = threshold_n
         if feed_magnitude_n > threshold_n:
             self.contact = True
             return True
-        if BASELINE_DELAY_S <= elapsed_s < window_end_s:
+        if self.baseline_n is not None:
+            # No contact in this sample: the drag (and the contact it rides on) follow it slowly.
+            gain = min(max(t_s - self._tracked_s, 0.0) / BASELINE_TRACK_S, 1.0)
+            self._tracked_s = t_s
+            self.baseline_n += gain * (feed_magnitude_n - self.baseline_n)
+            self._vertical_mean_n += gain * (pressed_n - self._vertical_mean_n)
+        elif BASELINE_DELAY_S <= elapsed_s < window_end_s:
             if self._count:
                 diff = feed_magnitude_n - self._last_n
                 self._sum_sq_diff += diff * diff

@@ -101,6 +101,9 @@ class ProcedureConfig:
     vref_mm_s: float
     path_mm: float
     operator_confirms: bool = False
+    sensor_resolution_n: float = 0.0
+    """The F/T sensor's stated resolution (N; the hardware profile's ``channels.ft_resolution_n``, 0: not
+    quantised): milling's contact test allows a reading one step above the drag (``bone_contact``)."""
 
     @property
     def setpoints(self) -> ForceSetpoints:

@@ -88,7 +88,12 @@ def prepare(request: RunRequest) -> PreparedRun:
         skull = SkullSpec.model_validate(skull.model_dump())
     except ValueError as exc:
         raise InputError(str(request.scenario_path), "skull", str(exc).splitlines()[0]) from None
-    config = ProcedureConfig(profile=profile, vref_mm_s=request.vref_mm_s, path_mm=skull.path_mm)
+    config = ProcedureConfig(
+        profile=profile,
+        vref_mm_s=request.vref_mm_s,
+        path_mm=skull.path_mm,
+        sensor_resolution_n=hardware.channels.ft_resolution_n,
+    )
     section = getattr(profile.controller, request.controller)
     try:
         settings = controllers.validate_settings(request.controller, section)

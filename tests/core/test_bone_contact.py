@@ -9,6 +9,7 @@ import pytest
 
 from cranifsm.procedure.bone_contact import (
     BASELINE_DELAY_S,
+    BASELINE_TRACK_S,
     BASELINE_WINDOW_S,
     CONTACT_NOISE_Z,
     SHEATH_FRICTION_MAX,
@@ -127,3 +128,59 @@ def test_the_drag_handed_on_is_the_flat_baseline_bounded_by_the_most_the_sheath_
         assert not c.update(t, force, VERTICAL_N)
         t += TICK_S
     assert c.baseline_n is not None and c.drag_n == 0.0
+
+
+STEP_N = 0.0625
+"""The simulated sensor's resolution (1/16 N)."""
+
+
+def quantised(force_n: float) -> float:
+    return round(force_n / STEP_N) * STEP_N
+
+
+def test_a_quiet_quantised_drag_that_reads_one_step_up_now_and_then_is_not_contact() -> None:
+    # Measured on envelope goat seed 1092 (σ 0.0155 N): the drag read 0.2859 N and now and then the
+    # next level, 0.3484 N, one step above the baseline and above its 5σ; taken for contact, the ramp
+    # ran in air and the feed met the face at the 0.5 mm/s cap (204 % of |F_d|).
+    c = BoneContact()
+    c.reset(0.0, 0.0098, STEP_N)
+    t = slide(c, quantised(0.27), BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)
+    baseline_n = c.baseline_n
+    assert baseline_n == pytest.approx(quantised(0.27))
+    assert not c.update(t, quantised(0.27) + STEP_N, VERTICAL_N)  # one step up: noise and rounding
+    assert c.threshold_n == pytest.approx(baseline_n + CONTACT_NOISE_Z * 0.0098 + STEP_N)
+    assert c.update(t + TICK_S, quantised(0.27) + 2 * STEP_N, VERTICAL_N)  # two steps: a cut
+
+
+def test_without_a_stated_resolution_the_same_step_reads_as_contact() -> None:
+    c = BoneContact()
+    c.reset(0.0, 0.0098)
+    t = slide(c, quantised(0.27), BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)
+    assert c.update(t, quantised(0.27) + STEP_N, VERTICAL_N)
+
+
+def test_a_drifting_bias_over_a_long_approach_is_tracked_not_taken_for_contact() -> None:
+    # Measured on envelope goat seed 1038: an 11 s approach on a sensor drifting 0.19 N/min moved the
+    # quantised drag up a whole step past the window's baseline, and the next step read as contact.
+    c = BoneContact()
+    c.reset(0.0, 0.0126, STEP_N)
+    drift_n_per_s = 0.2 / 60.0
+    t = 0.0
+    while t < 55.0:  # the longest approach: 1 mm at 0.018 mm/s
+        flip = 0.03 if int(t / TICK_S) % 37 == 0 else 0.0  # now and then a noise peak rounds up
+        assert not c.update(t, quantised(0.48 + drift_n_per_s * t + flip), VERTICAL_N), t
+        t += TICK_S
+    assert c.baseline_n is not None
+    assert c.baseline_n == pytest.approx(0.48 + drift_n_per_s * t, abs=STEP_N)
+
+    # ... and a cut building at the approach speed is found within a cut lag of its start.
+    def cut_n(elapsed_s: float) -> float:  # a 4 mm dog skull at the approach speed: 0.9 N
+        return 0.9 * (1.0 - math.exp(-elapsed_s / 0.15))
+
+    start_s = t
+    before_n = c.baseline_n
+    while not c.update(t, quantised(0.48 + drift_n_per_s * t + cut_n(t - start_s)), VERTICAL_N):
+        t += TICK_S
+        assert t - start_s < 0.15
+    # The tracking absorbed a tenth of the rise at most (module docstring: t/T).
+    assert c.baseline_n - before_n <= 0.1 * cut_n(t - start_s) + STEP_N * (t - start_s) / BASELINE_TRACK_S

@@ -32,7 +32,7 @@ def enter(p: ProcedureModel) -> None:
     p.bone_contact_s = None
     path = p._path()
     p._approach_from_mm = path.s_mm if path is not None else math.nan
-    p._bone_contact.reset(p._t_s, p.tare.noise_fz_n)
+    p._bone_contact.reset(p._t_s, p.tare.noise_fz_n, p.config.sensor_resolution_n)
 
 
 def _approach(p: ProcedureModel) -> Command | None:
