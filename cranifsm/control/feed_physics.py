@@ -103,9 +103,10 @@ pipeline (two ticks, 10 ms: ``tests/control/feedplant.py`` measured it) and the 
 (up to 0.05 s for UR, Franka and KUKA arms)."""
 
 CONTACT_FRACTION_MAX = 0.25
-"""F_c/|F_d| at most: the contact threshold (``cranifsm.procedure.bone_contact``: the sheath's sliding
-drag, up to 0.4·2 N, plus five sensor-noise σ) is at most 1.26 N, a quarter of the smallest set-point
-(the dog's 5 N)."""
+"""F_c/|F_d| at most: the contact threshold (``cranifsm.procedure.bone_contact``: the lower of its
+absolute test, the sheath's sliding drag up to 0.4·2 N plus five sensor-noise σ ≤ 0.08 N plus half a
+1/16 N step, and its relative one) is at most 1.23 N, a quarter of the smallest set-point (the dog's
+5 N)."""
 
 APPROACH_MAX_MM = 1.0
 """The approach gives up after this much feed without bone contact: the burr hole's registration (up

@@ -27,6 +27,11 @@ PEAK_LIMIT = 1.10
 CONDITIONS = [(species, vref) for species in ("dog", "goat") for vref in (0.1, 0.2)]
 ENVELOPE_CASES = [("dog", 0.1, 1009), ("goat", 0.1, 1009), ("goat", 0.1, 1005), ("goat", 0.2, 1009)]
 """The four worst starts of the 40-run envelope campaign (seeds 1000-1009) before the approach."""
+FALSE_CONTACT_CASES = [("goat", 0.1, 1092), ("goat", 0.2, 1092), ("goat", 0.1, 1038), ("dog", 0.1, 1021)]
+"""Envelope worlds whose approach read its own sensor as bone (main@074a1ad, feed ``peak_initial_n``):
+a quiet sensor (σ 0.011–0.016 N) whose 1/16 N quantised drag read one step up now and then (1092: 204 %
+and 144 %; 1021: 163 %), and one drifting 0.19 N/min over an 11 s approach (1038: 184 %). The ramp then
+ran in air and the wound-up feed met the face at up to the 0.5 mm/s cap."""
 
 
 def run(species: str, vref_mm_s: float, world: str = "default", seed: int = 0) -> dict[str, Any]:
@@ -59,3 +64,14 @@ def test_envelope_worlds_that_overshot_start_within_110_percent(
     species: str, vref_mm_s: float, seed: int
 ) -> None:
     expect_a_clean_start(run(species, vref_mm_s, "envelope", seed))
+
+
+@pytest.mark.parametrize(("species", "vref_mm_s", "seed"), FALSE_CONTACT_CASES)
+def test_a_quiet_or_drifting_sensor_is_not_taken_for_bone_and_the_start_stays_within_110_percent(
+    species: str, vref_mm_s: float, seed: int
+) -> None:
+    summary = run(species, vref_mm_s, "envelope", seed)
+    expect_a_clean_start(summary)
+    # The contact was the face, not the drag: the approach crossed the registration's gap (≥ 0.2 mm
+    # of air in each of these worlds) before it, at the approach speed.
+    assert summary["bone_contact_s"] * 0.18 * vref_mm_s >= 0.2
