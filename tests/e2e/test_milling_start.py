@@ -19,6 +19,7 @@ import pytest
 from cranifsm.campaign.worlds import world_scenario
 from cranifsm.runtime.execute import execute
 from cranifsm.runtime.request import RunRequest, prepare
+from drivers.world import Scenario
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -41,6 +42,19 @@ def run(species: str, vref_mm_s: float, world: str = "default", seed: int = 0) -
         prepare(RunRequest(profile, vref_mm_s, seed=seed, scenario=scenario))
     ).summary
     return summary
+
+
+LATE_QUIET_HARD_START = Scenario.model_validate(
+    {
+        "sensor": {"noise_n": 0.01, "drift_n_per_min": 0.2, "latency_ticks": 3},
+        "registration": {"entry_offset_mm": [0.3, 0.0, 0.0]},
+        "sheath": {"friction": 0.1},
+        "skull": {"hard_spots": [[0.0, 1.0, 2.0]]},
+    }
+)
+"""The lab envelope's latest sensor (3 samples), its quietest and most drifting (0.01 N, 0.2 N/min, the
+1/16 N steps), the registration's largest gap before the face (0.3 mm: a 17 s approach at 0.1 mm/s),
+a low-friction sheath (the relative contact test) and bone twice as hard from the face on."""
 
 
 def expect_a_clean_start(summary: dict[str, Any]) -> None:
@@ -75,3 +89,17 @@ def test_a_quiet_or_drifting_sensor_is_not_taken_for_bone_and_the_start_stays_wi
     # The contact was the face, not the drag: the approach crossed the registration's gap (≥ 0.2 mm
     # of air in each of these worlds) before it, at the approach speed.
     assert summary["bone_contact_s"] * 0.18 * vref_mm_s >= 0.2
+
+
+@pytest.mark.parametrize(("species", "vref_mm_s"), CONDITIONS)
+def test_a_late_quiet_drifting_sensor_before_a_gap_and_hard_bone_starts_within_110_percent(
+    species: str, vref_mm_s: float
+) -> None:
+    profile = REPO / "profiles" / f"{species}.toml"
+    request = RunRequest(profile, vref_mm_s, seed=0, scenario=LATE_QUIET_HARD_START)
+    summary: dict[str, Any] = execute(prepare(request)).summary
+    assert summary["final_state"] == "done", summary["faults"]
+    expect_a_clean_start(summary)
+    assert summary["bone_contact_s"] * 0.18 * vref_mm_s >= 0.2  # the face, after the gap of air
+    vertical = summary["vertical"]
+    assert vertical["peak_initial_n"] <= PEAK_LIMIT * vertical["desired_n"], vertical
