@@ -41,6 +41,9 @@ NAN = math.nan
 YOUNG_GENERATIONS = 1
 """``gc.collect``'s argument before the run: generations 0 and 1, not the whole heap (``ControlLoop.run``)."""
 
+DRIFT_OFF_EVENT = "ft_drift_observer_off"
+"""Logged once when the F/T drift observer is off (``cranifsm.control.drift``), ``{"reason": ...}``."""
+
 VERTICAL_CAP_STATES = frozenset({State.INSERTION, State.ENGAGEMENT, State.MILLING, State.RETRACTION})
 """States in which the cutter is in the burr hole or the bone, from the start of the insertion to the
 end of the retraction: the gate caps its speed along its axis (``limits.vertical_velocity_limit_mm_s``)."""
@@ -119,6 +122,7 @@ class ControlLoop:
         self._watchdog_reported = False
         self._stop_requested = False
         self._channel_noted = False
+        self._drift_noted = False
         self.relief = Relief(monitor.config.arm_time_constant_s, self.period_s)
         """The latched fault's reaction (``safety.reaction``): hold, or a bounded relieve motion."""
         self._reacting = False
@@ -244,6 +248,9 @@ class ControlLoop:
         if self.monitor.channel_check.note and not self._channel_noted:
             self._channel_noted = True  # the arm's force estimate failed its free-air check
             self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
+            # Nor is it then the drift observer's reference (from the next tick on).
+            self.sensing.drift.disable(self.monitor.channel_check.note, t)
+        self._note_drift_observer(t)
         self._follow(verdict, t)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
@@ -412,6 +419,13 @@ class ControlLoop:
         reliefs = self.relief.summary()
         if len(reliefs) > len(self.relief.records):
             self._emit("reaction_unfinished", self.t_s, asdict(reliefs[-1]))
+
+    def _note_drift_observer(self, t_s: float) -> None:
+        """Say once, in the log and the events, that the F/T drift observer is off, and why."""
+        note = self.sensing.drift.note
+        if note and not self._drift_noted:
+            self._drift_noted = True
+            self._emit(DRIFT_OFF_EVENT, t_s, {"reason": note})
 
     # ------------------------------------------------------------------ stages
     def _step(self, inputs: TickInputs) -> Command:

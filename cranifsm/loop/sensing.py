@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+from cranifsm.control.drift import DriftObserver
 from cranifsm.motion.frame import MM_PER_M, PathFrame
 from cranifsm.motion.kinematics import geometric_jacobian
 from cranifsm.motion.sensor_frame import SensorFrame
@@ -114,9 +115,11 @@ class Sensing:
         frame: PathFrame,
         tare: ForceTare,
         mount: SensorMount | None = None,
+        drift: DriftObserver | None = None,
     ) -> None:
         """``mount``: the sensor's mount and tool (the hardware profile's ``[mount]``; None: the
-        defaults, ``SensorMount()``)."""
+        defaults, ``SensorMount()``). ``drift``: the F/T drift observer (``cranifsm.control.drift``;
+        None: one with the default settings), fed each new sample with the arm's estimate."""
         self._hw = hardware
         self._model = model
         if frame.z.tolist() != [0.0, 0.0, 1.0]:
@@ -128,6 +131,9 @@ class Sensing:
         # The last sample's path-frame forces and the tare offset they were computed with: a sample read
         # again (no new one this tick) keeps the forces it had, turned with the orientation at its arrival.
         self._last_forces: tuple[int, Vector, float, float] | None = None
+        self.drift = drift or DriftObserver()
+        self._drift_tare: Vector | None = None
+        """The tare offset the drift observer was referenced at (a new tare restarts it)."""
 
     @property
     def frame(self) -> PathFrame:
@@ -214,4 +220,25 @@ class Sensing:
                 # arm's estimate is of the external force alone, its payload already compensated).
                 feed, _, vertical = self._frame.force_to_path(joints.external_force_n)
                 inputs.arm_feed_force_n, inputs.arm_vertical_force_n = feed, vertical
+        self._observe_drift(inputs)
         return inputs
+
+    def _observe_drift(self, inputs: TickInputs) -> None:
+        """Feed the drift observer this tick's new sample and the arm's estimate, and hand on its
+        correction (``TickInputs.drift_feed_n``/``drift_vertical_n``); the reading itself is kept."""
+        drift, tare = self.drift, self.tare
+        t_s = inputs.t_s
+        if not tare.done:
+            return
+        if self._drift_tare is not tare.offset_n:
+            self._drift_tare = tare.offset_n
+            drift.tared(t_s)
+        if inputs.new_sample and self.sensor_frame.oriented:
+            drift.update(
+                t_s,
+                inputs.feed_force_n,
+                inputs.vertical_force_n,
+                inputs.arm_feed_force_n,
+                inputs.arm_vertical_force_n,
+            )
+        inputs.drift_feed_n, inputs.drift_vertical_n = drift.correction(t_s)

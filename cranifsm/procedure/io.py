@@ -19,7 +19,11 @@ class TickInputs:
     NaN when no valid sample exists. ``read_errors`` maps a role to the error its driver raised.
     ``jacobian`` and ``tool_pose`` come from the measured joint positions (None without them).
     ``arm_feed_force_n``/``arm_vertical_force_n``: the arm's own force estimate rotated into the path
-    frame (NaN when the arm has none): the second force channel, for the safety layer's cross-check.
+    frame (NaN when the arm has none): the second force channel, for the safety layer's cross-check
+    and the drift observer. ``drift_feed_n``/``drift_vertical_n``: the F/T's drift since the tare as
+    the observer estimates it (``cranifsm.control.drift``; 0 while it has none). The forces above are
+    the sensor's reading, which the safety layer checks; the controllers hold ``held_feed_n`` and
+    ``held_vertical_n``, the reading less the drift.
     """
 
     t_s: float
@@ -36,6 +40,18 @@ class TickInputs:
     read_errors: dict[str, str] = field(default_factory=dict)
     arm_feed_force_n: float = math.nan
     arm_vertical_force_n: float = math.nan
+    drift_feed_n: float = 0.0
+    drift_vertical_n: float = 0.0
+
+    @property
+    def held_feed_n(self) -> float:
+        """The feed force the controllers hold: the reading less the observed drift (N)."""
+        return self.feed_force_n - self.drift_feed_n
+
+    @property
+    def held_vertical_n(self) -> float:
+        """The vertical force the controllers hold: the reading less the observed drift (N)."""
+        return self.vertical_force_n - self.drift_vertical_n
 
 
 @dataclass(slots=True)

@@ -71,6 +71,8 @@ TICK_FIELDS: Final[tuple[tuple[str, dict[str, Any], str], ...]] = (
     ("sample_overrange", BOOLEAN, "the sensor's saturation bit"),
     ("feed_n", NUMBER, "tared feed force, path frame, N (negative while the bone resists the feed)"),
     ("vertical_n", NUMBER, "tared vertical force, path frame, N (positive: sheath pressed up)"),
+    ("drift_feed_n", NUMBER, "the F/T's feed drift since the tare, observed against the arm, N"),
+    ("drift_vertical_n", NUMBER, "its vertical drift; the controllers hold the reading less these, N"),
     # 1 read: the arm, the cutter box, the console
     ("q_rad", NUMBERS, "measured joint positions, rad"),
     ("qd_rad_s", NUMBERS, "measured joint velocities, rad/s"),

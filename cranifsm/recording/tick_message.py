@@ -66,6 +66,8 @@ def tick_message(outcome: TickOutcome) -> dict[str, Any]:
         "sample_overrange": w.overrange,
         "feed_n": i.feed_force_n,
         "vertical_n": i.vertical_force_n,
+        "drift_feed_n": i.drift_feed_n,
+        "drift_vertical_n": i.drift_vertical_n,
         "q_rad": j.positions_rad.tolist(),
         "qd_rad_s": j.velocities_rad_s.tolist(),
         "arm_fault": j.fault,
@@ -130,6 +132,9 @@ RECORD_COLUMNS: dict[str, Callable[[dict[str, Any]], float]] = {
     "feed_velocity_mm_s": lambda m: _number(m["cmd_feed_velocity_mm_s"]),
     "vertical_velocity_mm_s": lambda m: _number(m["cmd_vertical_velocity_mm_s"]),
     "spindle_rpm": lambda m: _number(m["spindle_rpm"]),
+    # A recording from before the drift observer has no correction: 0.
+    "drift_feed_n": lambda m: _number(m.get("drift_feed_n", 0.0)),
+    "drift_vertical_n": lambda m: _number(m.get("drift_vertical_n", 0.0)),
     "fault_latched": lambda m: _flag(m["latched"] is not None),
     "motion_held": lambda m: _flag(m["gate_qd_rad_s"] is None),
     "spindle_enabled": lambda m: _flag(m["spindle_on"]),

@@ -281,13 +281,27 @@ BONE_CONTACT_EVENT = "bone_contact"
 """The approach's event; its ``drag_n`` is the drag the contact estimate takes off the feed."""
 
 
+def _drift_n(arrays: dict[str, np.ndarray], column: str) -> np.ndarray | float:
+    """The observer's drift correction per row (``cranifsm.control.drift``); 0 where the table has
+    none (a table from before the observer, a row without a value)."""
+    drift = arrays.get(column)
+    return 0.0 if drift is None else np.where(np.isfinite(drift), drift, 0.0)
+
+
+def held_feed_n(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """The feed force the controller held, per row: the reading less the F/T drift the observer took
+    off it (``drift_feed_n``)."""
+    return arrays["feed_n"] - _drift_n(arrays, "drift_feed_n")
+
+
 def measured_contact_n(record: RunRecord, arrays: dict[str, np.ndarray] | None = None) -> np.ndarray:
-    """The vertical force the controller held, per row: the reading less the cut's vertical component
-    it estimated, ``vertical_n − k̂(t)·(|feed_n| − D̂)``, D̂ the sheath's drag of the ``bone_contact``
+    """The vertical force the controller held, per row: the reading less the F/T drift the observer
+    took off it (``drift_vertical_n``) and less the cut's vertical component it estimated,
+    ``vertical − k̂(t)·(|feed| − D̂)`` of the held forces, D̂ the sheath's drag of the ``bone_contact``
     event (0 without one), with k̂(t) the last ``cut_vertical_fraction`` event at
-    or before the row (0 before the first: the raw reading). The run's table keeps the raw reading."""
+    or before the row (0 before the first). The run's table keeps the raw reading and the drift."""
     a = record.arrays() if arrays is None else arrays
-    t, vertical = a["t_s"], a["vertical_n"]
+    t, vertical = a["t_s"], a["vertical_n"] - _drift_n(a, "drift_vertical_n")
     changes = [
         (e.t_s, float(e.values["fraction"])) for e in record.events if e.event == CUT_VERTICAL_FRACTION_EVENT
     ]
@@ -299,7 +313,7 @@ def measured_contact_n(record: RunRecord, arrays: dict[str, np.ndarray] | None =
     fraction = np.zeros_like(t)
     for t_s, k in changes:
         fraction[t >= t_s - 1e-9] = k
-    return vertical - fraction * (np.abs(a["feed_n"]) - drag_n)
+    return vertical - fraction * (np.abs(held_feed_n(a)) - drag_n)
 
 
 def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints) -> RunSummary:
@@ -335,7 +349,12 @@ def run_summary(record: RunRecord, procedure: Outcome, setpoints: ForceSetpoints
         ),
         feed=AxisSummary(
             **axis_metrics(
-                t[milling], a["feed_n"][milling], true_f[milling], -setpoints.feed_magnitude_n, start, contact
+                t[milling],
+                held_feed_n(a)[milling],
+                true_f[milling],
+                -setpoints.feed_magnitude_n,
+                start,
+                contact,
             )
         ),
         true_min_vertical_n=_num(true_min_v),

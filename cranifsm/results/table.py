@@ -30,13 +30,17 @@ COLUMNS = (
     "feed_velocity_mm_s",
     "vertical_velocity_mm_s",
     "spindle_rpm",
+    "drift_feed_n",
+    "drift_vertical_n",
     "fault_latched",
     "motion_held",
     "spindle_enabled",
 )
 """One row per tick. ``feed_velocity_mm_s`` and ``vertical_velocity_mm_s`` are the procedure's intent
 before the gate; ``motion_held`` (1: the gate sent a hold) and ``spindle_enabled`` (1: the spindle was
-commanded on) are what was written to the drivers."""
+commanded on) are what was written to the drivers. ``feed_n``/``vertical_n`` are the sensor's tared
+reading; ``drift_feed_n``/``drift_vertical_n`` the drift the observer took off it for the controllers
+(``cranifsm.control.drift``)."""
 
 
 @dataclass
@@ -70,6 +74,8 @@ class RunRecord:
                 command.feed_velocity_mm_s,
                 command.vertical_velocity_mm_s,
                 i.cutter.spindle_speed_rpm if i.cutter else NAN,
+                i.drift_feed_n,
+                i.drift_vertical_n,
                 1.0 if latched is not None else 0.0,
                 1.0 if result.joint_velocities_rad_s is None else 0.0,
                 1.0 if result.spindle_on else 0.0,

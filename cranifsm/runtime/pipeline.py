@@ -15,6 +15,7 @@ import numpy as np
 
 from cranifsm.control import registry as controllers
 from cranifsm.control.base import MillingController
+from cranifsm.control.drift import DriftObserver, DriftSettings
 from cranifsm.control.guard import GuardedController
 from cranifsm.logs import logger
 from cranifsm.loop.clock import Clock, SimClock, WallClock
@@ -92,6 +93,22 @@ def channel_accuracy(prepared: PreparedRun, sensor_rate_hz: float) -> ChannelAcc
         ft_latency_s=c.ft_latency_s,
         arm_noise_n=c.arm_noise_n,
         arm_bias_n=c.arm_bias_n,
+        arm_latency_s=c.arm_latency_s,
+    )
+
+
+def drift_settings(prepared: PreparedRun, sensor_rate_hz: float) -> DriftSettings:
+    """The F/T drift observer's settings (``cranifsm.control.drift``) from the hardware profile's
+    ``[channels]``: one pair per tick with a new sample, so pairs come at the slower of the loop's and
+    the sensor's rates."""
+    c = prepared.hardware.channels
+    return DriftSettings(
+        pair_rate_hz=min(prepared.hardware.loop.rate_hz, sensor_rate_hz),
+        arm_noise_n=c.arm_noise_n,
+        ft_noise_n=c.ft_noise_n,
+        ft_resolution_n=c.ft_resolution_n,
+        ft_drift_n_per_min=c.ft_drift_n_per_min,
+        ft_latency_s=c.ft_latency_s,
         arm_latency_s=c.arm_latency_s,
     )
 
@@ -175,7 +192,14 @@ def build_pipeline(
     on_tick = hooks.on_tick
     loop = ControlLoop(
         hardware,
-        Sensing(hardware, model, frame, tare, prepared.hardware.mount.sensor_mount()),
+        Sensing(
+            hardware,
+            model,
+            frame,
+            tare,
+            prepared.hardware.mount.sensor_mount(),
+            DriftObserver(drift_settings(prepared, hardware.force_sensor.rate_hz)),
+        ),
         monitor,
         procedure,
         controller,

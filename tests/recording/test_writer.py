@@ -196,9 +196,11 @@ def test_a_tick_without_readings_records_nulls_and_the_read_errors() -> None:
     readings = [
         n
         for n in readings
-        if not n.startswith(("cmd_", "gate_", "spindle_on", "trips", "latched", "sample_new"))
+        if not n.startswith(("cmd_", "gate_", "spindle_on", "trips", "latched", "sample_new", "drift_"))
     ]
     assert all(message[n] is None for n in readings), [n for n in readings if message[n] is not None]
+    # The drift correction is no reading: without one nothing is corrected.
+    assert message["drift_feed_n"] == 0.0 and message["drift_vertical_n"] == 0.0
     row = record_row(message)
     assert row[:2] == (1.25, float(STATE_INDEX["fault"]))
     assert all(math.isnan(v) for v in row[2:10])  # forces, positions, truth: NaN

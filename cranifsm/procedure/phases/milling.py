@@ -56,7 +56,7 @@ def _approach(p: ProcedureModel) -> Command | None:
         )
         # The sliding drag is no cut: the contact estimate takes it off |F_feed| (control.contact).
         sheath_drag(p.controller, contact.drag_n)
-        start_cut(p.controller, p._t_s, v_a, -i.feed_force_n)
+        start_cut(p.controller, p._t_s, v_a, -i.held_feed_n)
         return None
     path = p._path()
     if path is not None and math.isfinite(p._approach_from_mm):
@@ -67,7 +67,7 @@ def _approach(p: ProcedureModel) -> Command | None:
                 f"no bone contact after feeding {fed_mm:.2f} mm from the milling start "
                 f"(limit {feed_physics.APPROACH_MAX_MM} mm): the cutter is not where the bone is",
             )
-    vertical_mm_s = p.controller.engage(p._t_s, i.vertical_force_n)
+    vertical_mm_s = p.controller.engage(p._t_s, i.held_vertical_n)
     return p._velocity(p.approach_velocity_mm_s, vertical_mm_s)
 
 
@@ -78,7 +78,9 @@ def step(p: ProcedureModel) -> Command:
         command = _approach(p)
         if command is not None:
             return command
-    out = p.controller.mill(p._t_s, i.feed_force_n, i.vertical_force_n)
+    # The controller holds the reading less the F/T's observed drift (control.drift); the approach's
+    # contact test and the safety layer keep the reading itself.
+    out = p.controller.mill(p._t_s, i.held_feed_n, i.held_vertical_n)
     if out.cut_vertical_fraction != p.cut_vertical_fraction:
         # The vertical loop's new estimate of the cut's component (control.contact): the summary's
         # measured vertical force is the contact the controller saw (results.summary).

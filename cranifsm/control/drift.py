@@ -1,0 +1,286 @@
+"""The F/T sensor's drift since the tare, observed against the arm's own force estimate (issue 15).
+
+The F/T sensor's zero drifts (warming up: up to 0.2 N/min per axis, and a procedure mills for
+minutes). The drift moves the reading and every estimate built on it alike (the contact estimate of
+``cranifsm.control.contact`` too), so no controller that holds the measured force can see it: on the
+envelope's worlds it was most of the true force error (true vertical RMSE p95 11.4 % against 1.8 %
+measured). The arm's own external-force estimate (``JointState.external_force_n``: a UR e-series'
+flange sensor, Franka's estimate from joint torques) is a second, absolute channel: far noisier, and
+biased, but its bias does not move with the F/T's drift. So the difference of the two, in the path
+frame, per force axis,
+
+    d(t) = F_ft(t) − F_arm(t) = [drift(t) − drift(t_tare)] − b_arm + n_ft − n_arm          (1)
+
+holds the true force on neither side: the contact, the cut and the sheath's drag are in both
+readings and cancel. Referenced at the tare, the constant bias difference cancels too:
+
+    D̂(t) = LP_τ[d](t) − d_ref,    d_ref = mean of d over the reference window after the tare      (2)
+
+estimates the F/T's drift since the tare, and the controllers hold F_ft − D̂ (``held_feed_n``,
+``held_vertical_n`` of ``procedure.io.TickInputs``).
+
+**The time constant.** LP_τ is a first-order low-pass (an exponential average, α = 1 − e^(−Δt/τ)).
+d's per-sample noise is σ_d = √(σ_arm² + σ_ft² + q²) (q = resolution/√12), dominated by the arm's
+(0.5 N against 0.02–0.08 N); one pair is formed per tick with a new sample, at r pairs/s. A low-pass
+of τ on white noise leaves a std of σ_d/√(2rτ) and follows a drift ramp of rate ρ a lag ρ·τ behind;
+the reference window of length T adds a constant error of std σ_d/√(rT) and, since the drift goes
+on inside it, a bias of ρ·T/2. The mean square error
+
+    E(τ, T) = ρ²·(τ + T/2)² + σ_d²/(2rτ) + σ_d²/(rT)
+
+is least where ∂E/∂τ = ∂E/∂T = 0: T = 2τ and
+
+    τ = (σ_d² / (8·r·ρ²))^(1/3)                                                             (3)
+
+With the stated accuracies of the simulated world's arm (σ_arm 0.5 N, ``[channels]`` of the hardware
+profile), 200 pairs/s and the fastest drift the observer must follow, ρ = 0.2 N/min
+(``RATED_DRIFT_N_PER_MIN``): τ = 2.41 s, T = 4.82 s, and each of the three terms is 0.016 N, 0.028 N
+root-sum-square: 1.4 % of the 2 N vertical set-point, 0.2–0.6 % of a 5–15 N feed, at the fastest
+drift (at 0.1 N/min: 0.023 N). At 1 kHz (``sim-1khz``): τ = 1.41 s. Until the reference window has
+closed the correction is 0 (the drift since the tare is then at most ρ·T = 0.016 N).
+
+**Timing.** The F/T's sample is older than the arm's estimate by the channels' stated latency
+difference; the arm's estimate is delayed by it (whole samples) so that both see the same force. An
+unstated latency (the envelope's 0–3 samples against the stated 1) leaves d a transient −Ḟ·L while the
+force changes: the start of milling's build-up of 15 N over about a second with 2 samples unstated is
+0.15 N for that second, which the low-pass passes as 0.15·(1 − e^(−1/τ)) = 0.05 N, decaying with τ.
+
+**The clamp (fail-safe).** The correction is the F/T's drift, and a drift is bounded by what the
+sensor's rating lets it produce since the tare: |D̂| ≤ ρ_max·(t − t_tare), ρ_max the larger of the
+hardware profile's stated ``ft_drift_n_per_min`` and ``RATED_DRIFT_N_PER_MIN``. Whatever the arm's
+channel does (a bias that moves, a scale error, a drift of its own), the held force moves by at most
+that: 0.2 N after a minute, 1 N after five. The safety layer never sees the correction: its checks
+(force limits, the cross-check against the arm, the contact floor) stay on the tared reading and the
+arm's raw estimate (``loop.monitor_inputs``), so a wrong correction cannot hide a lie from them.
+
+**Off.** Without an arm estimate there is nothing to observe: an arm that reports none (no finite
+estimate within the reference window), or whose estimate the safety layer set aside in its free-air
+check (``safety.plausibility.ChannelCheck``, told by ``disable``), leaves the correction at 0. An
+estimate that fails once the correction is in use (a non-finite value) freezes the correction at its
+last value for the rest of the run (no step in the held force; the clamp still holds). Either way
+``note`` says why, once (the loop logs it as ``ft_drift_observer_off``).
+
+**What it assumes of the arm's channel.** That its error (b_arm in (1)) is constant over the
+procedure: a payload or torque-model error that changes only slowly with the arm's pose, and over a
+milling path of a few cm the pose barely changes. A real arm's estimate from joint torques also has a
+scale error (gear friction, torque constants: several % of the force) and errors that change with
+the joints' speed and direction; those do not cancel in (1), the observer reads them as drift, and
+the held force moves by them, never by more than the clamp. Its noise is taken as white at the loop's
+rate; an estimate filtered in the arm (correlated samples) averages less well than (3) assumes.
+
+Pure: time and readings in, a correction out; no I/O, no clock reads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import StrEnum
+
+SECONDS_PER_MINUTE = 60.0
+
+RATED_DRIFT_N_PER_MIN = 0.2
+"""The fastest an F/T sensor of a craniotomy robot drifts, per force axis (N/min): the warm-up drift
+of the ATI Mini40/45 and Bota's SensONE, the lab envelope's upper end (``campaign.envelope.LAB``). The
+observer is made to follow it (eq. 3) and its correction is clamped to it (the profile's stated
+``ft_drift_n_per_min`` if that is higher)."""
+
+DEFAULT_PAIR_RATE_HZ = 200.0
+"""Pairs per second when nothing else is said: the default loop's rate."""
+
+
+class DriftState(StrEnum):
+    WAITING = "waiting"
+    """No tare yet (or a new one under way): no reference, correction 0."""
+    REFERENCING = "referencing"
+    """Averaging d over the reference window after the tare: correction 0."""
+    TRACKING = "tracking"
+    """The correction follows the low-passed difference, within the clamp."""
+    OFF = "off"
+    """No usable arm estimate: correction 0, or frozen at its last value (``note`` says which)."""
+
+
+@dataclass(frozen=True, slots=True)
+class DriftSettings:
+    """What the observer is derived from: the channels' stated accuracies (the hardware profile's
+    ``[channels]``), the rate at which pairs are formed, and the drift rate it must follow."""
+
+    pair_rate_hz: float = DEFAULT_PAIR_RATE_HZ
+    arm_noise_n: float = 0.5
+    ft_noise_n: float = 0.02
+    ft_resolution_n: float = 0.0625
+    ft_drift_n_per_min: float = 0.03
+    """The F/T's stated drift; the clamp's rate is the larger of it and ``RATED_DRIFT_N_PER_MIN``."""
+    ft_latency_s: float = 0.005
+    arm_latency_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in self.__slots__:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and ≥ 0, got {value!r}")
+        if not self.pair_rate_hz > 0.0:
+            raise ValueError(f"pair_rate_hz must be positive, got {self.pair_rate_hz!r}")
+
+    @property
+    def difference_noise_n(self) -> float:
+        """σ_d: one pair's difference noise, √(σ_arm² + σ_ft² + q²) (N)."""
+        q = self.ft_resolution_n / math.sqrt(12.0)
+        return math.sqrt(self.arm_noise_n**2 + self.ft_noise_n**2 + q**2)
+
+    @property
+    def drift_rate_n_s(self) -> float:
+        """ρ_max: the drift rate followed and the clamp's rate (N/s)."""
+        return max(self.ft_drift_n_per_min, RATED_DRIFT_N_PER_MIN) / SECONDS_PER_MINUTE
+
+    @property
+    def time_constant_s(self) -> float:
+        """τ of eq. (3): (σ_d² / (8·r·ρ²))^(1/3)."""
+        rho = self.drift_rate_n_s
+        return (self.difference_noise_n**2 / (8.0 * self.pair_rate_hz * rho * rho)) ** (1.0 / 3.0)
+
+    @property
+    def reference_s(self) -> float:
+        """T = 2τ: the reference window after the tare."""
+        return 2.0 * self.time_constant_s
+
+    @property
+    def arm_delay_samples(self) -> int:
+        """How many pairs the arm's estimate is delayed by: the stated latency difference."""
+        lag_s = max(0.0, self.ft_latency_s - self.arm_latency_s)
+        return round(lag_s * self.pair_rate_hz)
+
+    def expected_error_n(self) -> float:
+        """The root-sum-square error of eq. (3)'s terms at ρ_max (N): 0.028 N with the defaults."""
+        tau, r, s = self.time_constant_s, self.pair_rate_hz, self.difference_noise_n
+        bias = self.drift_rate_n_s * (tau + self.reference_s / 2.0)
+        return math.sqrt(bias * bias + s * s / (2.0 * r * tau) + s * s / (r * self.reference_s))
+
+
+class DriftObserver:
+    """The F/T's drift since the tare per force axis (see the module): ``tared(t_s)`` when a tare has
+    been taken, ``update`` with each new pair of readings (path frame, N; NaN for a missing one),
+    ``correction(t_s)`` the (feed, vertical) drift to subtract from the reading."""
+
+    __slots__ = (
+        "_alpha_tau_s",
+        "_arm_delay",
+        "_arm_delay_n",
+        "_count",
+        "_d_feed",
+        "_d_vertical",
+        "_frozen",
+        "_last_t_s",
+        "_ref_feed",
+        "_ref_vertical",
+        "_sum_feed",
+        "_sum_vertical",
+        "_tared_s",
+        "note",
+        "settings",
+        "state",
+    )
+
+    def __init__(self, settings: DriftSettings | None = None) -> None:
+        self.settings = settings or DriftSettings()
+        self._alpha_tau_s = self.settings.time_constant_s
+        self._arm_delay_n = self.settings.arm_delay_samples + 1
+        self._arm_delay: deque[tuple[float, float]] = deque(maxlen=self._arm_delay_n)
+        self.state = DriftState.WAITING
+        self.note = ""
+        """Why the observer is off ("" while it is not)."""
+        self._tared_s = math.nan
+        self._frozen: tuple[float, float] | None = None
+        self._restart()
+
+    def _restart(self) -> None:
+        self._count = 0
+        self._sum_feed = self._sum_vertical = 0.0
+        self._ref_feed = self._ref_vertical = 0.0
+        self._d_feed = self._d_vertical = 0.0
+        self._last_t_s = math.nan
+        self._arm_delay.clear()
+
+    @property
+    def active(self) -> bool:
+        """Whether the correction follows the readings now."""
+        return self.state is DriftState.TRACKING
+
+    def tared(self, t_s: float) -> None:
+        """A tare has just been taken at ``t_s``: the reference window opens (a new tare restarts)."""
+        if self.state is DriftState.OFF:
+            return
+        self._restart()
+        self._tared_s = t_s
+        self.state = DriftState.REFERENCING
+
+    def disable(self, reason: str, t_s: float) -> None:
+        """Set the arm's channel aside (``reason`` for the log): the correction is frozen at its value
+        at ``t_s`` (0 before tracking) for the rest of the run."""
+        if self.state is DriftState.OFF:
+            return
+        self._frozen = self._tracked(t_s) if self.state is DriftState.TRACKING else (0.0, 0.0)
+        self.state = DriftState.OFF
+        held = "held at its last value" if self._frozen != (0.0, 0.0) else "0"
+        self.note = f"{reason}; the F/T drift correction is off ({held})"
+
+    def update(
+        self, t_s: float, ft_feed_n: float, ft_vertical_n: float, arm_feed_n: float, arm_vertical_n: float
+    ) -> None:
+        """One new F/T sample (tared, path frame) and the arm's estimate this tick (path frame)."""
+        state = self.state
+        if state is DriftState.WAITING or state is DriftState.OFF:
+            return
+        if not (math.isfinite(arm_feed_n) and math.isfinite(arm_vertical_n)):
+            if state is DriftState.TRACKING:
+                self.disable("the arm's force estimate failed (not finite)", t_s)
+            elif t_s - self._tared_s >= self.settings.reference_s:
+                self.disable("the arm reports no force estimate", t_s)
+            return
+        delay = self._arm_delay
+        delay.append((arm_feed_n, arm_vertical_n))
+        if len(delay) < self._arm_delay_n:
+            return
+        arm_feed, arm_vertical = delay[0]
+        if not (math.isfinite(ft_feed_n) and math.isfinite(ft_vertical_n)):
+            return
+        d_feed, d_vertical = ft_feed_n - arm_feed, ft_vertical_n - arm_vertical
+        if state is DriftState.REFERENCING:
+            self._count += 1
+            self._sum_feed += d_feed
+            self._sum_vertical += d_vertical
+            if t_s - self._tared_s >= self.settings.reference_s:
+                n = self._count
+                self._ref_feed, self._ref_vertical = self._sum_feed / n, self._sum_vertical / n
+                self._d_feed, self._d_vertical = self._ref_feed, self._ref_vertical
+                self._last_t_s = t_s
+                self.state = DriftState.TRACKING
+            return
+        dt_s = t_s - self._last_t_s
+        self._last_t_s = t_s
+        if not dt_s > 0.0:
+            return
+        alpha = -math.expm1(-dt_s / self._alpha_tau_s)
+        self._d_feed += alpha * (d_feed - self._d_feed)
+        self._d_vertical += alpha * (d_vertical - self._d_vertical)
+
+    def clamp_n(self, t_s: float) -> float:
+        """The most the sensor can have drifted since the tare (N): ρ_max·(t − t_tare), 0 untared."""
+        elapsed_s = t_s - self._tared_s
+        return self.settings.drift_rate_n_s * elapsed_s if elapsed_s > 0.0 else 0.0
+
+    def _tracked(self, t_s: float) -> tuple[float, float]:
+        limit = self.clamp_n(t_s)
+        feed = min(max(self._d_feed - self._ref_feed, -limit), limit)
+        vertical = min(max(self._d_vertical - self._ref_vertical, -limit), limit)
+        return feed, vertical
+
+    def correction(self, t_s: float) -> tuple[float, float]:
+        """The (feed, vertical) drift since the tare to subtract from the reading (N): 0 until the
+        reference window has closed, within ±``clamp_n(t_s)``; frozen once off."""
+        if self.state is DriftState.TRACKING:
+            return self._tracked(t_s)
+        if self.state is DriftState.OFF and self._frozen is not None:
+            return self._frozen
+        return (0.0, 0.0)
