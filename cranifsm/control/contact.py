@@ -29,8 +29,11 @@ than ``MIN_TRAVEL_MM`` the term is left out (the surface cannot move the contact
 The identification ends once the feed force has built up (``END_FRACTION`` of |F_feed,d|, having spanned
 ``SPREAD_FRACTION`` of it) after at least ``MIN_WINDOW_S`` and σ_k ≤ ``MAX_STANDARD_ERROR``. Both
 axes' sensor noise and latency are the same sensor's: the noise on |F_feed| (≤ 0.08 N against a 5–15 N
-spread) attenuates k̂ by less than 10⁻⁴ of itself; the cut's own noise is force, in both readings. A
-drifting sensor is not seen: its drift over the window enters (2) as part of c + g·s.
+spread) attenuates k̂ by less than 10⁻⁴ of itself; the cut's own noise is force, in both readings. The
+readings it is given are the ones the controller holds: the sensor's reading less its drift since the
+tare as the drift observer sees it against the arm's own estimate (``cranifsm.control.drift``), so the
+contact estimate is of the true force, not the drifted one; what drift is left over the window enters
+(2) as part of c + g·s.
 
 The sheath's drag. The feed reading is not the cut alone: the engaged sheath slides on the skull's
 lower surface and drags against the feed, D = μ·F_contact (μ 0.1–0.4, ``procedure.bone_contact``), and

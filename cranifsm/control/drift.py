@@ -86,6 +86,9 @@ of the ATI Mini40/45 and Bota's SensONE, the lab envelope's upper end (``campaig
 observer is made to follow it (eq. 3) and its correction is clamped to it (the profile's stated
 ``ft_drift_n_per_min`` if that is higher)."""
 
+DRIFT_OFF_EVENT = "ft_drift_observer_off"
+"""The event the loop logs once when the observer is off, ``{"reason": note}``."""
+
 DEFAULT_PAIR_RATE_HZ = 200.0
 """Pairs per second when nothing else is said: the default loop's rate."""
 
@@ -136,9 +139,11 @@ class DriftSettings:
 
     @property
     def time_constant_s(self) -> float:
-        """τ of eq. (3): (σ_d² / (8·r·ρ²))^(1/3)."""
+        """τ of eq. (3): (σ_d² / (8·r·ρ²))^(1/3), at least one pair's period (channels stated
+        noiseless would give 0)."""
         rho = self.drift_rate_n_s
-        return (self.difference_noise_n**2 / (8.0 * self.pair_rate_hz * rho * rho)) ** (1.0 / 3.0)
+        tau = (self.difference_noise_n**2 / (8.0 * self.pair_rate_hz * rho * rho)) ** (1.0 / 3.0)
+        return max(tau, 1.0 / self.pair_rate_hz)
 
     @property
     def reference_s(self) -> float:

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
+from cranifsm.control.drift import DRIFT_OFF_EVENT
 from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
 from cranifsm.loop.clock import Clock
 from cranifsm.loop.injection import InjectableController
@@ -40,9 +41,6 @@ NAN = math.nan
 
 YOUNG_GENERATIONS = 1
 """``gc.collect``'s argument before the run: generations 0 and 1, not the whole heap (``ControlLoop.run``)."""
-
-DRIFT_OFF_EVENT = "ft_drift_observer_off"
-"""Logged once when the F/T drift observer is off (``cranifsm.control.drift``), ``{"reason": ...}``."""
 
 VERTICAL_CAP_STATES = frozenset({State.INSERTION, State.ENGAGEMENT, State.MILLING, State.RETRACTION})
 """States in which the cutter is in the burr hole or the bone, from the start of the insertion to the
@@ -248,9 +246,10 @@ class ControlLoop:
         if self.monitor.channel_check.note and not self._channel_noted:
             self._channel_noted = True  # the arm's force estimate failed its free-air check
             self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
-            # Nor is it then the drift observer's reference (from the next tick on).
-            self.sensing.drift.disable(self.monitor.channel_check.note, t)
-        self._note_drift_observer(t)
+            self.sensing.drift.disable(self.monitor.channel_check.note, t)  # nor the drift's reference
+        if self.sensing.drift.note and not self._drift_noted:
+            self._drift_noted = True  # the F/T drift observer is off: said once (control.drift)
+            self._emit(DRIFT_OFF_EVENT, t, {"reason": self.sensing.drift.note})
         self._follow(verdict, t)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
@@ -419,13 +418,6 @@ class ControlLoop:
         reliefs = self.relief.summary()
         if len(reliefs) > len(self.relief.records):
             self._emit("reaction_unfinished", self.t_s, asdict(reliefs[-1]))
-
-    def _note_drift_observer(self, t_s: float) -> None:
-        """Say once, in the log and the events, that the F/T drift observer is off, and why."""
-        note = self.sensing.drift.note
-        if note and not self._drift_noted:
-            self._drift_noted = True
-            self._emit(DRIFT_OFF_EVENT, t_s, {"reason": note})
 
     # ------------------------------------------------------------------ stages
     def _step(self, inputs: TickInputs) -> Command:

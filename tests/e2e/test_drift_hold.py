@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cranifsm.loop.loop import DRIFT_OFF_EVENT
+from cranifsm.control.drift import DRIFT_OFF_EVENT
 from cranifsm.results.table import STATE_INDEX
 from cranifsm.runtime.execute import RunResult, execute
 from cranifsm.runtime.request import RunRequest, prepare
