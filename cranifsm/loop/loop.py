@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
+from cranifsm.control.drift import DRIFT_OFF_EVENT
 from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
 from cranifsm.loop.clock import Clock
 from cranifsm.loop.injection import InjectableController
@@ -119,6 +120,7 @@ class ControlLoop:
         self._watchdog_reported = False
         self._stop_requested = False
         self._channel_noted = False
+        self._drift_noted = False
         self.relief = Relief(monitor.config.arm_time_constant_s, self.period_s)
         """The latched fault's reaction (``safety.reaction``): hold, or a bounded relieve motion."""
         self._reacting = False
@@ -244,6 +246,10 @@ class ControlLoop:
         if self.monitor.channel_check.note and not self._channel_noted:
             self._channel_noted = True  # the arm's force estimate failed its free-air check
             self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
+            self.sensing.drift.disable(self.monitor.channel_check.note, t)  # nor the drift's reference
+        if self.sensing.drift.note and not self._drift_noted:
+            self._drift_noted = True  # the F/T drift observer is off: said once (control.drift)
+            self._emit(DRIFT_OFF_EVENT, t, {"reason": self.sensing.drift.note})
         self._follow(verdict, t)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
