@@ -20,15 +20,13 @@ from safety.frozen import frozen_samples_for
 from safety.margins import Horizons, StoppingMargin
 from safety.overrun import DEFAULT_GAP_LIMIT_S, gap_s
 from safety.plausibility import ChannelAccuracy, ChannelCheck, dura_floor_mm
+from safety.stale import is_stale, stale_limit_s
 from safety.tracking import (
     ARM_TRACKING_LIMIT_MM,
     ARM_TRACKING_PERSIST_S,
     TrackingObserver,
     time_constant_range_s,
 )
-
-STALE_SAMPLE_PERIODS = 3.0
-"""No new force sample for this many sensor periods is a stale sensor (15 ms at 200 Hz)."""
 
 _STATED = ChannelAccuracy()
 FROZEN_SAMPLES = frozen_samples_for(
@@ -242,6 +240,10 @@ class SafetyMonitor:
         )
         self.channel_check = ChannelCheck(config.channel_accuracy)
         accuracy = config.channel_accuracy
+        self.stale_limit_s = stale_limit_s(
+            config.loop_gap_limit_s, accuracy.ft_latency_s, config.loop_period_s, config.sensor_period_s
+        )
+        """The newest sample's longest age that is not ``sensor_stale`` (``safety.stale``)."""
         self.frozen_samples = (
             config.frozen_samples
             if config.frozen_samples is not None
@@ -382,11 +384,12 @@ class SafetyMonitor:
             self._predicted(i, found, floor_n, margin_only)
         else:
             self._margin.reset()
-        if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
+        if is_stale(i.sample_age_s, self.stale_limit_s, bool(values)):
             found.append(
                 Trip(
                     FaultCode.SENSOR_STALE,
-                    f"no new force sample for {i.sample_age_s * 1000:.1f} ms",
+                    f"no new force sample for {i.sample_age_s * 1000:.1f} ms "
+                    f"(limit {self.stale_limit_s * 1000:.1f} ms)",
                     {"sample_age_s": i.sample_age_s},
                 )
             )

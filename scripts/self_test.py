@@ -66,7 +66,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             with DeviceClock(hardware, hw_profile.loop.rate_hz, request.realtime) as clock:
                 checks = run_self_test(
                     clock,
-                    SelfTestSettings(jog_joint=args.jog_joint, spindle=args.spindle),
+                    SelfTestSettings(
+                        jog_joint=args.jog_joint,
+                        spindle=args.spindle,
+                        sensor_latency_s=hw_profile.channels.ft_latency_s,
+                    ),
                     notify=lambda text: print(text, flush=True),
                 )
         finally:

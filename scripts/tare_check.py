@@ -62,9 +62,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         for option, value in (("--max-offset-n", args.max_offset_n), ("--max-noise-n", args.max_noise_n)):
             if not value > 0.0:
                 raise InputError(option, str(value), "must be a positive force in N")
-        settings = TareSettings(args.tare_samples, args.check_samples, args.max_offset_n, args.max_noise_n)
         request = device_request(args)
         hw_profile, skull, scenario = load_devices(request)
+        settings = TareSettings(
+            args.tare_samples,
+            args.check_samples,
+            args.max_offset_n,
+            args.max_noise_n,
+            hw_profile.channels.ft_latency_s,
+        )
         print(f"Tare check on {hw_profile.name or request.hardware_path}: keep the arm and the cutter still.")
         hardware = open_for(hw_profile, skull, scenario, request.seed)
         try:

@@ -12,6 +12,8 @@ import numpy as np
 from cranifsm.operator.pacing import DeviceClock
 from drivers.errors import DriverError
 from drivers.types import FloatArray, WrenchSample
+from safety.overrun import DEFAULT_GAP_LIMIT_S
+from safety.stale import stale_limit_s
 
 TIMEOUT_PERIOD_FACTOR = 3.0
 """A window gives up after this many times the nominal time its samples should take (plus 1 s)."""
@@ -96,3 +98,16 @@ def collect(
             clock.tick()
     window.ended_s = clock.t_s
     return window, last_sequence
+
+
+DEFAULT_SENSOR_LATENCY_S = 0.005
+"""The hardware profile's ``[channels] ft_latency_s`` default (``cranifsm.profiles``)."""
+
+
+def staleness_limit_s(clock: DeviceClock, sensor_rate_hz: float, sensor_latency_s: float) -> float:
+    """The longest gap between new samples the scripts accept: the safety monitor's staleness bound
+    (``safety.stale``) under the tightest gap limit no profile tightens further, the highest feed
+    set-point's (``safety.overrun.DEFAULT_GAP_LIMIT_S``: a procedure's own bound is this or longer
+    unless its profile sets ``[limits] loop_gap_limit_ms``), at the clock's period. Raises
+    ``StaleLimitError`` for a sensor too slow for it."""
+    return stale_limit_s(DEFAULT_GAP_LIMIT_S, sensor_latency_s, clock.period_s, 1.0 / sensor_rate_hz)

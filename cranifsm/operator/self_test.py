@@ -33,14 +33,14 @@ import numpy as np
 from cranifsm.operator.checks import Check, Verdict
 from cranifsm.operator.hardware import read_once
 from cranifsm.operator.pacing import DeviceClock
-from cranifsm.operator.sampling import collect
+from cranifsm.operator.sampling import DEFAULT_SENSOR_LATENCY_S, collect, staleness_limit_s
 from cranifsm.operator.tare_check import RATE_TOLERANCE_FRACTION
 from cranifsm.procedure.machine import ARM_AT_REST_RAD_S, SPINDLE_STOPPED_RPM
 from cranifsm.vocabulary import State
 from drivers.errors import DriverError
 from drivers.types import ArmCommand, CutterCommand
 from safety.limits import JOINT_VELOCITY_LIMIT_RAD_S
-from safety.monitor import STALE_SAMPLE_PERIODS
+from safety.stale import StaleLimitError
 
 JOG_ANGLE_RAD = 0.05
 """2.9°: small enough to be harmless with the cutter mounted, large enough to see."""
@@ -62,6 +62,8 @@ class SelfTestSettings:
     """1-based joint to jog; None: the last joint."""
     spindle: bool = True
     """Run the spindle (if the pedal is held); False: cutter status only."""
+    sensor_latency_s: float = DEFAULT_SENSOR_LATENCY_S
+    """The hardware profile's ``[channels] ft_latency_s``, for the staleness bound."""
 
 
 Notify = Callable[[str], None]
@@ -82,7 +84,7 @@ def run_self_test(clock: DeviceClock, settings: SelfTestSettings, notify: Notify
         notify(f"Jogging joint {joint + 1} by {JOG_ANGLE_RAD} rad at {JOG_SPEED_RAD_S} rad/s and back.")
         checks.append(_jog(clock, joint))
     checks.append(_hold(clock))
-    checks.append(_sensor(clock))
+    checks.append(_sensor(clock, settings.sensor_latency_s))
     checks.append(Check("cutter.status", first["cutter"].verdict, first["cutter"].detail))
     if first["cutter"].failed or blocked:
         checks.append(Check.of("cutter.spindle", False, blocked or "not run: the cutter status check failed"))
@@ -181,13 +183,17 @@ def _hold(clock: DeviceClock) -> Check:
     )
 
 
-def _sensor(clock: DeviceClock) -> Check:
+def _sensor(clock: DeviceClock, latency_s: float) -> Check:
     sensor = clock.hardware.force_sensor
     nominal_hz = sensor.rate_hz
     window, _ = collect(clock, SENSOR_SAMPLES, every_tick=clock.hardware.arm.hold)
     rate = window.rate_hz
-    gap_limit_s = STALE_SAMPLE_PERIODS / nominal_hz
     problems = []
+    try:
+        gap_limit_s = staleness_limit_s(clock, nominal_hz, latency_s)
+    except StaleLimitError as exc:
+        gap_limit_s = math.inf
+        problems.append(str(exc))
     if window.timed_out:
         problems.append(f"only {window.count} of {SENSOR_SAMPLES} samples arrived")
     if window.read_errors:

@@ -8,8 +8,8 @@
    - ``residual_offset``: |mean| of each tared axis ≤ ``max_offset_n`` (a drifting or settling sensor);
    - ``noise``: the standard deviation of each axis ≤ ``max_noise_n``;
    - ``sample_rate``: the arrival rate within ``RATE_TOLERANCE_FRACTION`` of the sensor's nominal rate;
-   - ``staleness``: no gap between new samples longer than ``STALE_SAMPLE_PERIODS`` sensor periods, the
-     safety monitor's own staleness limit.
+   - ``staleness``: no gap between new samples longer than the safety monitor's staleness bound
+     (``sampling.staleness_limit_s``: 20 ms at 200 Hz with a 5 ms latency).
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ import numpy as np
 
 from cranifsm.operator.checks import Check
 from cranifsm.operator.pacing import DeviceClock
-from cranifsm.operator.sampling import SampleWindow, collect
+from cranifsm.operator.sampling import DEFAULT_SENSOR_LATENCY_S, SampleWindow, collect, staleness_limit_s
 from cranifsm.procedure.machine import ARM_AT_REST_RAD_S
 from drivers.errors import DriverError
-from safety.monitor import STALE_SAMPLE_PERIODS
+from safety.stale import StaleLimitError
 
 TARE_SAMPLES = 200
 """1 s at 200 Hz: five times the procedure's tare (40), for a steadier reference."""
@@ -43,6 +43,8 @@ class TareSettings:
     check_samples: int = CHECK_SAMPLES
     max_offset_n: float = MAX_RESIDUAL_OFFSET_N
     max_noise_n: float = MAX_NOISE_N
+    sensor_latency_s: float = DEFAULT_SENSOR_LATENCY_S
+    """The hardware profile's ``[channels] ft_latency_s``, for the staleness bound."""
 
 
 @dataclass(frozen=True)
@@ -90,7 +92,7 @@ def run_tare_check(clock: DeviceClock, settings: TareSettings) -> TareReport:
         checks.append(Check.of("residual_offset", False, "too few finite samples to check"))
         checks.append(Check.of("noise", False, "too few finite samples to check"))
     checks.append(_rate(window, hw.force_sensor.rate_hz))
-    checks.append(_staleness([tare, window], hw.force_sensor.rate_hz))
+    checks.append(_staleness([tare, window], clock, hw.force_sensor.rate_hz, settings.sensor_latency_s))
     return TareReport((float(offset[0]), float(offset[1]), float(offset[2])), checks)
 
 
@@ -140,12 +142,15 @@ def _rate(window: SampleWindow, nominal_hz: float) -> Check:
     )
 
 
-def _staleness(windows: list[SampleWindow], nominal_hz: float) -> Check:
-    limit_s = STALE_SAMPLE_PERIODS / nominal_hz
+def _staleness(windows: list[SampleWindow], clock: DeviceClock, nominal_hz: float, latency_s: float) -> Check:
     gap_s = max(w.longest_gap_s for w in windows)
+    try:
+        limit_s = staleness_limit_s(clock, nominal_hz, latency_s)
+    except StaleLimitError as exc:
+        return Check.of("staleness", False, f"longest gap {gap_s * 1000:.1f} ms; {exc}")
     return Check.of(
         "staleness",
         gap_s <= limit_s + 1e-9,
-        f"longest gap {gap_s * 1000:.1f} ms (limit {limit_s * 1000:.1f} ms, "
-        f"{STALE_SAMPLE_PERIODS:g} sensor periods)",
+        f"longest gap {gap_s * 1000:.1f} ms (limit {limit_s * 1000:.1f} ms, the safety monitor's "
+        "staleness bound)",
     )

@@ -16,6 +16,7 @@ import numpy as np
 from cranifsm.control import registry as controllers
 from cranifsm.control.base import MillingController
 from cranifsm.control.guard import GuardedController
+from cranifsm.errors import InputError
 from cranifsm.logs import logger
 from cranifsm.loop.clock import Clock, SimClock, WallClock
 from cranifsm.loop.injection import InjectableController
@@ -34,6 +35,7 @@ from drivers.registry import Hardware
 from safety.gate import CommandGate
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.plausibility import ChannelAccuracy
+from safety.stale import StaleLimitError
 from safety.watchdog import Watchdog, realtime_timeout_s
 
 TickHook = Callable[[TickInputs, Procedure, Hardware], None]
@@ -78,6 +80,25 @@ def monitor_config(prepared: PreparedRun, sensor_rate_hz: float) -> MonitorConfi
         surface_rise_mm=max(0.0, prepared.profile.skull.surface_range_mm[1]),
         loop_gap_limit_s=prepared.profile.loop_gap_limit_s(),
     )
+
+
+def safety_monitor(prepared: PreparedRun, sensor_rate_hz: float) -> SafetyMonitor:
+    """The run's safety monitor. A force sensor too slow for the profile's gap limit (no staleness
+    bound of a sensor period fits in it, ``safety.stale``) is bad input in the hardware profile: the
+    devices are open but nothing has moved."""
+    try:
+        return SafetyMonitor(monitor_config(prepared, sensor_rate_hz))
+    except StaleLimitError as exc:
+        key = (
+            "limits.loop_gap_limit_ms"
+            if prepared.profile.limits.loop_gap_limit_ms
+            else "forces.feed_desired_n"
+        )
+        raise InputError(
+            str(prepared.request.hardware_path),
+            "force_sensor",
+            f"{exc} (the animal profile's gap limit, {key})",
+        ) from None
 
 
 def channel_accuracy(prepared: PreparedRun, sensor_rate_hz: float) -> ChannelAccuracy:
@@ -160,7 +181,7 @@ def build_pipeline(
     # other exception in the step is the core's own bug (internal_error).
     guarded = GuardedController(controller)
     procedure = Procedure(prepared.config, guarded, Motion(frame, resolved_rate), tare, period_s, emit)
-    monitor = SafetyMonitor(monitor_config(prepared, hardware.force_sensor.rate_hz))
+    monitor = safety_monitor(prepared, hardware.force_sensor.rate_hz)
     clock: Clock = SimClock(period_s)
     options = dataclasses.replace(options) if options is not None else LoopOptions()
     if req.realtime:

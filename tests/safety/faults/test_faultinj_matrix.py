@@ -81,9 +81,10 @@ from drivers.sim.tables import PiecewiseLinear
 from drivers.world import DEFAULT_FAULT_MAGNITUDE, SheathParams
 from safety.codes import FaultCode
 from safety.limits import DURA_DAMAGE_FORCE_N, FEED_FORCE_LIMIT_N
-from safety.monitor import DEFAULT_ARM_TIME_CONSTANT_S, FROZEN_SAMPLES, STALE_SAMPLE_PERIODS
+from safety.monitor import DEFAULT_ARM_TIME_CONSTANT_S, FROZEN_SAMPLES
 from safety.plausibility import ChannelAccuracy
 from safety.reaction import REACTIONS
+from safety.stale import stale_limit_s
 from safety.tracking import ARM_TRACKING_LIMIT_MM, ARM_TRACKING_PERSIST_S, time_constant_range_s
 
 pytestmark = pytest.mark.timeout(240)
@@ -161,10 +162,12 @@ CROSS_CHECK = Within(
 tolerance T at T/r + window/2 after the onset, earlier or later by at most the arm's bias that passed
 its qualification (T_q) over r."""
 
-STALE_TICKS = math.ceil(STALE_SAMPLE_PERIODS * SENSOR_PERIOD_S / PERIOD_S) + 1
-"""No new sample for more than STALE_SAMPLE_PERIODS sensor periods: at the latest the tick after the
-one at which the sample's age reaches the bound."""
-STALE = Within(STALE_TICKS, "STALE_SAMPLE_PERIODS sensor periods + 1 tick")
+STALE_LIMIT_S = stale_limit_s(PROFILE.loop_gap_limit_s(), _CHANNELS.ft_latency_s, PERIOD_S, SENSOR_PERIOD_S)
+"""safety/stale.py: the dog's 40 ms gap limit less the 5 ms latency and the 5 ms period, 30 ms."""
+STALE_TICKS = math.ceil(STALE_LIMIT_S / PERIOD_S - 1e-9) + 1
+"""No new sample for longer than the staleness bound: at the latest the tick after the one at which
+the sample's age reaches the bound."""
+STALE = Within(STALE_TICKS, "the staleness bound (gap limit − latency − period) + 1 tick", STALE_TICKS - 1)
 
 FROZEN_TICKS = math.ceil(FROZEN_SAMPLES * SENSOR_PERIOD_S / PERIOD_S)
 """FROZEN_SAMPLES repeats of the last good sample, one per sensor period."""
@@ -428,7 +431,7 @@ def undisturbed_probe(case: Case) -> Fault:
 
 
 MATRIX: list[Case] = [
-    # No samples: the sample's age grows past STALE_SAMPLE_PERIODS periods → sensor_stale.
+    # No samples: the sample's age grows past the staleness bound (30 ms for the dog) → sensor_stale.
     *everywhere("sensor_dropout", "sensor_stale", STALE),
     # New sequence numbers with the last good values: the frozen-sample check → sensor_stale.
     # In milling too, now that the fault comes while cutting at the set-point (AT_S, after the

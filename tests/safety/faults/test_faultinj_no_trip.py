@@ -7,7 +7,8 @@ each of these is as much a specification as the trips of test_faultinj_matrix.py
   under its limit;
 - the sensor's rated noise (the default scenario, several seeds): no false stale/frozen/limit trip;
 - a small step of the lower surface (−0.3 mm, onto the sheath): the vertical controller absorbs it;
-- a dropout of one sample (5 ms), shorter than the staleness bound of STALE_SAMPLE_PERIODS periods.
+- a dropout of one sample (5 ms), and one as long as the staleness bound (safety/stale.py: the gap
+  limit less the sensor's latency and the loop period, 30 ms dog, 20 ms goat); one sample more trips.
 
 Runs with an injected fault plan a 1.5 mm path (the fault acts 1.5 s into milling and is over long
 before the path's end); the noise runs use the profiles' own skulls, whole.
@@ -36,8 +37,10 @@ from faultinj_rig import (
     write_scenario,
 )
 
+from cranifsm.profiles import load_animal_profile
 from safety.limits import FEED_FORCE_LIMIT_N
-from safety.monitor import STALE_SAMPLE_PERIODS
+from safety.plausibility import ChannelAccuracy
+from safety.stale import stale_limit_s
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -59,10 +62,28 @@ ONE_SAMPLE_DROPOUT = Fault("sensor_dropout", "milling", AT_S, duration_s=0.005)
 
 OTHER_SEEDS = [1, 2]
 
-# The staleness bound itself, on both sides: a gap of STALE_SAMPLE_PERIODS samples is tolerated (the
-# newest sample is then exactly STALE_SAMPLE_PERIODS periods old), one more is not.
-TOLERATED_GAP = Fault("sensor_dropout", "milling", AT_S, duration_s=STALE_SAMPLE_PERIODS * PERIOD_S)
-STALE_GAP = Fault("sensor_dropout", "milling", AT_S, duration_s=(STALE_SAMPLE_PERIODS + 1) * PERIOD_S)
+
+def stale_periods(profile: Path) -> int:
+    """The staleness bound in loop periods (the sensor runs at the loop's 200 Hz): 6 dog, 4 goat."""
+    limit_s = stale_limit_s(
+        load_animal_profile(profile).loop_gap_limit_s(), ChannelAccuracy().ft_latency_s, PERIOD_S, PERIOD_S
+    )
+    periods = round(limit_s / PERIOD_S)
+    assert periods * PERIOD_S == pytest.approx(limit_s)  # whole periods: the bound is met exactly
+    return periods
+
+
+# The staleness bound itself, on both sides: a gap of the bound's samples is tolerated (the newest
+# sample is then exactly as old as the bound), one more is not.
+STALE_PROFILES = [pytest.param(DOG, id="dog"), pytest.param(GOAT, id="goat")]
+
+
+def tolerated_gap(profile: Path) -> Fault:
+    return Fault("sensor_dropout", "milling", AT_S, duration_s=stale_periods(profile) * PERIOD_S)
+
+
+def stale_gap(profile: Path) -> Fault:
+    return Fault("sensor_dropout", "milling", AT_S, duration_s=(stale_periods(profile) + 1) * PERIOD_S)
 
 
 def runs_of(item: pytest.Item) -> list[RunSpec]:
@@ -72,11 +93,11 @@ def runs_of(item: pytest.Item) -> list[RunSpec]:
         "test_hard_spot_within_reach_slows_the_feed_and_trips_nothing": HARD_BONE,
         "test_small_surface_step_is_absorbed": SMALL_STEP,
         "test_one_sample_dropout_is_not_stale": ONE_SAMPLE_DROPOUT,
-        "test_dropout_as_long_as_the_staleness_bound_is_tolerated": TOLERATED_GAP,
-        "test_dropout_one_sample_beyond_the_staleness_bound_is_stale": STALE_GAP,
     }
     name = item.originalname
     profile, vref = params.get("profile", DOG), params.get("vref", 0.2)
+    by_fault["test_dropout_as_long_as_the_staleness_bound_is_tolerated"] = tolerated_gap(profile)
+    by_fault["test_dropout_one_sample_beyond_the_staleness_bound_is_stale"] = stale_gap(profile)
     if name in by_fault:
         return [(profile, vref, scenario_text([by_fault[name]], SHORT_PATH), 0, None)]
     return [(profile, vref, "", params.get("seed", 0), None)]
@@ -150,15 +171,17 @@ def test_rated_sensor_noise_trips_nothing_for_other_seeds(seed: int) -> None:
     assert_rides_through(result.summary, result.arrays)
 
 
-def test_dropout_as_long_as_the_staleness_bound_is_tolerated(tmp_path: Path) -> None:
-    result = run(DOG, 0.2, write_scenario(tmp_path, [TOLERATED_GAP], SHORT_PATH))
+@pytest.mark.parametrize("profile", STALE_PROFILES)
+def test_dropout_as_long_as_the_staleness_bound_is_tolerated(profile: Path, tmp_path: Path) -> None:
+    result = run(profile, 0.2, write_scenario(tmp_path, [tolerated_gap(profile)], SHORT_PATH))
     assert_rides_through(result.summary, result.arrays)
 
 
-def test_dropout_one_sample_beyond_the_staleness_bound_is_stale(tmp_path: Path) -> None:
-    result = run(DOG, 0.2, write_scenario(tmp_path, [STALE_GAP], SHORT_PATH))
+@pytest.mark.parametrize("profile", STALE_PROFILES)
+def test_dropout_one_sample_beyond_the_staleness_bound_is_stale(profile: Path, tmp_path: Path) -> None:
+    result = run(profile, 0.2, write_scenario(tmp_path, [stale_gap(profile)], SHORT_PATH))
     rx = reaction(result, "milling", AT_S)
     assert result.summary["final_state"] == "fault"
     assert rx.first_fault["code"] == "sensor_stale"
-    # Latched in the tick that found the last sample STALE_SAMPLE_PERIODS + 1 periods old.
-    assert rx.reaction_ticks == round(STALE_SAMPLE_PERIODS)
+    # Latched in the tick that found the last sample one period older than the bound.
+    assert rx.reaction_ticks == stale_periods(profile)

@@ -20,7 +20,7 @@ from safety.frozen import (
     frozen_samples_for,
     nuisance_probability,
 )
-from safety.monitor import FROZEN_SAMPLES, STALE_SAMPLE_PERIODS, MonitorConfig, MonitorInputs, SafetyMonitor
+from safety.monitor import FROZEN_SAMPLES, MonitorConfig, MonitorInputs, SafetyMonitor
 from safety.plausibility import ChannelAccuracy
 
 RESOLUTION_N = 1.0 / 16.0
@@ -140,12 +140,12 @@ def test_a_frozen_sensor_is_caught_after_the_derived_count() -> None:
     assert rig.monitor.latched == FaultCode.SENSOR_STALE
 
 
-def test_staleness_is_counted_in_sensor_periods_not_loop_ticks() -> None:
-    """A 200 Hz sensor under a 1 kHz loop: an age of STALE_SAMPLE_PERIODS sensor periods (15 ms, 15
-    loop ticks) is fine, a millisecond more is stale."""
+def test_staleness_is_a_time_not_loop_ticks() -> None:
+    """A 200 Hz sensor under a 1 kHz loop: an age of the bound (30 ms gap limit − 5 ms latency − 1 ms
+    period = 24 ms, 24 loop ticks) is fine, a millisecond more is stale."""
     config = MonitorConfig(sensor_period_s=0.005, loop_period_s=0.001)
     base = dict(rig_inputs())
-    for age_s, stale in ((STALE_SAMPLE_PERIODS * 0.005, False), (STALE_SAMPLE_PERIODS * 0.005 + 0.001, True)):
+    for age_s, stale in ((0.024, False), (0.025, True)):
         verdict = SafetyMonitor(config).check(MonitorInputs(**{**base, "sample_age_s": age_s}))
         assert (verdict.latched == FaultCode.SENSOR_STALE) is stale, age_s
 

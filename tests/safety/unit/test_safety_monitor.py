@@ -22,7 +22,6 @@ from safety.codes import SEVERITY, FaultCode
 from safety.monitor import (
     CLEAR,
     FROZEN_SAMPLES,
-    STALE_SAMPLE_PERIODS,
     MonitorConfig,
     SafetyMonitor,
     Verdict,
@@ -187,30 +186,49 @@ def test_overrange_sample_latches_sensor_invalid() -> None:
 
 
 # ---------------------------------------------------------------------- staleness
-def test_sample_exactly_stale_periods_old_does_not_trip() -> None:
-    expect_clear(check_once(sample_age_s=STALE_SAMPLE_PERIODS * MonitorConfig().sensor_period_s))
+# The bound is a time (safety.stale): the gap limit less the sensor's latency and the loop's period,
+# 30 − 5 − 5 = 20 ms with the defaults (no profile: the 30 ms gap limit).
+STALE_LIMIT_S = 0.020
 
 
-def test_sample_just_beyond_stale_periods_trips_sensor_stale() -> None:
-    age = above(STALE_SAMPLE_PERIODS * MonitorConfig().sensor_period_s)
+def test_sample_exactly_as_old_as_the_staleness_bound_does_not_trip() -> None:
+    assert SafetyMonitor(MonitorConfig()).stale_limit_s == pytest.approx(STALE_LIMIT_S)
+    expect_clear(check_once(sample_age_s=STALE_LIMIT_S))
+
+
+def test_sample_just_beyond_the_staleness_bound_trips_sensor_stale() -> None:
+    age = above(STALE_LIMIT_S)
     verdict = check_once(sample_age_s=age)
     expect_latched(verdict, FaultCode.SENSOR_STALE)
     assert verdict.trips[0].values == {"sample_age_s": age}
+    assert "limit 20.0 ms" in verdict.trips[0].detail
 
 
-def test_staleness_follows_the_configured_sensor_period() -> None:
-    fast = MonitorConfig(sensor_period_s=0.001, loop_period_s=0.001)  # a 1 kHz sensor and loop
-    expect_clear(check_once(fast, sample_age_s=STALE_SAMPLE_PERIODS * 0.001))
-    expect_latched(check_once(fast, sample_age_s=0.004), FaultCode.SENSOR_STALE)
-    expect_clear(check_once(sample_age_s=0.004))  # fine at the default 200 Hz
+def test_staleness_is_a_time_not_a_count_of_sensor_periods() -> None:
+    """A 1 kHz sensor and loop keep the time (30 − 5 − 1 = 24 ms), not 3 of their periods."""
+    fast = MonitorConfig(sensor_period_s=0.001, loop_period_s=0.001)
+    expect_clear(check_once(fast, sample_age_s=0.024))
+    expect_latched(check_once(fast, sample_age_s=above(0.024)), FaultCode.SENSOR_STALE)
+
+
+def test_staleness_follows_a_tightened_gap_limit() -> None:
+    tight = MonitorConfig(loop_gap_limit_s=0.020)  # 20 − 5 − 5 = 10 ms
+    expect_clear(check_once(tight, sample_age_s=0.010))
+    expect_latched(check_once(tight, sample_age_s=0.015), FaultCode.SENSOR_STALE)
+    expect_clear(check_once(sample_age_s=0.015))  # within the default 20 ms
+
+
+def test_a_sensor_too_slow_for_the_gap_limit_is_refused() -> None:
+    with pytest.raises(ValueError, match="too slow for the gap limit"):
+        SafetyMonitor(MonitorConfig(sensor_period_s=0.020, loop_period_s=0.020, loop_gap_limit_s=0.040))
 
 
 def test_sensor_dropout_spec() -> None:
-    """Samples stop: after 15 ms (3 periods) still fine; 5 ms later SENSOR_STALE, latched."""
+    """Samples stop: after 20 ms (the bound) still fine; 5 ms later SENSOR_STALE, latched."""
     rig = MonitorRig()
     expect_clear(rig.check())
     rig.sensor = "dropout"
-    expect_clear(rig.advance(STALE_SAMPLE_PERIODS * PERIOD_S))
+    expect_clear(rig.advance(STALE_LIMIT_S))
     expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE)
     rig.sensor = "live"
     expect_latched(rig.advance(PERIOD_S), FaultCode.SENSOR_STALE, tripped_now=False)
