@@ -1,13 +1,14 @@
 """Test rig for hardware-in-the-loop runs: a HIL hardware profile on free ports, ``cranifsm emulate``
 in its own process, and ``cranifsm simulate --realtime`` through the real drivers in another.
 
-The profile is ``profiles/hardware/hil-netft-cia402.toml`` (or ``hil-bota-cia402.toml``) with free
-ports and, for this shared test host, the settings of a HIL link on a machine without real-time
-guarantees (``SHARED_HOST``): a 50 Hz loop and sensor (the slowest the profile ranges allow: three
-sensor periods, 60 ms, before a sample counts stale) and the device links' receive timeouts of the
-cia402 tests (300-500 ms). Both
-processes run under SCHED_FIFO when the host permits it (``chrt``), as a real-time host would run them.
-Waits are bounded; nothing here asserts how fast anything is.
+The profile is ``profiles/hardware/hil-netft-cia402.toml`` (or ``hil-bota-cia402.toml``,
+``hil-ur.toml``) with free ports, at its shipped 200 Hz loop and sensor, and, for this shared test host,
+the device links' receive timeouts of the cia402 tests (300-500 ms). The shipped rates are also the
+most tolerant of a stall: the overrun policy's gap limit and the staleness bound are times
+(``safety.overrun``, ``safety.stale``), and a longer period leaves less of them (dog at 200 Hz: a
+35 ms stall and a 30 ms silent sensor; at 50 Hz the staleness bound would be shorter than a sample
+period, refused). Both processes run under SCHED_FIFO when the host permits it (``chrt``), as a
+real-time host would run them. Waits are bounded; nothing here asserts how fast anything is.
 """
 
 from __future__ import annotations
@@ -37,10 +38,6 @@ PYTHON = sys.executable
 READY_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 15.0
 RUN_TIMEOUT_S = 400.0
-SHARED_HOST = {
-    "loop_rate_hz": 50.0,
-    "sensor_rate_hz": 50.0,
-}
 TIMING_CODES = frozenset({"loop_overrun", "sensor_stale", "arm_tracking", "arm_comm_lost", "estop"})
 """Codes a run on a host that cannot keep the wall clock ends in without any injected fault (a stall of
 the whole machine: the links fall silent, the loop is late). A run without injected faults that ends
@@ -79,12 +76,11 @@ def free_ur_host() -> str | None:
     return None
 
 
-def hil_profile(
-    tmp_path: Path, sensor: str = "netft", *, shared_host: bool = True, shared_rates: bool = True
-) -> Path:
+def hil_profile(tmp_path: Path, sensor: str = "netft", *, shared_host: bool = True) -> Path:
     """A copy of the shipped HIL profile (``SOURCES``: ``netft``, ``bota``, or ``ur``, hil-ur.toml's UR
-    arm with the ATI sensor) on free ports (and ``SHARED_HOST`` settings); the UR arm on a loopback
-    address of its own (``free_ur_host``; ``pytest.skip`` when none is free)."""
+    arm with the ATI sensor) on free ports (and, ``shared_host``, the shared host's device-link
+    timeouts); the UR arm on a loopback address of its own (``free_ur_host``; ``pytest.skip`` when none
+    is free)."""
     source = HARDWARE / SOURCES[sensor]
     text = source.read_text()
     text = re.sub(r"^port = \d+", lambda _m: f"port = {free_port()}", text, flags=re.MULTILINE)
@@ -95,15 +91,7 @@ def hil_profile(
             pytest.skip("no loopback address with the UR ports 29999, 30003 and 30004 free")
         text = text.replace('[arm.options]\nhost = "127.0.0.1"', f'[arm.options]\nhost = "{host}"')
     text = text.replace('"/tmp/cranifsm-hil-bota"', f'"{tmp_path / "bota-tty"}"')
-    if shared_host and shared_rates:
-        rate = SHARED_HOST["loop_rate_hz"]
-        text = text.replace("[loop]\nrate_hz = 200.0", f"[loop]\nrate_hz = {rate}")
-        text = text.replace(
-            "rate_hz = 200.0                  # the loop's rate",
-            f"rate_hz = {SHARED_HOST['sensor_rate_hz']}  # the loop's rate",
-        )
-        text = text.replace("sinc_length = 256", "sinc_length = 512")  # Bota's slowest: 100 Hz
-    if shared_host:  # the device links' receive timeouts of a shared host (shared_rates: the rates too)
+    if shared_host:  # the device links' receive timeouts of a shared host
         text = text.replace(
             "node_id = 1\n",
             "node_id = 1\nheartbeat_timeout_ms = 500.0\npdo_timeout_ms = 300.0\nrpdo_deadline_ms = 500\n"

@@ -62,7 +62,7 @@ def test_a_ur_procedure_reaches_done_through_ur_rtde(tmp_path: Path) -> None:
     CiA 402 cutter box, against the in-process run of the same arm and set-up on the simulated
     drivers."""
     pytest.importorskip("rtde_control", reason="ur-rtde is not installed (extra [ur])")
-    hardware = hil_profile(tmp_path, "ur", shared_rates=False)  # 200 Hz, the shared host's link timeouts
+    hardware = hil_profile(tmp_path, "ur")  # 200 Hz, the shared host's link timeouts
     hil = _run_until_done(hardware, "dog", 0.1, seed=0)
     assert not hil["dura_breach"] and not hil["feed_breach"]
     reference = in_process(hardware, "dog", 0.1, seed=0)
