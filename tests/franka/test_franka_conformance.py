@@ -12,16 +12,20 @@ computed, not paced): the assertions read the robot's own time where it matters.
 
 from __future__ import annotations
 
+import itertools
+import math
 import time
 from collections.abc import Iterator
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
 from franka_rig import REAL_HOST, LoopbackPeer, SimServer, fr3_model, need_franky_sim, wait_until
 
+from drivers.dh import ArmModel, tool_pose
 from drivers.errors import ArmCommunicationError, DriverConfigError
-from drivers.franka.family import FrankaFamily, connect_robot, flange_mismatch, franka_settings, open_franka
+from drivers.franka.family import FrankaFamily, connect_robot, franka_settings, open_franka
 from drivers.interfaces import Arm
 from drivers.registry import DriverSession
 from drivers.types import ArmCommand, JointState
@@ -98,25 +102,101 @@ def test_open_reads_an_advancing_state_with_the_second_force_channel(host: str) 
         arm.close()
 
 
-def test_the_profile_model_is_the_arm_model_along_a_motion(host: str) -> None:
-    """The example profile's FR3 puts the flange where franky-sim's own kinematics do, at every state of
-    a motion (the independent check of drivers/franka/model.py on a live arm)."""
+AT_REST_RAD_S = 1e-3
+"""No joint faster than this (from positions over ``REST_WINDOW_S`` of the robot's clock) before poses
+are compared."""
+REST_WINDOW_S = 0.05
+REST_STATES = 20
+"""States averaged per configuration (each of a new robot time)."""
+POSE_JOINTS = "q_d" if REAL_HOST is None else "q"
+"""The joints the arm's own ``O_T_EE`` is computed from. libfranka's ``O_T_EE`` is the measured pose
+(from ``q``); franky-sim's is its kinematics at the desired joints ``q_d``: measured here at rest, its
+``O_T_EE`` stood still to the bit over 0.35 s while ``q`` moved by 2e-4 rad, the model at ``q_d`` matched
+it within 2e-5 mm and at ``q`` only within 0.015-0.033 mm (``q`` − ``q_d`` up to 1.8e-3 rad: the
+simulated controller's error under gravity). So on franky-sim the model is compared at ``q_d``. While
+the arm moves the two also differ in time (the former check during a motion: 0.031 mm)."""
+MODEL_BOUND_MM = 0.01
+MOTIONS_RAD_S = (
+    [0.1, -0.1, 0.1, 0.1, 0.1, -0.1, 0.1],
+    [-0.1, 0.1, 0.1, -0.1, -0.1, 0.1, 0.1],
+)
+"""Two 0.4 s joint-velocity motions: the arm is compared at three configurations (the start and after
+each), every joint moved by about 0.04 rad between them."""
+
+
+def _state_at_rest(robot: Any) -> Any:
+    """The robot's state once no joint moved faster than ``AT_REST_RAD_S`` over ``REST_WINDOW_S`` of
+    its own clock."""
+    wall_end = time.monotonic() + WALL_LIMIT_S
+    before = robot.state
+    while True:
+        assert time.monotonic() < wall_end, f"the arm did not come to rest within {WALL_LIMIT_S} s"
+        time.sleep(0.01)
+        after = robot.state
+        dt_s = float(after.time.to_sec()) - float(before.time.to_sec())
+        if dt_s < REST_WINDOW_S:
+            continue
+        speed_rad_s = float(np.max(np.abs(np.subtract(after.q, before.q)))) / dt_s
+        if speed_rad_s < AT_REST_RAD_S:
+            return after
+        before = after
+
+
+def _mean_flange_offset_mm(robot: Any, flange_model: ArmModel) -> tuple[float, np.ndarray]:
+    """The norm of the mean, over ``REST_STATES`` states at rest (each a new robot time), of the
+    model's flange position at ``POSE_JOINTS`` minus the arm's (``O_T_EE · F_T_EE⁻¹``), in mm; and
+    the mean joints."""
+    state = _state_at_rest(robot)
+    offsets, joints, last_s = [], [], -math.inf
+    wall_end = time.monotonic() + WALL_LIMIT_S
+    while len(offsets) < REST_STATES:
+        assert time.monotonic() < wall_end, "the robot's clock stood still"
+        t_s = float(state.time.to_sec())
+        if t_s > last_s:
+            last_s = t_s
+            q = np.asarray(getattr(state, POSE_JOINTS), dtype=float)
+            theirs = np.asarray(state.O_T_EE.matrix) @ np.linalg.inv(np.asarray(state.F_T_EE.matrix))
+            offsets.append(tool_pose(flange_model, q)[:3, 3] - theirs[:3, 3])
+            joints.append(q)
+        time.sleep(0.002)
+        state = robot.state
+    return float(np.linalg.norm(np.mean(offsets, axis=0))) * 1000.0, np.mean(joints, axis=0)
+
+
+def _mismatches_at_rest(host: str, model: ArmModel) -> list[tuple[float, np.ndarray]]:
+    """The flange mismatch (mm) and the joints, at rest at the start and after each of
+    ``MOTIONS_RAD_S``. The robot is released whatever happens: franky serves one client at a time, and
+    a failure's traceback (this frame, the helpers' frames) would keep the connection open and make
+    every later test's connect time out, so a failure is re-raised only after the release, without
+    the frames that hold the robot."""
     import franky
 
     robot = connect_robot(franky, franka_settings({"host": host, **OPTIONS}, 200.0))
-    model = fr3_model()
-    worst_mm = 0.0
-    robot.move(
-        franky.JointVelocityMotion([0.1, -0.1, 0.1, 0.1, 0.1, -0.1, 0.1], franky.Duration(400)),
-        asynchronous=True,
-    )
-    end = time.monotonic() + 0.6
-    while time.monotonic() < end:
-        error_mm, _ = flange_mismatch(model, robot.state)
-        worst_mm = max(worst_mm, error_mm)
-        time.sleep(0.01)
-    robot.join_motion()
-    assert worst_mm < 0.01, f"the flange differs by {worst_mm} mm"
+    failure = None
+    seen: list[tuple[float, np.ndarray]] = []
+    try:
+        for velocities in (None, *MOTIONS_RAD_S):
+            if velocities is not None:
+                robot.move(franky.JointVelocityMotion(velocities, franky.Duration(400)))
+                robot.join_motion()
+            seen.append(_mean_flange_offset_mm(robot, replace(model, tool_offset_m=(0.0, 0.0, 0.0))))
+    except Exception as exc:  # re-raised below, once the robot is released
+        failure = f"{type(exc).__name__}: {exc}"
+    robot = None
+    if failure is not None:
+        pytest.fail(failure)
+    return seen
+
+
+def test_the_profile_model_is_the_arm_model_at_rest_in_several_configurations(host: str) -> None:
+    """The example profile's FR3 puts the flange where franky-sim's own kinematics do, at the start and
+    after each of two motions, compared at rest (``AT_REST_RAD_S``), so that it tests the model and not
+    the timing within a state (the independent check of drivers/franka/model.py on a live arm)."""
+    seen = _mismatches_at_rest(host, fr3_model())
+    for (_, before), (_, after) in itertools.pairwise(seen):
+        assert float(np.max(np.abs(after - before))) > 0.02, (before, after)  # a new configuration
+    errors_mm = [error for error, _ in seen]
+    assert max(errors_mm) < MODEL_BOUND_MM, f"the flange differs by {errors_mm} mm"
 
 
 def test_a_velocity_command_turns_the_joint_and_hold_brings_it_to_rest(host: str) -> None:
