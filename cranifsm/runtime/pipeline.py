@@ -89,16 +89,15 @@ def safety_monitor(prepared: PreparedRun, sensor_rate_hz: float) -> SafetyMonito
     try:
         return SafetyMonitor(monitor_config(prepared, sensor_rate_hz))
     except StaleLimitError as exc:
-        key = (
-            "limits.loop_gap_limit_ms"
-            if prepared.profile.limits.loop_gap_limit_ms
-            else "forces.feed_desired_n"
+        gap_key = (
+            "limits.loop_gap_limit_ms" if prepared.profile.limits.loop_gap_limit_ms is not None else None
         )
-        raise InputError(
-            str(prepared.request.hardware_path),
-            "force_sensor",
-            f"{exc} (the animal profile's gap limit, {key})",
-        ) from None
+        gap = f"the animal profile's gap limit, {gap_key or 'forces.feed_desired_n'}"
+        request = prepared.request
+        if request.scenario_path is not None and "rate_hz" in prepared.scenario.sensor.model_fields_set:
+            # The scenario's simulated sensor sets the rate (a test condition on top of the hardware).
+            raise InputError(str(request.scenario_path), "sensor.rate_hz", f"{exc} ({gap})") from None
+        raise InputError(str(request.hardware_path), "force_sensor", f"{exc} ({gap})") from None
 
 
 def channel_accuracy(prepared: PreparedRun, sensor_rate_hz: float) -> ChannelAccuracy:

@@ -265,7 +265,14 @@ def test_a_whole_procedure_in_a_worst_world_ends_normally(
     code = cli.main(
         ["--quiet", "simulate", "--profile", str(dog), "--vref", "0.2", "--scenario", str(scenario)]
     )
-    assert code in (0, 3), capsys.readouterr().err[-800:]
+    err = capsys.readouterr().err
+    if world == "slowest, laggiest sensor":
+        # A 10 Hz sensor is too slow for the dog's 40 ms gap limit (safety/stale.py: a 30 ms staleness
+        # bound, shorter than its 100 ms period): refused before anything moves, naming the scenario's key.
+        assert code == 2, err[-800:]
+        assert len(err.strip().splitlines()) == 1 and "sensor.rate_hz" in err and "too slow" in err, err
+        return
+    assert code in (0, 3), err[-800:]
 
 
 def _cli(args: list[str], timeout_s: float) -> subprocess.CompletedProcess[str]:
