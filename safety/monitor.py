@@ -9,7 +9,7 @@ procedure and the command gate stops the motion before anything is written.
 
 The parts, one job each (every public name is importable from here too):
 
-- ``safety.monitor_config``: the named bounds (``STALE_SAMPLE_PERIODS``, ``FROZEN_SAMPLES``,
+- ``safety.monitor_config``: the named bounds (``FROZEN_SAMPLES``,
   ``OVERRUN_PERIODS``, ``DEFAULT_ARM_TIME_CONSTANT_S``) and ``MonitorConfig``;
 - ``safety.monitor_inputs``: ``MonitorInputs``, one tick's inputs;
 - ``safety.sensor_checks``: the force sample's checks (validity, force limits sampled and predicted,
@@ -39,12 +39,12 @@ from safety.monitor_config import (
     DEFAULT_ARM_TIME_CONSTANT_S,
     FROZEN_SAMPLES,
     OVERRUN_PERIODS,
-    STALE_SAMPLE_PERIODS,
     MonitorConfig,
 )
 from safety.monitor_inputs import MonitorInputs
 from safety.plausibility import ChannelCheck
 from safety.sensor_checks import SensorCheck
+from safety.stale import stale_limit_s
 from safety.verdict import CLEAR, Trip, Verdict, decide
 
 __all__ = [
@@ -52,7 +52,6 @@ __all__ = [
     "DEFAULT_ARM_TIME_CONSTANT_S",
     "FROZEN_SAMPLES",
     "OVERRUN_PERIODS",
-    "STALE_SAMPLE_PERIODS",
     "MonitorConfig",
     "MonitorInputs",
     "SafetyMonitor",
@@ -85,7 +84,11 @@ class SafetyMonitor:
             config.loop_period_s,
             config.arm_time_constant_s,
         )
-        self._sensor = SensorCheck(config, self.frozen_samples, self.horizons)
+        self.stale_limit_s = stale_limit_s(
+            config.loop_gap_limit_s, accuracy.ft_latency_s, config.loop_period_s, config.sensor_period_s
+        )
+        """The newest sample's longest age that is not ``sensor_stale`` (``safety.stale``)."""
+        self._sensor = SensorCheck(config, self.frozen_samples, self.horizons, self.stale_limit_s)
 
     @property
     def channel_check(self) -> ChannelCheck:

@@ -15,9 +15,6 @@ from safety.overrun import DEFAULT_GAP_LIMIT_S
 from safety.plausibility import ChannelAccuracy
 from safety.tracking import ARM_TRACKING_LIMIT_MM, ARM_TRACKING_PERSIST_S
 
-STALE_SAMPLE_PERIODS = 3.0
-"""No new force sample for this many sensor periods is a stale sensor (15 ms at 200 Hz)."""
-
 _STATED = ChannelAccuracy()
 FROZEN_SAMPLES = frozen_samples_for(
     _STATED.ft_noise_n, _STATED.ft_resolution_n, 1.0 / _STATED.sample_period_s

@@ -1,7 +1,7 @@
 """The force sensor's own checks, for the safety monitor: the sample's validity (non-finite or
 overrange: ``sensor_invalid``), the force limits on the sample and on the force predicted over the
 stopping horizon (``safety.margins``), and a sensor that has stopped delivering (``sensor_stale``: no
-new sample for ``STALE_SAMPLE_PERIODS`` sensor periods, or the same sample repeated
+new sample for longer than the staleness bound (``safety.stale``), or the same sample repeated
 ``frozen_samples`` times).
 
 Pure logic, time passed in; the state it keeps is the stopping margin's history and the frozen
@@ -15,16 +15,20 @@ import math
 from safety import limits
 from safety.codes import FaultCode
 from safety.margins import Horizons, StoppingMargin
-from safety.monitor_config import STALE_SAMPLE_PERIODS, MonitorConfig
+from safety.monitor_config import MonitorConfig
 from safety.monitor_inputs import MonitorInputs
+from safety.stale import is_stale
 from safety.verdict import Trip
 
 
 class SensorCheck:
     """The force sample's checks of one run (``check``: every tick)."""
 
-    def __init__(self, config: MonitorConfig, frozen_samples: int, horizons: Horizons) -> None:
+    def __init__(
+        self, config: MonitorConfig, frozen_samples: int, horizons: Horizons, stale_limit_s: float
+    ) -> None:
         self.config = config
+        self.stale_limit_s = stale_limit_s
         self.frozen_samples = frozen_samples
         self.horizons = horizons
         self._margin = StoppingMargin(horizons, config.sensor_period_s)
@@ -80,11 +84,12 @@ class SensorCheck:
             self._predicted(i, found, floor_n, margin_only)
         else:
             self._margin.reset()
-        if not values or not i.sample_age_s <= STALE_SAMPLE_PERIODS * c.sensor_period_s:
+        if is_stale(i.sample_age_s, self.stale_limit_s, bool(values)):
             found.append(
                 Trip(
                     FaultCode.SENSOR_STALE,
-                    f"no new force sample for {i.sample_age_s * 1000:.1f} ms",
+                    f"no new force sample for {i.sample_age_s * 1000:.1f} ms "
+                    f"(limit {self.stale_limit_s * 1000:.1f} ms)",
                     {"sample_age_s": i.sample_age_s},
                 )
             )

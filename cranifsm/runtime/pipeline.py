@@ -17,6 +17,7 @@ from cranifsm.control import registry as controllers
 from cranifsm.control.base import MillingController
 from cranifsm.control.drift import DriftObserver, DriftSettings
 from cranifsm.control.guard import GuardedController
+from cranifsm.errors import InputError
 from cranifsm.logs import logger
 from cranifsm.loop.clock import Clock, SimClock, WallClock
 from cranifsm.loop.injection import InjectableController
@@ -35,6 +36,7 @@ from drivers.registry import Hardware
 from safety.gate import CommandGate
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.plausibility import ChannelAccuracy
+from safety.stale import StaleLimitError
 from safety.watchdog import Watchdog, realtime_timeout_s
 
 TickHook = Callable[[TickInputs, Procedure, Hardware], None]
@@ -79,6 +81,24 @@ def monitor_config(prepared: PreparedRun, sensor_rate_hz: float) -> MonitorConfi
         surface_rise_mm=max(0.0, prepared.profile.skull.surface_range_mm[1]),
         loop_gap_limit_s=prepared.profile.loop_gap_limit_s(),
     )
+
+
+def safety_monitor(prepared: PreparedRun, sensor_rate_hz: float) -> SafetyMonitor:
+    """The run's safety monitor. A force sensor too slow for the profile's gap limit (no staleness
+    bound of a sensor period fits in it, ``safety.stale``) is bad input in the hardware profile: the
+    devices are open but nothing has moved."""
+    try:
+        return SafetyMonitor(monitor_config(prepared, sensor_rate_hz))
+    except StaleLimitError as exc:
+        gap_key = (
+            "limits.loop_gap_limit_ms" if prepared.profile.limits.loop_gap_limit_ms is not None else None
+        )
+        gap = f"the animal profile's gap limit, {gap_key or 'forces.feed_desired_n'}"
+        request = prepared.request
+        if request.scenario_path is not None and "rate_hz" in prepared.scenario.sensor.model_fields_set:
+            # The scenario's simulated sensor sets the rate (a test condition on top of the hardware).
+            raise InputError(str(request.scenario_path), "sensor.rate_hz", f"{exc} ({gap})") from None
+        raise InputError(str(request.hardware_path), "force_sensor", f"{exc} ({gap})") from None
 
 
 def channel_accuracy(prepared: PreparedRun, sensor_rate_hz: float) -> ChannelAccuracy:
@@ -177,7 +197,7 @@ def build_pipeline(
     # other exception in the step is the core's own bug (internal_error).
     guarded = GuardedController(controller)
     procedure = Procedure(prepared.config, guarded, Motion(frame, resolved_rate), tare, period_s, emit)
-    monitor = SafetyMonitor(monitor_config(prepared, hardware.force_sensor.rate_hz))
+    monitor = safety_monitor(prepared, hardware.force_sensor.rate_hz)
     clock: Clock = SimClock(period_s)
     options = dataclasses.replace(options) if options is not None else LoopOptions()
     if req.realtime:
