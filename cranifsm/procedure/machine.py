@@ -162,6 +162,8 @@ class ProcedureModel:
         self._bone_contact = BoneContact()
         self.cut_vertical_fraction = 0.0
         """The milling controller's last k̂ (``MillingOutput.cut_vertical_fraction``)."""
+        self.drift_frozen: tuple[float, float] | None = None
+        """The F/T drift correction held still while k̂ is identified (``phases.milling``)."""
         self._cutting_seen_s: float | None = None
         """When the measured feed force last showed the burr cutting (``BREAKTHROUGH_CUT_FRACTION``)."""
         self._t_s = 0.0

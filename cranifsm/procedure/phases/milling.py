@@ -19,7 +19,7 @@ import math
 
 from cranifsm.control import feed_physics
 from cranifsm.control.base import sheath_drag, start_cut
-from cranifsm.control.contact import CUT_VERTICAL_FRACTION_EVENT
+from cranifsm.control.contact import CUT_VERTICAL_FRACTION_EVENT, MAX_WINDOW_S
 from cranifsm.errors import ProcedureError
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
@@ -30,6 +30,7 @@ def enter(p: ProcedureModel) -> None:
     # No controller reset here: the vertical loop carries on from engagement without a bump.
     p.milling_started_s = p._t_s
     p.bone_contact_s = None
+    p.drift_frozen = None
     path = p._path()
     p._approach_from_mm = path.s_mm if path is not None else math.nan
     p._bone_contact.reset(p._t_s, p.tare.noise_fz_n)
@@ -71,6 +72,21 @@ def _approach(p: ProcedureModel) -> Command | None:
     return p._velocity(p.approach_velocity_mm_s, vertical_mm_s)
 
 
+def _hold_drift_still(p: ProcedureModel) -> None:
+    """From the bone contact until k̂ is known (at most the identification's ``MAX_WINDOW_S``) the
+    drift correction stays at its value at the contact: k̂'s fit (``control.contact``) regresses the
+    vertical reading on |F_feed| and the travel, both rising through the window, and the observer's
+    slow wander (±0.016 N over seconds) is just the kind of disturbance that fit cannot tell from
+    them (default goat world seed 1000: k̂ 0.1075 against 0.098 on the reading, the true contact
+    0.15 N high). The table records the correction used, so the summary's held force is this one."""
+    i = p._in
+    assert i is not None and p.bone_contact_s is not None
+    if p.cut_vertical_fraction == 0.0 and p._t_s - p.bone_contact_s <= MAX_WINDOW_S:
+        if p.drift_frozen is None:
+            p.drift_frozen = (i.drift_feed_n, i.drift_vertical_n)
+        i.drift_feed_n, i.drift_vertical_n = p.drift_frozen
+
+
 def step(p: ProcedureModel) -> Command:
     i = p._in
     assert i is not None
@@ -78,6 +94,7 @@ def step(p: ProcedureModel) -> Command:
         command = _approach(p)
         if command is not None:
             return command
+    _hold_drift_still(p)
     # The controller holds the reading less the F/T's observed drift (control.drift); the approach's
     # contact test and the safety layer keep the reading itself.
     out = p.controller.mill(p._t_s, i.held_feed_n, i.held_vertical_n)
