@@ -37,6 +37,10 @@ def _sample_std(total: float, total_sq: float, count: int) -> float:
     return math.sqrt(max(0.0, (total_sq - count * mean * mean) / (count - 1)))
 
 
+SETTLE_TIME_CONSTANTS = 3.0
+"""A low-pass has taken up 95 % of a step after this many time constants."""
+
+
 class ForceTare:
     """Software tare: the mean of ``n`` new samples taken at rest, subtracted from every later sample.
 
@@ -242,3 +246,5 @@ class Sensing:
                 inputs.arm_vertical_force_n,
             )
         inputs.drift_feed_n, inputs.drift_vertical_n = drift.correction(t_s)
+        inputs.drift_clamp_n = drift.clamp_n(t_s)
+        inputs.drift_settle_s = SETTLE_TIME_CONSTANTS * drift.settings.time_constant_s

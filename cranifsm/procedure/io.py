@@ -42,6 +42,10 @@ class TickInputs:
     arm_vertical_force_n: float = math.nan
     drift_feed_n: float = 0.0
     drift_vertical_n: float = 0.0
+    drift_clamp_n: float = 0.0
+    """The most the sensor can have drifted since the tare (N, ``DriftObserver.clamp_n``)."""
+    drift_settle_s: float = 0.0
+    """How long the observer's low-pass takes to settle after a step of the difference (3τ, s)."""
 
     @property
     def held_feed_n(self) -> float:

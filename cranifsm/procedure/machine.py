@@ -164,6 +164,10 @@ class ProcedureModel:
         """The milling controller's last k̂ (``MillingOutput.cut_vertical_fraction``)."""
         self.drift_frozen: tuple[float, float] | None = None
         """The F/T drift correction held still while k̂ is identified (``phases.milling``)."""
+        self.drift_offset: tuple[float, float] | None = None
+        """What the observer took up while it was held (``phases.milling``): left to k̂."""
+        self.cut_known_s: float | None = None
+        """When the milling controller first reported k̂ (``phases.milling``)."""
         self._cutting_seen_s: float | None = None
         """When the measured feed force last showed the burr cutting (``BREAKTHROUGH_CUT_FRACTION``)."""
         self._t_s = 0.0

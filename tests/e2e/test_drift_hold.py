@@ -27,11 +27,13 @@ PROFILES = Path(__file__).resolve().parents[2] / "profiles"
 DRIFT_N_PER_MIN = 0.2
 SEED = 1003
 
-TRUE_MEAN_LIMIT_N = 0.06
+TRUE_MEAN_LIMIT_N = 0.09
 """The true contact's mean over milling, against 2 N: the observer's own error at the rated drift
 (0.028 N root-sum-square, ``DriftSettings.expected_error_n``; its constant part, the reference's
-noise and the lag, is 0.023 N) and the contact estimate's k̂ error (≤ 0.005 per N of the 5 N feed:
-0.025 N, ``tests/control/test_contact.py``)."""
+noise and the lag, is 0.023 N), the contact estimate's k̂ error (≤ 0.005 per N of the 5 N feed:
+0.025 N, ``tests/control/test_contact.py``), and the drift while the correction is held through k̂'s
+window and the low-pass's settling (``procedure.phases.milling``), which the observer's new reference
+leaves to k̂: at most ρ·(4 s + 3τ) = 0.0033 N/s · 11.3 s = 0.038 N."""
 
 
 def run(wrench_estimate: bool) -> RunResult:

@@ -31,6 +31,8 @@ def enter(p: ProcedureModel) -> None:
     p.milling_started_s = p._t_s
     p.bone_contact_s = None
     p.drift_frozen = None
+    p.drift_offset = None
+    p.cut_known_s = None
     path = p._path()
     p._approach_from_mm = path.s_mm if path is not None else math.nan
     p._bone_contact.reset(p._t_s, p.tare.noise_fz_n)
@@ -81,10 +83,25 @@ def _hold_drift_still(p: ProcedureModel) -> None:
     0.15 N high). The table records the correction used, so the summary's held force is this one."""
     i = p._in
     assert i is not None and p.bone_contact_s is not None
-    if p.cut_vertical_fraction == 0.0 and p._t_s - p.bone_contact_s <= MAX_WINDOW_S:
-        if p.drift_frozen is None:
-            p.drift_frozen = (i.drift_feed_n, i.drift_vertical_n)
-        i.drift_feed_n, i.drift_vertical_n = p.drift_frozen
+    if p.drift_frozen is None:
+        p.drift_frozen = (i.drift_feed_n, i.drift_vertical_n)
+    frozen = p.drift_frozen
+    if p.drift_offset is None:
+        if p.cut_vertical_fraction != 0.0 and p.cut_known_s is None:
+            p.cut_known_s = p._t_s
+        if p.cut_known_s is not None and p._t_s - p.cut_known_s >= i.drift_settle_s:
+            # Referenced again: what the observer took up while held (the feed's build-up seen
+            # through the sensor's tilt, a part k̂ already holds) stays k̂'s, later drift is followed.
+            p.drift_offset = (i.drift_feed_n - frozen[0], i.drift_vertical_n - frozen[1])
+        elif p.cut_known_s is None and p._t_s - p.bone_contact_s > MAX_WINDOW_S:
+            p.drift_offset = (0.0, 0.0)  # no k̂ (identification off): nothing taken twice
+        else:
+            i.drift_feed_n, i.drift_vertical_n = frozen
+            return
+    limit = i.drift_clamp_n
+    feed, vertical = i.drift_feed_n - p.drift_offset[0], i.drift_vertical_n - p.drift_offset[1]
+    i.drift_feed_n = min(max(feed, -limit), limit)
+    i.drift_vertical_n = min(max(vertical, -limit), limit)
 
 
 def step(p: ProcedureModel) -> Command:
