@@ -14,6 +14,13 @@ from abc import ABC, abstractmethod
 
 from cranifsm.loop.realtime import RealtimeReport, apply_realtime, lock_memory
 
+SIMULATED_WATCHDOG_TIMEOUT_S = 5.0
+"""The watchdog's timeout on the fast simulated clock. There the world moves only when the loop steps
+it, so a silent loop exposes nothing: the watchdog only has to end a hung run. The timeout is the
+host's longest stall it must ride through, not physics: a campaign worker on a 2-vCPU VM at load 20
+was seen silent for 1.2–2 s, which the former 1 s turned into ``loop_overrun`` faults of honest
+worlds. A real-time run's watchdog is the gap limit's (tens of ms)."""
+
 SPIN_BEFORE_DEADLINE_S = 0.0005
 """The wall clock sleeps until this close to a deadline and then spins, for sub-millisecond jitter."""
 

@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 from cranifsm.control.drift import DRIFT_OFF_EVENT
 from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
-from cranifsm.loop.clock import Clock
+from cranifsm.loop.clock import SIMULATED_WATCHDOG_TIMEOUT_S, Clock
 from cranifsm.loop.injection import InjectableController
 from cranifsm.loop.monitor_inputs import build_monitor_inputs
 from cranifsm.loop.sensing import Sensing
@@ -73,9 +73,10 @@ class LoopOptions:
     max_duration_s: float = 600.0
     end_at_s: float | None = None
     """End the run at this loop time whatever the state (the benchmark's fixed-length runs)."""
-    watchdog_timeout_s: float = 1.0
+    watchdog_timeout_s: float = SIMULATED_WATCHDOG_TIMEOUT_S
     """Wall time without a tick after which the watchdog stops arm and spindle by itself. Simulated runs
-    use a generous 1 s (the loop runs on no deadline there); real-time runs 20 periods."""
+    use ``SIMULATED_WATCHDOG_TIMEOUT_S``; under ``--realtime`` the pipeline sets it from the profile's gap
+    limit (``safety.watchdog.realtime_timeout_s``)."""
 
 
 class ControlLoop:

@@ -8,12 +8,10 @@ thread holds the arm and stops the spindle if the script stops ticking (a hang),
 
 from __future__ import annotations
 
-from cranifsm.loop.clock import Clock, SimClock, WallClock
+from cranifsm.loop.clock import SIMULATED_WATCHDOG_TIMEOUT_S, Clock, SimClock, WallClock
 from drivers.registry import Hardware
 from safety.watchdog import Watchdog
 
-SIMULATED_WATCHDOG_TIMEOUT_S = 1.0
-"""As ``LoopOptions.watchdog_timeout_s``: the fast simulated clock runs on no deadline."""
 REALTIME_WATCHDOG_PERIODS = 20
 """As a real-time run: the watchdog fires after this many periods without a tick."""
 

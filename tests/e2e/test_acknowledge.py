@@ -19,7 +19,7 @@ from drivers.types import CutterCommand
 
 REPO = Path(__file__).resolve().parents[2]
 WATCHDOG_HANG_S = 1.6
-"""Longer than the loop's 1 s watchdog timeout (``LoopOptions.watchdog_timeout_s``) plus its poll."""
+"""Longer than the 1 s watchdog timeout these tests set (``LoopOptions.watchdog_timeout_s``) plus its poll."""
 
 
 def test_estop_then_acknowledge_retracts_safely_to_aborted(tmp_path: Path) -> None:
@@ -136,7 +136,8 @@ def test_acknowledging_a_watchdog_trip_re_arms_the_watchdog(tmp_path: Path) -> N
             hw.console.press_confirm()  # type: ignore[attr-defined]
 
     request = RunRequest(REPO / "profiles" / "dog.toml", 0.2)
-    result = execute(prepare(request), options=LoopOptions(stop_after_fault_s=5.0), on_tick=operator)
+    options = LoopOptions(stop_after_fault_s=5.0, watchdog_timeout_s=1.0)
+    result = execute(prepare(request), options=options, on_tick=operator)
     s = result.summary
     assert [f["code"] for f in s["faults"]] == ["loop_overrun"]
     assert pressed and s["final_state"] == "aborted"
