@@ -46,14 +46,10 @@ def test_a_default_dog_procedure_at_1_khz_is_done_within_the_papers_worst_rmse()
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.xfail(
-    strict=True,
-    reason="open: on this seed the approach meets bone 56 ms after milling starts, too soon to measure "
-    "the sheath's sliding drag (cranifsm.procedure.bone_contact), so the contact estimate takes none off "
-    "the feed and the sheath is held k*D (0.1 x 0.4 N = 0.04 N, 2 %) above its set-point, toward the bone: "
-    "the fail-safe side; true vertical 2.19 % against the paper's worst 1.85 %",
-)
 def test_the_true_contact_at_1_khz_is_within_the_papers_worst_rmse() -> None:
+    """Seed 3 meets bone 56 ms into the approach, too soon to measure the sheath's drag, so the contact is
+    held about k·D = 0.04 N toward the bone; with the sensor's drift observed against the arm's estimate
+    (``cranifsm.control.drift``) the true vertical RMSE is 1.52 % (1.93 % without the observer)."""
     prepared = prepare(RunRequest(REPO / "profiles" / "dog.toml", 0.2, hardware_path=PROFILE_1KHZ, seed=3))
     s = execute(prepared).summary
     assert s["vertical"]["true_rmse_pct"] <= PAPER_WORST_VERTICAL_PCT
