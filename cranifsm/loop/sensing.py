@@ -136,6 +136,8 @@ class Sensing:
         # again (no new one this tick) keeps the forces it had, turned with the orientation at its arrival.
         self._last_forces: tuple[int, Vector, float, float] | None = None
         self.drift = drift or DriftObserver()
+        self._drift_settle_s = SETTLE_TIME_CONSTANTS * self.drift.settings.time_constant_s
+        """3τ of the observer, a constant of the run (handed on in every tick's inputs)."""
         self._drift_tare: Vector | None = None
         """The tare offset the drift observer was referenced at (a new tare restarts it)."""
 
@@ -247,4 +249,4 @@ class Sensing:
             )
         inputs.drift_feed_n, inputs.drift_vertical_n = drift.correction(t_s)
         inputs.drift_clamp_n = drift.clamp_n(t_s)
-        inputs.drift_settle_s = SETTLE_TIME_CONSTANTS * drift.settings.time_constant_s
+        inputs.drift_settle_s = self._drift_settle_s

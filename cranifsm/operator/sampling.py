@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cranifsm.operator.pacing import DeviceClock
+from cranifsm.profiles import Channels
 from drivers.errors import DriverError
 from drivers.types import FloatArray, WrenchSample
 from safety.overrun import DEFAULT_GAP_LIMIT_S
@@ -100,8 +101,8 @@ def collect(
     return window, last_sequence
 
 
-DEFAULT_SENSOR_LATENCY_S = 0.005
-"""The hardware profile's ``[channels] ft_latency_s`` default (``cranifsm.profiles``)."""
+DEFAULT_SENSOR_LATENCY_S: float = Channels.model_fields["ft_latency_s"].default
+"""The hardware profile's ``[channels] ft_latency_s`` default (``cranifsm.profiles.Channels``)."""
 
 
 def staleness_limit_s(clock: DeviceClock, sensor_rate_hz: float, sensor_latency_s: float) -> float:
