@@ -168,31 +168,41 @@ def chain_links(
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = start
     px = py = pz = 0.0
+    if len(q_rad) != len(links):
+        raise ValueError(f"{len(q_rad)} joint positions for {len(links)} links")
     frames: list[JointFrame] = []
+    append = frames.append
     cos, sin = math.cos, math.sin
-    for (ca, sa, a, d, off), q in zip(links, q_rad, strict=True):
-        frames.append((r02, r12, r22, px, py, pz))
-        ct, st = cos(q + off), sin(q + off)
+    for (ca, sa, a, d, off), q in zip(links, q_rad):  # noqa: B905 (lengths checked above)
+        append((r02, r12, r22, px, py, pz))
+        theta = q + off
+        ct = cos(theta)
+        st = sin(theta)
         # Link rotation Rz(θ)·Rx(α), columns (ct, st, 0), (-st·ca, ct·ca, sa), (st·sa, -ct·sa, ca);
-        # translation (a·ct, a·st, d).
-        b01, b11, b02, b12 = -st * ca, ct * ca, st * sa, -ct * sa
-        lx, ly = a * ct, a * st
-        px, py, pz = (
-            px + r00 * lx + r01 * ly + r02 * d,
-            py + r10 * lx + r11 * ly + r12 * d,
-            pz + r20 * lx + r21 * ly + r22 * d,
-        )
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-            r00 * ct + r01 * st,
-            r00 * b01 + r01 * b11 + r02 * sa,
-            r00 * b02 + r01 * b12 + r02 * ca,
-            r10 * ct + r11 * st,
-            r10 * b01 + r11 * b11 + r12 * sa,
-            r10 * b02 + r11 * b12 + r12 * ca,
-            r20 * ct + r21 * st,
-            r20 * b01 + r21 * b11 + r22 * sa,
-            r20 * b02 + r21 * b12 + r22 * ca,
-        )
+        # translation (a·ct, a·st, d). Written as single assignments (a row's old values kept in two
+        # temporaries): the same operations in the same order as a tuple assignment, without building
+        # and unpacking a 9-tuple per joint.
+        b01 = -st * ca
+        b11 = ct * ca
+        b02 = st * sa
+        b12 = -ct * sa
+        lx = a * ct
+        ly = a * st
+        px = px + r00 * lx + r01 * ly + r02 * d
+        py = py + r10 * lx + r11 * ly + r12 * d
+        pz = pz + r20 * lx + r21 * ly + r22 * d
+        n0 = r00 * ct + r01 * st
+        n1 = r00 * b01 + r01 * b11 + r02 * sa
+        r02 = r00 * b02 + r01 * b12 + r02 * ca
+        r00, r01 = n0, n1
+        n0 = r10 * ct + r11 * st
+        n1 = r10 * b01 + r11 * b11 + r12 * sa
+        r12 = r10 * b02 + r11 * b12 + r12 * ca
+        r10, r11 = n0, n1
+        n0 = r20 * ct + r21 * st
+        n1 = r20 * b01 + r21 * b11 + r22 * sa
+        r22 = r20 * b02 + r21 * b12 + r22 * ca
+        r20, r21 = n0, n1
     return frames, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (px, py, pz)
 
 

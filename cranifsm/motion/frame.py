@@ -58,7 +58,13 @@ class PathFrame:
 
     def velocity_to_base(self, feed_mm_s: float, lateral_mm_s: float, vertical_mm_s: float) -> FloatArray:
         """A path-frame velocity (mm/s) as a base-frame velocity (m/s)."""
-        # R^T (feed, lateral, vertical) / 1000 on Python floats: one small array instead of five.
+        return np.array(self.velocity_to_base_m_s(feed_mm_s, lateral_mm_s, vertical_mm_s))
+
+    def velocity_to_base_m_s(
+        self, feed_mm_s: float, lateral_mm_s: float, vertical_mm_s: float
+    ) -> tuple[float, float, float]:
+        """:meth:`velocity_to_base` as Python floats (m/s), for the per-tick callers."""
+        # R^T (feed, lateral, vertical) / 1000 on Python floats: for one 3-vector cheaper than numpy.
         (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = self._rows
         f, lat, v = feed_mm_s / MM_PER_M, lateral_mm_s / MM_PER_M, vertical_mm_s / MM_PER_M
-        return np.array((xx * f + yx * lat + zx * v, xy * f + yy * lat + zy * v, xz * f + yz * lat + zz * v))
+        return (xx * f + yx * lat + zx * v, xy * f + yy * lat + zy * v, xz * f + yz * lat + zz * v)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from contextvars import ContextVar
+from operator import mul
 from typing import NamedTuple
 
 import numpy as np
@@ -116,29 +117,17 @@ def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, 
     tip_y = py + r10 * tx + r11 * ty + r12 * tz
     tip_z = pz + r20 * tx + r21 * ty + r22 * tz
     pose = np.array(
-        (
-            (r00, r01, r02, tip_x),
-            (r10, r11, r12, tip_y),
-            (r20, r21, r22, tip_z),
-            (0.0, 0.0, 0.0, 1.0),
-        )
-    )
-    linear_x, linear_y, linear_z = [], [], []
-    for zx, zy, zz, ox, oy, oz in frames:
-        lx, ly, lz = tip_x - ox, tip_y - oy, tip_z - oz
-        linear_x.append(zy * lz - zz * ly)
-        linear_y.append(zz * lx - zx * lz)
-        linear_z.append(zx * ly - zy * lx)
-    jacobian = np.array(
-        (
-            linear_x,
-            linear_y,
-            linear_z,
-            [f[0] for f in frames],
-            [f[1] for f in frames],
-            [f[2] for f in frames],
-        )
-    )
+        (r00, r01, r02, tip_x, r10, r11, r12, tip_y, r20, r21, r22, tip_z, 0.0, 0.0, 0.0, 1.0)
+    ).reshape(4, 4)
+    # Row by row (linear x, y, z = z_i × (p − o_i), then z_i), one flat list made into one array.
+    n = len(frames)
+    rows = [zy * (tip_z - oz) - zz * (tip_y - oy) for _, zy, zz, _, oy, oz in frames]
+    rows += [zz * (tip_x - ox) - zx * (tip_z - oz) for zx, _, zz, ox, _, oz in frames]
+    rows += [zx * (tip_y - oy) - zy * (tip_x - ox) for zx, zy, _, ox, oy, _ in frames]
+    rows += [f[0] for f in frames]
+    rows += [f[1] for f in frames]
+    rows += [f[2] for f in frames]
+    jacobian = np.fromiter(rows, float, TWIST_SIZE * n).reshape(TWIST_SIZE, n)
     return jacobian, pose
 
 
@@ -346,6 +335,13 @@ class ResolvedRateController:
             raise ValueError("singular_region must be > 0 and max_damping >= 0")
         self._model = model
         self._gain_1_s = gain
+        diagonal = np.diag(gain).copy()
+        self._gain_diagonal_1_s: FloatArray | None = (
+            diagonal if np.array_equal(gain, np.diag(diagonal)) else None
+        )
+        """K_p's diagonal when K_p is diagonal (the usual case, :func:`diagonal_gain_1_s`), else None.
+        K_p · e is then the elementwise product, bit for bit: each row of the matrix product adds only
+        exact zeros (0 · e_j) to g_ii · e_i, for finite e (a NaN in e makes the twist NaN either way)."""
         self._inverse_limits: list[float] = (1.0 / limit).tolist()
         """1 / limit per joint (s/rad), as Python floats for the per-tick scale check."""
         self._singular_region = singular_region
@@ -369,10 +365,12 @@ class ResolvedRateController:
         """As :meth:`update`, from a Jacobian and tool pose already computed this tick (by
         :func:`geometric_jacobian` at the measured q), saving the forward kinematics a second pass."""
         error = pose_error(desired_pose, tool_pose)
-        twist = desired_twist + self._gain_1_s @ error
+        gain = self._gain_diagonal_1_s
+        twist = desired_twist + (gain * error if gain is not None else self._gain_1_s @ error)
         solved = solve_damped_least_squares(jacobian, twist, self._singular_region, self._max_damping)
         q_dot = solved.solution
-        ratio = max(abs(v) * k for v, k in zip(q_dot.tolist(), self._inverse_limits, strict=True))
+        # max_j |q̇_j| / limit_j, on Python floats (q̇ has one entry per joint, as the limits do).
+        ratio = max(map(mul, map(abs, q_dot.tolist()), self._inverse_limits))
         scale = 1.0
         if ratio > 1.0:
             scale = 1.0 / ratio

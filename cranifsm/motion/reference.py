@@ -40,12 +40,18 @@ class Motion:
     ) -> FloatArray:
         """Joint velocities that move the tool at the path-frame velocity given, for one period; the
         reference advances by the same velocity so that the tracking term corrects any lag."""
-        linear_m_s = self.frame.velocity_to_base(feed_mm_s, lateral_mm_s, vertical_mm_s)
-        self._twist[:3] = linear_m_s
+        vx, vy, vz = self.frame.velocity_to_base_m_s(feed_mm_s, lateral_mm_s, vertical_mm_s)
+        twist = self._twist
+        twist[0], twist[1], twist[2] = vx, vy, vz
+        reference = self._reference
         q_dot = self.resolved_rate.update_from_jacobian(
-            jacobian, tool_pose, self._twist, self._reference
+            jacobian, tool_pose, twist, reference
         ).joint_velocities_rad_s
-        self._reference[:3, 3] += linear_m_s * period_s
+        # Element by element on Python floats: the same float64 products and sums as numpy's
+        # ``reference[:3, 3] += v · period`` on the array, without its temporaries.
+        reference[0, 3] += vx * period_s
+        reference[1, 3] += vy * period_s
+        reference[2, 3] += vz * period_s
         return q_dot
 
     def track(

@@ -33,6 +33,15 @@ class NormalStream:
         self._i = i + 1
         return self._block[i]
 
+    def next3(self) -> tuple[float, float, float]:
+        """The next three deviates, as three ``next()`` calls give them (one call while the block lasts)."""
+        i = self._i
+        block = self._block
+        if i + 3 <= len(block):
+            self._i = i + 3
+            return block[i], block[i + 1], block[i + 2]
+        return self.next(), self.next(), self.next()
+
 
 class OrnsteinUhlenbeck:
     """Band-limited noise of unit std with correlation time ``correlation_s``, exactly discretised:

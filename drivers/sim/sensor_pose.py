@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import sub
 
 from drivers.dh import ArmModel, chain_links
 from drivers.mount import IDENTITY, Matrix, SensorMount, Vector, apply, matmul, transpose
@@ -77,12 +78,10 @@ class SensorPose:
         """R_SP at the joints ``q_rad``: a path-frame vector in the sensor's axes is R_SP · v (the last
         one while the joints moved by at most ``REUSE_BELOW_RAD`` since it was computed)."""
         last = self._last_q
-        if last is not None:
-            moved = 0.0
-            for a, b in zip(q_rad, last, strict=True):
-                moved += abs(a - b)
-            if moved <= REUSE_BELOW_RAD:
-                return self._rotation
+        # Σ|Δq| added up joint by joint, in joint order (sum() of floats adds left to right); the
+        # joint count is the model's, checked by ``chain_links`` when the rotation is computed.
+        if last is not None and sum(map(abs, map(sub, q_rad, last))) <= REUSE_BELOW_RAD:
+            return self._rotation
         self._last_q = list(q_rad)
         self._rotation = transpose(matmul(self._flange.rows(q_rad, self._path), self._mount))
         return self._rotation

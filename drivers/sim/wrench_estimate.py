@@ -39,10 +39,11 @@ class WrenchEstimate:
 
     def update(self, feed_force_n: float, vertical_force_n: float, lateral_force_n: float = 0.0) -> None:
         """The true path-frame forces now: the new estimate."""
-        x, y, n, b = self._x, self._y, self._normals, self._bias
+        x, y, b = self._x, self._y, self._bias
         noise = self._noise_n
+        n0, n1, n2 = self._normals.next3()
         self.force_n = (
-            feed_force_n * x[0] + lateral_force_n * y[0] + b[0] + noise * n.next(),
-            feed_force_n * x[1] + lateral_force_n * y[1] + b[1] + noise * n.next(),
-            vertical_force_n + b[2] + noise * n.next(),
+            feed_force_n * x[0] + lateral_force_n * y[0] + b[0] + noise * n0,
+            feed_force_n * x[1] + lateral_force_n * y[1] + b[1] + noise * n1,
+            vertical_force_n + b[2] + noise * n2,
         )

@@ -366,3 +366,21 @@ def test_the_singular_region_test_is_silent_and_leaves_numpy_error_state_alone(a
             solve_damped_least_squares(np.full((6, 7), np.nan), np.zeros(6))
         with pytest.raises(RuntimeWarning):
             np.sqrt(np.array(-1.0))
+
+
+def test_a_diagonal_gain_gives_the_matrix_products_bits(arm: ArmModel) -> None:
+    """With a diagonal K_p the controller multiplies element by element; that must be the matrix
+    product K_p · e of eq. (17) to the last bit (the runs are compared tick for tick)."""
+    gain = diagonal_gain_1_s(GAIN_1_S, 0.5 * GAIN_1_S)
+    controller = ResolvedRateController(arm, gain)
+    rng = np.random.default_rng(21)
+    for q in random_configurations(arm, 200, seed=9):
+        jacobian, tool = geometric_jacobian(arm, q)
+        desired = tool.copy()
+        desired[:3, 3] += rng.normal(size=3) * 1e-3
+        twist = rng.normal(size=6) * 1e-3
+        command = controller.update_from_jacobian(jacobian, tool, twist, desired)
+        error = pose_error(desired, tool)
+        solved = solve_damped_least_squares(jacobian, twist + gain @ error)
+        expected = solved.solution * command.velocity_scale
+        np.testing.assert_array_equal(command.joint_velocities_rad_s, expected)

@@ -38,3 +38,13 @@ def test_ornstein_uhlenbeck_keeps_unit_std_and_its_correlation(dt_s: float) -> N
     lag_one = float(np.corrcoef(x[:-1], x[1:])[0, 1])
     assert lag_one == pytest.approx(rho, abs=0.01)
     assert process.value == x[-1]
+
+
+def test_three_at_a_time_serves_what_three_single_draws_serve_across_blocks() -> None:
+    """``next3`` is a shortcut for three ``next()`` calls: the same numbers in the same order, through
+    a block's end (4096 is not a multiple of 3, so some triple straddles two blocks)."""
+    by_three = NormalStream(np.random.default_rng(5))
+    by_one = NormalStream(np.random.default_rng(5))
+    triples = [by_three.next3() for _ in range(NORMAL_BLOCK_SIZE // 3 + 5)]
+    assert triples == [(by_one.next(), by_one.next(), by_one.next()) for _ in triples]
+    assert by_three.next() == by_one.next()
