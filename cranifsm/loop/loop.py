@@ -11,21 +11,23 @@ same times.
 from __future__ import annotations
 
 import gc
-import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
-from typing import Any, Protocol
+from typing import Any
 
 from cranifsm.control.drift import DRIFT_OFF_EVENT
 from cranifsm.errors import ControllerError, CranifsmError, ProcedureError
-from cranifsm.loop.clock import SIMULATED_WATCHDOG_TIMEOUT_S, Clock
+from cranifsm.loop.clock import Clock
 from cranifsm.loop.injection import InjectableController
 from cranifsm.loop.monitor_inputs import build_monitor_inputs
+from cranifsm.loop.options import LoopOptions as LoopOptions
+from cranifsm.loop.options import TickRecorder as TickRecorder
+from cranifsm.loop.options import TickSink
+from cranifsm.loop.reaction import FaultReaction
 from cranifsm.loop.sensing import Sensing
 from cranifsm.loop.tick import TickOutcome
 from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import FINAL_STATES, Procedure
-from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
+from cranifsm.procedure.io import Command, TickInputs
 from cranifsm.vocabulary import State
 from drivers.errors import DriverError
 from drivers.registry import Hardware
@@ -34,10 +36,8 @@ from drivers.world import NO_SOFTWARE_FAULTS, SoftwareFaults
 from safety.codes import FaultCode
 from safety.gate import CommandGate, GateMode, GateResult
 from safety.monitor import SafetyMonitor, Verdict
-from safety.reaction import ARM_CODES, Relief
+from safety.reaction import Relief
 from safety.watchdog import Watchdog
-
-NAN = math.nan
 
 YOUNG_GENERATIONS = 1
 """``gc.collect``'s argument before the run: generations 0 and 1, not the whole heap (``ControlLoop.run``)."""
@@ -49,34 +49,6 @@ end of the retraction: the gate caps its speed along its axis (``limits.vertical
 
 class RunTimeoutError(CranifsmError):
     """The procedure neither finished nor faulted within the run's time limit."""
-
-
-class TickSink(Protocol):
-    """Takes every tick's outcome: the run's table (``results.table.RunRecord``), a recording."""
-
-    def tick(self, outcome: TickOutcome) -> None: ...
-
-
-class TickRecorder(TickSink, Protocol):
-    """A recording: every tick's outcome and every event (``recording.writer.Recorder``)."""
-
-    def event(self, t_s: float, event: str, procedure_state: str, values: dict[str, Any]) -> None: ...
-
-
-@dataclass
-class LoopOptions:
-    """How a run ends, fixed for the run (stopping a run from outside is ``ControlLoop.request_stop``)."""
-
-    stop_after_fault_s: float | None = 1.0
-    """End the run this long after entering fault (simulate has no operator to acknowledge); None:
-    stay in fault until an acknowledgement or a stop request."""
-    max_duration_s: float = 600.0
-    end_at_s: float | None = None
-    """End the run at this loop time whatever the state (the benchmark's fixed-length runs)."""
-    watchdog_timeout_s: float = SIMULATED_WATCHDOG_TIMEOUT_S
-    """Wall time without a tick after which the watchdog stops arm and spindle by itself. Simulated runs
-    use ``SIMULATED_WATCHDOG_TIMEOUT_S``; under ``--realtime`` the pipeline sets it from the profile's gap
-    limit (``safety.watchdog.realtime_timeout_s``)."""
 
 
 class ControlLoop:
@@ -117,6 +89,8 @@ class ControlLoop:
         self._last_sample_tick = 0
         self._overrun_s = 0.0
         self._write_errors: dict[str, str] = {}
+        self._cutter_command: CutterCommand | None = None
+        """The last command written to the cutter (``_write``)."""
         self._fault_entered_s: float | None = None
         self._watchdog_reported = False
         self._stop_requested = False
@@ -124,8 +98,7 @@ class ControlLoop:
         self._drift_noted = False
         self.relief = Relief(monitor.config.arm_time_constant_s, self.period_s)
         """The latched fault's reaction (``safety.reaction``): hold, or a bounded relieve motion."""
-        self._reacting = False
-        self._reliefs_reported = 0
+        self.reaction = FaultReaction(self.relief, procedure.motion, self.period_s, self._emit)
         self.stage_timer: TickTimer | None = None
         """Set by the benchmark to time each stage of every tick."""
 
@@ -173,7 +146,7 @@ class ControlLoop:
                         f"{self.options.max_duration_s:.0f} s"
                     )
                 self.tick()
-            self._report_unfinished_relief()
+            self.reaction.report_unfinished(self.t_s)
         except BaseException:
             self._stop_devices()  # the run's own error is the one raised
             raise
@@ -199,7 +172,9 @@ class ControlLoop:
     def finished(self) -> bool:
         if self._stop_requested:
             return True
-        if self.options.end_at_s is not None and self.t_s >= self.options.end_at_s:
+        t_s = self.tick_index * self.period_s
+        end_at_s = self.options.end_at_s
+        if end_at_s is not None and t_s >= end_at_s:
             return True
         state = self.procedure.state
         if state in FINAL_STATES:
@@ -209,24 +184,32 @@ class ControlLoop:
                 self._fault_entered_s = None  # the wait after a fault counts from the relief's end
                 return False
             if self._fault_entered_s is None:
-                self._fault_entered_s = self.t_s
-            return self.t_s - self._fault_entered_s >= self.options.stop_after_fault_s
+                self._fault_entered_s = t_s
+            return t_s - self._fault_entered_s >= self.options.stop_after_fault_s
         self._fault_entered_s = None
         return False
 
     def tick(self) -> None:
-        t = self.t_s
+        """One tick: the six stages in order (module docstring), then the clock ends it and a simulated
+        world advances by the periods that passed. The run's objects are read into locals once: the
+        tick is the loop's hot path, and a local costs less than an attribute each time it is used."""
+        tick_index = self.tick_index
+        period_s = self.period_s
+        t = tick_index * period_s  # loop time, ``t_s``
         world = self.hw.world
         software: SoftwareFaults = world.software_faults() if world is not None else NO_SOFTWARE_FAULTS
         proc = self.procedure
+        monitor = self.monitor
+        sensing = self.sensing
         timer = self.stage_timer
         if timer is not None:
             timer.start()
 
-        inputs = self.sensing.read(t)  # 1 read
-        inputs.read_errors.update(self._write_errors)
+        inputs = sensing.read(t)  # 1 read
+        if self._write_errors:
+            inputs.read_errors.update(self._write_errors)
         if inputs.new_sample:
-            self._last_sample_tick = self.tick_index
+            self._last_sample_tick = tick_index
         if proc.state == State.IDLE and not proc.faults:
             # The procedure starts at the run's first tick: an operator script starts the run itself,
             # on the operator's word (scripts/guided_procedure.py).
@@ -239,19 +222,18 @@ class ControlLoop:
         # The trip flag is set before the stop actions run, so a stop this read saw is seen here.
         self._check_watchdog(t)
         # In whole periods, so exactly N periods compares equal to a limit of N periods.
-        sample_age_s = (self.tick_index - self._last_sample_tick) * self.period_s
-        monitor_inputs = build_monitor_inputs(
-            inputs, self.procedure, self.sensing.tare.done, sample_age_s, self._overrun_s
-        )
-        verdict = self.monitor.check(monitor_inputs)  # 2 safety monitor
-        if self.monitor.channel_check.note and not self._channel_noted:
+        sample_age_s = (tick_index - self._last_sample_tick) * period_s
+        monitor_inputs = build_monitor_inputs(inputs, proc, sensing.tare.done, sample_age_s, self._overrun_s)
+        verdict = monitor.check(monitor_inputs)  # 2 safety monitor
+        if not self._channel_noted and monitor.channel_check.note:
             self._channel_noted = True  # the arm's force estimate failed its free-air check
-            self._emit("arm_force_estimate_set_aside", t, {"reason": self.monitor.channel_check.note})
-            self.sensing.drift.disable(self.monitor.channel_check.note, t)  # nor the drift's reference
-        if self.sensing.drift.note and not self._drift_noted:
+            self._emit("arm_force_estimate_set_aside", t, {"reason": monitor.channel_check.note})
+            sensing.drift.disable(monitor.channel_check.note, t)  # nor the drift's reference
+        if not self._drift_noted and sensing.drift.note:
             self._drift_noted = True  # the F/T drift observer is off: said once (control.drift)
-            self._emit(DRIFT_OFF_EVENT, t, {"reason": self.sensing.drift.note})
-        self._follow(verdict, t)
+            self._emit(DRIFT_OFF_EVENT, t, {"reason": sensing.drift.note})
+        if verdict.trips:
+            self._follow(verdict, t)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
         if proc.state == State.FAULT and inputs.console is not None and inputs.console.confirm_requested:
@@ -267,35 +249,36 @@ class ControlLoop:
             command = proc.step(inputs)
         if timer is not None:
             timer.mark()
-        latched = self.monitor.latched
+        latched = monitor.latched
         if latched is not None:
-            mode, command = self._react(latched, inputs, verdict, t, command)
+            mode, command = self.reaction.react(latched, inputs, verdict, t, command)
         elif proc.safe_retraction:
             mode = GateMode.SAFE_RETRACTION
         else:
             mode = GateMode.NORMAL
         cap_vertical = proc.state in VERTICAL_CAP_STATES
+        tared = sensing.tare.done
         result = self.gate.apply(  # 4 safety gate: decides the whole write
             mode=mode,
             joint_velocities_rad_s=command.joint_velocities_rad_s,
             feed_velocity_mm_s=command.feed_velocity_mm_s,
             spindle_enabled=command.cutter.enabled,
             spindle_speed_rpm=command.cutter.spindle_speed_rpm,
-            feed_force_n=inputs.feed_force_n if self.sensing.tare.done else 0.0,
-            vertical_row_mm_per_rad=self.sensing.vertical_row_mm_per_rad(inputs)
+            feed_force_n=inputs.feed_force_n if tared else 0.0,
+            vertical_row_mm_per_rad=sensing.vertical_row_mm_per_rad(inputs)
             if cap_vertical or mode is GateMode.RELIEVE
             else None,
             cap_vertical=cap_vertical,
         )
         q_dot = result.joint_velocities_rad_s
-        self.monitor.commanded(None if q_dot is None else q_dot.tolist())
+        monitor.commanded(None if q_dot is None else q_dot.tolist())
         if timer is not None:
             timer.mark()
         self._write(result)  # 5 write
         if timer is not None:
             timer.mark()
         outcome = TickOutcome(  # 6 record
-            self.tick_index,
+            tick_index,
             inputs,
             command,
             mode,
@@ -303,7 +286,7 @@ class ControlLoop:
             verdict,
             proc.state,
             proc.stage,
-            self.monitor.latched,  # after the step: its own reported faults too
+            monitor.latched,  # after the step: its own reported faults too
             world.truth() if world is not None else None,
         )
         self.record.tick(outcome)
@@ -320,11 +303,12 @@ class ControlLoop:
         if world is not None:
             if timer is not None:
                 timer.begin_world()
+            step_world = world.step
             for _ in range(periods):
-                world.step(self.period_s)
+                step_world(period_s)
             if timer is not None:
                 timer.end_world()
-        self.tick_index += periods
+        self.tick_index = tick_index + periods
 
     # ------------------------------------------------------------------ faults: the monitor decides
     def _follow(self, verdict: Verdict, t_s: float) -> None:
@@ -357,68 +341,11 @@ class ControlLoop:
         code = self.monitor.latched
         if self.procedure.request_acknowledge(t_s):
             self.monitor.acknowledge()
-            self.relief.acknowledged(t_s)
-            self._report_reliefs(t_s)
-            self._reacting = False
+            self.reaction.acknowledged(t_s)
             if self.watchdog is not None:
                 self.watchdog.reset()
                 self._watchdog_reported = False
             self._emit("fault_cleared", t_s, {"code": code, "state": self.procedure.state})
-
-    def _react(
-        self, code: FaultCode, inputs: TickInputs, verdict: Verdict, t_s: float, command: Command
-    ) -> tuple[GateMode, Command]:
-        """The latched fault's reaction (``safety.reaction``): the gate's mode and the command for it.
-        In the latch tick a hold (the feed stops first); then, for a force fault, the relief's bounded
-        motion through the resolved rate (``GateMode.RELIEVE``: the gate checks it never feeds forward
-        or moves down), unless the arm itself is faulted; then hold."""
-        relief = self.relief
-        if not self._reacting:
-            self._reacting = True
-            relief.latched(code, t_s)
-            self._emit("reaction", t_s, {"code": str(code), "reaction": relief.reaction.value})
-        j, path = inputs.joints, inputs.path
-        arm_ok = (
-            Role.ARM not in inputs.read_errors
-            and j is not None
-            and not j.fault
-            and not any(trip.code in ARM_CODES for trip in verdict.trips)
-        )
-        move = relief.step(
-            t_s,
-            arm_ok=arm_ok,
-            height_mm=path.height_mm if path is not None else NAN,
-            s_mm=path.s_mm if path is not None else NAN,
-            vertical_n=inputs.vertical_force_n,
-        )
-        self._report_reliefs(t_s)
-        if move is None or inputs.tool_pose is None or inputs.jacobian is None:
-            return GateMode.LATCHED, command
-        qd = self.procedure.motion.velocity(
-            inputs.tool_pose, inputs.jacobian, move.feed_mm_s, 0.0, move.vertical_mm_s, self.period_s
-        )
-        relieve = Command(
-            qd, SPINDLE_OFF, feed_velocity_mm_s=move.feed_mm_s, vertical_velocity_mm_s=move.vertical_mm_s
-        )
-        return GateMode.RELIEVE, relieve
-
-    def _report_reliefs(self, t_s: float) -> None:
-        """A ``reaction_ended`` event for each relieve reaction that ended since the last call (a hold
-        is whole in its ``reaction`` event), carrying its whole record but ``ended_s`` (the event's
-        time), so that ``cranifsm report`` rebuilds the summary's ``reactions`` from the events."""
-        for record in self.relief.records[self._reliefs_reported :]:
-            if record.end:
-                values = {"reaction": record.reaction, "moved_mm": record.moved_mm, "end": record.end}
-                values |= {"code": record.code, "latched_s": record.latched_s, "started_s": record.started_s}
-                self._emit("reaction_ended", t_s, values)
-        self._reliefs_reported = len(self.relief.records)
-
-    def _report_unfinished_relief(self) -> None:
-        """At the run's end (a stop request, ``end_at_s``) a reaction still under way: its record so far
-        as a ``reaction_unfinished`` event, as the summary's ``reactions`` lists it."""
-        reliefs = self.relief.summary()
-        if len(reliefs) > len(self.relief.records):
-            self._emit("reaction_unfinished", self.t_s, asdict(reliefs[-1]))
 
     # ------------------------------------------------------------------ stages
     def _step(self, inputs: TickInputs) -> Command:
@@ -439,19 +366,27 @@ class ControlLoop:
 
     def _write(self, result: GateResult) -> None:
         """Carry out the gate's write; a driver's error goes into the next tick's read errors, where
-        the monitor decides on it (a lost arm link is ``arm_comm_lost``, and so on)."""
-        self._write_errors = {}
+        the monitor decides on it (a lost arm link is ``arm_comm_lost``, and so on). The cutter's
+        command is built anew only when the gate's spindle values are other objects than last tick's
+        (a ``CutterCommand`` is frozen: the same values, the same command)."""
+        if self._write_errors:
+            self._write_errors = {}
+        hw = self.hw
         try:
             if result.joint_velocities_rad_s is None:
-                self.hw.arm.hold()
+                hw.arm.hold()
             else:
-                self.hw.arm.command_velocity(ArmCommand(result.joint_velocities_rad_s))
+                hw.arm.command_velocity(ArmCommand(result.joint_velocities_rad_s))
         except DriverError as exc:
             self._write_errors[Role.ARM] = str(exc)
         try:
             if result.quick_stop:
-                self.hw.cutter.stop()
+                hw.cutter.stop()
             else:
-                self.hw.cutter.command(CutterCommand(result.spindle_enabled, result.spindle_speed_rpm))
+                cutter = self._cutter_command
+                enabled, rpm = result.spindle_enabled, result.spindle_speed_rpm
+                if cutter is None or cutter.enabled is not enabled or cutter.spindle_speed_rpm is not rpm:
+                    cutter = self._cutter_command = CutterCommand(enabled, rpm)
+                hw.cutter.command(cutter)
         except DriverError as exc:
             self._write_errors[Role.CUTTER] = str(exc)

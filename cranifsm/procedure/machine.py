@@ -203,7 +203,6 @@ class ProcedureModel:
         self._operator_confirmed = False
         self._retracting_after_fault = False
         self._spindle = SPINDLE_OFF
-        self._guard_cache = {state: guards_of(event, state) for state, event in COMPLETION_EVENT.items()}
         self.machine = Machine(
             model=self,
             states=[MachineState(name, on_enter=["_on_enter"], on_exit=["_on_exit"]) for name in STATES],
@@ -214,6 +213,12 @@ class ProcedureModel:
             send_event=False,
         )
         self.states_visited.append(State.IDLE.value)
+        self._completion: dict[str, tuple[str, tuple[Callable[[], bool], ...]]] = {
+            str(state): (event, tuple(getattr(self, guard) for guard in guards_of(event, state)))
+            for state, event in COMPLETION_EVENT.items()
+        }
+        """Per state with a completion event: the event and its shared guards as bound methods, looked
+        up once (``step`` runs them every tick)."""
 
     # ------------------------------------------------------------------ public API
     def step(self, inputs: TickInputs) -> Command:
@@ -225,8 +230,12 @@ class ProcedureModel:
         self._t_s = inputs.t_s
         self._in = inputs
         command = self.PHASES[self.state](self)
-        event = COMPLETION_EVENT.get(self.state)
-        if event is not None and all(getattr(self, g)() for g in self._guard_cache[self.state]):
+        completion = self._completion.get(self.state)  # the state after the phase's own transitions
+        if completion is not None:
+            event, guards = completion
+            for guard in guards:  # in order, stopping at the first that refuses (as ``all`` would)
+                if not guard():
+                    return command
             self._offer(event)
         return command
 

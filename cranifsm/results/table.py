@@ -55,40 +55,71 @@ class RunRecord:
     columns: dict[str, list[float]] = field(default_factory=lambda: {c: [] for c in COLUMNS})
     events: list[Event] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        self._lists = [self.columns[c] for c in COLUMNS]
+        (
+            self._t_s,
+            self._state,
+            self._feed_n,
+            self._vertical_n,
+            self._true_feed_n,
+            self._true_vertical_n,
+            self._s_mm,
+            self._height_mm,
+            self._true_s_mm,
+            self._milled_mm,
+            self._feed_velocity_mm_s,
+            self._vertical_velocity_mm_s,
+            self._spindle_rpm,
+            self._drift_feed_n,
+            self._drift_vertical_n,
+            self._fault_latched,
+            self._motion_held,
+            self._spindle_enabled,
+        ) = (column.append for column in self._lists)
+        """Each column's bound ``append``, taken once: a tick's row is 18 calls and no tuple."""
+
     def tick(self, outcome: TickOutcome) -> None:
-        """Append the row of one tick's outcome."""
+        """Append the row of one tick's outcome (the same values, in ``COLUMNS`` order, as
+        ``add_row`` takes; one ``append`` per column, the cheapest form in the tick)."""
         _, i, command, _, result, _, state, _, latched, truth = outcome  # unpacked: cheaper per tick
         path = i.path
-        self.add_row(
-            (
-                i.t_s,
-                STATE_INDEX[state],
-                i.feed_force_n,
-                i.vertical_force_n,
-                truth.feed_force_n if truth else NAN,
-                truth.vertical_force_n if truth else NAN,
-                path.s_mm if path else NAN,
-                path.height_mm if path else NAN,
-                truth.path_position_mm if truth else NAN,
-                truth.milled_mm if truth else NAN,
-                command.feed_velocity_mm_s,
-                command.vertical_velocity_mm_s,
-                i.cutter.spindle_speed_rpm if i.cutter else NAN,
-                i.drift_feed_n,
-                i.drift_vertical_n,
-                1.0 if latched is not None else 0.0,
-                1.0 if result.joint_velocities_rad_s is None else 0.0,
-                1.0 if result.spindle_on else 0.0,
-            )
-        )
+        self._t_s(i.t_s)
+        self._state(STATE_INDEX[state])
+        self._feed_n(i.feed_force_n)
+        self._vertical_n(i.vertical_force_n)
+        if truth is not None:
+            self._true_feed_n(truth.feed_force_n)
+            self._true_vertical_n(truth.vertical_force_n)
+        else:
+            self._true_feed_n(NAN)
+            self._true_vertical_n(NAN)
+        if path is not None:
+            self._s_mm(path.s_mm)
+            self._height_mm(path.height_mm)
+        else:
+            self._s_mm(NAN)
+            self._height_mm(NAN)
+        if truth is not None:
+            self._true_s_mm(truth.path_position_mm)
+            self._milled_mm(truth.milled_mm)
+        else:
+            self._true_s_mm(NAN)
+            self._milled_mm(NAN)
+        self._feed_velocity_mm_s(command.feed_velocity_mm_s)
+        self._vertical_velocity_mm_s(command.vertical_velocity_mm_s)
+        cutter = i.cutter
+        self._spindle_rpm(cutter.spindle_speed_rpm if cutter is not None else NAN)
+        self._drift_feed_n(i.drift_feed_n)
+        self._drift_vertical_n(i.drift_vertical_n)
+        self._fault_latched(0.0 if latched is None else 1.0)
+        self._motion_held(1.0 if result.joint_velocities_rad_s is None else 0.0)
+        self._spindle_enabled(1.0 if result.spindle_on else 0.0)
 
     def add_row(self, row: tuple[float, ...]) -> None:
         """Append one tick; ``row`` holds a value per column of ``COLUMNS``, in that order."""
         for column, value in zip(self._lists, row, strict=True):
             column.append(value)
-
-    def __post_init__(self) -> None:
-        self._lists = [self.columns[c] for c in COLUMNS]
 
     def add_event(self, event: str, t_s: float, values: dict[str, Any]) -> None:
         self.events.append(Event(t_s, event, values))
