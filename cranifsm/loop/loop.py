@@ -46,6 +46,11 @@ VERTICAL_CAP_STATES = frozenset({State.INSERTION, State.ENGAGEMENT, State.MILLIN
 """States in which the cutter is in the burr hole or the bone, from the start of the insertion to the
 end of the retraction: the gate caps its speed along its axis (``limits.vertical_velocity_limit_mm_s``)."""
 
+IDLE, FAULT = State.IDLE, State.FAULT
+NORMAL, SAFE_RETRACTION, RELIEVE = GateMode.NORMAL, GateMode.SAFE_RETRACTION, GateMode.RELIEVE
+"""Enum members the tick compares with, as module constants: an enum class's attribute costs about
+three times a global's (measured here, 205 against 66 ns)."""
+
 
 class RunTimeoutError(CranifsmError):
     """The procedure neither finished nor faulted within the run's time limit."""
@@ -179,7 +184,7 @@ class ControlLoop:
         state = self.procedure.state
         if state in FINAL_STATES:
             return True
-        if state == State.FAULT and self.options.stop_after_fault_s is not None:
+        if state == FAULT and self.options.stop_after_fault_s is not None:
             if self.relief.moving:
                 self._fault_entered_s = None  # the wait after a fault counts from the relief's end
                 return False
@@ -210,7 +215,7 @@ class ControlLoop:
             inputs.read_errors.update(self._write_errors)
         if inputs.new_sample:
             self._last_sample_tick = tick_index
-        if proc.state == State.IDLE and not proc.faults:
+        if proc.state == IDLE and not proc.faults:
             # The procedure starts at the run's first tick: an operator script starts the run itself,
             # on the operator's word (scripts/guided_procedure.py).
             proc.begin(inputs)
@@ -236,7 +241,7 @@ class ControlLoop:
             self._follow(verdict, t)
         if self.on_tick is not None:
             self.on_tick(inputs, proc)
-        if proc.state == State.FAULT and inputs.console is not None and inputs.console.confirm_requested:
+        if proc.state == FAULT and inputs.console is not None and inputs.console.confirm_requested:
             self._acknowledge(t, verdict)
 
         self.controller.fail = software.controller_raises
@@ -253,9 +258,9 @@ class ControlLoop:
         if latched is not None:
             mode, command = self.reaction.react(latched, inputs, verdict, t, command)
         elif proc.safe_retraction:
-            mode = GateMode.SAFE_RETRACTION
+            mode = SAFE_RETRACTION
         else:
-            mode = GateMode.NORMAL
+            mode = NORMAL
         cap_vertical = proc.state in VERTICAL_CAP_STATES
         tared = sensing.tare.done
         result = self.gate.apply(  # 4 safety gate: decides the whole write
@@ -266,7 +271,7 @@ class ControlLoop:
             spindle_speed_rpm=command.cutter.spindle_speed_rpm,
             feed_force_n=inputs.feed_force_n if tared else 0.0,
             vertical_row_mm_per_rad=sensing.vertical_row_mm_per_rad(inputs)
-            if cap_vertical or mode is GateMode.RELIEVE
+            if cap_vertical or mode is RELIEVE
             else None,
             cap_vertical=cap_vertical,
         )

@@ -19,11 +19,19 @@ and why not:
   first ticks 13–16 ms long, a ``loop_overrun`` at 200 Hz in 6 of 6 runs (MCL_CURRENT alone: none);
   it would also make an allocation past a finite RLIMIT_MEMLOCK fail mid-run. Needs CAP_IPC_LOCK or
   a memlock limit above the process's size (``ulimit -l unlimited``).
-* **CPU affinity** to one CPU (``os.sched_setaffinity``), chosen by :func:`choose_cpu`: the
-  highest-numbered CPU isolated from the scheduler (``isolcpus``) among those the process may use, else
-  the highest-numbered one it may use (CPU 0 takes most of the kernel's housekeeping interrupts, and
-  isolated CPUs are by convention the last). With a single usable CPU there is nothing to choose: the
-  measure is skipped, which is not a refusal.
+* **CPU affinity** to one CPU (``os.sched_setaffinity``), chosen among the CPUs the thread may use
+  (so an affinity the caller set, ``taskset`` or a service's ``CPUAffinity``, is honoured: the loop
+  takes one CPU of it). The order of preference (:func:`cpu_preference`): the CPUs isolated from the
+  scheduler (``isolcpus``), highest-numbered first, then the others, highest-numbered first (CPU 0
+  takes most of the kernel's housekeeping interrupts, and isolated CPUs are by convention the last).
+  A loop takes the first CPU of that order that no other cranifsm loop holds: it *claims* it for its
+  run with an exclusive ``flock`` on ``cranifsm-realtime-cpu<N>.lock`` in the temporary directory
+  (released by ``restore``, and by the kernel when the process dies, ``kill -9`` included). So two
+  real-time runs at once (``pytest -n 2`` over the HIL tests) run on two CPUs instead of two
+  SCHED_FIFO loops sharing one; only when every CPU of the order is claimed does it share the first
+  one, and its report says so. The claim coordinates cranifsm loops only; another program's real-time
+  thread is not seen. With a single usable CPU there is nothing to choose: the measure is skipped,
+  which is not a refusal.
 
 Policies (hardware profile ``[loop] realtime``): ``"off"`` does nothing; ``"try"`` (the default)
 applies what is permitted and logs one structlog warning naming what was refused and how to permit it;
@@ -42,7 +50,9 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import fcntl
 import os
+import tempfile
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -67,6 +77,10 @@ MCL_CURRENT = 1
 
 ISOLATED_CPUS_PATH = Path("/sys/devices/system/cpu/isolated")
 """The kernel's list of CPUs isolated from the scheduler (``isolcpus=``), e.g. ``2-3``; empty if none."""
+
+CPU_CLAIM_FILE = "cranifsm-realtime-cpu{cpu}.lock"
+"""The file a loop holds an exclusive ``flock`` on while it runs on CPU ``cpu`` (in ``tempfile``'s
+temporary directory: ``TMPDIR``, else ``/tmp``)."""
 
 PERMIT_SCHED_FIFO = "run as root, or grant CAP_SYS_NICE, or an rtprio limit >= 49 (limits.conf)"
 PERMIT_MLOCK = "run as root, or grant CAP_IPC_LOCK, or an unlimited memlock limit (ulimit -l unlimited)"
@@ -136,6 +150,13 @@ class OsCalls:
     munlockall: Callable[[], None]
     isolated_cpus: Callable[[], set[int]]
     thread_id: Callable[[], int] = threading.get_native_id
+    claim_cpu: Callable[[int], Callable[[], None] | None] = lambda cpu: _nothing_to_release
+    """Claim a CPU for this loop: a function that releases the claim, or None when another loop holds
+    it. The real one locks a file (:func:`claim_cpu_file`); the default claims every CPU at once."""
+
+
+def _nothing_to_release() -> None:
+    pass
 
 
 @dataclass
@@ -149,17 +170,26 @@ class _Saved:
     affinity: set[int] | None = None
     locked: bool = False
     memory: Measure | None = None
+    release_cpu: Callable[[], None] | None = None
 
 
 _saved: _Saved | None = None
 
 
-def choose_cpu(allowed: set[int], isolated: set[int]) -> int | None:
-    """The CPU for the loop (module docstring's rule), or None when ``allowed`` has fewer than two."""
+def cpu_preference(allowed: set[int], isolated: set[int]) -> list[int]:
+    """The CPUs of ``allowed`` in the loop's order of preference (module docstring): the isolated
+    ones, highest first, then the others, highest first."""
+    chosen = allowed & isolated
+    return sorted(chosen, reverse=True) + sorted(allowed - chosen, reverse=True)
+
+
+def choose_cpu(allowed: set[int], isolated: set[int], taken: frozenset[int] = frozenset()) -> int | None:
+    """The CPU for the loop: the first of :func:`cpu_preference` not in ``taken`` (the CPUs other loops
+    hold), the first of all when every one is taken; None when ``allowed`` has fewer than two."""
     if len(allowed) < 2:
         return None
-    candidates = allowed & isolated
-    return max(candidates) if candidates else max(allowed)
+    order = cpu_preference(allowed, isolated)
+    return next((cpu for cpu in order if cpu not in taken), order[0])
 
 
 def _check_policy(policy: str) -> None:
@@ -241,6 +271,8 @@ def restore() -> None:
             calls.set_affinity(saved.tid, saved.affinity)
         except OSError as exc:
             problems.append(f"affinity: {exc.strerror or exc}")
+    if saved.release_cpu is not None:
+        saved.release_cpu()
     if saved.locked:
         try:
             calls.munlockall()
@@ -280,21 +312,37 @@ def _lock_memory(saved: _Saved) -> Measure:
 
 
 def _pin(saved: _Saved) -> Measure:
+    """Pin the thread to the first CPU of its order of preference that it can claim (module
+    docstring)."""
     calls, tid = saved.os_calls, saved.tid
     assert tid is not None
     name = "affinity"
     try:
         allowed = set(calls.get_affinity(tid))
-        cpu = choose_cpu(allowed, calls.isolated_cpus())
-        if cpu is None:
+        if len(allowed) < 2:
             return Measure(
                 name, False, f"one usable CPU ({sorted(allowed)}): nothing to pin to", skipped=True
             )
-        calls.set_affinity(tid, {cpu})
+        order = cpu_preference(allowed, calls.isolated_cpus())
+        release = None
+        for cpu in order:
+            release = calls.claim_cpu(cpu)
+            if release is not None:
+                break
+        else:
+            cpu = order[0]
+        try:
+            calls.set_affinity(tid, {cpu})
+        except OSError:
+            if release is not None:
+                release()
+            raise
     except OSError as exc:
         return Measure(name, False, _refusal(exc, "allow the process more than one CPU"))
     saved.affinity = allowed
-    return Measure(name, True, f"CPU {cpu} of {sorted(allowed)}")
+    saved.release_cpu = release
+    shared = "" if release is not None else "; every one is another cranifsm loop's: shared"
+    return Measure(name, True, f"CPU {cpu} of {sorted(allowed)}{shared}")
 
 
 # ------------------------------------------------------------------------------------------ the OS
@@ -311,7 +359,25 @@ def system_calls() -> OsCalls:
         mlockall=_libc_mlockall,
         munlockall=_libc_munlockall,
         isolated_cpus=_isolated_cpus,
+        claim_cpu=claim_cpu_file,
     )
+
+
+def claim_cpu_file(cpu: int) -> Callable[[], None] | None:
+    """Claim ``cpu`` for this process's loop: an exclusive, non-blocking ``flock`` on its file
+    (``CPU_CLAIM_FILE``). Returns the release (closing the file drops the lock), or None when another
+    process holds it. A file that cannot be opened cannot coordinate: the CPU counts as free."""
+    path = os.path.join(tempfile.gettempdir(), CPU_CLAIM_FILE.format(cpu=cpu))
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)
+    except OSError:
+        return _nothing_to_release
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return lambda: os.close(fd)
 
 
 def _os(name: str) -> Callable[..., Any]:

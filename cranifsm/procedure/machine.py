@@ -68,6 +68,10 @@ or a thinner stretch changes the force by tens of percent, never to a fifth)."""
 SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.SETTLING})
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
+_MILLING, _ENGAGEMENT, _RETRACTION = State.MILLING, State.ENGAGEMENT, State.RETRACTION
+"""The states the per-tick properties compare with, as module constants (an enum class's attribute
+costs about three times a global's)."""
+
 EventSink = Callable[[str, float, dict[str, Any]], None]
 
 
@@ -281,9 +285,8 @@ class ProcedureModel:
     @property
     def spindle_required(self) -> bool:
         """The spindle must be at speed now: milling, or engagement once it has reached speed."""
-        return self.state == State.MILLING or (
-            self.state == State.ENGAGEMENT and self._stage in SPINDLE_REQUIRED_STAGES
-        )
+        state = self.state
+        return state == _MILLING or (state == _ENGAGEMENT and self._stage in SPINDLE_REQUIRED_STAGES)
 
     @property
     def unload_floor_mm(self) -> float:
@@ -298,7 +301,7 @@ class ProcedureModel:
     @property
     def safe_retraction(self) -> bool:
         """Retracting after an acknowledged fault (the gate then forbids forward feed and the spindle)."""
-        return self.state == State.RETRACTION and self._retracting_after_fault
+        return self.state == _RETRACTION and self._retracting_after_fault
 
     @property
     def latched_fault(self) -> FaultRecord | None:

@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import errno
 import os
+import signal
+import subprocess
+import sys
+import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +29,8 @@ from cranifsm.loop.realtime import (
     RealtimeNotPermittedError,
     apply_realtime,
     choose_cpu,
+    claim_cpu_file,
+    cpu_preference,
     parse_cpu_list,
 )
 from cranifsm.profiles import Loop
@@ -46,6 +52,8 @@ class FakeOs:
     refuse_fifo: bool = False
     refuse_mlock: bool = False
     refuse_affinity: bool = False
+    claimed: set[int] = field(default_factory=set)
+    """CPUs another loop holds (``OsCalls.claim_cpu`` refuses them)."""
     calls: list[str] = field(default_factory=list)
 
     def os_calls(self) -> OsCalls:
@@ -59,7 +67,19 @@ class FakeOs:
             munlockall=self._munlockall,
             isolated_cpus=lambda: set(self.isolated),
             thread_id=lambda: TID,
+            claim_cpu=self._claim_cpu,
         )
+
+    def _claim_cpu(self, cpu: int) -> Callable[[], None] | None:
+        if cpu in self.claimed:
+            return None
+        self.claimed.add(cpu)
+        self.calls.append(f"claim {cpu}")
+        return lambda: self._release(cpu)
+
+    def _release(self, cpu: int) -> None:
+        self.calls.append(f"release {cpu}")
+        self.claimed.discard(cpu)
 
     def _set_scheduler(self, tid: int, policy: int, priority: int) -> None:
         assert tid == TID
@@ -195,6 +215,86 @@ def test_one_usable_cpu_skips_the_affinity_without_a_refusal() -> None:
 )
 def test_choose_cpu(allowed: set[int], isolated: set[int], cpu: int | None) -> None:
     assert choose_cpu(allowed, isolated) == cpu
+
+
+@pytest.mark.parametrize(
+    ("allowed", "isolated", "taken", "cpu"),
+    [
+        ({0, 1}, set(), {1}, 0),  # the second loop of a 2-CPU machine: the other CPU, not a shared one
+        ({0, 1, 2, 3}, {2, 3}, {3}, 2),  # the next isolated CPU
+        ({0, 1, 2, 3}, {3}, {3}, 2),  # every isolated one taken: the highest of the others
+        ({0, 1}, set(), {0, 1}, 1),  # all taken: shared, the first choice
+    ],
+)
+def test_choose_cpu_skips_the_cpus_other_loops_hold(
+    allowed: set[int], isolated: set[int], taken: set[int], cpu: int
+) -> None:
+    assert choose_cpu(allowed, isolated, frozenset(taken)) == cpu
+
+
+def test_cpu_preference_is_isolated_first_then_the_rest_highest_first() -> None:
+    assert cpu_preference({0, 1, 2, 3, 4}, {1, 3, 7}) == [3, 1, 4, 2, 0]
+
+
+def test_a_second_loop_takes_another_cpu_and_the_first_cpu_is_free_again_after_restore() -> None:
+    fake = FakeOs(cpus={0, 1}, affinity={0, 1}, claimed={1})  # another loop runs on CPU 1
+    report = apply_realtime("try", fake.os_calls())
+    assert fake.affinity == {0}
+    assert report.affinity is not None and report.affinity.detail == "CPU 0 of [0, 1]"
+    realtime.restore()
+    assert fake.claimed == {1}
+    assert fake.calls.index("release 0") > fake.calls.index("affinity [0, 1]")  # back on both, then freed
+
+
+def test_when_every_cpu_is_claimed_the_loop_shares_the_first_and_says_so() -> None:
+    fake = FakeOs(cpus={0, 1}, affinity={0, 1}, claimed={0, 1})
+    report = apply_realtime("try", fake.os_calls())
+    assert fake.affinity == {1}
+    assert report.affinity is not None and report.affinity.applied
+    assert "another cranifsm loop's: shared" in report.affinity.detail
+
+
+def test_an_affinity_the_caller_set_is_honoured() -> None:
+    fake = FakeOs(affinity={0, 2})  # taskset -c 0,2
+    apply_realtime("try", fake.os_calls())
+    assert fake.affinity == {2}
+
+
+def test_the_cpu_claim_file_is_exclusive_and_the_kernel_drops_it_with_its_process(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    release = claim_cpu_file(7)
+    assert release is not None
+    assert claim_cpu_file(7) is None  # held (flock is per open file, so even by this process)
+    assert claim_cpu_file(6) is not None
+    release()
+    again = claim_cpu_file(7)
+    assert again is not None
+    again()
+    # Another process holds it until it dies, by kill -9 too.
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, tempfile; tempfile.tempdir = sys.argv[1]\n"
+            "from cranifsm.loop.realtime import claim_cpu_file\n"
+            "assert claim_cpu_file(7) is not None; print('held', flush=True); sys.stdin.read()",
+            str(tmp_path),
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+        assert claim_cpu_file(7) is None
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    after = claim_cpu_file(7)
+    assert after is not None
+    after()
 
 
 def test_parse_cpu_list() -> None:
