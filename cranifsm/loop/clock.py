@@ -59,7 +59,13 @@ class WallClock(Clock):
     """``realtime``: the hardware profile's ``[loop] realtime`` policy (``cranifsm.loop.realtime``;
     ``RealtimeNotPermittedError`` under "enforce"). The constructor locks the memory (slow, process-wide:
     before the loop starts its watchdog), ``start()`` applies the thread's measures (after the watchdog's
-    thread has started, so that it keeps ordinary scheduling on every CPU)."""
+    thread has started, so that it keeps ordinary scheduling on every CPU).
+
+    A tick is late when its compute ends after its deadline, a period after the previous one's. The
+    first tick has none before it: no command of the run is in force while it runs (the arm is at
+    rest, holding), so its own compute, which carries the run's start (the procedure's first events and
+    their log lines: 1.1 ms measured at 1 kHz, load 17), is not counted late; the schedule starts at its
+    end. An injected overrun (``extra_compute_s``) in the first tick is counted as in any other."""
 
     def __init__(self, period_s: float, realtime: str = "off") -> None:
         super().__init__(period_s)
@@ -73,6 +79,7 @@ class WallClock(Clock):
     def start(self) -> None:
         self.realtime_report = apply_realtime(self.realtime)
         self._deadline = time.perf_counter() + self.period_s
+        self._first_tick = True
         if self.tick_starts_s is not None:
             self.tick_starts_s.append(self._deadline - self.period_s)
 
@@ -82,6 +89,10 @@ class WallClock(Clock):
             while time.perf_counter() < busy_until:  # a real overrun: burn the time
                 pass
         now = time.perf_counter()
+        if self._first_tick:
+            self._first_tick = False
+            if extra_compute_s <= 0.0 and now > self._deadline:
+                self._deadline = now  # the schedule starts at the first tick's end (class docstring)
         late_s = now - self._deadline
         periods = 1
         if late_s > 0.0:

@@ -206,26 +206,16 @@ class Sensing:
                 feed_n, _, vertical_n = sensor_frame.force_to_path((raw[0] - ox, raw[1] - oy, raw[2] - oz))
                 self._last_forces = (wrench.sequence, offset, feed_n, vertical_n)
 
+        path = self._frame.to_path(tool[:3, 3]) if tool is not None else None
+        # Positional, in the fields' order: cheaper than keywords in every tick.
         inputs = TickInputs(
-            t_s=t_s,
-            wrench=wrench,
-            new_sample=new_sample,
-            feed_force_n=feed_n,
-            vertical_force_n=vertical_n,
-            joints=joints,
-            cutter=cutter,
-            console=console,
-            read_errors=errors,
+            t_s, wrench, new_sample, feed_n, vertical_n, joints, cutter, console, tool, jacobian, path, errors
         )
-        if joints is not None and tool is not None:
-            inputs.jacobian = jacobian
-            inputs.tool_pose = tool
-            inputs.path = self._frame.to_path(tool[:3, 3])
-            if joints.external_force_n is not None:
-                # The arm reports in its base frame: rotate it like the tool's position (no tare: the
-                # arm's estimate is of the external force alone, its payload already compensated).
-                feed, _, vertical = self._frame.force_to_path(joints.external_force_n)
-                inputs.arm_feed_force_n, inputs.arm_vertical_force_n = feed, vertical
+        if joints is not None and tool is not None and joints.external_force_n is not None:
+            # The arm reports in its base frame: rotate it like the tool's position (no tare: the
+            # arm's estimate is of the external force alone, its payload already compensated).
+            feed, _, vertical = self._frame.force_to_path(joints.external_force_n)
+            inputs.arm_feed_force_n, inputs.arm_vertical_force_n = feed, vertical
         self._observe_drift(inputs)
         return inputs
 

@@ -43,6 +43,9 @@ FRAME_HEADER: Final = struct.Struct("<BI")
 """A frame: its kind (one byte) and its payload's length (bytes); the payload follows."""
 TICK_HEADER: Final = struct.Struct("<Qdq")
 """A tick frame's payload starts with the tick's index, its loop time (s) and its publish time (ns)."""
+TICK_FRAME_HEADER: Final = struct.Struct("<BIQdq")
+"""A tick frame's ``FRAME_HEADER`` and ``TICK_HEADER`` in one, packed at once in the tick (the same
+bytes as the two: a struct's ``<`` has no padding)."""
 EVENT_HEADER: Final = struct.Struct("<dqI")
 """An event frame's payload: loop time (s), publish time (ns), the length of the event message; then
 the event message and the log line."""
@@ -121,8 +124,10 @@ class RecorderProcess:
     def tick(self, outcome: TickOutcome) -> None:
         """Hand one tick's encoded message to the child, or drop and count it."""
         data = encode(tick_message(outcome))
-        payload = TICK_HEADER.pack(outcome.tick, outcome.inputs.t_s, time.time_ns()) + data
-        if self._send(frame(TICK, payload)):
+        header = TICK_FRAME_HEADER.pack(
+            TICK, TICK_HEADER.size + len(data), outcome.tick, outcome.inputs.t_s, time.time_ns()
+        )
+        if self._send(header + data):  # one pack and one copy: the frame of ``frame(TICK, ...)``
             self.ticks += 1
         else:
             self.dropped_ticks += 1

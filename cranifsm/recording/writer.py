@@ -125,10 +125,18 @@ class Recorder:
         self.close_chunk()
 
     def tick(self, outcome: TickOutcome) -> None:
-        """Record one tick's outcome (``tick_message``); close the chunk when due."""
+        """Record one tick's outcome (``tick_message``); close the chunk when due. ``add_tick``'s body
+        inlined: this runs in every control tick."""
         if self.failed is not None:
             return
-        self.add_tick(outcome.tick, outcome.inputs.t_s, time.time_ns(), encode(tick_message(outcome)))
+        t_s = outcome.inputs.t_s
+        log_ns = round(t_s * NS_PER_S) if t_s > 0.0 else 0  # ``_ns``
+        publish_ns = time.time_ns()  # taken before the message is built, as ``add_tick``'s caller did
+        data = encode(tick_message(outcome))
+        self._chunk.add(self._tick_channel, outcome.tick % UINT32, log_ns, publish_ns, data)
+        self.ticks += 1
+        if self.policy.due(t_s, self.period_s):
+            self.close_chunk()
 
     def add_tick(self, tick: int, t_s: float, publish_ns: int, data: bytes) -> None:
         """Record one tick's encoded message (``tick``: its index; ``publish_ns``: Unix ns when it was

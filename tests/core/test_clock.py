@@ -66,3 +66,24 @@ def test_wall_clock_collects_one_start_per_tick_late_ones_included() -> None:
     assert starts == sorted(starts)
     assert starts[1] >= first + PERIOD_S
     assert starts[2] >= first + 0.012  # the late tick's start is when it ended, not its deadline
+
+
+def test_a_long_first_tick_is_not_late_and_the_schedule_starts_at_its_end() -> None:
+    """No command is in force before the first tick (the arm holds): its own compute, the run's start,
+    has no deadline; the next tick starts at once and keeps the period from there."""
+    clock = WallClock(PERIOD_S)
+    starts: list[float] = []
+    clock.tick_starts_s = starts
+    clock.start()
+    time.sleep(3 * PERIOD_S)  # a first tick three periods long
+    assert clock.end_tick() == (1, 0.0)
+    assert clock.overruns == 0
+    clock.end_tick()
+    assert starts[2] >= starts[1] + PERIOD_S
+
+
+def test_an_injected_overrun_in_the_first_tick_is_counted() -> None:
+    clock = WallClock(PERIOD_S)
+    clock.start()
+    periods, late_s = clock.end_tick(extra_compute_s=0.012)
+    assert clock.overruns == 1 and periods >= 2 and late_s >= 0.012 - PERIOD_S
