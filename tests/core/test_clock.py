@@ -76,10 +76,11 @@ def test_a_long_first_tick_is_not_late_and_the_schedule_starts_at_its_end() -> N
     clock.tick_starts_s = starts
     clock.start()
     time.sleep(3 * PERIOD_S)  # a first tick three periods long
+    ended = time.perf_counter()
     assert clock.end_tick() == (1, 0.0)
     assert clock.overruns == 0
     clock.end_tick()
-    assert starts[2] >= starts[1] + PERIOD_S
+    assert starts[2] >= ended + PERIOD_S  # the next deadline is a period after the first tick's end
 
 
 def test_an_injected_overrun_in_the_first_tick_is_counted() -> None:
