@@ -68,6 +68,10 @@ or a thinner stretch changes the force by tens of percent, never to a fifth)."""
 SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.SETTLING})
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
+_MILLING, _ENGAGEMENT, _RETRACTION = State.MILLING, State.ENGAGEMENT, State.RETRACTION
+"""The states the per-tick properties compare with, as module constants (an enum class's attribute
+costs about three times a global's)."""
+
 EventSink = Callable[[str, float, dict[str, Any]], None]
 
 
@@ -203,7 +207,6 @@ class ProcedureModel:
         self._operator_confirmed = False
         self._retracting_after_fault = False
         self._spindle = SPINDLE_OFF
-        self._guard_cache = {state: guards_of(event, state) for state, event in COMPLETION_EVENT.items()}
         self.machine = Machine(
             model=self,
             states=[MachineState(name, on_enter=["_on_enter"], on_exit=["_on_exit"]) for name in STATES],
@@ -214,6 +217,12 @@ class ProcedureModel:
             send_event=False,
         )
         self.states_visited.append(State.IDLE.value)
+        self._completion: dict[str, tuple[str, tuple[Callable[[], bool], ...]]] = {
+            str(state): (event, tuple(getattr(self, guard) for guard in guards_of(event, state)))
+            for state, event in COMPLETION_EVENT.items()
+        }
+        """Per state with a completion event: the event and its shared guards as bound methods, looked
+        up once (``step`` runs them every tick)."""
 
     # ------------------------------------------------------------------ public API
     def step(self, inputs: TickInputs) -> Command:
@@ -225,8 +234,12 @@ class ProcedureModel:
         self._t_s = inputs.t_s
         self._in = inputs
         command = self.PHASES[self.state](self)
-        event = COMPLETION_EVENT.get(self.state)
-        if event is not None and all(getattr(self, g)() for g in self._guard_cache[self.state]):
+        completion = self._completion.get(self.state)  # the state after the phase's own transitions
+        if completion is not None:
+            event, guards = completion
+            for guard in guards:  # in order, stopping at the first that refuses (as ``all`` would)
+                if not guard():
+                    return command
             self._offer(event)
         return command
 
@@ -272,9 +285,8 @@ class ProcedureModel:
     @property
     def spindle_required(self) -> bool:
         """The spindle must be at speed now: milling, or engagement once it has reached speed."""
-        return self.state == State.MILLING or (
-            self.state == State.ENGAGEMENT and self._stage in SPINDLE_REQUIRED_STAGES
-        )
+        state = self.state
+        return state == _MILLING or (state == _ENGAGEMENT and self._stage in SPINDLE_REQUIRED_STAGES)
 
     @property
     def unload_floor_mm(self) -> float:
@@ -289,7 +301,7 @@ class ProcedureModel:
     @property
     def safe_retraction(self) -> bool:
         """Retracting after an acknowledged fault (the gate then forbids forward feed and the spindle)."""
-        return self.state == State.RETRACTION and self._retracting_after_fault
+        return self.state == _RETRACTION and self._retracting_after_fault
 
     @property
     def latched_fault(self) -> FaultRecord | None:
