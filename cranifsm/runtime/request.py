@@ -112,6 +112,7 @@ def prepare(request: RunRequest) -> PreparedRun:
         )
     check_start_ramp(settings, config, hardware, request)
     check_gap_limit(profile, hardware, request.profile_path)
+    check_sensor_latency(profile, hardware, request.hardware_path)
     return PreparedRun(request, profile, hardware, scenario, skull, config, settings)
 
 
@@ -148,6 +149,25 @@ def check_gap_limit(profile: AnimalProfile, hardware: HardwareProfile, profile_p
             key,
             f"the gap limit {gap_s * 1000:.2f} ms is not longer than the hardware's loop period "
             f"{period_s * 1000:.2f} ms (every tick would be loop_overrun)",
+        )
+
+
+def check_sensor_latency(profile: AnimalProfile, hardware: HardwareProfile, hardware_path: Path) -> None:
+    """The F/T sensor's stated latency must leave room for a staleness bound (``safety.stale``): the
+    bound is gap limit − latency − loop period, and it must hold at least one sample period. The
+    sensor's rate is only known once its device is open (``pipeline.safety_monitor`` checks the whole
+    bound then), but a latency that leaves no positive room is refused here, before anything opens,
+    whatever the rate. Raises ``InputError`` naming the hardware profile's ``channels.ft_latency_s``."""
+    gap_s, period_s = profile.loop_gap_limit_s(), 1.0 / hardware.loop.rate_hz
+    latency_s = hardware.channels.ft_latency_s
+    room_s = gap_s - latency_s - period_s
+    if room_s <= 0.0:
+        raise InputError(
+            str(hardware_path),
+            "channels.ft_latency_s",
+            f"{latency_s * 1000:.1f} ms leaves no staleness bound: the animal profile's gap limit "
+            f"{gap_s * 1000:.1f} ms less it and the loop period {period_s * 1000:.1f} ms is "
+            f"{room_s * 1000:.1f} ms (safety.stale)",
         )
 
 

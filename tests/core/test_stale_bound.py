@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from cranifsm.errors import InputError
 from cranifsm.runtime.execute import execute
 from cranifsm.runtime.pipeline import safety_monitor
 from cranifsm.runtime.request import RunRequest, prepare
@@ -80,3 +81,21 @@ def test_a_50_hz_loop_under_a_200_hz_sensor_is_accepted(tmp_path: Path, rate_hz:
     hardware.write_text(SIM.read_text().replace("[loop]\nrate_hz = 200.0", f"[loop]\nrate_hz = {rate_hz}"))
     monitor = safety_monitor(prepare(RunRequest(DOG, 0.2, hardware_path=hardware)), 200.0)
     assert monitor.stale_limit_s == pytest.approx(0.035 - 1.0 / rate_hz)
+
+
+@pytest.mark.parametrize("latency_s", [0.035, 0.1])
+def test_a_latency_that_leaves_no_bound_is_refused_before_anything_opens(
+    tmp_path: Path, latency_s: float
+) -> None:
+    """The dog's 40 ms gap limit less a 35 (or 100) ms latency and the 5 ms period leaves no room at
+    any sensor rate: ``prepare`` refuses it, naming the hardware profile's ``channels.ft_latency_s``."""
+    late = tmp_path / "late.toml"
+    late.write_text(SIM.read_text().replace("ft_latency_s = 0.005", f"ft_latency_s = {latency_s}"))
+    with pytest.raises(InputError) as caught:
+        prepare(RunRequest(DOG, 0.2, hardware_path=late))
+    assert caught.value.source == str(late) and caught.value.key == "channels.ft_latency_s"
+    assert "\n" not in str(caught.value)
+    # One sample period's room is left to the opened sensor's check (safety.stale).
+    ok = tmp_path / "ok.toml"
+    ok.write_text(SIM.read_text().replace("ft_latency_s = 0.005", "ft_latency_s = 0.030"))
+    assert safety_monitor(prepare(RunRequest(DOG, 0.2, hardware_path=ok)), 200.0).stale_limit_s == 0.005
