@@ -9,6 +9,25 @@ to the micrometre, and the J-shaped sheath's foot reaches a little under the edg
 ``BURR_HOLE_EDGE_TOLERANCE_MM`` of the edge the cutter may pass through the bone's height without a
 collision (s ≤ +tolerance), its sheath may hook under the bone (s ≥ −tolerance), and the bone counts as
 already open for the stall spring (nothing to cut there until the cutter is at speed).
+
+Uncut bone as a solid block. Over the path, beyond the edge zone and the cut front, the bone the cutter
+has not milled fills ``wall < s ≤ path_mm``, ``surface < height < top`` (``wall`` = max(edge zone, cut
+front)). A cutter the foot has not hooked under the bone (not engaged) that is inside this block has
+come in through one of its two faces the cutter can reach: the top (descending onto the skull beside
+the burr hole) or the wall (moving sideways, below the top, out of the burr hole's edge zone or the
+kerf). Bone against the stiff cutter and arm is a stiff spring along that face's normal, as in any
+penalty contact: the top pushes up, +k_coll · (top − height); the wall pushes back along the feed,
+−k_stall · (s − wall), the stall spring's law (the same bone, the same stiffness as when the spindle is
+below speed: the cut's lateral resistance). Which face: the one with the smaller penetration
+(``bone_block_face``), the minimum-translation rule of penalty contact. With steps of micrometres and
+these stiffnesses it is the face crossed: it stays the entry face until the penetration through that
+face exceeds the depth along the other, and by then the force, k · min(depth), is beyond what any
+phase allows (insertion's contact limit, 1.5 N, is 0.0075 mm at 200 N/mm). Before, the wall was not
+there: a cutter crossing it sideways got the top's push for its whole depth below the top, a step of
+k_coll · (top − height) in one tick (envelope seed 1060: 0.0003 mm past the edge zone 1.2 mm above the
+lower surface, 839 N up instead of 0.06 N along the feed). An unengaged cutter does not cut (the world
+cuts with the foot under the bone only) and its shaft's friction on the wall (μ · |F_wall|, under
+0.6 N before the 1.5 N limit trips) is left out.
 """
 
 from __future__ import annotations
@@ -118,6 +137,60 @@ def next_engagement(engaged: bool, s_mm: float, deformation_mm: float, path_mm: 
     return engaged or deformation_mm < 0.0
 
 
+def bone_block_face(
+    *,
+    engaged: bool,
+    s_mm: float,
+    height_mm: float,
+    surface_mm: float,
+    top_mm: float,
+    cut_front_mm: float,
+    path_mm: float,
+) -> tuple[str, float]:
+    """Which face of the uncut bone an unengaged cutter inside it pushes against, and how deep (mm):
+    ``("top", top − height)``, ``("wall", s − wall)`` or ``("", 0.0)`` when it is not inside (engaged,
+    in the burr hole, the edge zone or the kerf, past the path, above the top or at or below the lower
+    surface). The face with the smaller penetration wins, the top on a tie (see the module)."""
+    if engaged:
+        return "", 0.0
+    wall_mm = max(BURR_HOLE_EDGE_TOLERANCE_MM, cut_front_mm)
+    if not (wall_mm < s_mm <= path_mm and surface_mm < height_mm < top_mm):
+        return "", 0.0
+    top_depth_mm = top_mm - height_mm
+    wall_depth_mm = s_mm - wall_mm
+    if top_depth_mm <= wall_depth_mm:
+        return "top", top_depth_mm
+    return "wall", wall_depth_mm
+
+
+def wall_force_n(
+    *,
+    engaged: bool,
+    s_mm: float,
+    height_mm: float,
+    surface_mm: float,
+    top_mm: float,
+    cut_front_mm: float,
+    path_mm: float,
+    stall_stiffness_n_per_mm: float,
+) -> float:
+    """The feed-direction force of the uncut bone's wall on an unengaged cutter that came into it
+    sideways: −k_stall · (s − wall) (negative: against the feed), 0 unless the wall is the face it
+    pushes against (``bone_block_face``)."""
+    face, depth_mm = bone_block_face(
+        engaged=engaged,
+        s_mm=s_mm,
+        height_mm=height_mm,
+        surface_mm=surface_mm,
+        top_mm=top_mm,
+        cut_front_mm=cut_front_mm,
+        path_mm=path_mm,
+    )
+    if face != "wall":
+        return 0.0
+    return -stall_stiffness_n_per_mm * depth_mm
+
+
 def vertical_force_n(
     *,
     engaged: bool,
@@ -134,8 +207,10 @@ def vertical_force_n(
 
     - below the lower surface (z < 0, under the skull or the burr hole): the dura, k_dura · z;
     - engaged (the foot under the bone), z ≥ 0: the sheath spring, k_c(z) · z;
-    - not engaged, over uncut bone (beyond the edge zone and the cut front, within the path) and inside
-      the bone (surface < height < top): a collision, +k_coll · (top − height);
+    - not engaged, inside the uncut bone (beyond the edge zone and the cut front, within the path,
+      surface < height < top) and come in through its top (``bone_block_face``): a collision,
+      +k_coll · (top − height); come in through its wall, the push is along the feed
+      (``wall_force_n``), not vertical;
     - otherwise nothing touches the cutter: 0.
     """
     deformation_mm = height_mm - surface_mm
@@ -143,7 +218,15 @@ def vertical_force_n(
         return dura_force_n(deformation_mm, dura_stiffness_n_per_mm)
     if engaged:
         return sheath_force_n(deformation_mm, stiffness_n_per_mm)
-    over_uncut_bone = max(BURR_HOLE_EDGE_TOLERANCE_MM, cut_front_mm) < s_mm <= path_mm
-    if over_uncut_bone and surface_mm < height_mm < top_mm:
+    face, _ = bone_block_face(
+        engaged=engaged,
+        s_mm=s_mm,
+        height_mm=height_mm,
+        surface_mm=surface_mm,
+        top_mm=top_mm,
+        cut_front_mm=cut_front_mm,
+        path_mm=path_mm,
+    )
+    if face == "top":
         return collision_force_n(height_mm, top_mm)
     return 0.0

@@ -55,6 +55,7 @@ from drivers.sim.physics import (
     sheath_drag_n,
     stall_force_n,
     vertical_force_n,
+    wall_force_n,
 )
 from drivers.sim.records import make_ground_truth
 from drivers.sim.sensor import SensorModel
@@ -440,6 +441,18 @@ class SimWorld(SimulatedWorld):
         if engaged:
             # Engaged, the contact is the sheath's (on the bone, or on the dura): it drags as it slides.
             feed_n += sheath_drag_n(self._friction, contact_n, velocity_mm_s)
+        else:
+            # Not engaged: a cutter that moved sideways into the uncut bone meets its wall along the feed.
+            feed_n += wall_force_n(
+                engaged=engaged,
+                s_mm=s_mm,
+                height_mm=height_mm,
+                surface_mm=surface_mm,
+                top_mm=surface_mm + thickness_mm,
+                cut_front_mm=self._cut_front_mm,
+                path_mm=path_mm,
+                stall_stiffness_n_per_mm=self._stall_stiffness_n_per_mm,
+            )
         cut_magnitude_n = abs(cut_n)
         self._lateral_force_n = self._lateral_fraction * cut_magnitude_n
         # The sensor reads the whole vertical force on the cutter, the cut's component included; the

@@ -9,6 +9,7 @@ import pytest
 from drivers.sim.physics import (
     BURR_HOLE_EDGE_TOLERANCE_MM,
     COLLISION_STIFFNESS_N_PER_MM,
+    bone_block_face,
     collision_force_n,
     cutting_force_target_n,
     cutting_noise_std_n,
@@ -18,6 +19,7 @@ from drivers.sim.physics import (
     sheath_force_n,
     stall_force_n,
     vertical_force_n,
+    wall_force_n,
 )
 from drivers.sim.tables import PiecewiseLinear
 
@@ -108,3 +110,55 @@ def test_vertical_force_cases() -> None:
     assert _vertical(False, 0.3, 5.4) == 0.0  # over the burr hole's edge zone
     assert _vertical(False, 3.0, 5.4, cut_front_mm=4.0) == 0.0  # in the milled kerf
     assert _vertical(False, 6.5, 2.0) == 0.0  # past the path: the end hole
+
+
+def _wall(s_mm: float, height_mm: float, *, engaged: bool = False, cut_front_mm: float = 0.0) -> float:
+    return wall_force_n(
+        engaged=engaged,
+        s_mm=s_mm,
+        height_mm=height_mm,
+        surface_mm=0.0,
+        top_mm=5.5,
+        cut_front_mm=cut_front_mm,
+        path_mm=6.0,
+        stall_stiffness_n_per_mm=200.0,
+    )
+
+
+def test_a_sideways_entry_into_uncut_bone_meets_the_wall_not_the_top() -> None:
+    # Envelope seed 1060: out of the edge zone (0.5 mm) 1.2 mm above the lower surface, 0.0003 mm into
+    # the wall. Before, the top pushed up with 200 N/mm · (5.5 − 1.2) mm = 860 N; the wall pushes back
+    # along the feed with 200 N/mm · 0.0003 mm = 0.06 N, and nothing pushes up.
+    s_mm = BURR_HOLE_EDGE_TOLERANCE_MM + 0.0003
+    assert _vertical(False, s_mm, 1.2) == 0.0
+    assert _wall(s_mm, 1.2) == pytest.approx(-0.06)
+    # Out of the milled kerf the same way: the wall is the cut front.
+    assert _vertical(False, 3.01, 1.2, cut_front_mm=3.0) == 0.0
+    assert _wall(3.01, 1.2, cut_front_mm=3.0) == pytest.approx(-2.0)
+
+
+def test_the_face_with_the_smaller_penetration_pushes() -> None:
+    # 0.1 mm under the top, 2.5 mm past the wall: it came down onto the bone, the top pushes up.
+    assert bone_block_face(
+        engaged=False, s_mm=3.0, height_mm=5.4, surface_mm=0.0, top_mm=5.5, cut_front_mm=0.0, path_mm=6.0
+    ) == ("top", pytest.approx(0.1))
+    assert _wall(3.0, 5.4) == 0.0
+    # 2 mm under the top, 0.01 mm past the wall: it came in sideways.
+    assert bone_block_face(
+        engaged=False, s_mm=0.51, height_mm=3.5, surface_mm=0.0, top_mm=5.5, cut_front_mm=0.0, path_mm=6.0
+    ) == ("wall", pytest.approx(0.01))
+    # Where the two depths meet the push keeps its magnitude and turns (k_coll = k_stall here).
+    depth_mm = 0.2
+    assert _vertical(False, 0.5 + depth_mm + 1e-6, 5.5 - depth_mm) == pytest.approx(200.0 * depth_mm)
+    assert _wall(0.5 + depth_mm + 1e-6, 5.5 - depth_mm) == 0.0
+    assert _wall(0.5 + depth_mm, 5.5 - depth_mm - 1e-6) == pytest.approx(-200.0 * depth_mm)
+    assert _vertical(False, 0.5 + depth_mm, 5.5 - depth_mm - 1e-6) == 0.0
+
+
+def test_no_wall_outside_the_uncut_bone() -> None:
+    assert _wall(0.4, 1.2) == 0.0  # in the edge zone
+    assert _wall(2.0, 1.2, cut_front_mm=3.0) == 0.0  # in the kerf
+    assert _wall(3.0, 6.0) == 0.0  # above the top
+    assert _wall(3.0, -0.1) == 0.0  # under the lower surface (the dura)
+    assert _wall(6.5, 1.2) == 0.0  # past the path: the end hole
+    assert _wall(3.0, 1.2, engaged=True) == 0.0  # engaged: the stall spring's, in the cutting law

@@ -198,6 +198,22 @@ def test_collision_when_descending_onto_uncut_bone() -> None:
     assert truth.vertical_force_n == pytest.approx(200.0 * 0.1, abs=0.3)
 
 
+def test_a_sideways_move_out_of_the_edge_zone_meets_the_wall() -> None:
+    """Envelope seed 1060's insertion: the cutter passes down through the bone's height in the burr
+    hole's edge zone, then drifts out of it below the top. The wall pushes back along the feed
+    (200 N/mm, the stall spring's stiffness), nothing pushes up; before, the top pushed up with
+    200 N/mm · (5.5 − 1.2) mm = 860 N and the F/T read overrange."""
+    rig = make_rig(start_s_mm=0.3, start_height_mm=6.5)
+    rig.run(1.0, lambda t: rig.move(0.3, 1.2))
+    assert rig.world.truth().vertical_force_n == 0.0
+    rig.run(1.0, lambda t: rig.move(0.505, 1.2))
+    truth = rig.world.truth()
+    assert not truth.sheath_engaged
+    assert truth.vertical_force_n == 0.0
+    assert truth.feed_force_n == pytest.approx(-200.0 * (truth.path_position_mm - 0.5), abs=1e-6)
+    assert truth.feed_force_n == pytest.approx(-1.0, abs=0.1)
+
+
 def test_no_collision_over_the_burr_hole() -> None:
     rig = make_rig(start_s_mm=-2.0, start_height_mm=6.5)
     rig.run(1.0, lambda t: rig.move(-2.0, 2.0))
