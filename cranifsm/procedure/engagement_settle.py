@@ -33,7 +33,14 @@ consistent with a frozen sensor as with a settled one, and the feed must not sta
 changed within the last ``engagement.settle_s``; a frozen sensor never settles and the monitor's frozen
 check (``safety.frozen``) catches it in engagement. A live sensor quiet enough to repeat for a whole
 hold (0.01 N on a 1/16 N grid near a bin's centre repeats with probability 0.996 per sample) only
-settles a little later, at its next change.
+settles a little later, at its next change. A change is one of more than ``LIVE_CHANGE_N``, not a
+bit: the reading the test sees is the sample less the tare and the tool's weight in the sensor's
+current orientation, and a frozen sample read through that arithmetic still wobbles by float rounding
+(1.9421875000000002 and …06 N, the fault matrix's ``sensor_freeze`` in engagement, where the wobble
+kept a frozen sensor "live" and milling began 0.57 s after the freeze, on its reading) and by the
+weight's turn with the tool (4.9 N times the orientation's micro-radians). 1e-4 N is 100 times below the
+quietest envelope sensor's noise (0.01 N) and 600 times below a 1/16 N step, by which a quantised live
+sensor changes, and above the weight's turn for tool rotations up to 20 µrad.
 """
 
 from __future__ import annotations
@@ -43,6 +50,8 @@ import math
 SETTLE_FILTER_TIME_CONSTANT_S = 0.05
 """τ_f of the settle test's low-pass (see the module)."""
 
+LIVE_CHANGE_N = 1e-4
+"""A raw reading that moves by more than this has changed: the sensor is live (see the module)."""
 SETTLE_NOISE_Z = 4.0
 """The settle band is at least this many standard deviations of the filtered noise (see the module)."""
 
@@ -80,7 +89,8 @@ class SettleFilter:
 
     def update(self, t_s: float, force_n: float) -> float:
         """Take one new sample (at loop time ``t_s``); returns the filtered force."""
-        if force_n != self._last_n:  # the first sample counts as a change: one hold's worth of trust
+        # The first sample (against NaN) counts as a change: one hold's worth of trust.
+        if not abs(force_n - self._last_n) <= LIVE_CHANGE_N:
             self._changed_s = t_s
             self._last_n = force_n
         if self.value_n is None or self._t_s is None or not math.isfinite(self.value_n):

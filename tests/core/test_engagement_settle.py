@@ -115,3 +115,19 @@ def test_a_quiet_reading_that_changes_now_and_then_settles(proc: Procedure) -> N
     forces[::80] += RESOLUTION_N / 4  # one changed sample every 0.4 s, within the band
     started = settle(proc, forces)
     assert started is not None and started <= PROFILE.engagement.settle_s + 0.1
+
+
+def test_float_rounding_of_a_frozen_reading_is_no_change() -> None:
+    """The fault matrix's frozen sensor in engagement: the tared, weight-compensated reading of one
+    frozen sample alternates between 1.9421875000000002 and …06 N. That is not a live sensor; a step of
+    the quietest sensor's resolution is."""
+    from cranifsm.procedure.engagement_settle import LIVE_CHANGE_N, SettleFilter
+
+    f = SettleFilter()
+    f.update(0.0, 1.9421875000000002)
+    for k in range(1, 200):
+        f.update(0.005 * k, 1.9421875000000002 if k % 2 else 1.9421875000000006)
+    assert f.unchanged_s(1.0) == 1.0
+    f.update(1.0, 1.9421875000000002 + 1.0 / 16.0)
+    assert f.unchanged_s(1.0) == 0.0
+    assert 100 * LIVE_CHANGE_N < 1.0 / 16.0
