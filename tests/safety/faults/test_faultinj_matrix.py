@@ -443,6 +443,7 @@ MATRIX: list[Case] = [
     # cutting is not justified by the cut's own variation: its fluctuation is slow (correlated over
     # 0.3 s), and a live sensor as quiet as the frozen count allows (0.01 N) repeats all six channels 38
     # samples in a row while cutting (measured: dog, 0.1 mm/s, seed 1); see the note under FROZEN.
+    # With the truth moving away from the frozen reading the cross-check may come first (first_code).
     *everywhere("sensor_freeze", "sensor_stale", FROZEN),
     # Non-finite channels → sensor_invalid (checked before tare too).
     *everywhere("sensor_nan", "sensor_invalid", IMMEDIATE),
@@ -642,6 +643,27 @@ def latched_state(case: Case, rx: Reaction) -> str:
     return "milling"
 
 
+def first_code(case: Case, rx: Reaction) -> str:
+    """The code the first fault must carry: the case's, except for a frozen sensor whose truth moves.
+    A freeze has two detectors: the frozen count (``sensor_stale``, FROZEN_SAMPLES = 2.7 s) and the
+    cross-check against the arm's own estimate (``force_implausible``), which sees the freeze as soon as
+    the true force departs from the frozen reading by its tolerance. Which one is first depends on what
+    the controller does with the frozen reading (engagement keeps raising toward a set-point the frozen
+    reading never reaches; milling's start feeds on), not on the safety layer. The cross-check is
+    accepted only when it is right: at its latch the truth has departed from the reading on some axis by
+    at least the tolerance less the arm's qualified bias (the least departure its window mean can trip
+    at)."""
+    if case.kind != "sensor_freeze" or rx.first_fault["code"] != "force_implausible":
+        return case.code
+    assert rx.latch_row is not None
+    departure_n = max(
+        abs(float(rx.a[f"true_{axis}_n"][rx.latch_row] - rx.a[f"{axis}_n"][rx.latch_row]))
+        for axis in ("vertical", "feed")
+    )
+    assert departure_n >= _CHANNELS.tolerance_n - _CHANNELS.qualification_n, departure_n
+    return "force_implausible"
+
+
 @pytest.mark.parametrize("case", MATRIX, ids=[c.id for c in MATRIX])
 def test_fault_is_latched_and_held(case: Case, tmp_path: Path) -> None:
     rx = inject(case, tmp_path)
@@ -650,7 +672,8 @@ def test_fault_is_latched_and_held(case: Case, tmp_path: Path) -> None:
 
     # (a) the run ends in fault, and the first fault is the expected one
     assert s["final_state"] == "fault", (s["faults"], case.hint)
-    assert rx.first_fault["code"] == case.code, (s["faults"], case.hint)
+    code = first_code(case, rx)
+    assert rx.first_fault["code"] == code, (s["faults"], case.hint)
 
     # (b) the reaction tick
     assert rx.latch_row is not None and rx.latch_row >= rx.onset_row, "latched before the onset"
@@ -660,8 +683,8 @@ def test_fault_is_latched_and_held(case: Case, tmp_path: Path) -> None:
     # decaying. The gate lets a motion through only while a relieve runs, never in the latch tick.
     assert (rx.after_latch("state") == FAULT_STATE).all()
     reactions = s["reactions"]
-    assert reactions and reactions[0]["code"] == case.code
-    assert reactions[0]["reaction"] == REACTIONS[FaultCode(case.code)].value, reactions
+    assert reactions and reactions[0]["code"] == code
+    assert reactions[0]["reaction"] == REACTIONS[FaultCode(code)].value, reactions
     t_after = rx.after_latch("t_s")
     relieving = np.zeros(t_after.size, dtype=bool)
     if reactions[0]["started_s"] is not None:
