@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 
 from safety.codes import FaultCode
+from safety.cross_check import ChannelCheck
 from safety.monitor_config import MonitorConfig
 from safety.monitor_inputs import MonitorInputs
 from safety.overrun import gap_s
-from safety.plausibility import ChannelCheck, dura_floor_mm
+from safety.plausibility import dura_floor_mm
 from safety.tracking import TrackingObserver, time_constant_range_s
 from safety.verdict import Trip
 

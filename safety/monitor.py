@@ -33,6 +33,7 @@ from safety.checks import (
     operator_trips,
 )
 from safety.codes import FaultCode
+from safety.cross_check import ChannelCheck
 from safety.frozen import frozen_samples_for
 from safety.margins import Horizons
 from safety.monitor_config import (
@@ -42,7 +43,6 @@ from safety.monitor_config import (
     MonitorConfig,
 )
 from safety.monitor_inputs import MonitorInputs
-from safety.plausibility import ChannelCheck
 from safety.sensor_checks import SensorCheck
 from safety.stale import stale_limit_s
 from safety.verdict import CLEAR, Trip, Verdict, decide

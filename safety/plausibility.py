@@ -3,13 +3,14 @@
 Pure logic: time and plain numbers in, a verdict out; no I/O, no clock reads. Two checks (the first
 in two forms):
 
-1. **The arm's own force estimate** (``ChannelCheck``). Per force axis (feed, vertical) the difference
-   d = F_ft − F_arm of the tared F/T sample and the arm's estimate, both in the path frame, is averaged
-   over a sliding window of ``window_s`` (only new F/T samples with a finite estimate count); a full
-   window whose mean exceeds the tolerance T is a disagreement: ``force_implausible``. An honest pair
-   differs by the arm's bias b (constant over a run), both channels' noise, the F/T's own slow drift and
-   the F/T's latency against the arm. With N = window_s / sample_period samples and the channels' stated
-   accuracies (σ_arm noise std, σ_b bias std, σ_ft noise std, q = resolution / √12 quantisation):
+1. **The arm's own force estimate** (``safety.cross_check.ChannelCheck``). Per force axis (feed,
+   vertical) the difference d = F_ft − F_arm of the tared F/T sample and the arm's estimate, both in the
+   path frame, is averaged over a sliding window of ``window_s`` (only new F/T samples with a finite
+   estimate count); a full window whose mean exceeds the tolerance T is a disagreement:
+   ``force_implausible``. An honest pair differs by the arm's bias b (constant over a run), both
+   channels' noise, the F/T's own slow drift and the F/T's latency against the arm. With N = window_s /
+   sample_period samples and the channels' stated accuracies (σ_arm noise std, σ_b bias std, σ_ft noise
+   std, q = resolution / √12 quantisation):
 
        σ_mean = √(σ_arm² + σ_ft² + q²) / √N                      the window mean's noise
        T_q = Z_BIAS · σ_b + Z_NOISE · σ_mean                     the arm's qualification bound
@@ -64,13 +65,13 @@ in two forms):
    went on tripping would refuse the operator's acknowledgement and so the safe retraction for good.
    An arm without an estimate (none, or non-finite) is never judged.
 
-1b. **A step of the difference** (``ChannelCheck``, once the arm is qualified). The window mean of
-   check 1 must outgrow the arm's bias allowance (4.5 σ_b) before it speaks, so a lie of x N shows only
-   after (T/x)·window_s: 0.18 s for 15 N, in which a +15 N feed bias (the reading falls toward zero,
-   the feed controller speeds up: 0.085 → 0.38 mm/s in a tick on a 19 mm goat skull) drove the true
-   feed from 15 to 38 N. But the arm's bias is constant over a run, so it cancels from a *change* of
-   d: the step check compares d's mean over the last k = STEP_WINDOW_S / period samples (0.1 s: 20)
-   with its mean over the N = window_samples before them (the baseline) and trips beyond
+1b. **A step of the difference** (``safety.cross_check.ChannelCheck``, once the arm is qualified). The
+   window mean of check 1 must outgrow the arm's bias allowance (4.5 σ_b) before it speaks, so a lie of
+   x N shows only after (T/x)·window_s: 0.18 s for 15 N, in which a +15 N feed bias (the reading falls
+   toward zero, the feed controller speeds up: 0.085 → 0.38 mm/s in a tick on a 19 mm goat skull) drove
+   the true feed from 15 to 38 N. But the arm's bias is constant over a run, so it cancels from a
+   *change* of d: the step check compares d's mean over the last k = STEP_WINDOW_S / period samples (0.1
+   s: 20) with its mean over the N = window_samples before them (the baseline) and trips beyond
 
        T_step = Z_NOISE · σ · √(1/k + 1/N)  +  n_L · (R_arm + 2 · Z_NOISE · σ_arm) · (1/k + 1/N)  +  D_w
 
@@ -135,7 +136,6 @@ in two forms):
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -232,10 +232,7 @@ class ChannelAccuracy:
     def window_tolerance_n(self, arm_range_n: float) -> float:
         """T (check 1): the most an honest F/T and an honest, qualified arm disagree over a window,
         given the arm's own range ``arm_range_n`` over the window's samples and the n_L before them."""
-        swing_n = arm_range_n + 2.0 * Z_NOISE * self.arm_noise_n
-        timing_n = self.latency_samples * swing_n / self.window_samples
-        drift_n = self.ft_drift_n_per_min * MAX_RUN_MIN
-        return self.qualification_n + timing_n + drift_n
+        return self.tolerances().window_n(arm_range_n)
 
     @property
     def tolerance_n(self) -> float:
@@ -257,12 +254,70 @@ class ChannelAccuracy:
     def step_tolerance_n(self, arm_range_n: float) -> float:
         """T_step (check 1b): the most an honest pair's short-window difference departs from its
         baseline, given the arm's own range ``arm_range_n`` over the samples both windows span."""
+        return self.tolerances().step_n(arm_range_n)
+
+    def tolerances(self) -> Tolerances:
+        """The tolerances' parts that depend on these accuracies alone, computed once (the cross-check
+        keeps them for its run instead of deriving them in every tick)."""
         k, n = self.step_samples, self.window_samples
         span = (1.0 / k + 1.0 / n) if n > 0 else 1.0 / k
-        noise_n = Z_NOISE * self.sample_std_n * math.sqrt(span)
-        swing_n = arm_range_n + 2.0 * Z_NOISE * self.arm_noise_n
-        drift_n = self.ft_drift_n_per_min * (k + n) * self.sample_period_s / 60.0
-        return noise_n + self.latency_samples * swing_n * span + drift_n
+        return Tolerances(
+            qualification_n=self.qualification_n,
+            latency_samples=self.latency_samples,
+            window_samples=n,
+            noise_swing_n=2.0 * Z_NOISE * self.arm_noise_n,
+            window_drift_n=self.ft_drift_n_per_min * MAX_RUN_MIN,
+            step_noise_n=Z_NOISE * self.sample_std_n * math.sqrt(span),
+            step_span=span,
+            step_drift_n=self.ft_drift_n_per_min * (k + n) * self.sample_period_s / 60.0,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Tolerances:
+    """The cross-check's tolerances T (``window_n``) and T_step (``step_n``) as functions of the arm's
+    range, their constant parts precomputed (``ChannelAccuracy.tolerances``; the module's formulas).
+
+    Both grow with the range and never fall below their value at range 0 (``least_window_n``,
+    ``least_step_n``): every operation in them is a sum or a product with a positive factor, and
+    rounding to the nearest float is monotone, so for any range ≥ 0 the computed T(range) ≥ T(0) bit
+    for bit. A difference within T(0) is therefore within T(range) too, and the range need not be
+    looked at (the checks' shortcut: the same decision, exactly)."""
+
+    qualification_n: float
+    """T_q."""
+    latency_samples: int
+    """n_L."""
+    window_samples: int
+    """N."""
+    noise_swing_n: float
+    """2 · Z_NOISE · σ_arm: the arm's noise at either end of its range."""
+    window_drift_n: float
+    """D: the F/T's stated drift over a run."""
+    step_noise_n: float
+    """Z_NOISE · σ · √(1/k + 1/N)."""
+    step_span: float
+    """1/k + 1/N."""
+    step_drift_n: float
+    """D_w: the F/T's stated drift over the k + N samples."""
+
+    def window_n(self, arm_range_n: float) -> float:
+        """T = T_q + n_L · (R_arm + 2 · Z_NOISE · σ_arm) / N + D."""
+        timing_n = self.latency_samples * (arm_range_n + self.noise_swing_n) / self.window_samples
+        return self.qualification_n + timing_n + self.window_drift_n
+
+    def step_n(self, arm_range_n: float) -> float:
+        """T_step = noise + n_L · (R_arm + 2 · Z_NOISE · σ_arm) · (1/k + 1/N) + D_w."""
+        swing_n = arm_range_n + self.noise_swing_n
+        return self.step_noise_n + self.latency_samples * swing_n * self.step_span + self.step_drift_n
+
+    @property
+    def least_window_n(self) -> float:
+        return self.window_n(0.0)
+
+    @property
+    def least_step_n(self) -> float:
+        return self.step_n(0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -276,203 +331,6 @@ class Disagreement:
     tolerance_n: float
     window_s: float = DEFAULT_WINDOW_S
     step: bool = False
-
-
-class _Window:
-    """The sliding sum of the last ``size`` values."""
-
-    __slots__ = ("_sum", "_sum_sq", "_values", "size")
-
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self._values: deque[float] = deque()
-        self._sum = 0.0
-        self._sum_sq = 0.0
-
-    def add(self, value: float) -> None:
-        self._values.append(value)
-        self._sum += value
-        self._sum_sq += value * value
-        if len(self._values) > self.size:
-            old = self._values.popleft()
-            self._sum -= old
-            self._sum_sq -= old * old
-
-    def clear(self) -> None:
-        self._values.clear()
-        self._sum = self._sum_sq = 0.0
-
-    @property
-    def full(self) -> bool:
-        return len(self._values) >= self.size
-
-    @property
-    def mean(self) -> float:
-        return self._sum / len(self._values)
-
-    @property
-    def std(self) -> float:
-        n = len(self._values)
-        return math.sqrt(max(0.0, self._sum_sq / n - (self._sum / n) ** 2))
-
-
-class _StepWindow:
-    """Check 1b's samples of one axis: the last k + N differences d (the newest k the short window, the
-    N before them the baseline) and the arm's estimates over the same samples and the latency before."""
-
-    __slots__ = ("_arm", "_base", "_base_sum", "_short", "_short_sum", "base_size", "short_size")
-
-    def __init__(self, short_size: int, base_size: int, latency_samples: int) -> None:
-        self.short_size, self.base_size = short_size, base_size
-        self._short: deque[float] = deque()
-        self._base: deque[float] = deque()
-        self._short_sum = self._base_sum = 0.0
-        self._arm: deque[float] = deque(maxlen=short_size + base_size + latency_samples)
-
-    def add(self, d_n: float, arm_n: float) -> None:
-        self._arm.append(arm_n)
-        self._short.append(d_n)
-        self._short_sum += d_n
-        if len(self._short) > self.short_size:
-            moved = self._short.popleft()
-            self._short_sum -= moved
-            self._base.append(moved)
-            self._base_sum += moved
-            if len(self._base) > self.base_size:
-                self._base_sum -= self._base.popleft()
-
-    def clear(self) -> None:
-        self._short.clear()
-        self._base.clear()
-        self._arm.clear()
-        self._short_sum = self._base_sum = 0.0
-
-    @property
-    def full(self) -> bool:
-        return len(self._base) >= self.base_size and len(self._short) >= self.short_size
-
-    @property
-    def step_n(self) -> float:
-        """The short window's mean difference less the baseline's: the arm's constant bias cancels."""
-        return self._short_sum / len(self._short) - self._base_sum / len(self._base)
-
-    @property
-    def arm_range_n(self) -> float:
-        return max(self._arm) - min(self._arm)
-
-
-class ChannelCheck:
-    """The F/T-against-arm cross-check (check 1 of the module): feed it every tick."""
-
-    def __init__(self, accuracy: ChannelAccuracy) -> None:
-        self.accuracy = accuracy
-        n = accuracy.window_samples
-        self._diff = {"feed": _Window(n), "vertical": _Window(n)}
-        self._ft = {"feed": _Window(n), "vertical": _Window(n)}
-        k, lat = accuracy.step_samples, accuracy.latency_samples
-        # The arm's estimates over check 1's window and the n_L samples before it (its timing term).
-        self._arm: dict[str, deque[float]] = {
-            "feed": deque(maxlen=n + lat),
-            "vertical": deque(maxlen=n + lat),
-        }
-        self._steps = {"feed": _StepWindow(k, n, lat), "vertical": _StepWindow(k, n, lat)}
-        self.channel = ArmChannel.WAITING
-        self.note = ""
-        """Why the arm's channel was disqualified ("" otherwise)."""
-        self.found: Disagreement | None = None
-        """The disagreement that condemned the F/T sensor (reported once; None before)."""
-
-    def check(
-        self,
-        tared: bool,
-        new_sample: bool,
-        ft_feed_n: float,
-        ft_vertical_n: float,
-        arm_feed_n: float,
-        arm_vertical_n: float,
-    ) -> Disagreement | None:
-        """One tick: the tared F/T forces and the arm's estimate (NaN: none), path frame."""
-        if self.channel is ArmChannel.DISQUALIFIED or self.found is not None:
-            return None
-        if not tared:
-            self._restart(ArmChannel.WAITING)
-            return None
-        values = (ft_feed_n, ft_vertical_n, arm_feed_n, arm_vertical_n)
-        if not new_sample:
-            return None
-        if not all(map(math.isfinite, values)):
-            # No pair this sample: a missing estimate is the arm's business, a non-finite F/T sample
-            # the monitor's (sensor_invalid). Stale pairs are not averaged across the gap.
-            self._clear()
-            return None
-        if self.channel is ArmChannel.WAITING:
-            self.channel = ArmChannel.QUALIFYING
-        for axis, ft, arm in (("feed", ft_feed_n, arm_feed_n), ("vertical", ft_vertical_n, arm_vertical_n)):
-            self._diff[axis].add(ft - arm)
-            self._ft[axis].add(ft)
-            self._arm[axis].append(arm)
-            if self.channel is ArmChannel.QUALIFIED:
-                self._steps[axis].add(ft - arm, arm)
-        if not self._diff["feed"].full:
-            return None
-        if self.channel is ArmChannel.QUALIFYING:
-            self._qualify()
-            return None
-        acc = self.accuracy
-        least = acc.tolerance_n
-        for axis, window in self._diff.items():
-            mean = window.mean
-            if abs(mean) <= least:
-                continue  # within T at any range: the arm's range need not be looked at
-            arms = self._arm[axis]
-            tolerance = acc.window_tolerance_n(max(arms) - min(arms))
-            if abs(mean) > tolerance:
-                self.found = Disagreement(axis, mean, tolerance, acc.window_s)
-                return self.found
-        for axis, steps in self._steps.items():
-            if not steps.full:
-                continue
-            step_tolerance = acc.step_tolerance_n(steps.arm_range_n)
-            if abs(steps.step_n) > step_tolerance:
-                window_s = acc.step_samples * acc.sample_period_s
-                self.found = Disagreement(axis, steps.step_n, step_tolerance, window_s, step=True)
-                return self.found
-        return None
-
-    def _qualify(self) -> None:
-        acc = self.accuracy
-        if any(abs(w.mean) > FT_FREE_AIR_N for w in self._ft.values()):
-            self._clear()  # the F/T does not read free air: no verdict on the arm from this window
-            return
-        spread_limit = SPREAD_FACTOR * acc.sample_std_n
-        for axis, window in self._diff.items():
-            if abs(window.mean) > acc.qualification_n:
-                self._disqualify(
-                    f"{axis} estimate {-window.mean:+.2f} N in free air (bias beyond "
-                    f"{acc.qualification_n:.2f} N)"
-                )
-                return
-            if window.std > spread_limit:
-                self._disqualify(f"{axis} estimate noise {window.std:.2f} N (above {spread_limit:.2f} N)")
-                return
-        self.channel = ArmChannel.QUALIFIED
-
-    def _disqualify(self, why: str) -> None:
-        self.channel = ArmChannel.DISQUALIFIED
-        self.note = f"the arm's force estimate is not used: {why}"
-        self._clear()
-
-    def _restart(self, channel: ArmChannel) -> None:
-        self.channel = channel
-        self._clear()
-
-    def _clear(self) -> None:
-        for window in (*self._diff.values(), *self._ft.values()):
-            window.clear()
-        for arms in self._arm.values():
-            arms.clear()
-        for steps in self._steps.values():
-            steps.clear()
 
 
 def dura_floor_mm(contact_height_mm: float, surface_rise_mm: float) -> float:

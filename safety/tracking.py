@@ -95,21 +95,12 @@ WITHIN = TrackingVerdict(0.0, 0.0, False)
 class _Lag:
     """One first-order-lag expectation of the joints (positions and velocities, rad and rad/s)."""
 
-    __slots__ = ("_decay", "_dt_s", "positions", "time_constant_s", "velocities")
+    __slots__ = ("positions", "time_constant_s", "velocities")
 
     def __init__(self, time_constant_s: float, positions: list[float], velocities: list[float]) -> None:
         self.time_constant_s = time_constant_s
         self.positions = positions
         self.velocities = velocities
-        self._dt_s = math.nan
-        self._decay = 0.0
-
-    def decay_for(self, dt_s: float) -> float:
-        """exp(−dt/τ), computed once per step length (the loop's period, nearly always)."""
-        if dt_s != self._dt_s:
-            self._dt_s = dt_s
-            self._decay = math.exp(-dt_s / self.time_constant_s)
-        return self._decay
 
 
 class TrackingObserver:
@@ -131,6 +122,10 @@ class TrackingObserver:
         self.limit_mm = limit_mm
         self.persist_s = persist_s
         self._lags: tuple[_Lag, ...] | None = None
+        self._dt_s = math.nan
+        self._decays = (0.0, 1.0, 0.0, 1.0, 0.0, 1.0)
+        """exp(−dt/τ) and 1 − exp(−dt/τ) of the fast, middle and slow lags for ``_dt_s``, computed once
+        per step length (the loop's period, nearly always)."""
         self._command: list[float] | None = None
         self._t_s: float | None = None
         self._beyond_since_s: float | None = None
@@ -159,9 +154,9 @@ class TrackingObserver:
     ) -> list[float]:
         """Advance the band to ``t_s`` under the last command; per joint, the measured position's signed
         distance outside the band (0 inside it)."""
-        measured = [float(q) for q in positions_rad]
         if self._lags is None or self._t_s is None or self._command is None:
             # Holding (or first tick): the arm is expected where it is, at the speed it has.
+            measured = [float(q) for q in positions_rad]
             v = [float(x) for x in velocities_rad_s]
             low, high = self.time_constant_range_s
             taus = (low, math.sqrt(low * high), high)
@@ -171,44 +166,62 @@ class TrackingObserver:
             return [0.0] * len(measured)
         dt = t_s - self._t_s
         self._t_s = t_s
-        fast, middle, slow = self._lags
         if dt > 0.0:
-            return self._advance_and_compare(dt, measured)
+            return self._advance_and_compare(dt, positions_rad)
+        fast, middle, slow = self._lags
         out = []
-        for m, a, b, c in zip(measured, fast.positions, middle.positions, slow.positions, strict=True):
+        for m, a, b, c in zip(positions_rad, fast.positions, middle.positions, slow.positions, strict=True):
             lo = min(a, b, c)
             hi = max(a, b, c)
             out.append(m - hi if m > hi else m - lo if m < lo else 0.0)
         return out
 
-    def _advance_and_compare(self, dt_s: float, measured: list[float]) -> list[float]:
+    def _advance_and_compare(self, dt_s: float, measured: Sequence[float]) -> list[float]:
         """Advance the three expectations by ``dt_s`` under the last command, in place, and compare the
-        measured positions with them: one pass over the joints (this runs in every tick)."""
+        measured positions with them: one pass over the joints (this runs in every tick). The
+        arithmetic is the exact integral of a first-order lag, in a fixed order of operations (the
+        same floats whatever the caller); the hull's bounds are ``min``/``max`` of the three, written
+        out (the same comparisons, without three calls per joint)."""
         assert self._lags is not None and self._command is not None
         command = self._command
         n_joints = len(measured)
         fast, middle, slow = self._lags
         if len(command) != n_joints or len(fast.positions) != n_joints:
             raise ValueError(f"{len(command)} commanded joints for {len(fast.positions)} expected")
-        pf, vf, tf, df = fast.positions, fast.velocities, fast.time_constant_s, fast.decay_for(dt_s)
-        pm, vm, tm, dm = middle.positions, middle.velocities, middle.time_constant_s, middle.decay_for(dt_s)
-        ps, vs, ts, ds = slow.positions, slow.velocities, slow.time_constant_s, slow.decay_for(dt_s)
+        if dt_s != self._dt_s:
+            self._dt_s = dt_s
+            df = math.exp(-dt_s / fast.time_constant_s)
+            dm = math.exp(-dt_s / middle.time_constant_s)
+            ds = math.exp(-dt_s / slow.time_constant_s)
+            self._decays = (df, 1.0 - df, dm, 1.0 - dm, ds, 1.0 - ds)
+        df, gf, dm, gm, ds, gs = self._decays
+        pf, vf, tf = fast.positions, fast.velocities, fast.time_constant_s
+        pm, vm, tm = middle.positions, middle.velocities, middle.time_constant_s
+        ps, vs, ts = slow.positions, slow.velocities, slow.time_constant_s
         out = []
         for n in range(n_joints):
             c = command[n]
             # Exact integral of a first-order lag toward c over dt, for each expectation.
             v = vf[n]
-            a = pf[n] = pf[n] + c * dt_s - (c - v) * tf * (1.0 - df)
+            a = pf[n] = pf[n] + c * dt_s - (c - v) * tf * gf
             vf[n] = c + (v - c) * df
             v = vm[n]
-            b = pm[n] = pm[n] + c * dt_s - (c - v) * tm * (1.0 - dm)
+            b = pm[n] = pm[n] + c * dt_s - (c - v) * tm * gm
             vm[n] = c + (v - c) * dm
             v = vs[n]
-            e = ps[n] = ps[n] + c * dt_s - (c - v) * ts * (1.0 - ds)
+            e = ps[n] = ps[n] + c * dt_s - (c - v) * ts * gs
             vs[n] = c + (v - c) * ds
             m = measured[n]
-            lo = min(a, b, e)
-            hi = max(a, b, e)
+            # min(a, b, e) and max(a, b, e): the first of equals, as the builtins keep it.
+            lo = hi = a
+            if b < lo:
+                lo = b
+            elif b > hi:
+                hi = b
+            if e < lo:
+                lo = e
+            elif e > hi:
+                hi = e
             out.append(m - hi if m > hi else m - lo if m < lo else 0.0)
         return out
 

@@ -11,6 +11,7 @@ import pytest
 from safety_unit_rig import healthy, sample
 
 from safety.codes import FaultCode
+from safety.cross_check import ChannelCheck
 from safety.limits import MAX_DURA_STIFFNESS_N_PER_MM, VERTICAL_FORCE_LIMIT_N
 from safety.monitor import MonitorConfig, SafetyMonitor
 from safety.plausibility import (
@@ -18,7 +19,6 @@ from safety.plausibility import (
     STEP_LATENCY_SAMPLES_MIN,
     ArmChannel,
     ChannelAccuracy,
-    ChannelCheck,
     Disagreement,
     dura_floor_mm,
 )
