@@ -15,29 +15,7 @@ from safety.plausibility import (
     ChannelAccuracy,
     Disagreement,
 )
-from safety.windows import SlidingRange, SlidingSum, StepSums
-
-
-class _Axis:
-    """One force axis's windows over the run's pairs (cleared together): the differences d over check
-    1's window (with their squares while qualifying), the tared F/T values (only while qualifying:
-    their mean judges whether the window is free air), the step check's two windows of d (fed once
-    qualified) and the arm's estimates for both checks' ranges (``safety.windows``)."""
-
-    __slots__ = ("arm", "diff", "ft", "steps")
-
-    def __init__(self, n: int, k: int, latency_samples: int) -> None:
-        self.diff = SlidingSum(n)
-        self.ft = SlidingSum(n)
-        self.steps = StepSums(k, n)
-        # The longest span a range is taken over: the step check's k + N samples and the n_L before.
-        self.arm = SlidingRange(k + n + latency_samples)
-
-    def clear(self) -> None:
-        self.diff.clear()
-        self.ft.clear()
-        self.steps.clear()
-        self.arm.clear()
+from safety.windows import AxisWindows
 
 
 class ChannelCheck:
@@ -55,17 +33,12 @@ class ChannelCheck:
         self.tolerances = accuracy.tolerances()
         """This run's tolerances (``Tolerances``)."""
         self._window_samples = n
-        self._window_span = n + lat
-        """Check 1's range: the arm's estimates over its window and the n_L samples before it."""
-        self._step_span = k + n + lat
-        """Check 1b's range: over both its windows and the n_L samples before them."""
         self._least_window_n = self.tolerances.least_window_n
         self._least_step_n = self.tolerances.least_step_n
         self._step_window_s = k * accuracy.sample_period_s
-        self._feed = _Axis(n, k, lat)
-        self._vertical = _Axis(n, k, lat)
-        self._qualified_at = 0
-        """The arm stream's index of the first pair fed while qualified (the step check's start)."""
+        self._feed = AxisWindows(n, k, lat)
+        self._vertical = AxisWindows(n, k, lat)
+        self._axes = (("feed", self._feed), ("vertical", self._vertical))
         self._empty = True
         self.channel = ArmChannel.WAITING
         self.note = ""
@@ -104,74 +77,67 @@ class ChannelCheck:
             return None
         self._empty = False
         feed, vertical = self._feed, self._vertical
-        d_feed_n = ft_feed_n - arm_feed_n
-        d_vertical_n = ft_vertical_n - arm_vertical_n
-        feed.arm.push(arm_feed_n)
-        vertical.arm.push(arm_vertical_n)
         if channel is not ArmChannel.QUALIFIED:
             if channel is ArmChannel.WAITING:
                 self.channel = ArmChannel.QUALIFYING
-            feed.diff.add(d_feed_n)
-            vertical.diff.add(d_vertical_n)
-            feed.ft.add(ft_feed_n)
-            vertical.ft.add(ft_vertical_n)
-            if feed.diff.full:
+            feed.add_qualifying(ft_feed_n, ft_feed_n - arm_feed_n, arm_feed_n)
+            vertical.add_qualifying(ft_vertical_n, ft_vertical_n - arm_vertical_n, arm_vertical_n)
+            if feed.window_full:
                 self._qualify()
             return None
         # Qualified: the squares and the F/T's own mean judge only the qualifying window (a channel
         # qualifies again only after a restart, which clears them).
-        feed.diff.add_sum_only(d_feed_n)
-        vertical.diff.add_sum_only(d_vertical_n)
-        feed.steps.add(d_feed_n)
-        vertical.steps.add(d_vertical_n)
-        if not feed.diff.full:
+        feed.add_qualified(ft_feed_n - arm_feed_n, arm_feed_n)
+        vertical.add_qualified(ft_vertical_n - arm_vertical_n, arm_vertical_n)
+        if not feed.window_full:
             return None
         n = self._window_samples
+        # Check 1, then check 1b, each feed before vertical. Within the least tolerance at range 0 a
+        # difference is within it at any range (``Tolerances``): the range is not scanned.
+        feed_mean, vertical_mean = feed.d_sum / n, vertical.d_sum / n
         least = self._least_window_n
-        for axis, windows in (("feed", feed), ("vertical", vertical)):
-            mean = windows.diff.sum / n
-            if abs(mean) <= least:
-                continue  # within T at any range: the arm's range need not be looked at
-            tolerance = self.tolerances.window_n(windows.arm.range_of_last(self._window_span))
-            if abs(mean) > tolerance:
-                self.found = Disagreement(axis, mean, tolerance, self.accuracy.window_s)
-                return self.found
+        if abs(feed_mean) > least or abs(vertical_mean) > least:
+            for (axis, windows), mean in zip(self._axes, (feed_mean, vertical_mean), strict=True):
+                if abs(mean) <= least:
+                    continue
+                tolerance = self.tolerances.window_n(windows.window_arm_range_n())
+                if abs(mean) > tolerance:
+                    self.found = Disagreement(axis, mean, tolerance, self.accuracy.window_s)
+                    return self.found
+        if not feed.step_full:
+            return None
+        feed_step, vertical_step = feed.step_n, vertical.step_n
         least = self._least_step_n
-        for axis, windows in (("feed", feed), ("vertical", vertical)):
-            steps = windows.steps
-            if not steps.full:
-                continue
-            step_n = steps.step
-            if abs(step_n) <= least:
-                continue  # within T_step at any range (``Tolerances``)
-            arm = windows.arm
-            start = max(self._qualified_at, arm.count - self._step_span)
-            step_tolerance = self.tolerances.step_n(arm.range_since(start))
-            if abs(step_n) > step_tolerance:
-                self.found = Disagreement(axis, step_n, step_tolerance, self._step_window_s, step=True)
-                return self.found
+        if abs(feed_step) > least or abs(vertical_step) > least:
+            for (axis, windows), step_n in zip(self._axes, (feed_step, vertical_step), strict=True):
+                if abs(step_n) <= least:
+                    continue
+                step_tolerance = self.tolerances.step_n(windows.step_arm_range_n())
+                if abs(step_n) > step_tolerance:
+                    self.found = Disagreement(axis, step_n, step_tolerance, self._step_window_s, step=True)
+                    return self.found
         return None
 
     def _qualify(self) -> None:
         acc = self.accuracy
-        axes = (("feed", self._feed), ("vertical", self._vertical))
-        if any(abs(windows.ft.mean) > FT_FREE_AIR_N for _, windows in axes):
+        axes = self._axes
+        if any(abs(windows.ft_mean_n) > FT_FREE_AIR_N for _, windows in axes):
             self._clear()  # the F/T does not read free air: no verdict on the arm from this window
             return
         spread_limit = SPREAD_FACTOR * acc.sample_std_n
         for axis, windows in axes:
-            window = windows.diff
-            if abs(window.mean) > acc.qualification_n:
+            mean_n, std_n = windows.mean_n, windows.std_n
+            if abs(mean_n) > acc.qualification_n:
                 self._disqualify(
-                    f"{axis} estimate {-window.mean:+.2f} N in free air (bias beyond "
-                    f"{acc.qualification_n:.2f} N)"
+                    f"{axis} estimate {-mean_n:+.2f} N in free air (bias beyond {acc.qualification_n:.2f} N)"
                 )
                 return
-            if window.std > spread_limit:
-                self._disqualify(f"{axis} estimate noise {window.std:.2f} N (above {spread_limit:.2f} N)")
+            if std_n > spread_limit:
+                self._disqualify(f"{axis} estimate noise {std_n:.2f} N (above {spread_limit:.2f} N)")
                 return
         self.channel = ArmChannel.QUALIFIED
-        self._qualified_at = self._feed.arm.count
+        self._feed.qualified()
+        self._vertical.qualified()
 
     def _disqualify(self, why: str) -> None:
         self.channel = ArmChannel.DISQUALIFIED
@@ -187,5 +153,4 @@ class ChannelCheck:
             return  # nothing fed since the last clear (the untared ticks: every one restarts)
         self._feed.clear()
         self._vertical.clear()
-        self._qualified_at = 0
         self._empty = True

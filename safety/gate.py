@@ -25,8 +25,8 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Sequence
-from dataclasses import dataclass
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -43,9 +43,9 @@ class GateMode(Enum):
     SAFE_RETRACTION = "safe_retraction"
 
 
-@dataclass(frozen=True, slots=True)
-class GateResult:
-    """The whole write of one tick.
+class GateResult(NamedTuple):
+    """The whole write of one tick, immutable (a named tuple: built in every tick, at a third of a
+    frozen dataclass's cost, which sets each field through ``object.__setattr__``).
 
     Arm: ``joint_velocities_rad_s`` None means hold, else command these. Cutter: ``quick_stop`` means
     the cutter box's quick stop (``CutterBox.stop``), else the command (``spindle_enabled``,

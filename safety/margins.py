@@ -115,42 +115,74 @@ NO_PREDICTION = Prediction(math.nan, math.nan, math.nan, math.nan)
 
 
 class StoppingMargin:
-    """Feed it every new tared sample (``add``); ``prediction`` is then equation (2)'s forecast."""
+    """Feed it every new tared sample (``add``, or ``update`` for the plain floats); ``prediction`` is
+    then equation (2)'s forecast.
+
+    The forecast is kept as four floats (``feed_magnitude_n``, ``vertical_n``,
+    ``feed_magnitude_rate_n_s``, ``vertical_rate_n_s``: NaN before two samples), so that the monitor's
+    every tick builds no object; ``prediction`` wraps them in a ``Prediction``.
+    """
+
+    __slots__ = (
+        "_feed_s",
+        "_samples",
+        "_span",
+        "_vertical_s",
+        "feed_magnitude_n",
+        "feed_magnitude_rate_n_s",
+        "horizons",
+        "vertical_n",
+        "vertical_rate_n_s",
+    )
 
     def __init__(self, horizons: Horizons, sensor_period_s: float) -> None:
         if not (horizons.feed_s > 0.0 and horizons.vertical_s > 0.0 and sensor_period_s > 0.0):
             raise ValueError("horizons and the sensor period must be positive")
         self.horizons = horizons
+        self._feed_s, self._vertical_s = horizons.feed_s, horizons.vertical_s
         self._span = max(1, round(DERIVATIVE_WINDOW_S / sensor_period_s))
         self._samples: deque[tuple[float, float, float]] = deque(maxlen=self._span + 1)
-        self.prediction = NO_PREDICTION
+        self.feed_magnitude_n = self.vertical_n = math.nan
+        self.feed_magnitude_rate_n_s = self.vertical_rate_n_s = math.nan
+
+    @property
+    def prediction(self) -> Prediction:
+        """The forecast of the samples so far (``NO_PREDICTION`` before two)."""
+        return Prediction(
+            self.feed_magnitude_n, self.vertical_n, self.feed_magnitude_rate_n_s, self.vertical_rate_n_s
+        )
 
     def reset(self) -> None:
         """Forget the samples (not tared, a gap in the samples): no prediction until two new ones."""
         self._samples.clear()
-        self.prediction = NO_PREDICTION
+        self.feed_magnitude_n = self.vertical_n = math.nan
+        self.feed_magnitude_rate_n_s = self.vertical_rate_n_s = math.nan
 
     def add(self, t_s: float, feed_n: float, vertical_n: float) -> Prediction:
         """One new tared sample at loop time ``t_s``; returns the prediction."""
+        self.update(t_s, feed_n, vertical_n)
+        return self.prediction
+
+    def update(self, t_s: float, feed_n: float, vertical_n: float) -> None:
+        """``add`` without the ``Prediction``: the forecast is in this margin's four floats."""
+        samples = self._samples
         if not (math.isfinite(t_s) and math.isfinite(feed_n) and math.isfinite(vertical_n)):
             self.reset()
-            return self.prediction
-        if self._samples and not t_s > self._samples[-1][0]:
+            return
+        if samples and not t_s > samples[-1][0]:
             self.reset()
-        self._samples.append((t_s, feed_n, vertical_n))
-        if len(self._samples) < 2:
-            return self.prediction
-        t0, f0, v0 = self._samples[0]
+        samples.append((t_s, feed_n, vertical_n))
+        if len(samples) < 2:
+            return
+        t0, f0, v0 = samples[0]
         dt = t_s - t0
         # On the magnitude: the limit is on |F|, and a force falling to zero (the cutter running into
         # the hole at the path's end: −10 N to 0 in one sample) must not be extrapolated past it.
         feed_rate = (abs(feed_n) - abs(f0)) / dt
-        vertical_rate = max((vertical_n - v0) / dt, -MAX_VERTICAL_RATE_N_S)
-        h = self.horizons
-        self.prediction = Prediction(
-            abs(feed_n) + max(0.0, feed_rate) * h.feed_s,
-            vertical_n + vertical_rate * h.vertical_s,
-            feed_rate,
-            vertical_rate,
-        )
-        return self.prediction
+        vertical_rate = (vertical_n - v0) / dt
+        if vertical_rate < -MAX_VERTICAL_RATE_N_S:
+            vertical_rate = -MAX_VERTICAL_RATE_N_S  # max(rate, −MAX): the clamp of a step
+        self.feed_magnitude_n = abs(feed_n) + (feed_rate if feed_rate > 0.0 else 0.0) * self._feed_s
+        self.vertical_n = vertical_n + vertical_rate * self._vertical_s
+        self.feed_magnitude_rate_n_s = feed_rate
+        self.vertical_rate_n_s = vertical_rate

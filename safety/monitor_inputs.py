@@ -7,12 +7,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
+
 
 @dataclass(slots=True)
 class MonitorInputs:
     """One tick's inputs as plain values. Built anew every tick and read only by ``check``, so not
-    frozen: a frozen dataclass sets each of its 30 fields through ``object.__setattr__`` (measured
-    here, loaded: 12.5 µs per build frozen, 3.5 µs not).
+    frozen: a frozen dataclass sets each of its 31 fields through ``object.__setattr__`` (measured
+    here, loaded: 12.5 µs per build frozen, 3.5 µs not); the loop builds it with positional arguments
+    (``cranifsm.loop.monitor_inputs``: 31 keywords cost 2 µs more than the build itself), so the
+    fields' order is part of the contract and new fields go at the end.
 
     ``forces_tared``: the force limits apply only once the sensor is tared (before that the cutter is in
     free air and the raw values carry the tool's weight). ``sample_values``: the newest sample's six
@@ -59,6 +64,8 @@ class MonitorInputs:
     arm_vertical_force_n: float = math.nan
     contact_height_mm: float = math.nan
     floor_check_active: bool = False
-    tool_jacobian_m_per_rad: Sequence[Sequence[float]] | None = None
-    """The tool tip's linear Jacobian rows (x, y, z; m per rad) at the measured joints, for tracking
-    supervision in mm at the tool (None: ``safety.tracking.FALLBACK_LEVER_MM``)."""
+    tool_jacobian_m_per_rad: Sequence[Sequence[float]] | npt.NDArray[np.float64] | None = None
+    """The tool tip's Jacobian at the measured joints, its first three rows the linear ones (x, y, z;
+    m per rad; further rows, a 6-row Jacobian's angular part, are ignored), for tracking supervision
+    in mm at the tool (None: ``safety.tracking.FALLBACK_LEVER_MM``). A numpy array is fine: it is read
+    only in a tick whose joints are outside the healthy band."""

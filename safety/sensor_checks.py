@@ -112,9 +112,9 @@ class SensorCheck:
         floor's fall is the cut's margin growing with it: a −40 N feed spike moves the floor by up to
         0.3 × 30 N in one sample, which the clamped vertical rate extrapolates past the limit)."""
         c = self.config
-        p = self._margin.prediction
+        p = self._margin
         if i.sample_new:
-            p = self._margin.add(i.t_s, i.feed_force_n, floor_n)
+            p.update(i.t_s, i.feed_force_n, floor_n)
         h = self.horizons
         if abs(i.feed_force_n) <= c.feed_force_limit_n and p.feed_magnitude_n > c.feed_force_limit_n:
             found.append(

@@ -49,6 +49,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
+
 ARM_TRACKING_LIMIT_MM = 0.5
 """X: the tool deviation beyond the healthy-lag band that is a tracking fault (see the module)."""
 
@@ -230,20 +233,26 @@ class TrackingObserver:
         t_s: float,
         positions_rad: Sequence[float],
         velocities_rad_s: Sequence[float],
-        tool_jacobian_m_per_rad: Sequence[Sequence[float]] | None = None,
+        tool_jacobian_m_per_rad: Sequence[Sequence[float]] | npt.NDArray[np.float64] | None = None,
     ) -> TrackingVerdict:
         """One tick: the tool's deviation beyond the band (mm) and whether it has lasted too long.
 
         ``tool_jacobian_m_per_rad``: the tool tip's linear Jacobian rows (x, y, z; m per rad) at the
-        measured joints; None: ``FALLBACK_LEVER_MM`` per rad of each joint's deviation.
+        measured joints, the first three rows of what is given (a 6-row Jacobian's angular rows are
+        ignored; a numpy array is converted only in a tick with a deviation); None:
+        ``FALLBACK_LEVER_MM`` per rad of each joint's deviation.
         """
         d = self.deviation_rad(t_s, positions_rad, velocities_rad_s)
         if not any(d):
             self._beyond_since_s = None
             return WITHIN
         if tool_jacobian_m_per_rad is not None:
+            # Only here, in the few ticks with a deviation, are the rows turned into floats: an array
+            # (the arm's 6-row Jacobian: its angular rows are not the tool's mm) is taken as given.
+            rows = tool_jacobian_m_per_rad[:3]
+            to_list = getattr(rows, "tolist", None)
             squared = 0.0
-            for row in tool_jacobian_m_per_rad:
+            for row in to_list() if to_list is not None else rows:
                 component = sum(j * x for j, x in zip(row, d, strict=True))
                 squared += component * component
             deviation_mm = MM_PER_M * math.sqrt(squared)

@@ -1,185 +1,182 @@
-"""Sliding windows for the force cross-check (``safety.plausibility``), kept incrementally so that a
-tick costs the same whatever the windows' lengths: running sums and running extremes.
+"""The force cross-check's windows of one axis (``AxisWindows``, for ``safety.cross_check``): running
+sums, so that a pair costs the same whatever the windows' lengths, and the arm's range scanned only
+when it is asked for.
 
-Pure data structures, no I/O, no clock.
+Pure data structure, no I/O, no clock.
 
-**Running sums** (``SlidingSum``, ``StepSums``). Each keeps the sum of the values in its window by adding
-the value that enters and subtracting the one that leaves, in that order, exactly as the cross-check
-has always done: the floats are the same, bit for bit, as before these classes existed (a recomputed
-sum would round differently and could move a decision at a tolerance's edge by one ulp). The rounding
-of a running sum does not grow without bound in a way that matters here: each add and subtract rounds
-by at most half an ulp of the sum's magnitude (a few N: ~10⁻¹⁵ N), and a window is cleared whenever the
-pairs stop (a tare, a non-finite sample), so over a 10-minute run of 120,000 samples the accumulated
-error stays below ~10⁻¹⁰ N against tolerances of ~1 N.
+**The windows** (``safety.plausibility``'s checks 1 and 1b), over the pairs since the last ``clear``:
+the differences d = F_ft − F_arm over check 1's N samples; while the arm's channel qualifies, their
+squares and the tared F/T values over the same N (the free-air test; once qualified they are not read
+again until a clear); once qualified, the step check's short window (the newest k differences) and its
+baseline (the N before them), both counted from the first pair fed as qualified; and the arm's own
+estimates over the longest span a range is taken over (k + N + n_L).
 
-**Running extremes** (``SlidingRange``). The range (max − min) of the last values, from two monotonic
-deques: the max deque holds the (index, value) of every value that is larger than every later one (a
-value that a later, not smaller, one follows can never again be a window's max), so its values fall
-from front to back and its front is the max of the whole window; the min deque likewise. Each value
-enters and leaves each deque once: O(1) amortised per push, however long the window. The max over a
-shorter suffix of the window (the values from index ``start`` on) is the first entry whose index is at
-least ``start``: the last index at which that suffix's max occurs is in the deque (nothing after it
-is as large), and no entry between ``start`` and it can be (it would be larger than the max). So one
-structure answers both windows of the cross-check (its N + n_L samples and the step check's
-k + N + n_L). The values are the inputs themselves, so the range is the same float as
-``max(values) − min(values)`` (a tie between 0.0 and −0.0 may keep the other zero; the range is then
-±0 either way, and it is only ever added to a positive swing).
+**Running sums.** Each window's sum is kept by adding the value that enters and subtracting the one
+that leaves, in that order, exactly as the cross-check always has: the floats are the same, bit for
+bit, as before this class existed (a recomputed sum would round differently and could move a
+decision at a tolerance's edge by an ulp). Their rounding does not matter here: each add and subtract
+rounds by at most half an ulp of the sum (a window of 100 differences of a few N: below 10⁻¹³ N), so
+over a 10-minute run of 120,000 samples the error stays below 10⁻⁸ N in a sum and 10⁻¹⁰ N in a mean,
+against tolerances of ~1 N; a clear (a tare, a gap in the pairs) starts the sums from 0 again.
+
+**The arm's range on demand.** max − min of the arm's estimates over a span is scanned when asked
+for, not kept up to date at every pair. The cross-check asks only when a difference is beyond the
+least tolerance (``safety.plausibility.Tolerances``), which an honest run almost never is (in none of
+the 9,678 qualified ticks of a default dog run), while running extremes (two monotonic deques per
+axis) cost every pair: measured here 357 ns a push against 37 ns for the plain append. The scan is
+bounded by the span (123 values at 200 Hz: ~1.5 µs for max and min), so the worst tick stays bounded
+too, and it is the same float as ``max(values) − min(values)``: it is that.
+
+The methods write each window out rather than calling a generic window class per value: one call per
+axis and pair, not six (this runs in every tick; tests/safety/unit/test_safety_windows.py checks every
+window against a brute-force scan).
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from itertools import islice
 
 
-class SlidingSum:
-    """The sum (and optionally the sum of squares) of the last ``size`` values.
+class AxisWindows:
+    """One axis's windows (module docstring). ``window_samples`` N, ``step_samples`` k,
+    ``latency_samples`` n_L (the range spans: N + n_L for check 1, k + N + n_L for check 1b)."""
 
-    ``add`` keeps both sums; ``add_sum_only`` keeps the sum alone (the sum of squares is then stale
-    until ``clear``: a caller that needs ``std`` again must have cleared the window since).
-    """
+    __slots__ = (
+        "_arm",
+        "_base",
+        "_count",
+        "_d",
+        "_ft",
+        "_qualified_at",
+        "_short",
+        "base_sum",
+        "d_sum",
+        "d_sum_sq",
+        "ft_sum",
+        "k",
+        "n",
+        "short_sum",
+        "step_span",
+        "window_span",
+    )
 
-    __slots__ = ("_values", "size", "sum", "sum_sq")
-
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self._values: deque[float] = deque()
-        self.sum = 0.0
-        self.sum_sq = 0.0
-
-    def add(self, value: float) -> None:
-        values = self._values
-        values.append(value)
-        self.sum += value
-        self.sum_sq += value * value
-        if len(values) > self.size:
-            old = values.popleft()
-            self.sum -= old
-            self.sum_sq -= old * old
-
-    def add_sum_only(self, value: float) -> None:
-        values = self._values
-        values.append(value)
-        self.sum += value
-        if len(values) > self.size:
-            self.sum -= values.popleft()
-
-    def clear(self) -> None:
-        self._values.clear()
-        self.sum = self.sum_sq = 0.0
-
-    def __len__(self) -> int:
-        return len(self._values)
-
-    @property
-    def full(self) -> bool:
-        return len(self._values) >= self.size
-
-    @property
-    def mean(self) -> float:
-        return self.sum / len(self._values)
-
-    @property
-    def std(self) -> float:
-        n = len(self._values)
-        return math.sqrt(max(0.0, self.sum_sq / n - (self.sum / n) ** 2))
-
-
-class StepSums:
-    """The step check's two windows over one stream: the newest ``short_size`` values (the short
-    window) and the ``base_size`` before them (the baseline), with their running sums."""
-
-    __slots__ = ("_base", "_short", "base_size", "base_sum", "short_size", "short_sum")
-
-    def __init__(self, short_size: int, base_size: int) -> None:
-        self.short_size, self.base_size = short_size, base_size
+    def __init__(self, window_samples: int, step_samples: int, latency_samples: int) -> None:
+        if window_samples < 1 or step_samples < 1 or latency_samples < 0:
+            raise ValueError(
+                f"windows of {window_samples} and {step_samples} samples, {latency_samples} of latency"
+            )
+        self.n, self.k = window_samples, step_samples
+        self.window_span = window_samples + latency_samples
+        self.step_span = step_samples + window_samples + latency_samples
+        self._d: deque[float] = deque()
+        self._ft: deque[float] = deque()
         self._short: deque[float] = deque()
         self._base: deque[float] = deque()
-        self.short_sum = self.base_sum = 0.0
+        self._arm: deque[float] = deque(maxlen=self.step_span)
+        self._count = 0
+        """Pairs fed since the last clear (the arm stream's next index)."""
+        self._qualified_at = 0
+        """The arm stream's index of the first pair fed as qualified."""
+        self.d_sum = self.d_sum_sq = self.ft_sum = self.short_sum = self.base_sum = 0.0
 
-    def add(self, value: float) -> None:
+    def clear(self) -> None:
+        self._d.clear()
+        self._ft.clear()
+        self._short.clear()
+        self._base.clear()
+        self._arm.clear()
+        self._count = self._qualified_at = 0
+        self.d_sum = self.d_sum_sq = self.ft_sum = self.short_sum = self.base_sum = 0.0
+
+    def add_qualifying(self, ft_n: float, d_n: float, arm_n: float) -> None:
+        """A pair while the arm's channel qualifies: d with its square, the F/T value, the arm's."""
+        self._count += 1
+        self._arm.append(arm_n)
+        d = self._d
+        d.append(d_n)
+        self.d_sum += d_n
+        self.d_sum_sq += d_n * d_n
+        ft = self._ft
+        ft.append(ft_n)
+        self.ft_sum += ft_n
+        if len(d) > self.n:
+            old = d.popleft()
+            self.d_sum -= old
+            self.d_sum_sq -= old * old
+            self.ft_sum -= ft.popleft()
+
+    def qualified(self) -> None:
+        """The channel qualified with the last pair: the step windows start with the next."""
+        self._qualified_at = self._count
+
+    def add_qualified(self, d_n: float, arm_n: float) -> None:
+        """A pair once qualified: d into check 1's window and the step windows, the arm's value."""
+        self._count += 1
+        self._arm.append(arm_n)
+        d = self._d
+        d.append(d_n)
+        self.d_sum += d_n
+        if len(d) > self.n:
+            self.d_sum -= d.popleft()
         short = self._short
-        short.append(value)
-        self.short_sum += value
-        if len(short) > self.short_size:
+        short.append(d_n)
+        self.short_sum += d_n
+        if len(short) > self.k:
             moved = short.popleft()
             self.short_sum -= moved
             base = self._base
             base.append(moved)
             self.base_sum += moved
-            if len(base) > self.base_size:
+            if len(base) > self.n:
                 self.base_sum -= base.popleft()
 
-    def clear(self) -> None:
-        self._short.clear()
-        self._base.clear()
-        self.short_sum = self.base_sum = 0.0
+    @property
+    def window_full(self) -> bool:
+        """Check 1's window holds N differences."""
+        return len(self._d) >= self.n
 
     @property
-    def full(self) -> bool:
-        return len(self._base) >= self.base_size and len(self._short) >= self.short_size
+    def mean_n(self) -> float:
+        """Check 1's mean difference (over the differences so far, N once full)."""
+        return self.d_sum / len(self._d)
 
     @property
-    def step(self) -> float:
-        """The short window's mean less the baseline's (both full: see ``full``)."""
+    def std_n(self) -> float:
+        """The differences' std over check 1's window (only while qualifying: the squares are kept
+        only then)."""
+        n = len(self._d)
+        return math.sqrt(max(0.0, self.d_sum_sq / n - (self.d_sum / n) ** 2))
+
+    @property
+    def ft_mean_n(self) -> float:
+        """The F/T values' mean over check 1's window (only while qualifying)."""
+        return self.ft_sum / len(self._ft)
+
+    @property
+    def step_full(self) -> bool:
+        """Both step windows are full (k + N pairs fed as qualified)."""
+        return len(self._base) >= self.n
+
+    @property
+    def step_n(self) -> float:
+        """The short window's mean difference less the baseline's (both full)."""
         return self.short_sum / len(self._short) - self.base_sum / len(self._base)
 
+    def window_arm_range_n(self) -> float:
+        """max − min of the arm's estimates over check 1's window and the n_L pairs before it (those
+        fed so far, when fewer)."""
+        return self._arm_range_since(self._count - self.window_span)
 
-class SlidingRange:
-    """max − min of the last ``capacity`` values pushed, or of a shorter suffix of them (module
-    docstring: two monotonic deques, O(1) amortised per push). Values must not be NaN."""
+    def step_arm_range_n(self) -> float:
+        """max − min of the arm's estimates over the step windows and the n_L pairs before them,
+        counted from the first pair fed as qualified."""
+        return self._arm_range_since(max(self._qualified_at, self._count - self.step_span))
 
-    __slots__ = ("_count", "_high", "_low", "capacity")
-
-    def __init__(self, capacity: int) -> None:
-        if capacity < 1:
-            raise ValueError(f"a window holds at least one value, got {capacity}")
-        self.capacity = capacity
-        self._count = 0
-        self._high: deque[tuple[int, float]] = deque()
-        self._low: deque[tuple[int, float]] = deque()
-
-    @property
-    def count(self) -> int:
-        """How many values were pushed since the last ``clear`` (the next value's index)."""
-        return self._count
-
-    def push(self, value: float) -> None:
-        i = self._count
-        self._count = i + 1
-        expired = i - self.capacity
-        high = self._high
-        while high and high[-1][1] <= value:
-            high.pop()
-        high.append((i, value))
-        if high[0][0] <= expired:
-            high.popleft()
-        low = self._low
-        while low and low[-1][1] >= value:
-            low.pop()
-        low.append((i, value))
-        if low[0][0] <= expired:
-            low.popleft()
-
-    def clear(self) -> None:
-        self._count = 0
-        self._high.clear()
-        self._low.clear()
-
-    def range_since(self, start: int) -> float:
-        """max − min of the values with index ≥ ``start`` (clamped to the last ``capacity``); at least
-        one value must have been pushed, and ``start`` must not be past the newest."""
-        if not self._count or start >= self._count:
-            raise ValueError(f"no values from index {start} on ({self._count} pushed)")
-        high = low = math.nan
-        for index, high in self._high:  # noqa: B007 (the loop's last value is the answer)
-            if index >= start:
-                break
-        for index, low in self._low:  # noqa: B007
-            if index >= start:
-                break
-        return high - low
-
-    def range_of_last(self, n: int) -> float:
-        """max − min of the last ``n`` values (all of them when fewer were pushed; n ≤ capacity)."""
-        return self.range_since(self._count - n)
+    def _arm_range_since(self, start: int) -> float:
+        arm = self._arm
+        skip = start - (self._count - len(arm))
+        if skip <= 0:
+            return max(arm) - min(arm)
+        return max(islice(arm, skip, None)) - min(islice(arm, skip, None))
