@@ -39,7 +39,13 @@ class ChannelCheck:
         self._feed = AxisWindows(n, k, lat)
         self._vertical = AxisWindows(n, k, lat)
         self._axes = (("feed", self._feed), ("vertical", self._vertical))
-        self._empty = True
+        self._step_samples = k
+        self._step_pairs = k + n
+        """Pairs fed as qualified that fill both step windows."""
+        self._pairs = 0
+        """Pairs fed since the last clear (0: the windows are empty)."""
+        self._qualified_at = 0
+        """``_pairs`` when the channel qualified (the step windows count from the next pair)."""
         self.channel = ArmChannel.WAITING
         self.note = ""
         """Why the arm's channel was disqualified ("" otherwise)."""
@@ -75,23 +81,23 @@ class ChannelCheck:
             # the monitor's (sensor_invalid). Stale pairs are not averaged across the gap.
             self._clear()
             return None
-        self._empty = False
+        pairs = self._pairs = self._pairs + 1
         feed, vertical = self._feed, self._vertical
         if channel is not ArmChannel.QUALIFIED:
             if channel is ArmChannel.WAITING:
                 self.channel = ArmChannel.QUALIFYING
             feed.add_qualifying(ft_feed_n, ft_feed_n - arm_feed_n, arm_feed_n)
             vertical.add_qualifying(ft_vertical_n, ft_vertical_n - arm_vertical_n, arm_vertical_n)
-            if feed.window_full:
+            if pairs >= self._window_samples:
                 self._qualify()
             return None
         # Qualified: the squares and the F/T's own mean judge only the qualifying window (a channel
         # qualifies again only after a restart, which clears them).
         feed.add_qualified(ft_feed_n - arm_feed_n, arm_feed_n)
         vertical.add_qualified(ft_vertical_n - arm_vertical_n, arm_vertical_n)
-        if not feed.window_full:
-            return None
         n = self._window_samples
+        if pairs < n:
+            return None  # check 1's window is not full (both axes are fed and cleared together)
         # Check 1, then check 1b, each feed before vertical. Within the least tolerance at range 0 a
         # difference is within it at any range (``Tolerances``): the range is not scanned.
         feed_mean, vertical_mean = feed.d_sum / n, vertical.d_sum / n
@@ -104,9 +110,12 @@ class ChannelCheck:
                 if abs(mean) > tolerance:
                     self.found = Disagreement(axis, mean, tolerance, self.accuracy.window_s)
                     return self.found
-        if not feed.step_full:
-            return None
-        feed_step, vertical_step = feed.step_n, vertical.step_n
+        if pairs - self._qualified_at < self._step_pairs:
+            return None  # the step windows are not full
+        # The short window's mean less the baseline's, both full (k and N differences).
+        k = self._step_samples
+        feed_step = feed.short_sum / k - feed.base_sum / n
+        vertical_step = vertical.short_sum / k - vertical.base_sum / n
         least = self._least_step_n
         if abs(feed_step) > least or abs(vertical_step) > least:
             for (axis, windows), step_n in zip(self._axes, (feed_step, vertical_step), strict=True):
@@ -136,6 +145,7 @@ class ChannelCheck:
                 self._disqualify(f"{axis} estimate noise {std_n:.2f} N (above {spread_limit:.2f} N)")
                 return
         self.channel = ArmChannel.QUALIFIED
+        self._qualified_at = self._pairs
         self._feed.qualified()
         self._vertical.qualified()
 
@@ -149,8 +159,8 @@ class ChannelCheck:
         self._clear()
 
     def _clear(self) -> None:
-        if self._empty:
+        if not self._pairs:
             return  # nothing fed since the last clear (the untared ticks: every one restarts)
         self._feed.clear()
         self._vertical.clear()
-        self._empty = True
+        self._pairs = self._qualified_at = 0

@@ -23,6 +23,7 @@ The parts, one job each (every public name is importable from here too):
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from math import isfinite
 
 from safety.checks import (
     ArmCheck,
@@ -89,6 +90,8 @@ class SafetyMonitor:
         )
         """The newest sample's longest age that is not ``sensor_stale`` (``safety.stale``)."""
         self._sensor = SensorCheck(config, self.frozen_samples, self.horizons, self.stale_limit_s)
+        self._overrun_reset_s = OVERRUN_PERIODS * config.loop_period_s
+        """The lateness beyond which the tracking supervision restarts (``OVERRUN_PERIODS``)."""
 
     @property
     def channel_check(self) -> ChannelCheck:
@@ -122,7 +125,10 @@ class SafetyMonitor:
 
     def check(self, i: MonitorInputs) -> Verdict:
         """Check one tick's inputs; the verdict's trips are the faults they show, most severe first."""
-        return self._decide(self._find(i))
+        found = self._find(i)
+        if not found and self._latched is None:
+            return CLEAR  # what decide() gives for no trips while clear, without the call
+        return self._decide(found)
 
     def _decide(self, trips: list[Trip]) -> Verdict:
         verdict = decide(trips, self._latched)
@@ -132,15 +138,23 @@ class SafetyMonitor:
     def _find(self, i: MonitorInputs) -> list[Trip]:
         """Every check, in a fixed order (the order of equally severe trips in the verdict)."""
         found: list[Trip] = []
-        if i.overrun_s > OVERRUN_PERIODS * self.config.loop_period_s:
+        overrun_s = i.overrun_s
+        if overrun_s > self._overrun_reset_s:
             # Across an overrun gap the arm got no command and held by itself (its own command timeout):
             # no tracking verdict across it, or a healthy arm is blamed for the loop's lateness.
             self._arm.tracking.reset()
-        operator_trips(i, found)
+        # The operator's, the cutter box's and the loop's checks are called only when one of their
+        # inputs is not the all-clear one (each guard is implied by every trip of its check).
+        if i.estop_pressed or not i.console_ok or i.abort_requested:
+            operator_trips(i, found)
         self._sensor.check(i, found)
         self._arm.check(i, found)
-        cutter_trips(i, self.config, found)
+        if not i.cutter_comm_ok or i.cutter_fault or i.spindle_required or i.pedal_required:
+            cutter_trips(i, self.config, found)
         self._travel.check(i, found)
         self._plausibility.check(i, found)
-        loop_trips(i, self.config, found)
+        # On time (0 late) the gap is one period, within the gap limit (MonitorConfig: longer than a
+        # period): only a late, non-finite or non-finite-time tick can trip.
+        if overrun_s != 0.0 or not isfinite(i.t_s):
+            loop_trips(i, self.config, found)
         return found

@@ -46,8 +46,9 @@ Detection: an arm that stops while its tool is commanded at v trips after about 
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -82,10 +83,11 @@ def time_constant_range_s(nominal_s: float) -> tuple[float, float]:
     return (low * nominal_s, high * nominal_s)
 
 
-@dataclass(frozen=True, slots=True)
-class TrackingVerdict:
+class TrackingVerdict(NamedTuple):
     """One tick's tracking result: ``deviation_mm`` at the tool beyond the band, ``beyond_s`` how long
-    it has been beyond the limit (0 when within), ``tripped`` whether that is longer than allowed."""
+    it has been beyond the limit (0 when within), ``tripped`` whether that is longer than allowed.
+    Immutable (a named tuple: built in every tick with a deviation, at a third of a frozen
+    dataclass's cost)."""
 
     deviation_mm: float
     beyond_s: float
@@ -251,13 +253,16 @@ class TrackingObserver:
             # (the arm's 6-row Jacobian: its angular rows are not the tool's mm) is taken as given.
             rows = tool_jacobian_m_per_rad[:3]
             to_list = getattr(rows, "tolist", None)
+            n_joints = len(d)
             squared = 0.0
             for row in to_list() if to_list is not None else rows:
-                component = sum(j * x for j, x in zip(row, d, strict=True))
+                if len(row) != n_joints:
+                    raise ValueError(f"a Jacobian row of {len(row)} joints for {n_joints}")
+                component = sum(map(operator.mul, row, d))
                 squared += component * component
             deviation_mm = MM_PER_M * math.sqrt(squared)
         else:
-            deviation_mm = FALLBACK_LEVER_MM * sum(abs(x) for x in d)
+            deviation_mm = FALLBACK_LEVER_MM * sum(map(abs, d))
         if not deviation_mm > self.limit_mm:
             self._beyond_since_s = None
             return TrackingVerdict(deviation_mm, 0.0, False)
