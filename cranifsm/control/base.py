@@ -28,6 +28,9 @@ class MillingOutput:
     """k̂: the cut's vertical component per N of |feed force| that the vertical loop took off the
     reading this tick (``cranifsm.control.contact``; 0 while it is being identified, and for a
     controller that holds the reading itself)."""
+    sheath_drag_n: float = 0.0
+    """D̂: the sheath's drag the contact estimate takes off |feed force| with k̂ (N; measured by the
+    approach, or from the identification's intercept: ``cranifsm.control.contact``)."""
 
 
 class MillingController(Protocol):

@@ -51,7 +51,7 @@ class PidMillingController:
             gains=gains,
             derivative_filter_time_constant_s=settings.derivative_filter_s,
         )
-        self._contact = CutComponentEstimator(setpoints.feed_magnitude_n)
+        self._contact = CutComponentEstimator(setpoints.feed_magnitude_n, setpoints.vertical_n)
         self._last_feed_mm_s = 0.0
         self._milling = False
         vref = setpoints.vref_mm_s
@@ -71,7 +71,7 @@ class PidMillingController:
     def reset(self, t_s: float) -> None:
         self._vertical.reset()
         self._feed.reset()
-        self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n)
+        self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n, self.setpoints.vertical_n)
         self._last_feed_mm_s = 0.0
         self._milling = False
 
@@ -108,4 +108,5 @@ class PidMillingController:
             feed_velocity_mm_s=feed_mm_s,
             vertical_velocity_mm_s=vertical_mm_s,
             cut_vertical_fraction=self._contact.fraction,
+            sheath_drag_n=self._contact.drag_n,
         )

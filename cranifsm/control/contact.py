@@ -45,8 +45,16 @@ regressor goes into c); the contact estimate is ``vertical − k̂·(|F_feed| �
 drag the approach measured just before the bone contact (``sheath_drag``, ``BoneContact.drag_n``), at the
 same held contact: D̂ is μ·2 N while the contact is held at 2 N, and a contact that wanders by δ moves D
 by μ·δ, which moves the estimate by k·μ·δ (0.3·0.4·0.1 N = 0.012 N at most for a 0.1 N excursion).
-Without a measured drag (a cutter that met bone in the approach's baseline window) D̂ = 0: the estimate
-is then k·D low and the true contact that much above its set-point, toward the bone, never the dura.
+Without a measured drag (a cutter that met bone in the approach's baseline window) the window's own
+intercept tells it: at |F_feed| = 0 and s = 0, eq. (2) with the drag reads c = F_0 − k·D, F_0 the contact
+when the window opened, which is the contact the vertical loop held there (its set-point: engagement
+settled on it and the approach held it, with no cut in the reading). So D̂ = (F_0 − ĉ)/k̂, kept within
+the physics, 0 ≤ D̂ ≤ ``SHEATH_FRICTION_MAX``·F_0: a wrong intercept moves the contact by at most what
+the drag can (k·0.8 N), and a measured D̂ = 0 left it high by exactly that (envelope dog seed 1006,
+μ = 0.34, k = 0.09: the true contact 0.065 N above 2 N, true vertical RMSE 5.0 %; with D̂ from the
+intercept 2.0 %). ĉ's error is −x̄·δk (x̄ the window's mean |F_feed|), so the contact's error from k̂
+becomes δk·(x̄ − |F_feed|) instead of −δk·|F_feed|: the intercept also halves k̂'s own error at the
+set-point. Below ``MIN_DRAG_FRACTION`` of |k̂| the drag cannot matter and D̂ stays 0.
 
 Bounds and fail-safe. |k| ≤ ``safety.limits.CUT_VERTICAL_FRACTION_MAX`` (0.3, the axial pull of a
 real spiral burr; derived there). The controllers then hold F_sensed − k̂·|F_feed| at the set-point,
@@ -94,6 +102,10 @@ the contact is then at least its set-point with that confidence, and the price i
 press on the bone, not the bound's (0.3 − k)·|F_feed| (a 5 N contact for a 0.1 burr at 15 N)."""
 MIN_TRAVEL_MM = 0.01
 """Below this travel the fit leaves the path term out: 0.01 mm at a 0.1 slope and 5 N/mm is 0.005 N."""
+SHEATH_FRICTION_MAX = 0.4
+"""μ of metal sliding on wet bone, at most (0.1–0.4): the sheath's drag is at most this times its contact."""
+MIN_DRAG_FRACTION = 0.01
+"""Below this |k̂| the intercept does not tell the drag (k̂·D ≤ 0.01·0.8 N = 0.008 N: nothing to take)."""
 FALLBACK_FRACTION = CUT_VERTICAL_FRACTION_MAX
 """k̂ when the identification fails: the bound's upper end (module docstring: the side away from the
 dura)."""
@@ -130,6 +142,7 @@ class CutComponentEstimator:
         "_drag_n",
         "_feed_magnitude_n",
         "_fraction",
+        "_held_contact_n",
         "_last_t_s",
         "_max_abs_n",
         "_min_abs_n",
@@ -149,10 +162,13 @@ class CutComponentEstimator:
         "standard_error",
     )
 
-    def __init__(self, feed_magnitude_n: float) -> None:
+    def __init__(self, feed_magnitude_n: float, held_contact_n: float | None = None) -> None:
         if not (math.isfinite(feed_magnitude_n) and feed_magnitude_n > 0.0):
             raise ValueError(f"feed_magnitude_n must be positive and finite, got {feed_magnitude_n!r}")
         self._feed_magnitude_n = float(feed_magnitude_n)
+        self._held_contact_n = (
+            float(held_contact_n) if held_contact_n is not None and math.isfinite(held_contact_n) else None
+        )
         self._state = ContactState.WAITING
         self._fraction = 0.0
         self._drag_n = 0.0
@@ -214,6 +230,11 @@ class CutComponentEstimator:
     def fit(self) -> tuple[float, float] | None:
         """(k̂, σ_k) of eq. (2) over the window so far (unbounded), or None while it is not determined;
         without the travel term while the travel spans less than ``MIN_TRAVEL_MM``."""
+        fitted = self._fit()
+        return None if fitted is None else (fitted[0], fitted[1])
+
+    def _fit(self) -> tuple[float, float, float] | None:
+        """(k̂, σ_k, ĉ): ``fit`` and the intercept c of eq. (2), the reading at |F_feed| = 0, s = 0."""
         n = self._count
         if n < 4:
             return None
@@ -231,10 +252,11 @@ class CutComponentEstimator:
                 slope = (sss * sxy - sxs * ssy) / det
                 path = (sxx * ssy - sxs * sxy) / det
                 residual = max(syy - slope * sxy - path * ssy, 0.0) / (n - 3)
-                return slope, math.sqrt(residual * sss / det)
+                intercept = (self._sy - slope * self._sx - path * self._ss) / n
+                return slope, math.sqrt(residual * sss / det), intercept
         slope = sxy / sxx
         residual = max(syy - slope * sxy, 0.0) / (n - 2)
-        return slope, math.sqrt(residual / sxx)
+        return slope, math.sqrt(residual / sxx), (self._sy - slope * self._sx) / n
 
     def update(self, t_s: float, feed_n: float, vertical_n: float, feed_velocity_mm_s: float = 0.0) -> bool:
         """Add one tick's readings; returns ``holding`` after them. ``feed_velocity_mm_s`` is the feed
@@ -292,9 +314,24 @@ class CutComponentEstimator:
         return abs(feed_n) >= END_FRACTION * d and self._max_abs_n - self._min_abs_n >= SPREAD_FRACTION * d
 
     def _close(self, t_s: float, fraction: float, state: ContactState) -> None:
+        if state is not ContactState.FALLBACK and not self._drag_n > 0.0:
+            self._drag_n = self._drag_from_intercept()
         self._fraction = fraction
         self._state = state
         self.closed_s = t_s
+
+    def _drag_from_intercept(self) -> float:
+        """D̂ from the window's intercept when the approach measured none (module docstring: the drag
+        unmeasured): (F_held − ĉ)/k̂ within [0, ``SHEATH_FRICTION_MAX``·F_held], F_held the contact the
+        vertical loop held when the window opened; 0 without F_held, a fit or a k̂ that tells it."""
+        held_n = self._held_contact_n
+        fitted = self._fit()
+        if held_n is None or fitted is None:
+            return 0.0
+        slope, _, intercept = fitted
+        if not (abs(slope) >= MIN_DRAG_FRACTION and math.isfinite(intercept)):
+            return 0.0
+        return min(max((held_n - intercept) / slope, 0.0), SHEATH_FRICTION_MAX * max(held_n, 0.0))
 
     def running_fraction(self) -> float:
         """The window's fit so far, within the bound (0 while undetermined): for a bumpless resume."""

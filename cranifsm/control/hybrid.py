@@ -387,7 +387,7 @@ class HybridController:
             period_s=self.period_s,
             change_window_s=CHANGE_WINDOW_S,
         )
-        self._contact = CutComponentEstimator(setpoints.feed_magnitude_n)
+        self._contact = CutComponentEstimator(setpoints.feed_magnitude_n, setpoints.vertical_n)
         self._last_feed_mm_s = 0.0
         self._milling = False
         self._milling_started_s = 0.0
@@ -428,7 +428,7 @@ class HybridController:
     # ------------------------------------------------------------------ protocol
     def reset(self, t_s: float) -> None:
         self._vertical.reset()
-        self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n)
+        self._contact = CutComponentEstimator(self.setpoints.feed_magnitude_n, self.setpoints.vertical_n)
         self._last_feed_mm_s = 0.0
         self._mfac.reset(self._initial_step_mm)
         self._milling = False
@@ -541,4 +541,5 @@ class HybridController:
             feed_velocity_mm_s=feed_mm_s,
             vertical_velocity_mm_s=vertical_mm_s,
             cut_vertical_fraction=self._contact.fraction,
+            sheath_drag_n=self._contact.drag_n,
         )

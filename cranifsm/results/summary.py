@@ -309,6 +309,12 @@ def measured_contact_n(record: RunRecord, arrays: dict[str, np.ndarray] | None =
         return vertical
     # The sheath's drag the approach measured (control.contact): no cut, so no vertical component.
     drags = [float(e.values.get("drag_n", 0.0)) for e in record.events if e.event == BONE_CONTACT_EVENT]
+    # The estimate's own D̂ when it tells it (control.contact: measured, or from the window's intercept).
+    drags += [
+        float(e.values["drag_n"])
+        for e in record.events
+        if e.event == CUT_VERTICAL_FRACTION_EVENT and "drag_n" in e.values
+    ]
     drag_n = drags[-1] if drags and math.isfinite(drags[-1]) else 0.0
     fraction = np.zeros_like(t)
     for t_s, k in changes:

@@ -225,7 +225,7 @@ def test_both_controllers_take_the_drag_they_are_told_off_the_feed(make: object)
     where without it they would read it k·D low and push the sheath up onto the bone."""
     from cranifsm.control.base import sheath_drag
 
-    def run_one(tell: bool) -> float:
+    def run_one(tell: bool) -> tuple[float, float]:
         controller = make()  # type: ignore[operator]
         controller.reset(0.0)
         controller.engage(0.0, 2.0)
@@ -237,7 +237,12 @@ def test_both_controllers_take_the_drag_they_are_told_off_the_feed(make: object)
             f = feed_build_up(t)
             out = controller.mill(t, -(f + DRAG_N), 2.0 + 0.2 * f)
         assert out is not None
-        return out.vertical_velocity_mm_s
+        return out.vertical_velocity_mm_s, controller.contact.drag_n  # type: ignore[attr-defined]
 
-    assert abs(run_one(True)) < 0.01
-    assert run_one(False) > 0.0  # untold: the estimate is 0.16 N low, so the loop presses up
+    told_mm_s, told_drag_n = run_one(True)
+    assert abs(told_mm_s) < 0.01 and told_drag_n == DRAG_N
+    # Untold, the drag comes from the window's intercept against the contact held when it opened (2 N):
+    # without it the estimate would be 0.16 N low and the loop would press the sheath up.
+    untold_mm_s, untold_drag_n = run_one(False)
+    assert abs(untold_mm_s) < 0.01
+    assert untold_drag_n == pytest.approx(DRAG_N, abs=0.01)

@@ -119,5 +119,7 @@ def step(p: ProcedureModel) -> Command:
         # The vertical loop's new estimate of the cut's component (control.contact): the summary's
         # measured vertical force is the contact the controller saw (results.summary).
         p.cut_vertical_fraction = out.cut_vertical_fraction
-        p._emit(CUT_VERTICAL_FRACTION_EVENT, p._t_s, {"fraction": out.cut_vertical_fraction})
+        # With the sheath's drag the estimate takes off |F_feed| (control.contact), for the summary.
+        values = {"fraction": out.cut_vertical_fraction, "drag_n": out.sheath_drag_n}
+        p._emit(CUT_VERTICAL_FRACTION_EVENT, p._t_s, values)
     return p._velocity(out.feed_velocity_mm_s, out.vertical_velocity_mm_s)
