@@ -12,19 +12,24 @@ frame, per force axis,
     d(t) = F_ft(t) − F_arm(t) = [drift(t) − drift(t_tare)] − b_arm + n_ft − n_arm          (1)
 
 holds the true force on neither side: the contact, the cut and the sheath's drag are in both
-readings and cancel. Referenced at the tare, the constant bias difference cancels too:
+readings and cancel. The drift since the tare is the slope of d's line (the arm's bias is its
+constant):
 
-    D̂(t) = LP_τ[d](t) − d_ref,    d_ref = mean of d over the reference window after the tare      (2)
+    D̂(t) = ρ̂·(t − t_tare),   ρ̂ the slope of d = b + ρ·(t − t_tare) + κ·x fitted since the tare     (2)
 
-estimates the F/T's drift since the tare, and the controllers hold F_ft − D̂ (``held_feed_n``,
-``held_vertical_n`` of ``procedure.io.TickInputs``).
+(``cranifsm.control.drift_fit``: least squares with a prior on ρ, a rate within the sensor's rating,
+and the tilt's share κ·x of the other axis' reading x, which is no drift), and the controllers hold
+F_ft − D̂ (``held_feed_n``, ``held_vertical_n`` of ``procedure.io.TickInputs``). Its error is the least
+any estimate from these two channels can have in mean square (the posterior mean of a linear-Gaussian
+model): 0.017 N 10 s after the tare, 0.021 N at 30 s, 0.016 N at 60 s (``DriftSettings.fit_error_n``;
+``tests/control/test_drift_bound.py``).
 
-**The time constant.** LP_τ is a first-order low-pass (an exponential average, α = 1 − e^(−Δt/τ)).
-d's per-sample noise is σ_d = √(σ_arm² + σ_ft² + q²) (q = resolution/√12), dominated by the arm's
-(0.5 N against 0.02–0.08 N); one pair is formed per tick with a new sample, at r pairs/s. A low-pass
-of τ on white noise leaves a std of σ_d/√(2rτ) and follows a drift ramp of rate ρ a lag ρ·τ behind;
-the reference window of length T adds a constant error of std σ_d/√(rT) and, since the drift goes
-on inside it, a bias of ρ·T/2. The mean square error
+**What it replaced, and the time constant still used.** The observer was an exponential average
+LP_τ[d] less a reference d_ref (d's mean over T after the tare). d's per-sample noise is
+σ_d = √(σ_arm² + σ_ft² + q²) (q = resolution/√12), dominated by the arm's (0.5 N against
+0.02–0.08 N); one pair is formed per tick with a new sample, at r pairs/s. A low-pass of τ on white
+noise leaves a std of σ_d/√(2rτ) and follows a drift ramp of rate ρ a lag ρ·τ behind; the reference
+window of length T adds a constant error of std σ_d/√(rT) and a bias of ρ·T/2. The mean square error
 
     E(τ, T) = ρ²·(τ + T/2)² + σ_d²/(2rτ) + σ_d²/(rT)
 
@@ -33,11 +38,12 @@ is least where ∂E/∂τ = ∂E/∂T = 0: T = 2τ and
     τ = (σ_d² / (8·r·ρ²))^(1/3)                                                             (3)
 
 With the stated accuracies of the simulated world's arm (σ_arm 0.5 N, ``[channels]`` of the hardware
-profile), 200 pairs/s and the fastest drift the observer must follow, ρ = 0.2 N/min
-(``RATED_DRIFT_N_PER_MIN``): τ = 2.41 s, T = 4.82 s, and each of the three terms is 0.016 N, 0.028 N
-root-sum-square: 1.4 % of the 2 N vertical set-point, 0.2–0.6 % of a 5–15 N feed, at the fastest
-drift (at 0.1 N/min: 0.023 N). At 1 kHz (``sim-1khz``): τ = 1.41 s. Until the reference window has
-closed the correction is 0 (the drift since the tare is then at most ρ·T = 0.016 N).
+profile), 200 pairs/s and ρ = 0.2 N/min (``RATED_DRIFT_N_PER_MIN``): τ = 2.41 s, T = 4.82 s, 0.028 N
+root-sum-square at every time (``expected_error_n``), and the milling phase's hold around k̂'s
+identification added a third and a fourth such term (true vertical RMSE 5.3 % on envelope dog seed
+1007, whose correction sat 0.043 N off the drift). τ and T remain as timings: until T after the tare
+the correction is 0 (the drift is then at most ρ·T = 0.016 N), and the milling phase releases the
+correction 3τ after k̂ is known (at 1 kHz, ``sim-1khz``: τ = 1.41 s).
 
 **Timing.** The F/T's sample is older than the arm's estimate by the channels' stated latency
 difference; the arm's estimate is delayed by it (whole samples) so that both see the same force. An
@@ -77,6 +83,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
+
+from cranifsm.control.drift_fit import DriftLine, line_error_n
 
 SECONDS_PER_MINUTE = 60.0
 
@@ -156,6 +164,15 @@ class DriftSettings:
         lag_s = max(0.0, self.ft_latency_s - self.arm_latency_s)
         return round(lag_s * self.pair_rate_hz)
 
+    @property
+    def prior_rate_n_s(self) -> float:
+        """σ_ρ0 of ``control.drift_fit``: a rate anywhere within ±ρ_max, ρ_max/√3 (N/s)."""
+        return self.drift_rate_n_s / math.sqrt(3.0)
+
+    def fit_error_n(self, elapsed_s: float) -> float:
+        """The std of the fitted drift ``elapsed_s`` after the tare (N; ``drift_fit.line_error_n``)."""
+        return line_error_n(elapsed_s, self.difference_noise_n, self.pair_rate_hz, self.prior_rate_n_s)
+
     def expected_error_n(self) -> float:
         """The root-sum-square error of eq. (3)'s terms at ρ_max (N): 0.028 N with the defaults."""
         tau, r, s = self.time_constant_s, self.pair_rate_hz, self.difference_noise_n
@@ -169,18 +186,11 @@ class DriftObserver:
     ``correction(t_s)`` the (feed, vertical) drift to subtract from the reading."""
 
     __slots__ = (
-        "_alpha_tau_s",
         "_arm_delay",
         "_arm_delay_n",
-        "_count",
-        "_d_feed",
-        "_d_vertical",
         "_frozen",
-        "_last_t_s",
-        "_ref_feed",
-        "_ref_vertical",
-        "_sum_feed",
-        "_sum_vertical",
+        "_line_feed",
+        "_line_vertical",
         "_tared_s",
         "note",
         "settings",
@@ -189,7 +199,9 @@ class DriftObserver:
 
     def __init__(self, settings: DriftSettings | None = None) -> None:
         self.settings = settings or DriftSettings()
-        self._alpha_tau_s = self.settings.time_constant_s
+        noise_n, prior_n_s = self.settings.difference_noise_n, self.settings.prior_rate_n_s
+        self._line_feed = DriftLine(noise_n, prior_n_s)
+        self._line_vertical = DriftLine(noise_n, prior_n_s)
         self._arm_delay_n = self.settings.arm_delay_samples + 1
         self._arm_delay: deque[tuple[float, float]] = deque(maxlen=self._arm_delay_n)
         self.state = DriftState.WAITING
@@ -200,11 +212,8 @@ class DriftObserver:
         self._restart()
 
     def _restart(self) -> None:
-        self._count = 0
-        self._sum_feed = self._sum_vertical = 0.0
-        self._ref_feed = self._ref_vertical = 0.0
-        self._d_feed = self._d_vertical = 0.0
-        self._last_t_s = math.nan
+        self._line_feed.clear()
+        self._line_vertical.clear()
         self._arm_delay.clear()
 
     @property
@@ -251,24 +260,12 @@ class DriftObserver:
         if not (math.isfinite(ft_feed_n) and math.isfinite(ft_vertical_n)):
             return
         d_feed, d_vertical = ft_feed_n - arm_feed, ft_vertical_n - arm_vertical
-        if state is DriftState.REFERENCING:
-            self._count += 1
-            self._sum_feed += d_feed
-            self._sum_vertical += d_vertical
-            if t_s - self._tared_s >= self.settings.reference_s:
-                n = self._count
-                self._ref_feed, self._ref_vertical = self._sum_feed / n, self._sum_vertical / n
-                self._d_feed, self._d_vertical = self._ref_feed, self._ref_vertical
-                self._last_t_s = t_s
-                self.state = DriftState.TRACKING
-            return
-        dt_s = t_s - self._last_t_s
-        self._last_t_s = t_s
-        if not dt_s > 0.0:
-            return
-        alpha = -math.expm1(-dt_s / self._alpha_tau_s)
-        self._d_feed += alpha * (d_feed - self._d_feed)
-        self._d_vertical += alpha * (d_vertical - self._d_vertical)
+        u_s = t_s - self._tared_s
+        # Each axis against the other's reading: the tilt's share (eq. 1 of control.drift_fit).
+        self._line_feed.add(u_s, ft_vertical_n, d_feed)
+        self._line_vertical.add(u_s, abs(ft_feed_n), d_vertical)
+        if state is DriftState.REFERENCING and u_s >= self.settings.reference_s:
+            self.state = DriftState.TRACKING
 
     def clamp_n(self, t_s: float) -> float:
         """The most the sensor can have drifted since the tare (N): ρ_max·(t − t_tare), 0 untared."""
@@ -277,9 +274,10 @@ class DriftObserver:
 
     def _tracked(self, t_s: float) -> tuple[float, float]:
         limit = self.clamp_n(t_s)
-        feed = min(max(self._d_feed - self._ref_feed, -limit), limit)
-        vertical = min(max(self._d_vertical - self._ref_vertical, -limit), limit)
-        return feed, vertical
+        elapsed_s = t_s - self._tared_s
+        feed = self._line_feed.rate_n_s() * elapsed_s
+        vertical = self._line_vertical.rate_n_s() * elapsed_s
+        return min(max(feed, -limit), limit), min(max(vertical, -limit), limit)
 
     def correction(self, t_s: float) -> tuple[float, float]:
         """The (feed, vertical) drift since the tare to subtract from the reading (N): 0 until the

@@ -246,3 +246,35 @@ def test_both_controllers_take_the_drag_they_are_told_off_the_feed(make: object)
     untold_mm_s, untold_drag_n = run_one(False)
     assert abs(untold_mm_s) < 0.01
     assert untold_drag_n == pytest.approx(DRAG_N, abs=0.01)
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.1, 0.2])
+@pytest.mark.parametrize("drag_n", [0.2, 0.8])
+def test_an_unmeasured_drag_comes_from_the_windows_intercept(fraction: float, drag_n: float) -> None:
+    """The approach measured no drag (the cutter met bone at once): the sheath drags ``drag_n`` in the
+    feed reading from the first tick, with no vertical part. With the contact held when the window
+    opened (2 N) the intercept tells D̂, and the contact estimate at the set-point's feed is off by
+    far less than the k·D of D̂ = 0 (0.01–0.16 N); without it D̂ stays 0. Noise 0.03 N, 1/16 N steps,
+    eight seeds."""
+    errors, untold = [], []
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        estimators = (CutComponentEstimator(FEED_N, CONTACT_N), CutComponentEstimator(FEED_N))
+        for estimator in estimators:
+            estimator.start(0.0)
+        for n in range(round(4.0 / PERIOD_S)):
+            t = n * PERIOD_S
+            cut = feed_build_up(t)
+            feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
+            vertical_n = round((CONTACT_N + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
+            for estimator in estimators:
+                estimator.update(t, feed_n, vertical_n)
+        told, blind = estimators
+        assert told.state is blind.state is ContactState.IDENTIFIED
+        assert 0.0 <= told.drag_n <= 0.4 * CONTACT_N and blind.drag_n == 0.0
+        at_setpoint = (-(FEED_N + drag_n), CONTACT_N + fraction * FEED_N)
+        errors.append(told.contact_n(*at_setpoint) - CONTACT_N)
+        untold.append(blind.contact_n(*at_setpoint) - CONTACT_N)
+    rms_n = float(np.sqrt(np.mean(np.square(errors))))
+    assert float(np.mean(untold)) == pytest.approx(-fraction * drag_n, abs=0.02)
+    assert rms_n < max(0.5 * fraction * drag_n, 0.01)

@@ -80,7 +80,10 @@ def _hold_drift_still(p: ProcedureModel) -> None:
     vertical reading on |F_feed| and the travel, both rising through the window, and the observer's
     slow wander (±0.016 N over seconds) is just the kind of disturbance that fit cannot tell from
     them (default goat world seed 1000: k̂ 0.1075 against 0.098 on the reading, the true contact
-    0.15 N high). The table records the correction used, so the summary's held force is this one."""
+    0.15 N high). Once k̂ is known and 3τ more, the observer's own estimate takes over again: its fit
+    leaves the sensor tilt's share out (``control.drift_fit``), so nothing is taken twice and the drift
+    of the hold is corrected too. The table records the correction used, so the summary's held force
+    is this one."""
     i = p._in
     assert i is not None and p.bone_contact_s is not None
     if p.drift_frozen is None:
@@ -92,7 +95,8 @@ def _hold_drift_still(p: ProcedureModel) -> None:
         if p.cut_known_s is not None and p._t_s - p.cut_known_s >= i.drift_settle_s:
             # Referenced again: what the observer took up while held (the feed's build-up seen
             # through the sensor's tilt, a part k̂ already holds) stays k̂'s, later drift is followed.
-            p.drift_offset = (i.drift_feed_n - frozen[0], i.drift_vertical_n - frozen[1])
+            # The observer's fit leaves the tilt's share out (control.drift_fit): nothing to take twice.
+            p.drift_offset = (0.0, 0.0)
         elif p.cut_known_s is None and p._t_s - p.bone_contact_s > MAX_WINDOW_S:
             p.drift_offset = (0.0, 0.0)  # no k̂ (identification off): nothing taken twice
         else:
