@@ -6,6 +6,7 @@ sensor's signs (feed force negative against the feed); set-points are given as m
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -75,3 +76,22 @@ def sheath_drag(controller: object, drag_n: float) -> None:
     """Call ``controller``'s :class:`SheathDrag` hook if it has one (a wrapper forwards through this)."""
     if isinstance(controller, SheathDrag):
         controller.sheath_drag(drag_n)
+
+
+@runtime_checkable
+class ArmObserver(Protocol):
+    """The optional hook of a milling controller shown the arm moving (``procedure.phases.positioning``):
+    each tick, the joint velocities ``measured_rad_s`` and the command ``commanded_rad_s`` sent this tick,
+    from which it can measure the arm's lag (``control.arm_lag``) before its cut starts."""
+
+    def observe_arm(
+        self, t_s: float, commanded_rad_s: Iterable[float], measured_rad_s: Iterable[float]
+    ) -> None: ...
+
+
+def observe_arm(
+    controller: object, t_s: float, commanded_rad_s: Iterable[float], measured_rad_s: Iterable[float]
+) -> None:
+    """Call ``controller``'s :class:`ArmObserver` hook if it has one (a wrapper forwards through this)."""
+    if isinstance(controller, ArmObserver):
+        controller.observe_arm(t_s, commanded_rad_s, measured_rad_s)

@@ -69,6 +69,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 MIN_SENSITIVITY_RATIO = 0.1
 """The smallest factor :func:`sensitivity_ratio` scales the gains by (V̂ = V_ref/20: a bone 20^a ≈ 11×
 more resistant than the set-point's, beyond the profiles' thickest goat skull, 2× the nominal, with a
@@ -168,8 +170,119 @@ def ramped_setpoint_n(desired_n: float, elapsed_s: float, ramp_s: float, start_n
     return min(desired_n, start + desired_n * max(elapsed_s, 0.0) / ramp_s)
 
 
-def sensitivity_ratio(step_mm: float, nominal_step_mm: float) -> float:
-    """``SENSITIVITY_HEADROOM``·V̂/V_ref (the MFAC's step over the step at V_ref), within
-    [``MIN_SENSITIVITY_RATIO``, 1]: the factor that holds the feed loop's gain at most at its value for
-    a bone twice as sensitive as the set-point's."""
-    return min(max(SENSITIVITY_HEADROOM * step_mm / nominal_step_mm, MIN_SENSITIVITY_RATIO), 1.0)
+def sensitivity_ratio(
+    step_mm: float, nominal_step_mm: float, headroom: float = SENSITIVITY_HEADROOM
+) -> float:
+    """headroom·V̂/V_ref (the MFAC's step over the step at V_ref), within [``MIN_SENSITIVITY_RATIO``,
+    1]: the factor that holds the feed loop's gain at most at its value for a bone ``headroom`` times as
+    sensitive as the set-point's (twice by default; the lags' ceiling over S_0 with
+    ``HybridSettings.feed_gains_follow_lags``)."""
+    return min(max(headroom * step_mm / nominal_step_mm, MIN_SENSITIVITY_RATIO), 1.0)
+
+
+# --- The feed loop's lags: the gain ceiling a phase margin allows (issue 15 point 5) ---------------
+
+FEED_PHASE_MARGIN_DEG = 30.0
+"""The phase margin the feed loop keeps at its gain ceiling (:func:`sensitivity_ceiling`). 30° is what
+the tuned gains keep on the nominal arm at twice the set-point's sensitivity (the old fixed headroom,
+``SENSITIVITY_HEADROOM``, every default skull's hard spots inside it), so on the nominal arm the
+ceiling is where the shipped loop already worked; on a slower arm it moves down with the lag."""
+
+DESIGN_SENSOR_LATENCY_S = 0.015
+"""The sensor latency the ceiling is computed for: the latest the controller is made for (3 samples at
+200 Hz, an on-board filter and a network hop, as ``APPROACH_DEAD_TIME_S``). Not the profile's stated
+value: a sensor later than stated would take the margin away unseen, and one sample more or less moves
+the ceiling far less than the arm's lag does (1.88 against 1.36 × S_0 on the nominal arm)."""
+
+LOOP_DELAY_S = 0.0075
+"""The loop's own delay beyond the sensor's latency and the pipeline delay the arm's fit found: from the
+sample read to the command applied one tick later, and half a tick for the command held over its tick,
+1.5 ticks at the reference 200 Hz. Kept at that value at any loop rate: a faster loop's shorter delay
+only adds margin, and the feed loop stays the same at 200 Hz and 1 kHz (``test_period_invariance``)."""
+
+NOMINAL_ARM_TIME_CONSTANT_S = 0.02
+"""The arm lag assumed when none was measured (``cranifsm.control.arm_lag``): the hardware profiles'
+nominal ``[arm] time_constant_s``."""
+
+RESOLVED_RATE_GAIN_PER_S = 20.0
+"""K_p of eq. (17) (``[kinematics] position_gain_per_s``, the profiles' default): the reference pose
+integrates the commanded feed and K_p pulls the arm onto it, which makes the arm's response to a feed
+command second order (:func:`arm_feed_response`)."""
+
+_FREQUENCIES_RAD_S = np.logspace(-0.5, 2.5, 2000)
+"""0.3–300 rad/s: the feed loop's crossovers lie at 5–40 rad/s."""
+
+
+def arm_feed_response(s: complex, time_constant_s: float, position_gain_per_s: float) -> complex:
+    """The tool's feed velocity over the commanded one, for an arm whose joint velocities follow their
+    command with the lag τ and the resolved-rate tracking of eq. (17): the command is q̇ = J†(v_d +
+    K_p·(p_ref − p)) with p_ref the integral of v_d, so V/V_d = (s + K_p)/(τ·s² + s + K_p): resonant at
+    √(K_p/τ) with damping 1/(2√(K_p·τ)), 0.79 on the nominal 0.02 s arm and 0.52 on a 0.047 s one,
+    where it lifts the loop's gain by 1.4× near 20 rad/s, the feed loop's crossover."""
+    return (s + position_gain_per_s) / (time_constant_s * s * s + s + position_gain_per_s)
+
+
+def feed_loop_phase_margin_deg(
+    sensitivity_n_per_mm_s: float,
+    kf_mm_s_per_n: float,
+    integral_gain: float,
+    *,
+    arm_time_constant_s: float,
+    dead_time_s: float,
+    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S,
+    cut_lag_s: float = CUT_LAG_S,
+) -> float:
+    """180° + arg L(jω_c), ω_c the highest gain crossover of the linearised feed loop
+
+        L(s) = S·(K_f + K_I/s)·A(s)·e^(−s·T_d)/(1 + s·τ_cut),  A = :func:`arm_feed_response`
+
+    (S the cut's sensitivity at the set-point, K_f the admittance gain, K_I the MFAC's integral gain in
+    (mm/s)/(N·s), T_d the loop's dead time); 180 when |L| never reaches 1, negative when unstable."""
+    s = 1j * _FREQUENCIES_RAD_S
+    loop = (
+        sensitivity_n_per_mm_s
+        * (kf_mm_s_per_n + integral_gain / s)
+        * arm_feed_response(s, arm_time_constant_s, position_gain_per_s)  # type: ignore[arg-type]
+        / (1.0 + s * cut_lag_s)
+    )
+    above = np.abs(loop) >= 1.0
+    crossings = np.flatnonzero(above[:-1] & ~above[1:])
+    if crossings.size == 0:
+        return 180.0
+    i = int(crossings[-1])
+    # The rational part's phase lies in (−270°, 0°]; the delay adds −ω·T_d.
+    rational_deg = math.degrees(math.atan2(loop[i].imag, loop[i].real))
+    if rational_deg > 0.0:
+        rational_deg -= 360.0
+    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * dead_time_s)
+
+
+def sensitivity_ceiling(
+    kf_mm_s_per_n: float,
+    integral_gain: float,
+    *,
+    arm_time_constant_s: float,
+    dead_time_s: float,
+    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S,
+    margin_deg: float = FEED_PHASE_MARGIN_DEG,
+) -> float:
+    """S_max, N per mm/s: the largest cut sensitivity at which the feed loop with these gains and lags
+    keeps ``margin_deg`` of phase margin (bisection on :func:`feed_loop_phase_margin_deg`, which falls
+    as S rises). Above it the controller scales K_f and the MFAC's integral by S_max/S, so the loop is
+    the one at S_max whatever the skull (``sensitivity_ratio``)."""
+    low, high = 1.0e-3, 1.0e4
+    for _ in range(50):
+        middle = math.sqrt(low * high)
+        margin = feed_loop_phase_margin_deg(
+            middle,
+            kf_mm_s_per_n,
+            integral_gain,
+            arm_time_constant_s=arm_time_constant_s,
+            dead_time_s=dead_time_s,
+            position_gain_per_s=position_gain_per_s,
+        )
+        if margin >= margin_deg:
+            low = middle
+        else:
+            high = middle
+    return low

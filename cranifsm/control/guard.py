@@ -4,7 +4,9 @@ controller's failure from a bug in the core's own code (``internal_error``) exac
 
 from __future__ import annotations
 
-from cranifsm.control.base import MillingController, MillingOutput, sheath_drag, start_cut
+from collections.abc import Iterable
+
+from cranifsm.control.base import MillingController, MillingOutput, observe_arm, sheath_drag, start_cut
 from cranifsm.errors import ControllerError
 
 
@@ -53,6 +55,17 @@ class GuardedController:
         """``inner.sheath_drag`` if ``inner`` has that hook (``control.base.SheathDrag``), else nothing."""
         try:
             sheath_drag(self.inner, drag_n)
+        except ControllerError:
+            raise
+        except Exception as exc:
+            raise ControllerError(str(exc)) from exc
+
+    def observe_arm(
+        self, t_s: float, commanded_rad_s: Iterable[float], measured_rad_s: Iterable[float]
+    ) -> None:
+        """``inner.observe_arm`` if ``inner`` has that hook (``control.base.ArmObserver``), else nothing."""
+        try:
+            observe_arm(self.inner, t_s, commanded_rad_s, measured_rad_s)
         except ControllerError:
             raise
         except Exception as exc:

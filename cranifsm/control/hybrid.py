@@ -86,6 +86,7 @@ Pure: time and inputs in, velocities out; no I/O, no clock reads.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, model_validator
@@ -97,6 +98,7 @@ from cranifsm.control.admittance import (
     admittance_velocity,
     threshold_exceeded,
 )
+from cranifsm.control.arm_lag import ArmLag, ArmLagEstimator
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.contact import CutComponentEstimator
 from cranifsm.control.discrete import CHANGE_WINDOW_S, REFERENCE_PERIOD_S, check_period, reference_ratio
@@ -259,6 +261,14 @@ class HybridSettings(BaseModel):
     hard spots (seed 1000; with V̂/V_ref scaling, no headroom) the MFAC's scaling alone gave 0.97 % and
     1.16 % true feed RMSE at 0.1 and 0.2 mm/s, both together 1.20 % and 1.70 % (a smaller K_f in the hard
     spots rejects their edges more slowly), neither 5.84 % and 1.27 %."""
+    feed_gains_follow_lags: bool = True
+    """Hold the feed loop's gain below the ceiling its lags allow (``feed_physics.sensitivity_ceiling``:
+    ``FEED_PHASE_MARGIN_DEG`` of phase margin with the arm's lag as measured while positioning,
+    ``control.arm_lag``, the latest sensor and the resolved-rate tracking): K_f and the MFAC's error
+    are both scaled by min(1, (S_max/S_0)·V̂/V_ref), and a derived start ramp is stretched by the
+    ceiling where it lies below the set-point's sensitivity. False: the fixed headroom of twice the
+    set-point's sensitivity (``mfac_follows_sensitivity``, ``admittance_follows_sensitivity``), which
+    rings on a slow arm (a 0.047 s arm on a 15–17 mm goat skull: 12 % true feed RMSE)."""
     identify_cut_component: bool = True
     """Hold the sheath's contact (``cranifsm.control.contact``: the vertical axis held still while the
     cut's vertical component is identified at the start of milling, then the reading less it); False:
@@ -373,8 +383,16 @@ class HybridController:
         start_ratio = feed_physics.MIN_SENSITIVITY_RATIO if settings.mfac_follows_sensitivity else 1.0
         self._initial_step_mm = start_ratio * self._nominal_step_mm
         self._max_step_mm = damping * FEED_VELOCITY_LIMIT_MM_S * self.period_s
-        self.start_ramp_s = settings.start_ramp(setpoints, self.period_s)
+        self._derived_ramp_s = settings.start_ramp(setpoints, self.period_s)
+        self.start_ramp_s = self._derived_ramp_s
         """T_r of the feed set-point's start ramp (s), given or derived (``HybridSettings.start_ramp_s``)."""
+        self._arm = ArmLagEstimator()
+        self.arm_lag: ArmLag | None = None
+        """The arm's lag as measured while positioning (``observe_arm``), None if not measured."""
+        self._headroom = feed_physics.SENSITIVITY_HEADROOM
+        self._kf_follows = settings.admittance_follows_sensitivity
+        if settings.feed_gains_follow_lags:
+            self._design_for_lags()
         # ΔF_feed_e's clamp is the error clamp per CHANGE_WINDOW_S; per tick × T/window (1.0 at 200 Hz).
         self._change_limit_per_error_limit = self.period_s / CHANGE_WINDOW_S
         self._mfac = Pfdl(settings.pfdl_parameters(self.period_s), initial_u_mm=self._initial_step_mm)
@@ -425,6 +443,47 @@ class HybridController:
         """The fuzzy PID's dynamic gains of the last tick (eq. 15)."""
         return self._vertical.gains
 
+    @property
+    def gain_headroom(self) -> float:
+        """S_max/S_0: the cut sensitivity, over the set-point's, up to which the feed loop's gains act
+        unscaled (the lags' ceiling, or the fixed ``feed_physics.SENSITIVITY_HEADROOM``)."""
+        return self._headroom
+
+    def observe_arm(
+        self, t_s: float, commanded_rad_s: Iterable[float], measured_rad_s: Iterable[float]
+    ) -> None:
+        """``control.base.ArmObserver``: a tick of the arm moving, for the lag's fit (``control.arm_lag``)."""
+        self._arm.update(t_s, commanded_rad_s, measured_rad_s)
+
+    def _design_for_lags(self) -> None:
+        """The feed loop's gain ceiling for the arm's lag (measured, else the nominal) and the latest
+        sensor (``feed_physics.sensitivity_ceiling``); a derived start ramp stretched by 1/min(1,
+        headroom) so that its steady lag, the start's overshoot, stays as designed."""
+        st, sp = self.settings, self.setpoints
+        lag = self._arm.estimate()
+        self.arm_lag = lag
+        tau_s = lag.time_constant_s if lag is not None else feed_physics.NOMINAL_ARM_TIME_CONSTANT_S
+        delay_ticks = lag.delay_ticks if lag is not None else 0
+        p = st.pfdl_parameters(self.period_s)
+        integral_gain = feed_physics.integral_gain_mm_s_per_n_s(
+            p.lambda_n2_per_mm2, p.initial_pseudo_gradient_n_per_mm[0], p.rho[0], self.period_s
+        )
+        s0 = feed_physics.nominal_sensitivity_n_per_mm_s(
+            sp.feed_magnitude_n, sp.vref_mm_s, st.cutting_velocity_exponent
+        )
+        ceiling = feed_physics.sensitivity_ceiling(
+            st.admittance_kf_mm_s_per_n / (1.0 + st.admittance_kd),
+            integral_gain,
+            arm_time_constant_s=tau_s,
+            dead_time_s=feed_physics.DESIGN_SENSOR_LATENCY_S
+            + feed_physics.LOOP_DELAY_S
+            + delay_ticks * self.period_s,
+        )
+        self._headroom = ceiling / s0
+        self._kf_follows = True
+        if st.start_ramp_s is None:
+            self.start_ramp_s = self._derived_ramp_s / min(1.0, self._headroom)
+
     # ------------------------------------------------------------------ protocol
     def reset(self, t_s: float) -> None:
         self._vertical.reset()
@@ -465,6 +524,8 @@ class HybridController:
         self._applied_change_mm = 0.0
         self._last_step = None
         self._cut_started = True
+        if self.settings.feed_gains_follow_lags:
+            self._design_for_lags()  # the arm has moved by now: its lag is measured
         self._milling_started_s = t_s
         magnitude = float(feed_magnitude_n)
         self._ramp_start_n = magnitude if magnitude == magnitude else 0.0  # NaN: from 0
@@ -494,6 +555,8 @@ class HybridController:
             if not self._cut_started:  # no start_cut: the cut starts at this first milling tick
                 self._milling_started_s = t_s
                 self._ramp_start_n = 0.0
+                if st.feed_gains_follow_lags:
+                    self._design_for_lags()
             self._cut_started = False
             self._contact.start(t_s)
         # The set-point the feed holds ramps up from the cut's start (feed_physics: the start).
@@ -501,7 +564,7 @@ class HybridController:
             sp.feed_magnitude_n, t_s - self._milling_started_s, self.start_ramp_s, self._ramp_start_n
         )
         # V̂/V_ref: the set-point's sensitivity over this bone's (feed_physics: the sensitivity).
-        ratio = feed_physics.sensitivity_ratio(self._step_mm, self._nominal_step_mm)
+        ratio = feed_physics.sensitivity_ratio(self._step_mm, self._nominal_step_mm, self._headroom)
         feed_error_n = -desired_n - feed_n
         vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n, feed_error_n)
 
@@ -519,7 +582,7 @@ class HybridController:
             change_limit_n = limit_n * self._change_limit_per_error_limit
             error_n = min(max(feed_error_n, -limit_n), limit_n)
             step = self._mfac.step(
-                ratio * error_n if st.mfac_follows_sensitivity else error_n,
+                ratio * error_n if st.mfac_follows_sensitivity or st.feed_gains_follow_lags else error_n,
                 min(max(feed_error_change_n, -change_limit_n), change_limit_n),
                 self._applied_change_mm,
             )
@@ -532,7 +595,7 @@ class HybridController:
                 new_step_mm / self.period_s,
                 desired_n,
                 force_magnitude_n,
-                kf_scale=ratio if st.admittance_follows_sensitivity else 1.0,
+                kf_scale=ratio if self._kf_follows else 1.0,
             )
             feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
         self._previous_feed_error_n = feed_error_n

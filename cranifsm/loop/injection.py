@@ -6,7 +6,9 @@ real hardware there is no world and it stays False.
 
 from __future__ import annotations
 
-from cranifsm.control.base import MillingController, MillingOutput, sheath_drag, start_cut
+from collections.abc import Iterable
+
+from cranifsm.control.base import MillingController, MillingOutput, observe_arm, sheath_drag, start_cut
 from cranifsm.errors import ControllerError
 
 
@@ -42,3 +44,9 @@ class InjectableController:
     def sheath_drag(self, drag_n: float) -> None:
         """The inner controller's ``sheath_drag`` hook, if it has one (``control.base.SheathDrag``)."""
         sheath_drag(self.inner, drag_n)
+
+    def observe_arm(
+        self, t_s: float, commanded_rad_s: Iterable[float], measured_rad_s: Iterable[float]
+    ) -> None:
+        """The inner controller's ``observe_arm`` hook, if it has one (``control.base.ArmObserver``)."""
+        observe_arm(self.inner, t_s, commanded_rad_s, measured_rad_s)

@@ -139,7 +139,8 @@ def hard_skull_rmse_pct(vref_mm_s: float, **override: object) -> float:
 
 
 def test_the_fixed_law_rings_on_the_harder_skull() -> None:
-    assert hard_skull_rmse_pct(0.1, mfac_follows_sensitivity=False) > 2.0 * WORST_FEED_PCT
+    fixed = {"mfac_follows_sensitivity": False, "feed_gains_follow_lags": False}
+    assert hard_skull_rmse_pct(0.1, **fixed) > 2.0 * WORST_FEED_PCT
 
 
 @pytest.mark.parametrize("vref_mm_s", [0.1, 0.2])

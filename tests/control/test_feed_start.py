@@ -71,17 +71,27 @@ def test_half_way_up_the_ramp_the_admittance_sees_half_the_setpoint() -> None:
     assert out.feed_velocity_mm_s == pytest.approx(c.feed_step_mm / TICK_S, abs=EXACT)
 
 
-def test_the_scaled_error_reaches_the_mfac() -> None:
-    # At V̂ = 0.1·V_ref the factor is 2·0.1 = 0.2: the MFAC integrates a fifth of the (clamped) error.
-    scaled = HybridController(PLAIN.model_copy(update={"start_ramp_s": 0.0}), DOG_01, TICK_S)
+@pytest.mark.parametrize("follow_lags", [False, True])
+def test_the_scaled_error_reaches_the_mfac(follow_lags: bool) -> None:
+    # At V̂ = 0.1·V_ref the factor is headroom·0.1: with the fixed headroom 2·0.1 = 0.2, the MFAC
+    # integrates a fifth of the (clamped) error; with the lags' ceiling, its headroom (2.74 for dog at
+    # 0.1 mm/s on the nominal arm) times 0.1.
+    update = {"start_ramp_s": 0.0, "feed_gains_follow_lags": follow_lags}
+    scaled = HybridController(PLAIN.model_copy(update=update), DOG_01, TICK_S)
     fixed = HybridController(
-        PLAIN.model_copy(update={"start_ramp_s": 0.0, "mfac_follows_sensitivity": False}), DOG_01, TICK_S
+        PLAIN.model_copy(
+            update={**update, "mfac_follows_sensitivity": False, "feed_gains_follow_lags": False}
+        ),
+        DOG_01,
+        TICK_S,
     )
     scaled.mill(0.0, -4.0, 2.0)
     fixed.mill(0.0, -4.0, 2.0)
     scaled_step, fixed_step = scaled.last_mfac_step, fixed.last_mfac_step
     assert scaled_step is not None and fixed_step is not None
-    assert scaled_step.delta_u_mm == pytest.approx(0.2 * fixed_step.delta_u_mm, rel=1e-9)
+    headroom = scaled.gain_headroom
+    assert headroom == (pytest.approx(2.74, abs=0.03) if follow_lags else 2.0)
+    assert scaled_step.delta_u_mm == pytest.approx(0.1 * headroom * fixed_step.delta_u_mm, rel=1e-9)
 
 
 @pytest.mark.parametrize(

@@ -161,11 +161,11 @@ def test_the_closed_loop_is_the_same_at_200_hz_and_1_khz(at_200_hz: Figures) -> 
     within 15 %, settling within 50 ms (10 ticks at 200 Hz; the delays differ by 10 ms), the path time
     within 1 %. The vertical error is partly the sensor noise fed through the loop: with 5× the samples
     of independent noise in the same loop bandwidth that part falls by up to 1/√5, so at 1 kHz it may be
-    down to 0.45× and at most the same 15 % worse. The hard spot's feed velocity is set by the cutting
-    law, not the rate: within 2 % of each other and of (10 N/(5.75·5.5·1.5))^(1/0.8) mm/s."""
+    down to 0.45× and at most the same 15 % worse (over several seeds: the next test). The hard spot's
+    feed velocity is set by the cutting law, not the rate: within 2 % of each other and of
+    (10 N/(5.75·5.5·1.5))^(1/0.8) mm/s."""
     slow, fast = at_200_hz, closed_loop(FAST_S, HybridSettings())
     assert fast.feed_rmse_pct == pytest.approx(slow.feed_rmse_pct, rel=0.15)
-    assert 0.45 * slow.vertical_rmse_pct <= fast.vertical_rmse_pct <= 1.15 * slow.vertical_rmse_pct
     assert slow.settle_s is not None and fast.settle_s is not None
     assert fast.settle_s == pytest.approx(slow.settle_s, abs=0.05)
     assert fast.path_s == pytest.approx(slow.path_s, rel=0.01)
@@ -174,10 +174,22 @@ def test_the_closed_loop_is_the_same_at_200_hz_and_1_khz(at_200_hz: Figures) -> 
     assert fast.hard_spot_feed_mm_s == pytest.approx(expected_mm_s, rel=0.02)
 
 
+def test_the_vertical_error_is_no_worse_at_1_khz() -> None:
+    """The vertical bound of the test above, on the mean over three noise seeds: one seed's vertical
+    RMSE moves by up to 2× with the noise realisation alone (seed 5: 2.04 % at 200 Hz, 0.91 % at 1 kHz
+    with the fixed headroom; seed 4: 1.07 and 1.19 %), so a single seed's ratio says little about the
+    rate; the mean's does."""
+    seeds = (4, 5, 6)
+    slow = float(np.mean([closed_loop(SLOW_S, HybridSettings(), seed).vertical_rmse_pct for seed in seeds]))
+    fast = float(np.mean([closed_loop(FAST_S, HybridSettings(), seed).vertical_rmse_pct for seed in seeds]))
+    assert 0.45 * slow <= fast <= 1.15 * slow
+
+
 def test_per_tick_values_taken_literally_at_1_khz_do_not_carry_over(at_200_hz: Figures) -> None:
     """The same λ per tick at 1 kHz (what the parameters meant before they were scaled) makes the MFAC's
     integral gain 25× larger: the feed force no longer settles. This is what the scaling prevents, and
     what the test above would catch."""
-    literal = HybridSettings(mfac_lambda_n2_per_mm2=4.0e7 / 25.0)  # scaled ×25 at 1 kHz: 4e7 per tick
+    # Without the lags' gain ceiling (feed_gains_follow_lags), which would scale the 25× gain down again.
+    literal = HybridSettings(mfac_lambda_n2_per_mm2=4.0e7 / 25.0, feed_gains_follow_lags=False)
     fast = closed_loop(FAST_S, literal)
     assert fast.feed_rmse_pct > 3.0 * at_200_hz.feed_rmse_pct

@@ -3,6 +3,7 @@ trapezoidal straight-line move, come to rest there, and tare the force sensor.""
 
 from __future__ import annotations
 
+from cranifsm.control.base import observe_arm
 from cranifsm.errors import ProcedureError
 from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.io import Command
@@ -35,6 +36,8 @@ def step(p: ProcedureModel) -> Command:
     elapsed = p._t_s - p._state_entered_s
     position, velocity = p._move.sample(elapsed)
     qd = p.motion.track(i.tool_pose, i.jacobian, position, velocity)
+    if i.joints is not None:  # the arm's lag, measured for the feed loop's gains (control.arm_lag)
+        observe_arm(p.controller, p._t_s, qd, i.joints.velocities_rad_s)
     if p.tare.rejected is not None:
         raise ProcedureError(FaultCode.SENSOR_INVALID, p.tare.rejected)
     if elapsed >= p._move.duration_s and p.at_approach_pose() and p.arm_at_rest():
