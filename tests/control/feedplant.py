@@ -41,6 +41,9 @@ class FeedPlant:
     cutting: CuttingParams = field(default_factory=CuttingParams)
     arm: ArmParams = field(default_factory=ArmParams)
     sensor: SensorParams = field(default_factory=SensorParams)
+    position_gain_per_s: float | None = None
+    """K_p of eq. (17)'s resolved-rate tracking (the reference pose integrates the command and K_p
+    pulls the arm onto it, ``cranifsm.motion.reference``), None: the arm follows the command alone."""
     s_mm: float = 0.0
     velocity_mm_s: float = 0.0
     force_n: float = 0.0
@@ -51,6 +54,7 @@ class FeedPlant:
         self._commands: deque[float] = deque([0.0] * COMMAND_DELAY_TICKS)
         self._arm_step = lag_fraction(TICK_S, self.arm.time_constant_s)
         self._cut_step = lag_fraction(TICK_S, self.cutting.time_constant_s)
+        self._reference_mm = 0.0
 
     def hardness(self) -> float:
         factor = 1.0
@@ -65,6 +69,10 @@ class FeedPlant:
         return round(self._samples[0] / q) * q
 
     def step(self, command_mm_s: float) -> None:
+        if self.position_gain_per_s is not None:
+            tracking_mm_s = self.position_gain_per_s * (self._reference_mm - self.s_mm)
+            self._reference_mm += command_mm_s * TICK_S
+            command_mm_s += tracking_mm_s
         self._commands.append(command_mm_s)
         applied = self._commands.popleft()
         self.velocity_mm_s += (applied - self.velocity_mm_s) * self._arm_step

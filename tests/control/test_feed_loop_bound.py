@@ -25,8 +25,18 @@ import numpy as np
 import pytest
 from feedplant import COMMAND_DELAY_TICKS, TICK_S, VERTICAL_N, FeedPlant
 
+from cranifsm.campaign.envelope import draw, lab_envelope
 from cranifsm.control.base import ForceSetpoints
-from cranifsm.control.feed_physics import SENSITIVITY_HEADROOM
+from cranifsm.control.feed_physics import (
+    DESIGN_SENSOR_LATENCY_S,
+    FEED_PHASE_MARGIN_DEG,
+    LOOP_DELAY_S,
+    RESOLVED_RATE_GAIN_PER_S,
+    SENSITIVITY_HEADROOM,
+    arm_feed_response,
+    feed_loop_phase_margin_deg,
+    sensitivity_ceiling,
+)
 from cranifsm.control.hybrid import HybridController, HybridSettings
 from cranifsm.profiles import load_animal_profile
 from drivers.world import ArmParams, CuttingParams, SensorParams, load_scenario
@@ -146,3 +156,100 @@ def test_the_fixed_law_rings_on_the_harder_skull() -> None:
 @pytest.mark.parametrize("vref_mm_s", [0.1, 0.2])
 def test_the_shipped_controller_holds_the_harder_skull_within_the_papers_worst(vref_mm_s: float) -> None:
     assert hard_skull_rmse_pct(vref_mm_s) < WORST_FEED_PCT
+
+
+# --------------------------------------------------------------------------- the arm's lag (issue 15.5)
+# The envelope's slow arms: eq. (17)'s resolved rate integrates the feed command into the reference pose
+# and pulls the arm onto it (K_p = 20/s), so the tool's velocity answers a feed command as
+# (s + K_p)/(τ·s² + s + K_p), resonant near the feed loop's crossover on a slow arm. The fixed headroom
+# (twice the set-point's sensitivity) then leaves no margin; the ceiling from the measured lag does.
+
+ENVELOPE = lab_envelope({"goat": REPO / "profiles" / "goat.toml"})
+LOOP_DEAD_S = DESIGN_SENSOR_LATENCY_S + LOOP_DELAY_S
+
+
+def envelope_world(
+    seed: int,
+) -> tuple[tuple[tuple[float, float], ...], tuple[tuple[float, float, float], ...], ArmParams, SensorParams]:
+    world = draw(ENVELOPE, "goat", seed)
+    skull = world["skull"]
+    return (
+        tuple((float(s), float(h)) for s, h in skull["thickness_mm"]),
+        tuple((float(a), float(b), float(f)) for a, b, f in skull["hard_spots"]),
+        ArmParams(time_constant_s=world["arm"]["time_constant_s"]),
+        SensorParams(latency_ticks=world["sensor"]["latency_ticks"]),
+    )
+
+
+def test_a_slow_arm_under_the_resolved_rate_resonates_at_the_feed_loops_crossover() -> None:
+    def peak_gain(tau_s: float) -> float:
+        return max(
+            abs(arm_feed_response(1j * w, tau_s, RESOLVED_RATE_GAIN_PER_S)) for w in np.linspace(1, 100, 2000)
+        )
+
+    assert peak_gain(0.02) < 1.25  # the nominal arm: damping 0.79
+    assert peak_gain(0.047) > 1.4  # envelope seed 1008's arm: damping 0.52
+    assert abs(arm_feed_response(20j, 0.047, RESOLVED_RATE_GAIN_PER_S)) > 1.35
+
+
+def test_the_fixed_headroom_has_no_margin_on_a_slow_arm_and_the_ceiling_keeps_it() -> None:
+    settings, setpoints = goat(0.1)
+    s0 = settings.cutting_velocity_exponent * setpoints.feed_magnitude_n / setpoints.vref_mm_s
+    kf, ki = settings.admittance_kf_mm_s_per_n, integral_gain(settings)
+
+    def pm(sensitivity: float, tau_s: float) -> float:
+        return feed_loop_phase_margin_deg(
+            sensitivity, kf, ki, arm_time_constant_s=tau_s, dead_time_s=LOOP_DEAD_S
+        )
+
+    # Seed 1008's goat skull holds |F_d| at V̂ = 0.58·V_ref: S = 1.7·S_0, inside the fixed headroom.
+    assert pm(1.7 * s0, 0.02) > 15.0
+    assert pm(1.7 * s0, 0.047) < 0.0  # unstable: the ring
+    ceiling = sensitivity_ceiling(kf, ki, arm_time_constant_s=0.047, dead_time_s=LOOP_DEAD_S)
+    assert 0.7 < ceiling / s0 < 0.8
+    assert pm(ceiling, 0.047) == pytest.approx(FEED_PHASE_MARGIN_DEG, abs=0.5)
+    # On the nominal arm the ceiling lies near the fixed headroom (the tuned loop's own margin there).
+    nominal = sensitivity_ceiling(kf, ki, arm_time_constant_s=0.02, dead_time_s=LOOP_DEAD_S)
+    assert 1.3 < nominal / s0 < SENSITIVITY_HEADROOM
+
+
+def measured_on(controller: HybridController, arm: ArmParams) -> None:
+    """Show the controller the arm moving (a joint-velocity ramp through its lag), as positioning does."""
+    alpha = 1.0 - math.exp(-TICK_S / arm.time_constant_s)
+    measured = 0.0
+    for k in range(400):
+        command = 0.2 * min(k * TICK_S / 0.5, 1.0)
+        controller.observe_arm(k * TICK_S, (command,), (measured,))
+        measured += alpha * (command - measured)
+
+
+def envelope_rmse_pct(seed: int, vref_mm_s: float, *, follow_lags: bool) -> float:
+    """True feed RMSE after 3 s over the 6 mm path of envelope seed ``seed``'s goat skull, arm and sensor
+    latency, with the resolved rate's tracking, % of |F_d|."""
+    thickness, spots, arm, sensor = envelope_world(seed)
+    settings, setpoints = goat(vref_mm_s, feed_gains_follow_lags=follow_lags)
+    controller = HybridController(settings, setpoints, TICK_S)
+    measured_on(controller, arm)
+    plant = NoisyFeedPlant(
+        thickness, spots, arm=arm, sensor=sensor, position_gain_per_s=RESOLVED_RATE_GAIN_PER_S
+    )
+    t, errors = 0.0, []
+    while plant.s_mm < 6.0 and t < 200.0:
+        out = controller.mill(t, plant.measure(), VERTICAL_N)
+        plant.step(out.feed_velocity_mm_s)
+        t += TICK_S
+        if t >= 3.0:
+            errors.append(-plant.force_n - setpoints.feed_magnitude_n)
+    if follow_lags:
+        assert controller.arm_lag is not None
+        assert controller.arm_lag.time_constant_s == pytest.approx(arm.time_constant_s, rel=1e-6)
+    return 100.0 * math.sqrt(float(np.mean(np.square(errors)))) / setpoints.feed_magnitude_n
+
+
+@pytest.mark.parametrize(("seed", "vref_mm_s"), [(1008, 0.1), (1030, 0.1), (1030, 0.2)])
+def test_the_measured_lag_holds_the_envelopes_slow_arms_within_the_papers_worst(
+    seed: int, vref_mm_s: float
+) -> None:
+    # 1008: a 15–17 mm skull on a 0.047 s arm; 1030: 16.6–18.3 mm, a 0.049 s arm and 3 samples of latency.
+    assert envelope_rmse_pct(seed, vref_mm_s, follow_lags=False) > 2.0 * WORST_FEED_PCT
+    assert envelope_rmse_pct(seed, vref_mm_s, follow_lags=True) < WORST_FEED_PCT
