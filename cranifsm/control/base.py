@@ -92,6 +92,21 @@ class ArmObserver(Protocol):
     ) -> None: ...
 
 
+@runtime_checkable
+class TrackingGainAware(Protocol):
+    """The optional hook of a milling controller whose design depends on the resolved-rate position
+    gain K_p the run's arm is driven with (eq. 17, the profile's ``[controller.resolved_rate]``): the
+    pipeline calls it once, before the run, with the gain in force."""
+
+    def use_position_gain(self, position_gain_per_s: float) -> None: ...
+
+
+def use_position_gain(controller: object, position_gain_per_s: float) -> None:
+    """Call ``controller``'s :class:`TrackingGainAware` hook if it has one."""
+    if isinstance(controller, TrackingGainAware):
+        controller.use_position_gain(position_gain_per_s)
+
+
 def observe_arm(
     controller: object, t_s: float, commanded_rad_s: Iterable[float], measured_rad_s: Iterable[float]
 ) -> None:

@@ -387,6 +387,7 @@ class HybridController:
         self.start_ramp_s = self._derived_ramp_s
         """T_r of the feed set-point's start ramp (s), given or derived (``HybridSettings.start_ramp_s``)."""
         self._arm = ArmLagEstimator()
+        self._position_gain_per_s = feed_physics.RESOLVED_RATE_GAIN_PER_S
         self.arm_lag: ArmLag | None = None
         """The arm's lag as measured while positioning (``observe_arm``), None if not measured."""
         self._headroom = feed_physics.SENSITIVITY_HEADROOM
@@ -455,6 +456,13 @@ class HybridController:
         """``control.base.ArmObserver``: a tick of the arm moving, for the lag's fit (``control.arm_lag``)."""
         self._arm.update(t_s, commanded_rad_s, measured_rad_s)
 
+    def use_position_gain(self, position_gain_per_s: float) -> None:
+        """``control.base.TrackingGainAware``: the resolved rate's K_p in force (the arm's feed response,
+        ``feed_physics.arm_feed_response``, depends on it); the lag design is redone with it."""
+        self._position_gain_per_s = position_gain_per_s
+        if self.settings.feed_gains_follow_lags:
+            self._design_for_lags()
+
     def _design_for_lags(self) -> None:
         """The feed loop's gain ceiling for the arm's lag (measured, else the nominal) and the latest
         sensor (``feed_physics.sensitivity_ceiling``); a derived start ramp stretched by 1/min(1,
@@ -475,6 +483,7 @@ class HybridController:
             st.admittance_kf_mm_s_per_n / (1.0 + st.admittance_kd),
             integral_gain,
             arm_time_constant_s=tau_s,
+            position_gain_per_s=self._position_gain_per_s,
             dead_time_s=feed_physics.DESIGN_SENSOR_LATENCY_S
             + feed_physics.LOOP_DELAY_S
             + delay_ticks * self.period_s,

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from cranifsm.control import registry as controllers
-from cranifsm.control.base import MillingController
+from cranifsm.control.base import MillingController, use_position_gain
 from cranifsm.control.drift import DriftObserver, DriftSettings
 from cranifsm.control.guard import GuardedController
 from cranifsm.errors import InputError
@@ -190,6 +190,7 @@ def build_pipeline(
     milling: MillingController = controllers.build(
         req.controller, prepared.controller_settings, prepared.config.setpoints, period_s
     )
+    use_position_gain(milling, rr_gains.position_gain_per_s)  # the feed loop's lag design (control.hybrid)
     if hooks.wrap_controller is not None:
         milling = hooks.wrap_controller(milling)
     controller = InjectableController(milling)

@@ -38,7 +38,10 @@ from cranifsm.control.feed_physics import (
     sensitivity_ceiling,
 )
 from cranifsm.control.hybrid import HybridController, HybridSettings
+from cranifsm.loop.loop import LoopOptions
 from cranifsm.profiles import load_animal_profile
+from cranifsm.runtime.execute import execute
+from cranifsm.runtime.request import RunRequest, prepare
 from drivers.world import ArmParams, CuttingParams, SensorParams, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -253,3 +256,44 @@ def test_the_measured_lag_holds_the_envelopes_slow_arms_within_the_papers_worst(
     # 1008: a 15–17 mm skull on a 0.047 s arm; 1030: 16.6–18.3 mm, a 0.049 s arm and 3 samples of latency.
     assert envelope_rmse_pct(seed, vref_mm_s, follow_lags=False) > 2.0 * WORST_FEED_PCT
     assert envelope_rmse_pct(seed, vref_mm_s, follow_lags=True) < WORST_FEED_PCT
+
+
+def test_the_ceiling_follows_the_position_gain_in_force() -> None:
+    """The arm's feed response depends on the resolved rate's K_p (``arm_feed_response``): a profile's
+    ``[controller.resolved_rate] position_gain_per_s`` reaches the lag design through
+    ``use_position_gain``, and the headroom is the ceiling at that gain, not at the default 20/s."""
+    settings, setpoints = goat(0.1)
+    controller = HybridController(settings, setpoints, TICK_S)
+    default_headroom = controller.gain_headroom
+    controller.use_position_gain(8.0)
+    slow_headroom = controller.gain_headroom
+    assert slow_headroom != pytest.approx(default_headroom, rel=0.01)
+    controller.use_position_gain(RESOLVED_RATE_GAIN_PER_S)
+    assert controller.gain_headroom == default_headroom
+
+
+def _headroom_in_a_run(profile_path: Path) -> float:
+    """The hybrid's gain headroom as the run's pipeline built it (read in the run's first tick)."""
+    seen: list[float] = []
+
+    def first_tick(inputs: object, procedure: object, hardware: object) -> None:
+        milling = procedure.controller  # type: ignore[attr-defined]
+        while not isinstance(milling, HybridController):
+            milling = milling.inner  # the guard and the injection wrap it
+        seen.append(milling.gain_headroom)
+
+    execute(prepare(RunRequest(profile_path, 0.1)), options=LoopOptions(end_at_s=0.01), on_tick=first_tick)
+    return seen[0]
+
+
+def test_the_pipeline_gives_the_controller_the_profiles_position_gain(tmp_path: Path) -> None:
+    goat_toml = REPO / "profiles" / "goat.toml"
+    text = goat_toml.read_text()
+    assert "[controller.resolved_rate]" not in text
+    edited = tmp_path / "goat.toml"
+    edited.write_text(text + "\n[controller.resolved_rate]\nposition_gain_per_s = 8.0\n")
+    settings, setpoints = goat(0.1)
+    expected = HybridController(settings, setpoints, TICK_S)
+    expected.use_position_gain(8.0)
+    assert _headroom_in_a_run(goat_toml) == HybridController(settings, setpoints, TICK_S).gain_headroom
+    assert _headroom_in_a_run(edited) == expected.gain_headroom
