@@ -163,35 +163,7 @@ def bone_block_face(
     return "wall", wall_depth_mm
 
 
-def wall_force_n(
-    *,
-    engaged: bool,
-    s_mm: float,
-    height_mm: float,
-    surface_mm: float,
-    top_mm: float,
-    cut_front_mm: float,
-    path_mm: float,
-    stall_stiffness_n_per_mm: float,
-) -> float:
-    """The feed-direction force of the uncut bone's wall on an unengaged cutter that came into it
-    sideways: −k_stall · (s − wall) (negative: against the feed), 0 unless the wall is the face it
-    pushes against (``bone_block_face``)."""
-    face, depth_mm = bone_block_face(
-        engaged=engaged,
-        s_mm=s_mm,
-        height_mm=height_mm,
-        surface_mm=surface_mm,
-        top_mm=top_mm,
-        cut_front_mm=cut_front_mm,
-        path_mm=path_mm,
-    )
-    if face != "wall":
-        return 0.0
-    return -stall_stiffness_n_per_mm * depth_mm
-
-
-def vertical_force_n(
+def contact_forces_n(
     *,
     engaged: bool,
     s_mm: float,
@@ -202,23 +174,29 @@ def vertical_force_n(
     path_mm: float,
     stiffness_n_per_mm: PiecewiseLinear,
     dura_stiffness_n_per_mm: float,
-) -> float:
-    """The vertical force on the cutter, in order of precedence:
+    stall_stiffness_n_per_mm: float,
+) -> tuple[float, float]:
+    """The forces on the cutter from what it touches, other than the cut: (vertical N, feed N).
+
+    The vertical force, in order of precedence:
 
     - below the lower surface (z < 0, under the skull or the burr hole): the dura, k_dura · z;
     - engaged (the foot under the bone), z ≥ 0: the sheath spring, k_c(z) · z;
     - not engaged, inside the uncut bone (beyond the edge zone and the cut front, within the path,
       surface < height < top) and come in through its top (``bone_block_face``): a collision,
-      +k_coll · (top − height); come in through its wall, the push is along the feed
-      (``wall_force_n``), not vertical;
-    - otherwise nothing touches the cutter: 0.
+      +k_coll · (top − height);
+    - otherwise nothing touches the cutter from above or below: 0.
+
+    The feed-direction force is the uncut bone's wall on an unengaged cutter that came into it sideways
+    (``bone_block_face`` gives the wall): −k_stall · (s − wall), negative, against the feed; else 0.
+    The block's face is found once for both (one cutter, one face it pushes against).
     """
     deformation_mm = height_mm - surface_mm
     if deformation_mm < 0.0:
-        return dura_force_n(deformation_mm, dura_stiffness_n_per_mm)
+        return dura_force_n(deformation_mm, dura_stiffness_n_per_mm), 0.0
     if engaged:
-        return sheath_force_n(deformation_mm, stiffness_n_per_mm)
-    face, _ = bone_block_face(
+        return sheath_force_n(deformation_mm, stiffness_n_per_mm), 0.0
+    face, depth_mm = bone_block_face(
         engaged=engaged,
         s_mm=s_mm,
         height_mm=height_mm,
@@ -228,5 +206,7 @@ def vertical_force_n(
         path_mm=path_mm,
     )
     if face == "top":
-        return collision_force_n(height_mm, top_mm)
-    return 0.0
+        return collision_force_n(height_mm, top_mm), 0.0
+    if face == "wall":
+        return 0.0, -stall_stiffness_n_per_mm * depth_mm
+    return 0.0, 0.0

@@ -48,14 +48,13 @@ from drivers.sim.faults import FaultSchedule
 from drivers.sim.noise import NormalStream, OrnsteinUhlenbeck
 from drivers.sim.physics import (
     BURR_HOLE_EDGE_TOLERANCE_MM,
+    contact_forces_n,
     cutting_force_target_n,
     cutting_noise_std_n,
     lag_fraction,
     next_engagement,
     sheath_drag_n,
     stall_force_n,
-    vertical_force_n,
-    wall_force_n,
 )
 from drivers.sim.records import make_ground_truth
 from drivers.sim.sensor import SensorModel
@@ -427,7 +426,7 @@ class SimWorld(SimulatedWorld):
             cut_n = 0.0
             feed_n = 0.0
 
-        contact_n = vertical_force_n(
+        contact_n, wall_n = contact_forces_n(
             engaged=engaged,
             s_mm=s_mm,
             height_mm=height_mm,
@@ -437,22 +436,14 @@ class SimWorld(SimulatedWorld):
             path_mm=path_mm,
             stiffness_n_per_mm=self._sheath_stiffness,
             dura_stiffness_n_per_mm=self._dura_stiffness_n_per_mm,
+            stall_stiffness_n_per_mm=self._stall_stiffness_n_per_mm,
         )
         if engaged:
             # Engaged, the contact is the sheath's (on the bone, or on the dura): it drags as it slides.
             feed_n += sheath_drag_n(self._friction, contact_n, velocity_mm_s)
         else:
             # Not engaged: a cutter that moved sideways into the uncut bone meets its wall along the feed.
-            feed_n += wall_force_n(
-                engaged=engaged,
-                s_mm=s_mm,
-                height_mm=height_mm,
-                surface_mm=surface_mm,
-                top_mm=surface_mm + thickness_mm,
-                cut_front_mm=self._cut_front_mm,
-                path_mm=path_mm,
-                stall_stiffness_n_per_mm=self._stall_stiffness_n_per_mm,
-            )
+            feed_n += wall_n
         cut_magnitude_n = abs(cut_n)
         self._lateral_force_n = self._lateral_fraction * cut_magnitude_n
         # The sensor reads the whole vertical force on the cutter, the cut's component included; the

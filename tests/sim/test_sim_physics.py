@@ -11,6 +11,7 @@ from drivers.sim.physics import (
     COLLISION_STIFFNESS_N_PER_MM,
     bone_block_face,
     collision_force_n,
+    contact_forces_n,
     cutting_force_target_n,
     cutting_noise_std_n,
     dura_force_n,
@@ -18,8 +19,6 @@ from drivers.sim.physics import (
     next_engagement,
     sheath_force_n,
     stall_force_n,
-    vertical_force_n,
-    wall_force_n,
 )
 from drivers.sim.tables import PiecewiseLinear
 
@@ -88,7 +87,7 @@ def test_engagement_latch() -> None:
 
 
 def _vertical(engaged: bool, s_mm: float, height_mm: float, cut_front_mm: float = 0.0) -> float:
-    return vertical_force_n(
+    vertical_n, _ = contact_forces_n(
         engaged=engaged,
         s_mm=s_mm,
         height_mm=height_mm,
@@ -98,7 +97,9 @@ def _vertical(engaged: bool, s_mm: float, height_mm: float, cut_front_mm: float 
         path_mm=6.0,
         stiffness_n_per_mm=SHEATH,
         dura_stiffness_n_per_mm=2.0,
+        stall_stiffness_n_per_mm=200.0,
     )
+    return vertical_n
 
 
 def test_vertical_force_cases() -> None:
@@ -113,7 +114,7 @@ def test_vertical_force_cases() -> None:
 
 
 def _wall(s_mm: float, height_mm: float, *, engaged: bool = False, cut_front_mm: float = 0.0) -> float:
-    return wall_force_n(
+    _, wall_n = contact_forces_n(
         engaged=engaged,
         s_mm=s_mm,
         height_mm=height_mm,
@@ -121,8 +122,11 @@ def _wall(s_mm: float, height_mm: float, *, engaged: bool = False, cut_front_mm:
         top_mm=5.5,
         cut_front_mm=cut_front_mm,
         path_mm=6.0,
+        stiffness_n_per_mm=SHEATH,
+        dura_stiffness_n_per_mm=2.0,
         stall_stiffness_n_per_mm=200.0,
     )
+    return wall_n
 
 
 def test_a_sideways_entry_into_uncut_bone_meets_the_wall_not_the_top() -> None:
