@@ -51,6 +51,22 @@ the ramp early, as the start did before the approach. If the cutter meets bone d
 window (no gap), the absolute test catches a force above the drag's bound, and the relative one the
 rest of the cut's build-up after the window.
 
+**The onset: the vertical axis held before the contact is certain.** The cut pushes on the cutter's
+axis as it builds (``control.contact``: k·|F_feed|, k up to 0.3), and until the contact is declared
+the vertical loop holds the raw reading, so it reads that component as contact and moves the sheath
+off the bone by it: the ~0.1 s the cut takes to cross the threshold at the approach speed was enough
+for a 0.14 N (7 %) drop of the true contact (envelope dog 0.2 mm/s seed 1230: the loop drove down at
+up to 0.37 mm/s while |F_feed| rose 0.3 → 1.3 N). The contact estimate's identification then starts
+from that lower contact and its intercept reads the drop as drag (D̂ 0.74 N against a drag of
+0.25 N), so the loop held the contact 0.14 N low for the rest of the run (true vertical RMSE 7.5 %).
+So ``rising`` says a cut may be building unseen: until the baseline window is over (the absolute test
+allows the whole drag's bound, 0.8 N, so a cutter that met bone at once builds ~1 N before it counts;
+the axis was just settled by engagement and stays still for 0.11 s), and afterwards whenever a sample
+exceeds the *onset* level, the threshold less (``CONTACT_NOISE_Z`` − ``ONSET_NOISE_Z``)·σ. The
+approach holds the vertical axis while it is True (``procedure.phases.milling``). A sample of noise
+exceeds 3σ with probability 1.3·10⁻³: a few single-sample (5 ms) holds over a long approach, nothing
+the vertical loop feels; a cut keeps rising and holds the axis until its contact is declared.
+
 Pure logic with time passed in.
 """
 
@@ -72,6 +88,10 @@ slowest arm's 0.05 s lag) and the sensor's latency (≤ 15 ms) has passed it on;
 BASELINE_WINDOW_S = 0.05
 """The sliding drag's baseline is the mean over this long (10 samples at 200 Hz): short and early, so
 that a cut which started at once (no gap) has built little of its force into it."""
+
+ONSET_NOISE_Z = 3.0
+"""The onset level's noise allowance (σ), below the contact's ``CONTACT_NOISE_Z`` (module docstring,
+*The onset*)."""
 
 BASELINE_TRACK_S = 1.0
 """After the window the baseline follows the samples that show no contact with this time constant
@@ -97,6 +117,7 @@ class BoneContact:
         "_vertical_mean_n",
         "baseline_n",
         "contact",
+        "rising",
         "threshold_n",
     )
 
@@ -122,6 +143,9 @@ class BoneContact:
         self.threshold_n = math.inf
         """The threshold the last sample was judged against (N)."""
         self.contact = False
+        self.rising = True
+        """Whether the last sample exceeded the onset level (module docstring, *The onset*): a cut that
+        may be building; the approach holds the vertical axis for it."""
 
     @property
     def drag_n(self) -> float:
@@ -175,6 +199,8 @@ class BoneContact:
             )
             threshold_n = min(threshold_n, relative_n)
         self.threshold_n = threshold_n
+        onset_n = threshold_n - (CONTACT_NOISE_Z - ONSET_NOISE_Z) * sigma_n
+        self.rising = self.baseline_n is None or feed_magnitude_n > onset_n
         if feed_magnitude_n > threshold_n:
             self.contact = True
             return True

@@ -12,6 +12,7 @@ from cranifsm.procedure.bone_contact import (
     BASELINE_TRACK_S,
     BASELINE_WINDOW_S,
     CONTACT_NOISE_Z,
+    ONSET_NOISE_Z,
     SHEATH_FRICTION_MAX,
     BoneContact,
 )
@@ -184,3 +185,31 @@ def test_a_drifting_bias_over_a_long_approach_is_tracked_not_taken_for_contact()
         assert t - start_s < 0.15
     # The tracking absorbed a tenth of the rise at most (module docstring: t/T).
     assert c.baseline_n - before_n <= 0.1 * cut_n(t - start_s) + STEP_N * (t - start_s) / BASELINE_TRACK_S
+
+
+def test_the_vertical_axis_is_held_until_the_baseline_is_known() -> None:
+    # A cutter that met bone at once builds up to the drag's whole bound before the absolute test
+    # counts it: until the baseline window is over, a cut may be building unseen.
+    c = fresh()
+    assert c.rising
+    t = 0.0
+    while t < BASELINE_DELAY_S + BASELINE_WINDOW_S - TICK_S / 2:
+        c.update(t, 0.3, VERTICAL_N)
+        assert c.rising, t
+        t += TICK_S
+    c.update(t, 0.3, VERTICAL_N)
+    assert c.baseline_n is not None
+    assert not c.rising  # a flat drag after the window: the loop holds the contact again
+
+
+def test_a_rise_above_the_onset_level_holds_the_axis_before_it_counts_as_contact() -> None:
+    c = fresh()
+    t = slide(c, 0.4, BASELINE_DELAY_S + BASELINE_WINDOW_S + 1.0)
+    assert not c.rising
+    onset_n = 0.4 + ONSET_NOISE_Z * NOISE_N
+    assert not c.update(t, onset_n - 1e-6, VERTICAL_N)
+    assert not c.rising
+    assert not c.update(t + TICK_S, onset_n + 0.01, VERTICAL_N)  # above the onset, below contact
+    assert c.rising and not c.contact
+    assert not c.update(t + 2 * TICK_S, 0.4, VERTICAL_N)  # back to the drag: noise, the loop resumes
+    assert not c.rising

@@ -70,7 +70,9 @@ def _approach(p: ProcedureModel) -> Command | None:
                 f"no bone contact after feeding {fed_mm:.2f} mm from the milling start "
                 f"(limit {feed_physics.APPROACH_MAX_MM} mm): the cutter is not where the bone is",
             )
-    vertical_mm_s = p.controller.engage(p._t_s, i.held_vertical_n)
+    # A cut that may be building pushes on the cutter's axis: hold the sheath where it is rather than
+    # read that push as contact (procedure.bone_contact: the onset).
+    vertical_mm_s = 0.0 if contact.rising else p.controller.engage(p._t_s, i.held_vertical_n)
     return p._velocity(p.approach_velocity_mm_s, vertical_mm_s)
 
 
