@@ -213,3 +213,16 @@ def test_a_rise_above_the_onset_level_holds_the_axis_before_it_counts_as_contact
     assert c.rising and not c.contact
     assert not c.update(t + 2 * TICK_S, 0.4, VERTICAL_N)  # back to the drag: noise, the loop resumes
     assert not c.rising
+
+
+def test_a_rise_across_the_window_of_four_sigma_is_a_cut_not_drag() -> None:
+    # Envelope dog seed 1111 (σ 0.0755 N): the cut began in the window and rose 0.44 N across it, under
+    # the 5σ·√2 = 0.53 N once used, and read as 0.81 N of drag against 0.33 N. 4σ·√2 is over 3σ·√2.
+    c = fresh()
+    rise_n = 4.0 * NOISE_N * math.sqrt(2.0)
+    t = 0.0
+    while t < BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.02:
+        force = 0.4 + rise_n * min(max(t - BASELINE_DELAY_S, 0.0) / BASELINE_WINDOW_S, 1.0)
+        assert not c.update(t, force, VERTICAL_N)
+        t += TICK_S
+    assert c.baseline_n is not None and c.drag_n == 0.0
