@@ -154,17 +154,18 @@ class BoneContact:
         vertical force (a baseline lifted by a cut that started in the window would otherwise read as
         drag and put the estimate above the contact, toward the dura); 0 without a baseline (the
         estimate is then low by k·D: the contact above its set-point, toward the bone), and 0 when the
-        feed rose across the window by more than ``ONSET_NOISE_Z``·σ·√2 (the difference of two samples
-        of noise σ): a sliding drag is flat once past its saturation, so a rising baseline is a cut
-        that began in it (seen: 0.7 → 1.0 N over the window, D̂ 0.81 N against a drag near 0.5 N; and
-        with 5σ·√2, envelope dog seed 1111: 0.74 → 1.18 N, under its 0.53 N, D̂ 0.81 N against 0.33 N).
-        A flat drag fails the 3σ test once in ~700 approaches, and the estimate then takes the drag
-        from its identification's intercept (``control.contact``), as good once the approach holds
-        the axis (module docstring, *The onset*)."""
+        feed rose across the window by more than ``ONSET_NOISE_Z``·σ·√2 + Δ (the difference of two
+        samples of noise σ, and one resolution step, which a flat drag on a quiet sensor reads now and
+        then: 3σ·√2 alone is 0.05 N at σ 0.012 N, under the 1/16 N step): a sliding drag is flat once
+        past its saturation, so a rising baseline is a cut that began in it (seen: 0.7 → 1.0 N over
+        the window, D̂ 0.81 N against a drag near 0.5 N; and with 5σ·√2, envelope dog seed 1111:
+        0.74 → 1.18 N, under its 0.53 N, D̂ 0.81 N against 0.33 N). When it fails, the estimate
+        then takes the drag from its identification's intercept (``control.contact``), as good once
+        the approach holds the axis (module docstring, *The onset*)."""
         if self.baseline_n is None or not self._count:
             return 0.0
         sigma_n = max(self._noise_n, self._window_std_n())
-        if self._last_n - self._first_n > ONSET_NOISE_Z * sigma_n * math.sqrt(2.0):
+        if self._last_n - self._first_n > ONSET_NOISE_Z * sigma_n * math.sqrt(2.0) + self._resolution_n:
             return 0.0
         bound_n = SHEATH_FRICTION_MAX * self._vertical_mean_n
         return min(max(self.baseline_n, 0.0), bound_n)

@@ -226,3 +226,17 @@ def test_a_rise_across_the_window_of_four_sigma_is_a_cut_not_drag() -> None:
         assert not c.update(t, force, VERTICAL_N)
         t += TICK_S
     assert c.baseline_n is not None and c.drag_n == 0.0
+
+
+def test_a_flat_quantised_drag_one_step_up_at_the_window_end_is_still_drag() -> None:
+    # A quiet sensor (σ 0.012 N, 1/16 N steps): a flat drag's last window sample one step above its
+    # first is over 3σ·√2 = 0.05 N alone; the step is allowed for.
+    c = BoneContact()
+    c.reset(0.0, 0.012, STEP_N)
+    t = 0.0
+    while t < BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.02:
+        last = t + TICK_S >= BASELINE_DELAY_S + BASELINE_WINDOW_S - 1e-9
+        force = quantised(0.26) + (STEP_N if last else 0.0)
+        assert not c.update(t, force, VERTICAL_N)
+        t += TICK_S
+    assert c.drag_n == pytest.approx(quantised(0.26), abs=STEP_N)
