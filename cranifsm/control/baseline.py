@@ -82,6 +82,7 @@ class PidMillingController:
 
     def engage(self, t_s: float, vertical_n: float) -> float:
         self._milling = False
+        self._contact.held(t_s, vertical_n)  # F_0 for the drag from the intercept (control.contact)
         return self._vertical.update(t_s, self.setpoints.vertical_n, vertical_n)
 
     def _vertical_mm_s(self, t_s: float, feed_n: float, vertical_n: float) -> float:

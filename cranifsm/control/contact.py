@@ -47,8 +47,14 @@ same held contact: D̂ is μ·2 N while the contact is held at 2 N, and a contac
 by μ·δ, which moves the estimate by k·μ·δ (0.3·0.4·0.1 N = 0.012 N at most for a 0.1 N excursion).
 Without a measured drag (a cutter that met bone in the approach's baseline window) the window's own
 intercept tells it: at |F_feed| = 0 and s = 0, eq. (2) with the drag reads c = F_0 − k·D, F_0 the contact
-when the window opened, which is the contact the vertical loop held there (its set-point: engagement
-settled on it and the approach held it, with no cut in the reading). So D̂ = (F_0 − ĉ)/k̂, kept within
+when the window opened, which is the contact the vertical loop held there, as its reading showed it
+with no cut in it yet: the mean of the readings the loop held last before the window (``held``, the
+vertical loop's ``engage`` ticks, over ``HELD_MEAN_S``; the approach holds the axis still from there to
+the window, ``procedure.bone_contact``), else its set-point. The set-point alone is off by the loop's
+own wander at that moment (±0.03 N on a quiet sensor), and the contact estimate's error is exactly
+F_0's: with D̂ from the intercept the loop holds the contact at the F_0 it assumed (default goat
+0.1 mm/s seed 1000: the contact 0.025 N above 2 N at the window, D̂ 0.14 N against 0.40 N; from the
+readings' mean 0.395 N). So D̂ = (F_0 − ĉ)/k̂, kept within
 the physics, 0 ≤ D̂ ≤ ``SHEATH_FRICTION_MAX``·F_0: a wrong intercept moves the contact by at most what
 the drag can (k·0.8 N), and a measured D̂ = 0 left it high by exactly that (envelope dog seed 1006,
 μ = 0.34, k = 0.09: the true contact 0.065 N above 2 N, true vertical RMSE 5.0 %; with D̂ from the
@@ -104,6 +110,9 @@ MIN_TRAVEL_MM = 0.01
 """Below this travel the fit leaves the path term out: 0.01 mm at a 0.1 slope and 5 N/mm is 0.005 N."""
 SHEATH_FRICTION_MAX = 0.4
 """μ of metal sliding on wet bone, at most (0.1–0.4): the sheath's drag is at most this times its contact."""
+HELD_MEAN_S = 0.1
+"""The time constant (s) of the held contact's mean (``held``): 20 samples at 200 Hz, σ/√40 of the
+sensor's noise (0.013 N at the envelope's noisiest 0.08 N), short against the loop's slow wander."""
 MIN_DRAG_FRACTION = 0.01
 """Below this |k̂| the intercept does not tell the drag (k̂·D ≤ 0.01·0.8 N = 0.008 N: nothing to take)."""
 FALLBACK_FRACTION = CUT_VERTICAL_FRACTION_MAX
@@ -143,6 +152,8 @@ class CutComponentEstimator:
         "_feed_magnitude_n",
         "_fraction",
         "_held_contact_n",
+        "_held_last_s",
+        "_held_mean_n",
         "_last_t_s",
         "_max_abs_n",
         "_min_abs_n",
@@ -172,6 +183,8 @@ class CutComponentEstimator:
         self._state = ContactState.WAITING
         self._fraction = 0.0
         self._drag_n = 0.0
+        self._held_mean_n: float | None = None
+        self._held_last_s = 0.0
         self.closed_s: float | None = None
         """When the window closed (s), identified or fallen back; None while it is open or unopened."""
         self.standard_error: float | None = None
@@ -210,6 +223,25 @@ class CutComponentEstimator:
     def sheath_drag(self, drag_n: float) -> None:
         """The sheath's sliding drag the approach measured (N, ≥ 0; non-finite: 0, no drag known)."""
         self._drag_n = max(float(drag_n), 0.0) if math.isfinite(drag_n) else 0.0
+
+    def held(self, t_s: float, vertical_n: float) -> None:
+        """A reading the vertical loop held before milling (its ``engage`` ticks; no cut in it): its
+        mean over ``HELD_MEAN_S`` is F_0 for the drag from the intercept (module docstring). Ignored
+        once the window has opened, and for non-finite readings."""
+        if self._state is not ContactState.WAITING or not math.isfinite(vertical_n):
+            return
+        mean = self._held_mean_n
+        if mean is None:
+            self._held_mean_n = float(vertical_n)
+        else:
+            gain = min(max(t_s - self._held_last_s, 0.0) / HELD_MEAN_S, 1.0)
+            self._held_mean_n = mean + gain * (vertical_n - mean)
+        self._held_last_s = t_s
+
+    @property
+    def held_contact_n(self) -> float | None:
+        """F_0: the held readings' mean (``held``), else the set-point given; None without either."""
+        return self._held_mean_n if self._held_mean_n is not None else self._held_contact_n
 
     def contact_n(self, feed_n: float, vertical_n: float) -> float:
         """The sheath's contact force (N) the readings imply: ``vertical_n − k̂·(|feed_n| − D̂)``."""
@@ -323,8 +355,9 @@ class CutComponentEstimator:
     def _drag_from_intercept(self) -> float:
         """D̂ from the window's intercept when the approach measured none (module docstring: the drag
         unmeasured): (F_held − ĉ)/k̂ within [0, ``SHEATH_FRICTION_MAX``·F_held], F_held the contact the
-        vertical loop held when the window opened; 0 without F_held, a fit or a k̂ that tells it."""
-        held_n = self._held_contact_n
+        vertical loop held when the window opened (``held_contact_n``); 0 without F_held, a fit or a
+        k̂ that tells it."""
+        held_n = self.held_contact_n
         fitted = self._fit()
         if held_n is None or fitted is None:
             return 0.0

@@ -258,6 +258,7 @@ class HybridController:
             self._vertical.restart_change()
             self._milling = False
         sp = self.setpoints
+        self._contact.held(t_s, vertical_n)  # F_0 for the drag from the intercept (control.contact)
         return self._vertical.update(t_s, sp.vertical_n, vertical_n, sp.vertical_n - vertical_n)
 
     def sheath_drag(self, drag_n: float) -> None:

@@ -278,3 +278,40 @@ def test_an_unmeasured_drag_comes_from_the_windows_intercept(fraction: float, dr
     rms_n = float(np.sqrt(np.mean(np.square(errors))))
     assert float(np.mean(untold)) == pytest.approx(-fraction * drag_n, abs=0.02)
     assert rms_n < max(0.5 * fraction * drag_n, 0.01)
+
+
+@pytest.mark.parametrize("offset_n", [-0.05, 0.05])
+def test_the_intercept_drag_is_against_the_contact_the_loop_held_not_its_set_point(offset_n: float) -> None:
+    """The loop held the sheath ``offset_n`` off its set-point when the window opened (its own wander;
+    the default goat world at 0.1 mm/s, seed 1000: +0.025 N). Against the set-point the intercept reads
+    that offset as drag, D̂ off by offset/k (0.5 N here; clamped at 0) and the contact estimate off
+    by the whole offset; against the mean of the readings the loop held (``held``) D̂ is the drag.
+    Noise 0.03 N, 1/16 N steps, eight seeds."""
+    fraction, drag_n, held_n = 0.1, 0.4, CONTACT_N + offset_n
+    measured, assumed = [], []
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        estimators = (CutComponentEstimator(FEED_N, CONTACT_N), CutComponentEstimator(FEED_N, CONTACT_N))
+        told, _ = estimators
+        for n in range(40):  # the loop's last engage ticks: the sheath at held_n, no cut
+            told.held(-0.2 + n * PERIOD_S, round((held_n + 0.03 * rng.standard_normal()) * 16) / 16)
+        assert told.held_contact_n == pytest.approx(held_n, abs=0.03)
+        for estimator in estimators:
+            estimator.start(0.0)
+        for n in range(round(4.0 / PERIOD_S)):
+            t = n * PERIOD_S
+            cut = feed_build_up(t)
+            feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
+            vertical_n = round((held_n + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
+            for estimator in estimators:
+                estimator.update(t, feed_n, vertical_n)
+        told.held(10.0, 5.0)  # ignored once the window has opened
+        assert told.held_contact_n == pytest.approx(held_n, abs=0.03)
+        at_setpoint = (-(FEED_N + drag_n), held_n + fraction * FEED_N)  # the contact still held_n
+        measured.append(told.contact_n(*at_setpoint) - held_n)
+        assumed.append(estimators[1].contact_n(*at_setpoint) - held_n)
+    # From the held readings: k̂'s and F_0's noise only (each ~0.01 N here).
+    assert float(np.sqrt(np.mean(np.square(measured)))) < 0.02
+    # Against the set-point the estimate is off by the offset (toward the set-point), or by k·D where
+    # D̂ is clamped at 0: the loop would then hold the contact there.
+    assert float(np.mean(assumed)) * np.sign(-offset_n) > 0.035
