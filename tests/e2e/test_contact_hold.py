@@ -60,8 +60,9 @@ TRUE_RMSE_LIMIT_PCT = {"hybrid": 3.0, "pid": 5.0}
 hybrid) and 62 % (dog PID) when the reading was held."""
 
 
-TRUE_MEAN_LIMIT_N = 0.05
-"""k̂'s error over the window (≤ 0.005 per N, ``tests/control/test_contact.py``) times the 10 N feed."""
+TRUE_MEAN_LIMIT_N_PER_N = 0.005
+"""k̂'s error over the window (≤ 0.005 per N, ``tests/control/test_contact.py``), times the species'
+feed set-point: 0.05 N on the dog's 10 N, 0.075 N on the goat's 15 N."""
 
 
 @pytest.mark.parametrize("species", ["goat", "dog"])
@@ -94,8 +95,9 @@ def test_envelope_seed_1005_holds_the_contact_on_the_bone(species: str, controll
     assert float(np.mean(a["vertical_n"][late])) > 3.0  # the raw reading: 2 N + the cut's part
     # And the true contact is held there too: the estimate takes the sheath's drag (0.42 N here) off
     # the feed before the cut's part. Without it the true contact sat k·D ≈ 0.07 N high (measured
-    # 2.077–2.084 N for three of the four); what is left is k̂'s error, ≤ 0.005 × 10 N = 0.05 N.
-    assert abs(float(np.mean(a["true_vertical_n"][late])) - 2.0) < TRUE_MEAN_LIMIT_N
+    # 2.077–2.084 N for three of the four); what is left is k̂'s error, ≤ 0.005 per N of the feed.
+    feed_limit_n = TRUE_MEAN_LIMIT_N_PER_N * -s["feed"]["desired_n"]
+    assert abs(float(np.mean(a["true_vertical_n"][late])) - 2.0) < feed_limit_n
 
 
 @pytest.mark.parametrize("controller", ["hybrid", "pid"])
