@@ -68,6 +68,7 @@ Pure arithmetic; no state.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -222,28 +223,44 @@ def arm_feed_response(s: complex, time_constant_s: float, position_gain_per_s: f
     return (s + position_gain_per_s) / (time_constant_s * s * s + s + position_gain_per_s)
 
 
+@dataclass(frozen=True, slots=True)
+class FeedLoopLags:
+    """The feed loop's lags and delays, as :func:`feed_loop_phase_margin_deg` and
+    :func:`sensitivity_ceiling` model them: the arm's velocity lag ``arm_time_constant_s`` τ_arm (measured,
+    ``control.arm_lag``, else ``NOMINAL_ARM_TIME_CONSTANT_S``), the resolved rate's
+    ``position_gain_per_s`` K_p (:func:`arm_feed_response`), the cut's lag ``cut_lag_s`` τ_cut, and the
+    loop's dead time T_d = ``sensor_latency_s`` + ``loop_delay_s`` + ``pipeline_delay_s`` (the
+    sensor's latency, the loop's own delay, the command pipeline's delay the arm's fit found)."""
+
+    arm_time_constant_s: float
+    sensor_latency_s: float = DESIGN_SENSOR_LATENCY_S
+    pipeline_delay_s: float = 0.0
+    loop_delay_s: float = LOOP_DELAY_S
+    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S
+    cut_lag_s: float = CUT_LAG_S
+
+    @property
+    def dead_time_s(self) -> float:
+        """T_d (s): the sensor's latency, the loop's delay and the pipeline's delay."""
+        return self.sensor_latency_s + self.loop_delay_s + self.pipeline_delay_s
+
+
 def feed_loop_phase_margin_deg(
-    sensitivity_n_per_mm_s: float,
-    kf_mm_s_per_n: float,
-    integral_gain: float,
-    *,
-    arm_time_constant_s: float,
-    dead_time_s: float,
-    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S,
-    cut_lag_s: float = CUT_LAG_S,
+    sensitivity_n_per_mm_s: float, kf_mm_s_per_n: float, integral_gain: float, lags: FeedLoopLags
 ) -> float:
     """180° + arg L(jω_c), ω_c the highest gain crossover of the linearised feed loop
 
         L(s) = S·(K_f + K_I/s)·A(s)·e^(−s·T_d)/(1 + s·τ_cut),  A = :func:`arm_feed_response`
 
     (S the cut's sensitivity at the set-point, K_f the admittance gain, K_I the MFAC's integral gain in
-    (mm/s)/(N·s), T_d the loop's dead time); 180 when |L| never reaches 1, negative when unstable."""
+    (mm/s)/(N·s), T_d, τ_cut and A's τ_arm, K_p from ``lags``); 180 when |L| never reaches 1, negative
+    when unstable."""
     s = 1j * _FREQUENCIES_RAD_S
     loop = (
         sensitivity_n_per_mm_s
         * (kf_mm_s_per_n + integral_gain / s)
-        * arm_feed_response(s, arm_time_constant_s, position_gain_per_s)  # type: ignore[arg-type]
-        / (1.0 + s * cut_lag_s)
+        * arm_feed_response(s, lags.arm_time_constant_s, lags.position_gain_per_s)  # type: ignore[arg-type]
+        / (1.0 + s * lags.cut_lag_s)
     )
     above = np.abs(loop) >= 1.0
     crossings = np.flatnonzero(above[:-1] & ~above[1:])
@@ -254,33 +271,23 @@ def feed_loop_phase_margin_deg(
     rational_deg = math.degrees(math.atan2(loop[i].imag, loop[i].real))
     if rational_deg > 0.0:
         rational_deg -= 360.0
-    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * dead_time_s)
+    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * lags.dead_time_s)
 
 
 def sensitivity_ceiling(
     kf_mm_s_per_n: float,
     integral_gain: float,
-    *,
-    arm_time_constant_s: float,
-    dead_time_s: float,
-    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S,
+    lags: FeedLoopLags,
     margin_deg: float = FEED_PHASE_MARGIN_DEG,
 ) -> float:
-    """S_max, N per mm/s: the largest cut sensitivity at which the feed loop with these gains and lags
-    keeps ``margin_deg`` of phase margin (bisection on :func:`feed_loop_phase_margin_deg`, which falls
-    as S rises). Above it the controller scales K_f and the MFAC's integral by S_max/S, so the loop is
-    the one at S_max whatever the skull (``sensitivity_ratio``)."""
+    """S_max, N per mm/s: the largest cut sensitivity at which the feed loop with these gains and
+    ``lags`` keeps ``margin_deg`` of phase margin (bisection on :func:`feed_loop_phase_margin_deg`,
+    which falls as S rises). Above it the controller scales K_f and the MFAC's integral by S_max/S, so
+    the loop is the one at S_max whatever the skull (``sensitivity_ratio``)."""
     low, high = 1.0e-3, 1.0e4
     for _ in range(50):
         middle = math.sqrt(low * high)
-        margin = feed_loop_phase_margin_deg(
-            middle,
-            kf_mm_s_per_n,
-            integral_gain,
-            arm_time_constant_s=arm_time_constant_s,
-            dead_time_s=dead_time_s,
-            position_gain_per_s=position_gain_per_s,
-        )
+        margin = feed_loop_phase_margin_deg(middle, kf_mm_s_per_n, integral_gain, lags)
         if margin >= margin_deg:
             low = middle
         else:

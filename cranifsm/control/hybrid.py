@@ -226,11 +226,11 @@ class HybridController:
         ceiling = feed_physics.sensitivity_ceiling(
             st.admittance_kf_mm_s_per_n / (1.0 + st.admittance_kd),
             integral_gain,
-            arm_time_constant_s=tau_s,
-            position_gain_per_s=self._position_gain_per_s,
-            dead_time_s=feed_physics.DESIGN_SENSOR_LATENCY_S
-            + feed_physics.LOOP_DELAY_S
-            + delay_ticks * self.period_s,
+            feed_physics.FeedLoopLags(
+                arm_time_constant_s=tau_s,
+                pipeline_delay_s=delay_ticks * self.period_s,
+                position_gain_per_s=self._position_gain_per_s,
+            ),
         )
         self._headroom = ceiling / s0
         self._kf_follows = True

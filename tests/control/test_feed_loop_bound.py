@@ -28,11 +28,10 @@ from feedplant import COMMAND_DELAY_TICKS, TICK_S, VERTICAL_N, FeedPlant
 from cranifsm.campaign.envelope import draw, lab_envelope
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.control.feed_physics import (
-    DESIGN_SENSOR_LATENCY_S,
     FEED_PHASE_MARGIN_DEG,
-    LOOP_DELAY_S,
     RESOLVED_RATE_GAIN_PER_S,
     SENSITIVITY_HEADROOM,
+    FeedLoopLags,
     arm_feed_response,
     feed_loop_phase_margin_deg,
     sensitivity_ceiling,
@@ -168,7 +167,6 @@ def test_the_shipped_controller_holds_the_harder_skull_within_the_papers_worst(v
 # (twice the set-point's sensitivity) then leaves no margin; the ceiling from the measured lag does.
 
 ENVELOPE = lab_envelope({"goat": REPO / "profiles" / "goat.toml"})
-LOOP_DEAD_S = DESIGN_SENSOR_LATENCY_S + LOOP_DELAY_S
 
 
 def envelope_world(
@@ -201,18 +199,16 @@ def test_the_fixed_headroom_has_no_margin_on_a_slow_arm_and_the_ceiling_keeps_it
     kf, ki = settings.admittance_kf_mm_s_per_n, integral_gain(settings)
 
     def pm(sensitivity: float, tau_s: float) -> float:
-        return feed_loop_phase_margin_deg(
-            sensitivity, kf, ki, arm_time_constant_s=tau_s, dead_time_s=LOOP_DEAD_S
-        )
+        return feed_loop_phase_margin_deg(sensitivity, kf, ki, FeedLoopLags(arm_time_constant_s=tau_s))
 
     # Seed 1008's goat skull holds |F_d| at V̂ = 0.58·V_ref: S = 1.7·S_0, inside the fixed headroom.
     assert pm(1.7 * s0, 0.02) > 15.0
     assert pm(1.7 * s0, 0.047) < 0.0  # unstable: the ring
-    ceiling = sensitivity_ceiling(kf, ki, arm_time_constant_s=0.047, dead_time_s=LOOP_DEAD_S)
+    ceiling = sensitivity_ceiling(kf, ki, FeedLoopLags(arm_time_constant_s=0.047))
     assert 0.7 < ceiling / s0 < 0.8
     assert pm(ceiling, 0.047) == pytest.approx(FEED_PHASE_MARGIN_DEG, abs=0.5)
     # On the nominal arm the ceiling lies near the fixed headroom (the tuned loop's own margin there).
-    nominal = sensitivity_ceiling(kf, ki, arm_time_constant_s=0.02, dead_time_s=LOOP_DEAD_S)
+    nominal = sensitivity_ceiling(kf, ki, FeedLoopLags(arm_time_constant_s=0.02))
     assert 1.3 < nominal / s0 < SENSITIVITY_HEADROOM
 
 
