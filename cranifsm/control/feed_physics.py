@@ -172,13 +172,23 @@ def ramped_setpoint_n(desired_n: float, elapsed_s: float, ramp_s: float, start_n
 
 
 def sensitivity_ratio(
-    step_mm: float, nominal_step_mm: float, headroom: float = SENSITIVITY_HEADROOM
+    step_mm: float,
+    nominal_step_mm: float,
+    headroom: float = SENSITIVITY_HEADROOM,
+    max_ratio: float = 1.0,
 ) -> float:
     """headroom·V̂/V_ref (the MFAC's step over the step at V_ref), within [``MIN_SENSITIVITY_RATIO``,
     1]: the factor that holds the feed loop's gain at most at its value for a bone ``headroom`` times as
     sensitive as the set-point's (twice by default; the lags' ceiling over S_0 with
-    ``HybridSettings.feed_gains_follow_lags``)."""
-    return min(max(headroom * step_mm / nominal_step_mm, MIN_SENSITIVITY_RATIO), 1.0)
+    ``HybridSettings.feed_gains_follow_lags``).
+
+    ``max_ratio`` > 1 raises the gains on bone less sensitive than the set-point's (V̂ > V_ref) by
+    V̂/V_ref, at most ``max_ratio``: S = S_0·V_ref/V̂ there, so the loop's gain is held at the
+    set-point's, S_0·(K_f, K_I), instead of falling with S (``HybridSettings.feed_gains_follow_thin_bone``).
+    Never above the headroom's factor: a loop at S_0 keeps its margin only where S_0 is below the
+    ceiling (headroom ≥ 1)."""
+    x = step_mm / nominal_step_mm
+    return min(max(headroom * x, MIN_SENSITIVITY_RATIO), max(1.0, min(x, max_ratio)))
 
 
 # --- The feed loop's lags: the gain ceiling a phase margin allows (issue 15 point 5) ---------------
@@ -293,3 +303,54 @@ def sensitivity_ceiling(
         else:
             high = middle
     return low
+
+
+# --- The feed loop's tail on the envelope (issue 15 point 5): the gain the MFAC really applies, thin
+# bone, and a start that meets no bone -------------------------------------------------------------
+
+MAX_VELOCITY_RATIO = 3.0
+"""The largest V̂/V_ref the feed loop is made for: bone 3^a ≈ 2.4× less resistant than the set-point's
+(c_min = 0.42). The profiles' thinnest skulls against their set-points' (a 4 mm dog skull holds 10 N at
+1.6–1.9·V_ref on the envelope) lie inside it with the cutting law's exponent down to 0.7. Used twice:
+thin bone's gains are raised by V̂/V_ref at most this far (:func:`sensitivity_ratio`), and at the start
+the feed may run at most this much faster than the force measured says the set-point's bone would
+allow (:func:`start_velocity_cap_mm_s`)."""
+
+
+def integral_gain_scale(
+    phi_1_n_per_mm: float, initial_phi_1_n_per_mm: float, lambda_n2_per_mm2: float
+) -> float:
+    """min(1, K_I(φ̂_1(1))/K_I(φ̂_1)): the factor on the MFAC's error that keeps its integral gain
+    K_I = ρ_1·|φ̂_1|/((λ + φ̂_1²)·T²) (:func:`integral_gain_mm_s_per_n_s`) at most the one the gain
+    ceiling was designed with (φ̂_1(1), :func:`sensitivity_ceiling`).
+
+    Why: with λ ≫ φ̂_1², K_I grows in proportion to |φ̂_1|, and the estimate (5) drifts. Its innovation
+    correlates the loop's own noise-driven steps Δu with the force changes Δy they cause a latency
+    later, so φ̂_1 walks away from φ̂_1(1) on a noisy, late sensor: −300 to −790 N/mm over envelope
+    seed 1070's run (0.078 N noise, 3 samples late), 2.6× the designed integral rate, past the phase
+    margin the ceiling keeps; the loop rings at the slow arm's resonance √(K_p/τ_arm) (3.4 Hz on its
+    0.039 s arm, 11 % true feed RMSE). An estimate below φ̂_1(1) only slows the loop, and is kept."""
+    design = abs(initial_phi_1_n_per_mm) / (lambda_n2_per_mm2 + initial_phi_1_n_per_mm**2)
+    now = abs(phi_1_n_per_mm) / (lambda_n2_per_mm2 + phi_1_n_per_mm**2)
+    if not (math.isfinite(now) and now > design):
+        return 1.0
+    return design / now
+
+
+def start_velocity_cap_mm_s(
+    vref_mm_s: float, desired_n: float, measured_n: float, approach_mm_s: float, velocity_exponent: float
+) -> float:
+    """The fastest feed the start allows with ``measured_n`` |F| of feed force:
+    max(v_a, ``MAX_VELOCITY_RATIO``·V_ref·(|F|/|F_d|)^(1/a)), mm/s.
+
+    The cutting law bounds the feed that makes a force: on bone c times as resistant as the
+    set-point's, |F| = c·|F_d|·(v/V_ref)^a, so v = V_ref·(|F|/(c·|F_d|))^(1/a), and on the least
+    resistant bone the loop is made for (c_min, ``MAX_VELOCITY_RATIO``) v is at most the cap. A feed
+    beyond it is not cutting bone: the contact that started the cut was the sheath's drag or noise,
+    or the cutter is still short of the face. The MFAC would wind up against the ramp in the air (the
+    error clamp's rate, 0.45 mm/s per s at goat 0.1 mm/s) and meet the face fast: envelope seed 1048
+    (goat, 0.1 mm/s, a 17–19 mm skull) reached 2.7·V_ref before the force rose, 184 % of |F_d|. Below
+    the cap stays the approach's v_a, whose meeting with the hardest bone the loop catches
+    (``approach_velocity_mm_s``), so the cut goes on as an approach until the force rises."""
+    ratio = max(measured_n, 0.0) / abs(desired_n)
+    return max(approach_mm_s, MAX_VELOCITY_RATIO * vref_mm_s * ratio ** (1.0 / velocity_exponent))

@@ -156,6 +156,12 @@ class HybridController:
         self._milling_started_s = 0.0
         self._cut_started = False
         self._ramp_start_n = 0.0
+        self._max_ratio = feed_physics.MAX_VELOCITY_RATIO if settings.feed_gains_follow_thin_bone else 1.0
+        self._default_approach_mm_s = feed_physics.approach_velocity_mm_s(
+            setpoints.vref_mm_s, settings.cutting_velocity_exponent
+        )
+        self._approach_mm_s = self._default_approach_mm_s
+        self._start_capped = False
         self._step_mm = self._initial_step_mm
         self._applied_change_mm = 0.0
         self._previous_feed_error_n: float | None = None
@@ -246,6 +252,7 @@ class HybridController:
         self._milling = False
         self._cut_started = False
         self._ramp_start_n = 0.0
+        self._start_capped = False
         self._step_mm = self._initial_step_mm
         self._applied_change_mm = 0.0
         self._previous_feed_error_n = None
@@ -280,6 +287,8 @@ class HybridController:
         if self.settings.feed_gains_follow_lags:
             self._design_for_lags()  # the arm has moved by now: its lag is measured
         self._milling_started_s = t_s
+        self._approach_mm_s = velocity
+        self._start_capped = self.settings.start_follows_force
         magnitude = float(feed_magnitude_n)
         self._ramp_start_n = magnitude if magnitude == magnitude else 0.0  # NaN: from 0
 
@@ -298,6 +307,39 @@ class HybridController:
         sp_n = self.setpoints.vertical_n
         return self._vertical.update(t_s, sp_n, contact_n, feed_error_n + (sp_n - contact_n))
 
+    def _step_for_mm_s(self, velocity_mm_s: float) -> float:
+        """The MFAC step (mm per tick) for which (16) gives ``velocity_mm_s`` at zero error."""
+        return (1.0 + self.settings.admittance_kd) * velocity_mm_s * self.period_s
+
+    def _approaching(self, t_s: float, force_magnitude_n: float) -> bool:
+        """Whether the cut is still an approach: until the measured force first reaches the set-point,
+        while the MFAC's V̂ is at or above what that force (less the sheath's drag) says the least
+        resistant bone allows (``feed_physics.start_velocity_cap_mm_s``), no bone resists yet. Then the
+        feed is the approach's, the MFAC holds its step and the ramp is timed from here at this force,
+        as ``start_cut`` does when the procedure's approach meets bone."""
+        if not self._start_capped:
+            return False
+        sp = self.setpoints
+        if force_magnitude_n >= sp.feed_magnitude_n:
+            self._start_capped = False
+            return False
+        cap_mm_s = feed_physics.start_velocity_cap_mm_s(
+            sp.vref_mm_s,
+            sp.feed_magnitude_n,
+            force_magnitude_n - self._contact.drag_n,
+            self._approach_mm_s,
+            self.settings.cutting_velocity_exponent,
+        )
+        if self._step_mm < self._step_for_mm_s(cap_mm_s):
+            return False
+        step_mm = self._step_for_mm_s(self._approach_mm_s)
+        self._mfac.reset(step_mm)
+        self._step_mm = step_mm
+        self._applied_change_mm = 0.0
+        self._milling_started_s = t_s
+        self._ramp_start_n = max(force_magnitude_n, 0.0)
+        return True
+
     def mill(self, t_s: float, feed_n: float, vertical_n: float) -> MillingOutput:
         sp = self.setpoints
         st = self.settings
@@ -308,6 +350,8 @@ class HybridController:
             if not self._cut_started:  # no start_cut: the cut starts at this first milling tick
                 self._milling_started_s = t_s
                 self._ramp_start_n = 0.0
+                self._approach_mm_s = self._default_approach_mm_s
+                self._start_capped = st.start_follows_force
                 if st.feed_gains_follow_lags:
                     self._design_for_lags()
             self._cut_started = False
@@ -317,7 +361,9 @@ class HybridController:
             sp.feed_magnitude_n, t_s - self._milling_started_s, self.start_ramp_s, self._ramp_start_n
         )
         # V̂/V_ref: the set-point's sensitivity over this bone's (feed_physics: the sensitivity).
-        ratio = feed_physics.sensitivity_ratio(self._step_mm, self._nominal_step_mm, self._headroom)
+        ratio = feed_physics.sensitivity_ratio(
+            self._step_mm, self._nominal_step_mm, self._headroom, self._max_ratio
+        )
         feed_error_n = -desired_n - feed_n
         vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n, feed_error_n)
 
@@ -330,12 +376,23 @@ class HybridController:
             # last made, which reaches it as Δl_feed at its next step (see the module docstring).
             self._last_step = None
             feed_mm_s = 0.0
+        elif self._approaching(t_s, force_magnitude_n):  # no bone resists yet (feed_physics)
+            self._last_step = None
+            feed_mm_s = self._approach_mm_s
         else:
             limit_n = self.settings.mfac_error_limit_fraction * sp.feed_magnitude_n
             change_limit_n = limit_n * self._change_limit_per_error_limit
             error_n = min(max(feed_error_n, -limit_n), limit_n)
+            scale = ratio if st.mfac_follows_sensitivity or st.feed_gains_follow_lags else 1.0
+            if st.mfac_gain_held_to_design:  # feed_physics.integral_gain_scale: φ̂_1's drift
+                p = self._mfac.params
+                scale *= feed_physics.integral_gain_scale(
+                    self._mfac.pseudo_gradient_n_per_mm[0],
+                    p.initial_pseudo_gradient_n_per_mm[0],
+                    p.lambda_n2_per_mm2,
+                )
             step = self._mfac.step(
-                ratio * error_n if st.mfac_follows_sensitivity or st.feed_gains_follow_lags else error_n,
+                scale * error_n,
                 min(max(feed_error_change_n, -change_limit_n), change_limit_n),
                 self._applied_change_mm,
             )

@@ -183,6 +183,20 @@ class HybridSettings(BaseModel):
     ceiling where it lies below the set-point's sensitivity. False: the fixed headroom of twice the
     set-point's sensitivity (``mfac_follows_sensitivity``, ``admittance_follows_sensitivity``), which
     rings on a slow arm (a 0.047 s arm on a 15–17 mm goat skull: 12 % true feed RMSE)."""
+    mfac_gain_held_to_design: bool = True
+    """Scale the MFAC's error by min(1, K_I(φ̂_1(1))/K_I(φ̂_1)) (``feed_physics.integral_gain_scale``), so
+    that the estimate's drift on a noisy, late sensor cannot raise the integral gain past the one the
+    gain ceiling was designed with; False: (7)'s gain follows φ̂_1 (envelope seed 1070: φ̂_1 −300 →
+    −790 N/mm, the loop rang, 11 % true feed RMSE)."""
+    feed_gains_follow_thin_bone: bool = True
+    """On bone less sensitive than the set-point's (V̂ > V_ref), raise K_f and the MFAC's error by V̂/V_ref,
+    at most ``feed_physics.MAX_VELOCITY_RATIO`` and never past the lags' ceiling
+    (``feed_physics.sensitivity_ratio``), so that the loop's gain stays the set-point's instead of
+    falling with the sensitivity; False: the tuned gains there (the loop slows on thin skulls)."""
+    start_follows_force: bool = True
+    """Until the measured feed force first reaches the set-point, hold the feed within what that force
+    says the least resistant bone allows (``feed_physics.start_velocity_cap_mm_s``), never below the
+    approach's speed; False: the MFAC may wind up against the ramp while no bone resists."""
     identify_cut_component: bool = True
     """Hold the sheath's contact (``cranifsm.control.contact``: the vertical axis held still while the
     cut's vertical component is identified at the start of milling, then the reading less it); False:

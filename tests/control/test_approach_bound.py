@@ -166,10 +166,14 @@ def test_the_loop_catches_the_contact_within_the_budget_at_the_longest_dead_time
     assert peak <= 1.0 + feed_physics.START_OVERSHOOT_FRACTION
 
 
-def test_a_ramp_timed_from_the_phase_start_overshoots_across_a_gap() -> None:
-    # Today's start before the approach: the ramp and the MFAC run from the first milling tick and
-    # finish in the 0.3 mm of air; the wound-up feed meets the face fast.
+@pytest.mark.parametrize("follows_force", [False, True])
+def test_a_ramp_timed_from_the_phase_start_overshoots_across_a_gap(follows_force: bool) -> None:
+    # The start before the approach: the ramp and the MFAC run from the first milling tick and finish
+    # in the 0.3 mm of air; the wound-up feed meets the face fast. Unless the controller itself holds
+    # the feed at the approach's speed while no force says bone (``start_follows_force``,
+    # ``feed_physics.start_velocity_cap_mm_s``): then the ramp is timed from the face.
     settings, setpoints = setup("goat", 0.2)
+    settings = settings.model_copy(update={"start_follows_force": follows_force})
     p = plant(10.0, 1.0, GAP_MM, SensorParams())
     controller = HybridController(settings, setpoints, TICK_S)
     force = []
@@ -178,7 +182,8 @@ def test_a_ramp_timed_from_the_phase_start_overshoots_across_a_gap() -> None:
         p.step(controller.mill(t, p.measure(), VERTICAL_N).feed_velocity_mm_s)
         t += TICK_S
         force.append(-p.force_n)
-    assert max(force) / setpoints.feed_magnitude_n > PEAK_LIMIT
+    peak = max(force) / setpoints.feed_magnitude_n
+    assert (peak <= PEAK_LIMIT) if follows_force else (peak > PEAK_LIMIT)
 
 
 def test_an_approach_four_times_faster_overshoots() -> None:

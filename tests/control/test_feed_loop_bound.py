@@ -151,7 +151,12 @@ def hard_skull_rmse_pct(vref_mm_s: float, **override: object) -> float:
 
 
 def test_the_fixed_law_rings_on_the_harder_skull() -> None:
-    fixed = {"mfac_follows_sensitivity": False, "feed_gains_follow_lags": False}
+    fixed = {
+        "mfac_follows_sensitivity": False,
+        "feed_gains_follow_lags": False,
+        "mfac_gain_held_to_design": False,
+        "feed_gains_follow_thin_bone": False,
+    }
     assert hard_skull_rmse_pct(0.1, **fixed) > 2.0 * WORST_FEED_PCT
 
 

@@ -94,6 +94,9 @@ FIXED = HybridSettings(
     start_ramp_s=0.0,
     mfac_follows_sensitivity=False,
     admittance_follows_sensitivity=False,
+    mfac_gain_held_to_design=False,
+    feed_gains_follow_thin_bone=False,
+    start_follows_force=False,
 )
 """Explicit values (fuzzy increments off) so the hand calculations do not follow the defaults; the paper's
 laws as written (no start ramp, fixed gains): ``test_feed_start.py`` works the ramp and the gains'

@@ -100,7 +100,7 @@ def test_the_loop_is_damped_enough_for_the_lag_to_bound_the_overshoot(species: s
 
 @pytest.mark.parametrize(("species", "vref_mm_s"), CONDITIONS)
 def test_the_papers_step_start_overshoots(species: str, vref_mm_s: float) -> None:
-    paper = {"start_ramp_s": 0.0, "mfac_follows_sensitivity": False}
+    paper = {"start_ramp_s": 0.0, "mfac_follows_sensitivity": False, "start_follows_force": False}
     assert worst_start_peak(species, vref_mm_s, **paper) > 1.3
 
 
