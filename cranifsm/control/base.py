@@ -101,6 +101,21 @@ class TrackingGainAware(Protocol):
     def use_position_gain(self, position_gain_per_s: float) -> None: ...
 
 
+@runtime_checkable
+class SensorLatencyAware(Protocol):
+    """The optional hook of a milling controller whose design depends on the F/T sensor's latency: the
+    pipeline calls it once, before the run, with the latency the hardware profile states for the
+    sensor at hand (``[channels] ft_latency_s``), or None when no statement describes it."""
+
+    def use_sensor_latency(self, latency_s: float | None) -> None: ...
+
+
+def use_sensor_latency(controller: object, latency_s: float | None) -> None:
+    """Call ``controller``'s :class:`SensorLatencyAware` hook if it has one."""
+    if isinstance(controller, SensorLatencyAware):
+        controller.use_sensor_latency(latency_s)
+
+
 def use_position_gain(controller: object, position_gain_per_s: float) -> None:
     """Call ``controller``'s :class:`TrackingGainAware` hook if it has one."""
     if isinstance(controller, TrackingGainAware):

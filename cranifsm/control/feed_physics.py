@@ -200,10 +200,15 @@ the tuned gains keep on the nominal arm at twice the set-point's sensitivity (th
 ceiling is where the shipped loop already worked; on a slower arm it moves down with the lag."""
 
 DESIGN_SENSOR_LATENCY_S = 0.015
-"""The sensor latency the ceiling is computed for: the latest the controller is made for (3 samples at
-200 Hz, an on-board filter and a network hop, as ``APPROACH_DEAD_TIME_S``). Not the profile's stated
-value: a sensor later than stated would take the margin away unseen, and one sample more or less moves
-the ceiling far less than the arm's lag does (1.88 against 1.36 × S_0 on the nominal arm)."""
+"""The sensor latency the ceiling is computed for when nothing states the sensor's: the latest the
+controller is made for (3 samples at 200 Hz, an on-board filter and a network hop, as
+``APPROACH_DEAD_TIME_S``), the envelope's latest. A hardware profile that states its sensor's latency
+(``[channels] ft_latency_s``) gets the ceiling for that latency instead (``HybridController.
+use_sensor_latency``): later than 15 ms the assumed value would leave less than the 30° margin (a
+30 ms sensor on the nominal arm: the 15 ms ceiling keeps 12°), earlier it holds the gains lower than
+they need be (goat at 0.1 mm/s on the nominal arm: 1.89 × S_0 at 5 ms against 1.36 at 15 ms). A
+scenario that sets the simulated sensor's latency itself (every envelope world) is not described by
+the statement; the run uses this."""
 
 LOOP_DELAY_S = 0.0075
 """The loop's own delay beyond the sensor's latency and the pipeline delay the arm's fit found: from the

@@ -86,6 +86,7 @@ Pure: time and inputs in, velocities out; no I/O, no clock reads.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 from cranifsm.control import feed_physics
@@ -132,6 +133,7 @@ class HybridController:
         """T_r of the feed set-point's start ramp (s), given or derived (``HybridSettings.start_ramp_s``)."""
         self._arm = ArmLagEstimator()
         self._position_gain_per_s = feed_physics.RESOLVED_RATE_GAIN_PER_S
+        self._sensor_latency_s = feed_physics.DESIGN_SENSOR_LATENCY_S
         self.arm_lag: ArmLag | None = None
         """The arm's lag as measured while positioning (``observe_arm``), None if not measured."""
         self._headroom = feed_physics.SENSITIVITY_HEADROOM
@@ -213,10 +215,22 @@ class HybridController:
         if self.settings.feed_gains_follow_lags:
             self._design_for_lags()
 
+    def use_sensor_latency(self, latency_s: float | None) -> None:
+        """``control.base.SensorLatencyAware``: the sensor latency the hardware profile states (s), for
+        the lag design; None: ``feed_physics.DESIGN_SENSOR_LATENCY_S``, the latest the controller is
+        made for. The lag design is redone with it."""
+        stated = feed_physics.DESIGN_SENSOR_LATENCY_S if latency_s is None else float(latency_s)
+        if not (math.isfinite(stated) and stated >= 0.0):
+            raise ValueError(f"the sensor latency must be a non-negative time, got {latency_s!r}")
+        self._sensor_latency_s = stated
+        if self.settings.feed_gains_follow_lags:
+            self._design_for_lags()
+
     def _design_for_lags(self) -> None:
-        """The feed loop's gain ceiling for the arm's lag (measured, else the nominal) and the latest
-        sensor (``feed_physics.sensitivity_ceiling``); a derived start ramp stretched by 1/min(1,
-        headroom) so that its steady lag, the start's overshoot, stays as designed."""
+        """The feed loop's gain ceiling (``feed_physics.sensitivity_ceiling``) for the arm's lag
+        (measured, else the nominal) and the sensor's latency (stated, else the latest:
+        ``use_sensor_latency``); a derived start ramp stretched by 1/min(1, headroom) so that its steady
+        lag, the start's overshoot, stays as designed."""
         st, sp = self.settings, self.setpoints
         lag = self._arm.estimate()
         self.arm_lag = lag
@@ -234,6 +248,7 @@ class HybridController:
             integral_gain,
             feed_physics.FeedLoopLags(
                 arm_time_constant_s=tau_s,
+                sensor_latency_s=self._sensor_latency_s,
                 pipeline_delay_s=delay_ticks * self.period_s,
                 position_gain_per_s=self._position_gain_per_s,
             ),

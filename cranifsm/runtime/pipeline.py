@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from cranifsm.control import registry as controllers
-from cranifsm.control.base import MillingController, use_position_gain
+from cranifsm.control.base import MillingController, use_position_gain, use_sensor_latency
 from cranifsm.control.drift import DriftObserver, DriftSettings
 from cranifsm.control.guard import GuardedController
 from cranifsm.errors import InputError
@@ -117,6 +117,18 @@ def channel_accuracy(prepared: PreparedRun, sensor_rate_hz: float) -> ChannelAcc
     )
 
 
+def stated_sensor_latency_s(prepared: PreparedRun) -> float | None:
+    """The F/T sensor's latency as the hardware profile states it (``[channels] ft_latency_s`` given in
+    the file), for the feed loop's design (``control.hybrid``); None when the profile leaves it to the
+    default, or when the run's scenario sets the simulated sensor's latency itself (``[sensor]
+    latency_ticks``: every envelope world does), so the statement does not describe the sensor."""
+    if "ft_latency_s" not in prepared.hardware.channels.model_fields_set:
+        return None
+    if "latency_ticks" in prepared.scenario.sensor.model_fields_set:
+        return None
+    return prepared.hardware.channels.ft_latency_s
+
+
 def drift_settings(prepared: PreparedRun, sensor_rate_hz: float) -> DriftSettings:
     """The F/T drift observer's settings (``cranifsm.control.drift``) from the hardware profile's
     ``[channels]``: one pair per tick with a new sample, so pairs come at the slower of the loop's and
@@ -191,6 +203,7 @@ def build_pipeline(
         req.controller, prepared.controller_settings, prepared.config.setpoints, period_s
     )
     use_position_gain(milling, rr_gains.position_gain_per_s)  # the feed loop's lag design (control.hybrid)
+    use_sensor_latency(milling, stated_sensor_latency_s(prepared))
     if hooks.wrap_controller is not None:
         milling = hooks.wrap_controller(milling)
     controller = InjectableController(milling)

@@ -295,6 +295,85 @@ def test_the_pipeline_gives_the_controller_the_profiles_position_gain(tmp_path: 
     edited.write_text(text + "\n[controller.resolved_rate]\nposition_gain_per_s = 8.0\n")
     settings, setpoints = goat(0.1)
     expected = HybridController(settings, setpoints, TICK_S)
+    expected.use_sensor_latency(SIM_STATED_LATENCY_S)
+    default = HybridController(settings, setpoints, TICK_S)
+    default.use_sensor_latency(SIM_STATED_LATENCY_S)
     expected.use_position_gain(8.0)
-    assert _headroom_in_a_run(goat_toml) == HybridController(settings, setpoints, TICK_S).gain_headroom
+    assert _headroom_in_a_run(goat_toml) == default.gain_headroom
     assert _headroom_in_a_run(edited) == expected.gain_headroom
+
+
+# --------------------------------------------------------------------------- the sensor's latency
+# The ceiling's dead time holds the sensor's latency: the hardware profile's stated one when it states
+# it ([channels] ft_latency_s), else DESIGN_SENSOR_LATENCY_S, the latest the controller is made for.
+
+SIM_STATED_LATENCY_S = 0.005
+"""``profiles/hardware/sim.toml``'s ``[channels] ft_latency_s``."""
+
+
+def test_a_later_sensor_than_the_design_latency_takes_the_ceilings_margin() -> None:
+    settings, _setpoints = goat(0.1)
+    kf, ki = settings.admittance_kf_mm_s_per_n, integral_gain(settings)
+    at_design = sensitivity_ceiling(kf, ki, FeedLoopLags(arm_time_constant_s=0.02))
+    late = FeedLoopLags(arm_time_constant_s=0.02, sensor_latency_s=0.030)
+    assert feed_loop_phase_margin_deg(at_design, kf, ki, late) < 15.0  # the 30° are gone
+    assert sensitivity_ceiling(kf, ki, late) < at_design
+    early = FeedLoopLags(arm_time_constant_s=0.02, sensor_latency_s=SIM_STATED_LATENCY_S)
+    assert sensitivity_ceiling(kf, ki, early) > 1.3 * at_design
+
+
+def test_the_controller_designs_for_the_stated_latency() -> None:
+    settings, setpoints = goat(0.1)
+    s0 = settings.cutting_velocity_exponent * setpoints.feed_magnitude_n / setpoints.vref_mm_s
+    kf, ki = settings.admittance_kf_mm_s_per_n, integral_gain(settings)
+    controller = HybridController(settings, setpoints, TICK_S)
+    design = controller.gain_headroom
+    assert design == pytest.approx(sensitivity_ceiling(kf, ki, FeedLoopLags(0.02)) / s0, rel=1e-9)
+    for stated_s in (0.0, 0.005, 0.030):
+        controller.use_sensor_latency(stated_s)
+        lags = FeedLoopLags(0.02, sensor_latency_s=stated_s)
+        assert controller.gain_headroom == pytest.approx(sensitivity_ceiling(kf, ki, lags) / s0, rel=1e-9)
+    controller.use_sensor_latency(None)
+    assert controller.gain_headroom == design
+    with pytest.raises(ValueError, match="sensor latency"):
+        controller.use_sensor_latency(-0.001)
+
+
+def _headroom_with(tmp_path: Path, latency_line: str | None, scenario: str | None = None) -> float:
+    """The run's headroom with the sim hardware profile's ft_latency_s line replaced (None: removed)."""
+    sim = REPO / "profiles" / "hardware" / "sim.toml"
+    text = sim.read_text()
+    assert f"ft_latency_s = {SIM_STATED_LATENCY_S}" in text
+    hardware = tmp_path / "hw.toml"
+    hardware.write_text(
+        text.replace(f"ft_latency_s = {SIM_STATED_LATENCY_S}\n", "" if latency_line is None else latency_line)
+    )
+    seen: list[float] = []
+
+    def first_tick(inputs: object, procedure: object, hardware_: object) -> None:
+        milling = procedure.controller  # type: ignore[attr-defined]
+        while not isinstance(milling, HybridController):
+            milling = milling.inner
+        seen.append(milling.gain_headroom)
+
+    scenario_path = None
+    if scenario is not None:
+        scenario_path = tmp_path / "scenario.toml"
+        scenario_path.write_text(scenario)
+    request = RunRequest(
+        REPO / "profiles" / "goat.toml", 0.1, hardware_path=hardware, scenario_path=scenario_path
+    )
+    execute(prepare(request), options=LoopOptions(end_at_s=0.01), on_tick=first_tick)
+    return seen[0]
+
+
+def test_the_pipeline_gives_the_controller_the_stated_latency_or_none(tmp_path: Path) -> None:
+    settings, setpoints = goat(0.1)
+    design = HybridController(settings, setpoints, TICK_S).gain_headroom
+    late = HybridController(settings, setpoints, TICK_S)
+    late.use_sensor_latency(0.010)
+    assert _headroom_with(tmp_path, None) == design  # nothing stated: the design latency
+    assert _headroom_with(tmp_path, "ft_latency_s = 0.010\n") == late.gain_headroom
+    # A scenario that sets the simulated sensor's latency (as every envelope world does) is not the
+    # sensor the profile states: the design latency.
+    assert _headroom_with(tmp_path, "ft_latency_s = 0.010\n", "[sensor]\nlatency_ticks = 2\n") == design
