@@ -13,20 +13,29 @@ lags set, and the controller held to them (``cranifsm.control.feed_physics``, it
    not bone (envelope seed 1048: goat, 0.1 mm/s; the ramp ran in the air) wound the MFAC up to 2.7·V_ref
    and met the face at 184 % of |F_d|; the cap from the cutting law holds the feed at the approach's
    speed until the force rises.
+4. **What is left at 0.2 mm/s is mostly a floor.** A hard spot's edge is a force step no feedback can
+   see before it happens; with the world's lags the edges alone of seed 1119 (dog, 0.2 mm/s, 4.45 %
+   measured) leave at least 1.3 % true feed RMSE, the cutting noise (its std grows with the feed) more.
 """
 
 from __future__ import annotations
+
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from feedplant import TICK_S, VERTICAL_N, FeedPlant
 
+from cranifsm.campaign.envelope import draw, lab_envelope
 from cranifsm.control import feed_physics
 from cranifsm.control.base import ForceSetpoints
 from cranifsm.control.feed_physics import FeedLoopLags
 from cranifsm.control.hybrid import HybridController, HybridSettings
-from drivers.world import ArmParams, SensorParams
+from drivers.world import ArmParams, CuttingParams, SensorParams
+from safety.limits import FEED_VELOCITY_LIMIT_MM_S
 
+REPO = Path(__file__).resolve().parents[2]
 DOG_01 = ForceSetpoints(vertical_n=VERTICAL_N, feed_magnitude_n=5.0, vref_mm_s=0.1)
 GOAT_01 = ForceSetpoints(vertical_n=VERTICAL_N, feed_magnitude_n=10.0, vref_mm_s=0.1)
 LAMBDA = 4.0e7
@@ -129,3 +138,60 @@ def test_a_start_in_the_air_meets_the_face_at_the_approachs_speed() -> None:
     wound_peak_pct, wound_fastest = _start_in_air(follow_force=False)
     assert wound_fastest > 2.0 * GOAT_01.vref_mm_s
     assert wound_peak_pct > 150.0
+
+
+# --------------------------------------------------------------------------- the floor at 0.2 mm/s
+def edge_area_n2_s(desired_n: float, thickness_mm: float, before: float, after: float, arm_s: float) -> float:
+    """The least ∫e² dt (N²·s) any controller can leave at a hard spot's edge (hardness ``before`` →
+    ``after`` at t = 0, the cut holding |F_d| until then): nothing reaches the cutter for the sensor's
+    latency and the loop's delay (``DEAD_S``); then the best is the command cut to 0 (entering a spot)
+    or to the feed cap (leaving it) at once, followed through the arm's first-order lag (the resolved
+    rate only slows that) and the cut's lag; counted until the force is back at |F_d|."""
+    cut = CuttingParams()
+    dt = 1.0e-4
+    velocity = (desired_n / (cut.k_n_per_mm * thickness_mm * before)) ** (1.0 / cut.velocity_exponent)
+    command = 0.0 if after > before else FEED_VELOCITY_LIMIT_MM_S
+    force, t, area = desired_n, 0.0, 0.0
+    while t < 5.0:
+        if t >= DEAD_S:
+            velocity += (command - velocity) * (1.0 - math.exp(-dt / arm_s))
+        target = cut.k_n_per_mm * thickness_mm * after * velocity**cut.velocity_exponent
+        force += (target - force) * (1.0 - math.exp(-dt / cut.time_constant_s))
+        error = force - desired_n
+        if t > DEAD_S and error * (after - before) <= 0.0:
+            break
+        area += error * error * dt
+        t += dt
+    return area
+
+
+DEAD_S = 0.020
+"""3 samples of sensor latency and a tick from the sample to the command at 200 Hz."""
+
+
+def test_the_edges_alone_leave_a_floor_at_0_2_mm_s() -> None:
+    """Envelope seed 1119, dog at 0.2 mm/s (a 4.0–4.2 mm skull with 1.95× and 1.52× spots, a 0.049 s
+    arm, 3 samples late; 4.45 % true feed RMSE measured): the four edges alone leave at least 1.3 % over
+    the cut's window (the path at the velocity that holds |F_d| on each part of the bone, less the first
+    3 s), a floor no feedback can pass without knowing where the spots are."""
+    world = draw(lab_envelope({"dog": REPO / "profiles" / "dog.toml"}), "dog", 1119)
+    skull = world["skull"]
+    positions = [p for p, _ in skull["thickness_mm"]]
+    values = [h for _, h in skull["thickness_mm"]]
+    desired_n, arm_s = 10.0, world["arm"]["time_constant_s"]
+    assert world["sensor"]["latency_ticks"] == 3
+    area = 0.0
+    for start, end, factor in skull["hard_spots"]:
+        area += edge_area_n2_s(desired_n, float(np.interp(start, positions, values)), 1.0, factor, arm_s)
+        area += edge_area_n2_s(desired_n, float(np.interp(end, positions, values)), factor, 1.0, arm_s)
+    s = np.linspace(0.0, skull["path_mm"], 6001)
+    hardness = np.ones_like(s)
+    for start, end, factor in skull["hard_spots"]:
+        hardness[(s >= start) & (s < end)] *= factor
+    cut = CuttingParams()
+    velocity = (desired_n / (cut.k_n_per_mm * np.interp(s, positions, values) * hardness)) ** (
+        1.0 / cut.velocity_exponent
+    )
+    window_s = float(np.sum(np.diff(s) / velocity[1:])) - 3.0
+    floor_pct = 100.0 * math.sqrt(area / window_s) / desired_n
+    assert 1.3 < floor_pct < 2.0
