@@ -73,7 +73,9 @@ class HybridSettings(BaseModel):
     ``mfac_lambda_n2_per_mm2``, not both."""
     mfac_mu_mm2: Annotated[float, ranges.MU_MM2] = 1.0e-6
     """μ of (5) at T_ref = 5 ms. The step changes are ~1e−6 mm per tick, so μ ≫ ‖ΔU_L‖² and (5) moves φ̂
-    by η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run, so the noise cannot drive the gain.
+    by η·ΔU_L·(innovation)/μ: slowly, a few per cent over a run on the nominal sensor. (On a noisy, late
+    one it drifts: −300 → −790 N/mm over envelope seed 1070's run; ``mfac_gain_held_to_design`` keeps
+    the drift from raising the loop's integral gain.)
     **Period:** a step change is Δu = T·Δv with Δv = K_I·e·T, so ΔU_L ∝ T², and the innovation's signal
     part (a force change per tick) ∝ T: φ̂ moves by ∝ η·T³/μ per tick, ∝ η·T²/μ per second. That rate
     stays put when μ ∝ T²: μ(T) = μ·(T/T_ref)², and μ ≫ ‖ΔU_L‖² (∝ T⁴) then holds better at 1 kHz. (The
