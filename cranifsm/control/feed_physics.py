@@ -68,6 +68,7 @@ Pure arithmetic; no state.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -171,13 +172,23 @@ def ramped_setpoint_n(desired_n: float, elapsed_s: float, ramp_s: float, start_n
 
 
 def sensitivity_ratio(
-    step_mm: float, nominal_step_mm: float, headroom: float = SENSITIVITY_HEADROOM
+    step_mm: float,
+    nominal_step_mm: float,
+    headroom: float = SENSITIVITY_HEADROOM,
+    max_ratio: float = 1.0,
 ) -> float:
     """headroom·V̂/V_ref (the MFAC's step over the step at V_ref), within [``MIN_SENSITIVITY_RATIO``,
     1]: the factor that holds the feed loop's gain at most at its value for a bone ``headroom`` times as
     sensitive as the set-point's (twice by default; the lags' ceiling over S_0 with
-    ``HybridSettings.feed_gains_follow_lags``)."""
-    return min(max(headroom * step_mm / nominal_step_mm, MIN_SENSITIVITY_RATIO), 1.0)
+    ``HybridSettings.feed_gains_follow_lags``).
+
+    ``max_ratio`` > 1 raises the gains on bone less sensitive than the set-point's (V̂ > V_ref) by
+    V̂/V_ref, at most ``max_ratio``: S = S_0·V_ref/V̂ there, so the loop's gain is held at the
+    set-point's, S_0·(K_f, K_I), instead of falling with S (``HybridSettings.feed_gains_follow_thin_bone``).
+    Never above the headroom's factor: a loop at S_0 keeps its margin only where S_0 is below the
+    ceiling (headroom ≥ 1)."""
+    x = step_mm / nominal_step_mm
+    return min(max(headroom * x, MIN_SENSITIVITY_RATIO), max(1.0, min(x, max_ratio)))
 
 
 # --- The feed loop's lags: the gain ceiling a phase margin allows (issue 15 point 5) ---------------
@@ -189,10 +200,15 @@ the tuned gains keep on the nominal arm at twice the set-point's sensitivity (th
 ceiling is where the shipped loop already worked; on a slower arm it moves down with the lag."""
 
 DESIGN_SENSOR_LATENCY_S = 0.015
-"""The sensor latency the ceiling is computed for: the latest the controller is made for (3 samples at
-200 Hz, an on-board filter and a network hop, as ``APPROACH_DEAD_TIME_S``). Not the profile's stated
-value: a sensor later than stated would take the margin away unseen, and one sample more or less moves
-the ceiling far less than the arm's lag does (1.88 against 1.36 × S_0 on the nominal arm)."""
+"""The sensor latency the ceiling is computed for when nothing states the sensor's: the latest the
+controller is made for (3 samples at 200 Hz, an on-board filter and a network hop, as
+``APPROACH_DEAD_TIME_S``), the envelope's latest. A hardware profile that states its sensor's latency
+(``[channels] ft_latency_s``) gets the ceiling for that latency instead (``HybridController.
+use_sensor_latency``): later than 15 ms the assumed value would leave less than the 30° margin (a
+30 ms sensor on the nominal arm: the 15 ms ceiling keeps 12°), earlier it holds the gains lower than
+they need be (goat at 0.1 mm/s on the nominal arm: 1.89 × S_0 at 5 ms against 1.36 at 15 ms). A
+scenario that sets the simulated sensor's latency itself (every envelope world) is not described by
+the statement; the run uses this."""
 
 LOOP_DELAY_S = 0.0075
 """The loop's own delay beyond the sensor's latency and the pipeline delay the arm's fit found: from the
@@ -222,28 +238,44 @@ def arm_feed_response(s: complex, time_constant_s: float, position_gain_per_s: f
     return (s + position_gain_per_s) / (time_constant_s * s * s + s + position_gain_per_s)
 
 
+@dataclass(frozen=True, slots=True)
+class FeedLoopLags:
+    """The feed loop's lags and delays, as :func:`feed_loop_phase_margin_deg` and
+    :func:`sensitivity_ceiling` model them: the arm's velocity lag ``arm_time_constant_s`` τ_arm (measured,
+    ``control.arm_lag``, else ``NOMINAL_ARM_TIME_CONSTANT_S``), the resolved rate's
+    ``position_gain_per_s`` K_p (:func:`arm_feed_response`), the cut's lag ``cut_lag_s`` τ_cut, and the
+    loop's dead time T_d = ``sensor_latency_s`` + ``loop_delay_s`` + ``pipeline_delay_s`` (the
+    sensor's latency, the loop's own delay, the command pipeline's delay the arm's fit found)."""
+
+    arm_time_constant_s: float
+    sensor_latency_s: float = DESIGN_SENSOR_LATENCY_S
+    pipeline_delay_s: float = 0.0
+    loop_delay_s: float = LOOP_DELAY_S
+    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S
+    cut_lag_s: float = CUT_LAG_S
+
+    @property
+    def dead_time_s(self) -> float:
+        """T_d (s): the sensor's latency, the loop's delay and the pipeline's delay."""
+        return self.sensor_latency_s + self.loop_delay_s + self.pipeline_delay_s
+
+
 def feed_loop_phase_margin_deg(
-    sensitivity_n_per_mm_s: float,
-    kf_mm_s_per_n: float,
-    integral_gain: float,
-    *,
-    arm_time_constant_s: float,
-    dead_time_s: float,
-    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S,
-    cut_lag_s: float = CUT_LAG_S,
+    sensitivity_n_per_mm_s: float, kf_mm_s_per_n: float, integral_gain: float, lags: FeedLoopLags
 ) -> float:
     """180° + arg L(jω_c), ω_c the highest gain crossover of the linearised feed loop
 
         L(s) = S·(K_f + K_I/s)·A(s)·e^(−s·T_d)/(1 + s·τ_cut),  A = :func:`arm_feed_response`
 
     (S the cut's sensitivity at the set-point, K_f the admittance gain, K_I the MFAC's integral gain in
-    (mm/s)/(N·s), T_d the loop's dead time); 180 when |L| never reaches 1, negative when unstable."""
+    (mm/s)/(N·s), T_d, τ_cut and A's τ_arm, K_p from ``lags``); 180 when |L| never reaches 1, negative
+    when unstable."""
     s = 1j * _FREQUENCIES_RAD_S
     loop = (
         sensitivity_n_per_mm_s
         * (kf_mm_s_per_n + integral_gain / s)
-        * arm_feed_response(s, arm_time_constant_s, position_gain_per_s)  # type: ignore[arg-type]
-        / (1.0 + s * cut_lag_s)
+        * arm_feed_response(s, lags.arm_time_constant_s, lags.position_gain_per_s)  # type: ignore[arg-type]
+        / (1.0 + s * lags.cut_lag_s)
     )
     above = np.abs(loop) >= 1.0
     crossings = np.flatnonzero(above[:-1] & ~above[1:])
@@ -254,35 +286,76 @@ def feed_loop_phase_margin_deg(
     rational_deg = math.degrees(math.atan2(loop[i].imag, loop[i].real))
     if rational_deg > 0.0:
         rational_deg -= 360.0
-    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * dead_time_s)
+    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * lags.dead_time_s)
 
 
 def sensitivity_ceiling(
     kf_mm_s_per_n: float,
     integral_gain: float,
-    *,
-    arm_time_constant_s: float,
-    dead_time_s: float,
-    position_gain_per_s: float = RESOLVED_RATE_GAIN_PER_S,
+    lags: FeedLoopLags,
     margin_deg: float = FEED_PHASE_MARGIN_DEG,
 ) -> float:
-    """S_max, N per mm/s: the largest cut sensitivity at which the feed loop with these gains and lags
-    keeps ``margin_deg`` of phase margin (bisection on :func:`feed_loop_phase_margin_deg`, which falls
-    as S rises). Above it the controller scales K_f and the MFAC's integral by S_max/S, so the loop is
-    the one at S_max whatever the skull (``sensitivity_ratio``)."""
+    """S_max, N per mm/s: the largest cut sensitivity at which the feed loop with these gains and
+    ``lags`` keeps ``margin_deg`` of phase margin (bisection on :func:`feed_loop_phase_margin_deg`,
+    which falls as S rises). Above it the controller scales K_f and the MFAC's integral by S_max/S, so
+    the loop is the one at S_max whatever the skull (``sensitivity_ratio``)."""
     low, high = 1.0e-3, 1.0e4
     for _ in range(50):
         middle = math.sqrt(low * high)
-        margin = feed_loop_phase_margin_deg(
-            middle,
-            kf_mm_s_per_n,
-            integral_gain,
-            arm_time_constant_s=arm_time_constant_s,
-            dead_time_s=dead_time_s,
-            position_gain_per_s=position_gain_per_s,
-        )
+        margin = feed_loop_phase_margin_deg(middle, kf_mm_s_per_n, integral_gain, lags)
         if margin >= margin_deg:
             low = middle
         else:
             high = middle
     return low
+
+
+# --- The feed loop's tail on the envelope (issue 15 point 5): the gain the MFAC really applies, thin
+# bone, and a start that meets no bone -------------------------------------------------------------
+
+MAX_VELOCITY_RATIO = 3.0
+"""The largest V̂/V_ref the feed loop is made for: bone 3^a ≈ 2.4× less resistant than the set-point's
+(c_min = 0.42). The profiles' thinnest skulls against their set-points' (a 4 mm dog skull holds 10 N at
+1.6–1.9·V_ref on the envelope) lie inside it with the cutting law's exponent down to 0.7. Used twice:
+thin bone's gains are raised by V̂/V_ref at most this far (:func:`sensitivity_ratio`), and at the start
+the feed may run at most this much faster than the force measured says the set-point's bone would
+allow (:func:`start_velocity_cap_mm_s`)."""
+
+
+def integral_gain_scale(
+    phi_1_n_per_mm: float, initial_phi_1_n_per_mm: float, lambda_n2_per_mm2: float
+) -> float:
+    """min(1, K_I(φ̂_1(1))/K_I(φ̂_1)): the factor on the MFAC's error that keeps its integral gain
+    K_I = ρ_1·|φ̂_1|/((λ + φ̂_1²)·T²) (:func:`integral_gain_mm_s_per_n_s`) at most the one the gain
+    ceiling was designed with (φ̂_1(1), :func:`sensitivity_ceiling`).
+
+    Why: with λ ≫ φ̂_1², K_I grows in proportion to |φ̂_1|, and the estimate (5) drifts. Its innovation
+    correlates the loop's own noise-driven steps Δu with the force changes Δy they cause a latency
+    later, so φ̂_1 walks away from φ̂_1(1) on a noisy, late sensor: −300 to −790 N/mm over envelope
+    seed 1070's run (0.078 N noise, 3 samples late), 2.6× the designed integral rate, past the phase
+    margin the ceiling keeps; the loop rings at the slow arm's resonance √(K_p/τ_arm) (3.4 Hz on its
+    0.039 s arm, 11 % true feed RMSE). An estimate below φ̂_1(1) only slows the loop, and is kept."""
+    design = abs(initial_phi_1_n_per_mm) / (lambda_n2_per_mm2 + initial_phi_1_n_per_mm**2)
+    now = abs(phi_1_n_per_mm) / (lambda_n2_per_mm2 + phi_1_n_per_mm**2)
+    if not (math.isfinite(now) and now > design):
+        return 1.0
+    return design / now
+
+
+def start_velocity_cap_mm_s(
+    vref_mm_s: float, desired_n: float, measured_n: float, approach_mm_s: float, velocity_exponent: float
+) -> float:
+    """The fastest feed the start allows with ``measured_n`` |F| of feed force:
+    max(v_a, ``MAX_VELOCITY_RATIO``·V_ref·(|F|/|F_d|)^(1/a)), mm/s.
+
+    The cutting law bounds the feed that makes a force: on bone c times as resistant as the
+    set-point's, |F| = c·|F_d|·(v/V_ref)^a, so v = V_ref·(|F|/(c·|F_d|))^(1/a), and on the least
+    resistant bone the loop is made for (c_min, ``MAX_VELOCITY_RATIO``) v is at most the cap. A feed
+    beyond it is not cutting bone: the contact that started the cut was the sheath's drag or noise,
+    or the cutter is still short of the face. The MFAC would wind up against the ramp in the air (the
+    error clamp's rate, 0.45 mm/s per s at goat 0.1 mm/s) and meet the face fast: envelope seed 1048
+    (goat, 0.1 mm/s, a 17–19 mm skull) reached 2.7·V_ref before the force rose, 184 % of |F_d|. Below
+    the cap stays the approach's v_a, whose meeting with the hardest bone the loop catches
+    (``approach_velocity_mm_s``), so the cut goes on as an approach until the force rises."""
+    ratio = max(measured_n, 0.0) / abs(desired_n)
+    return max(approach_mm_s, MAX_VELOCITY_RATIO * vref_mm_s * ratio ** (1.0 / velocity_exponent))
