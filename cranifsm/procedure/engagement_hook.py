@@ -24,14 +24,21 @@ under 0.02 N, the drift since the tare adds at most 0.05 N (0.2 N/min, under 15 
 foot never reads it (10 σ plus the drift); on the stated dura (2 N/mm) it is 0.1 mm of depth.
 
 **The hook.** After a raise without contact that began on the dura, engagement descends back to where
-that raise began (the foot on the dura there), moves forward along the feed by ``HOOK_MM`` at the raise
-speed (at most the feed-velocity limit), and raises again; once per engagement. Before the hook the
-cutter is short of the edge by more than the reach and by at most the uncertainty: s ∈ [−0.9, −0.5)
-mm from the real edge. After it, it must be within the reach, s ∈ [−0.5, 0.5]: ``HOOK_MM`` ∈
-[0.9 − 0.5, 2 · 0.5] = [0.4, 1.0]; 0.7 mm, its middle, leaves 0.3 mm either way: the cutter ends
-within s ∈ [−0.2, 0.2] mm of the edge, so the turning burr never reaches uncut bone beyond the reach. A feed
-reading beyond ``insertion.contact_limit_n`` while hooking (the shaft against bone: the premise was
-wrong) is ``engagement_failed`` at once; a raise without contact after the hook is too.
+that raise began (the foot on the dura there), moves forward along the feed by ``HOOK_MM``, and raises
+again; once per engagement. Before the hook the cutter is short of the edge by more than the reach and
+by at most the uncertainty: s ∈ [−0.9, −0.5) mm from the real edge. After it, it must be within the
+reach, s ∈ [−0.5, 0.5]: ``HOOK_MM`` ∈ [0.9 − 0.5, 2 · 0.5] = [0.4, 1.0]; 0.7 mm, its middle, leaves
+0.3 mm either way. A hook that ends past the edge (s > 0) takes the turning burr into the bone's edge,
+where it cuts: envelope seeds 1107, 1187 and 1189 started 0.60-0.61 mm short of it and their 0.7 mm
+ended 0.09 mm past it. So the hook watches for the edge (``edge_stop``): the first ``HOOK_CLEAR_MM``
+(0.45 mm, where the edge cannot be: the foot was more than 0.5 mm short of it) at
+``edge_stop.EDGE_SPEED_MM_S``, the rest at the profile's slowest reference velocity (where the bone's cut
+force is milling's own set-point), and a feed reading of ``edge_stop.WALL_N`` there is the edge: stop,
+back off ``edge_stop.BACK_OFF_MM``, raise; the foot is then under the edge. A feed reading beyond
+``insertion.contact_limit_n`` on the way back down, or beyond ``edge_stop.hook_feed_limit_n`` along the
+feed (more than a stop at the edge explains), is ``engagement_failed`` at once; a raise without contact
+after the hook is too. Engagement's ``timeout_s`` counts one raise: a probe and a hook each extend its
+deadline by their own moves and one more raise (both are bounded by their geometry).
 
 **What it protects.** The dura: the hook moves at the height where the foot already pressed it at
 rest (the load there, up to a few tenths of a newton, is unchanged; the sheath's friction on it,
@@ -48,6 +55,10 @@ EDGE_UNCERTAINTY_MM = REGISTRATION_HEIGHT_MM + CALIBRATION_HEIGHT_MM
 """How far the real burr hole's edge may be from the planned one along the feed (0.9 mm)."""
 HOOK_MM = 0.5 * ((EDGE_UNCERTAINTY_MM - FOOT_REACH_MM) + 2.0 * FOOT_REACH_MM)
 """The hook's forward move: the middle of [uncertainty − reach, 2 · reach] (0.7 mm; see the module)."""
+HOOK_CLEAR_MM = 0.45
+"""The hook's first stretch, where the edge cannot be (the foot was short of it by more than the reach,
+0.5 mm), less the 0.0175 mm a stop from ``edge_stop.EDGE_SPEED_MM_S`` travels and a margin: it moves at
+that speed there, at the crawl speed beyond (see the module)."""
 ON_DURA_N = 0.2
 """A spin-up mean this far below zero: the foot rests on the dura (see the module)."""
 ON_DURA_SAMPLES_MIN = 20

@@ -65,7 +65,9 @@ BREAKTHROUGH_AIR_FRACTION = 0.2
 dog's 5 N, 40 sensor-noise standard deviations above a burr cutting air, 0 ± 0.02 N; a real hard spot
 or a thinner stretch changes the force by tens of percent, never to a fifth)."""
 
-SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.SETTLING})
+SPINDLE_REQUIRED_STAGES = frozenset(
+    {Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.BACKING_OFF, Stage.SETTLING}
+)
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
 _MILLING, _ENGAGEMENT, _RETRACTION = State.MILLING, State.ENGAGEMENT, State.RETRACTION
@@ -194,6 +196,10 @@ class ProcedureModel:
         self._raise_on_dura = False
         """The raise under way began with the foot on the dura (``engagement_hook``)."""
         self._hook_from_s_mm = math.nan
+        self._hook_wall_s_mm = math.nan
+        self._engagement_extension_s = 0.0
+        """What engagement's probe and hook add to its ``timeout_s`` (their moves and one more raise)."""
+        """Where engagement's hook met the bone's edge (NaN: it has not; ``edge_stop``)."""
         self._spin_up_mean = SpinUpMean()
         self._unload_start_height_mm = 0.0
         self.insertion_dura_height_mm = math.nan

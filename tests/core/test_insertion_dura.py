@@ -25,6 +25,7 @@ from test_procedure import (
 from cranifsm.errors import ProcedureError
 from cranifsm.motion.frame import PathPosition
 from cranifsm.procedure import Procedure
+from cranifsm.procedure.edge_stop import hook_feed_limit_n
 from cranifsm.procedure.engagement_hook import COAST_S, HOOK_MM, ON_DURA_N, ON_DURA_SAMPLES_MIN
 from cranifsm.procedure.insertion_dura import (
     DURA_OVERSHOOT_N,
@@ -167,9 +168,11 @@ def test_no_bone_after_the_hook_is_engagement_failed(proc: Procedure) -> None:
 
 
 def test_bone_against_the_shaft_while_hooking_is_engagement_failed(proc: Procedure) -> None:
+    """Beyond what the hook's stop at the edge explains (``edge_stop.hook_feed_limit_n``)."""
     to_engagement(proc)
     t = fail_a_raise(proc, spin_up_on(proc, -ON_DURA_N - 0.1))
     proc.step(engaged_inputs(t + 0.01, vertical_n=-0.4, path=at(DEPTH_MM)))
+    limit = hook_feed_limit_n(PROFILE.forces.feed_desired_n)
     with pytest.raises(ProcedureError) as info:
-        proc.step(engaged_inputs(t + 0.02, vertical_n=-0.4, feed_n=-LIMIT_N - 0.1, path=at(DEPTH_MM, 0.3)))
+        proc.step(engaged_inputs(t + 0.02, vertical_n=-0.4, feed_n=-limit - 0.1, path=at(DEPTH_MM, 0.3)))
     assert info.value.code == "engagement_failed"

@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from cranifsm.campaign.envelope import envelope_scenario
+from cranifsm.procedure.edge_stop import WALL_N, hook_stop_bound_n
 from cranifsm.procedure.engagement_probe import PROBE_DURA_N, PROBE_LOWEST_MM
 from cranifsm.profiles import load_animal_profile
 from cranifsm.runtime.execute import RunResult, execute
@@ -62,3 +63,34 @@ def test_no_bone_within_the_probes_reach_is_still_engagement_failed() -> None:
     assert "after probing" in summary["faults"][0]["detail"]
     assert f"{PROBE_LOWEST_MM:.2f} mm" in summary["faults"][0]["detail"]
     assert not summary["dura_breach"]
+
+
+@pytest.mark.parametrize(
+    ("species", "seed", "controller"),
+    [("dog", 1107, "hybrid"), ("goat", 1189, "pid"), ("goat", 1187, "hybrid")],
+)
+def test_the_hook_that_meets_the_bones_edge_stops_there_and_engages(
+    species: str, seed: int, controller: str
+) -> None:
+    """Seeds 1107, 1187 and 1189: the foot 0.60-0.61 mm short of the real edge, the hook's 0.7 mm
+    reached it (on main before the edge's stop: engagement_failed at -1.67 N read). Now the hook stops
+    at the edge's reading, backs off and raises; 1187 probes first and still engages within its
+    extended deadline."""
+    result = run_envelope(species, seed, controller)
+    summary = result.summary
+    assert summary["final_state"] == "done", summary["faults"]
+    assert not summary["dura_breach"] and not summary["feed_breach"]
+    edges = [e for e in result.record.events if e.event == "engagement_edge"]
+    assert len(edges) == 1
+    assert edges[0].values["feed_n"] <= -WALL_N
+    profile = load_animal_profile(REPO / "profiles" / f"{species}.toml")
+    # The stop and the back-off (0.03 mm at the crawl speed, 0.3 s) read no more than the derivation's
+    # bound on a 2x hard edge.
+    columns = result.record.columns
+    edge_t_s = edges[0].t_s
+    stop = [
+        abs(f)
+        for t, f in zip(columns["t_s"], columns["feed_n"], strict=True)
+        if edge_t_s - 0.1 <= t <= edge_t_s + 0.5
+    ]
+    assert max(stop) <= hook_stop_bound_n(profile.forces.feed_desired_n)

@@ -11,7 +11,14 @@ from __future__ import annotations
 import math
 
 from cranifsm.errors import ProcedureError
-from cranifsm.procedure.engagement_hook import COAST_S, HOOK_MM
+from cranifsm.procedure.edge_stop import (
+    BACK_OFF_MM,
+    EDGE_SPEED_MM_S,
+    at_wall,
+    hook_crawl_speed_mm_s,
+    hook_feed_limit_n,
+)
+from cranifsm.procedure.engagement_hook import COAST_S, HOOK_CLEAR_MM, HOOK_MM
 from cranifsm.procedure.engagement_probe import PROBE_LOWEST_MM, probe_bottom_mm, probe_done
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
@@ -28,6 +35,8 @@ def enter(p: ProcedureModel) -> None:
     p._engagement_hooked = False
     p._raise_on_dura = False
     p._hook_from_s_mm = math.nan
+    p._hook_wall_s_mm = math.nan
+    p._engagement_extension_s = 0.0
     p._spin_up_mean.reset()
     p._settle_filter.reset()
     p.controller.reset(p._t_s)
@@ -39,9 +48,16 @@ def step(p: ProcedureModel) -> Command:
     assert i is not None
     e = p.profile.engagement
     elapsed = p._t_s - p._state_entered_s
-    if elapsed > e.timeout_s:
+    # timeout_s is for the spin-up, one raise and the settle; a probe and a hook each add their own
+    # bounded moves and one more raise (``_extend_deadline``).
+    if elapsed > e.timeout_s + p._engagement_extension_s:
+        extension = (
+            f" + {p._engagement_extension_s:.1f} s for the probe and hook"
+            if p._engagement_extension_s
+            else ""
+        )
         raise ProcedureError(
-            FaultCode.ENGAGEMENT_FAILED, f"not engaged within {e.timeout_s} s (stage {p._stage})"
+            FaultCode.ENGAGEMENT_FAILED, f"not engaged within {e.timeout_s} s{extension} (stage {p._stage})"
         )
     if p._stage == Stage.SPIN_UP:
         if not p.pedal_held():
@@ -75,6 +91,7 @@ def step(p: ProcedureModel) -> Command:
                     # The foot was under the real lower surface and met no bone: short of the edge.
                     p._engagement_hooked = True
                     p._hook_from_s_mm = math.nan
+                    _extend_deadline(p, raised / e.raise_speed_mm_s + _hook_forward_s(p))
                     p._emit("engagement_hook", p._t_s, {"height_mm": path.height_mm if path else 0.0})
                     p._set_stage(Stage.HOOKING)
                     return p._velocity(0.0, 0.0)
@@ -90,6 +107,8 @@ def step(p: ProcedureModel) -> Command:
                         f"no sheath contact after rising {raised:.2f} mm (limit {e.max_raise_mm} mm){probed}",
                     )
                 p._engagement_probed = True
+                height = path.height_mm if path is not None else 0.0
+                _extend_deadline(p, (height - bottom) / e.raise_speed_mm_s)
                 p._emit("engagement_probe", p._t_s, {"height_mm": path.height_mm if path else 0.0})
                 p._set_stage(Stage.PROBING)
                 return p._velocity(0.0, 0.0)
@@ -104,7 +123,7 @@ def step(p: ProcedureModel) -> Command:
             p._set_stage(Stage.RAISING)
             return p._velocity(0.0, 0.0)
         return p._velocity(0.0, -e.raise_speed_mm_s)
-    if p._stage == Stage.HOOKING:
+    if p._stage in (Stage.HOOKING, Stage.BACKING_OFF):
         return _hook(p)
     # settling: the vertical force controller alone, feed stopped
     vz = p.controller.engage(p._t_s, i.vertical_force_n)
@@ -124,27 +143,61 @@ def step(p: ProcedureModel) -> Command:
 
 def _hook(p: ProcedureModel) -> Command:
     """Back down to where the failed raise began (the foot on the dura there), then forward along the
-    feed by ``HOOK_MM``, then raise again (``engagement_hook``)."""
+    feed by ``HOOK_MM``, or until the feed reading shows the bone's edge (``edge_stop``: stop, back off
+    ``BACK_OFF_MM``), then raise again (``engagement_hook``)."""
     i = p._in
     assert i is not None
     e = p.profile.engagement
-    limit = p.profile.insertion.contact_limit_n
+    along_feed = math.isfinite(p._hook_from_s_mm)
+    # Back down, nothing may touch the shaft; along the feed, the burr may meet the edge and push on it
+    # up to what the edge's stop explains.
+    feed_desired = p.profile.forces.feed_desired_n
+    limit = hook_feed_limit_n(feed_desired) if along_feed else p.profile.insertion.contact_limit_n
     if abs(i.feed_force_n) > limit:
+        doing = "hooking under the edge" if along_feed else "descending to hook"
         raise ProcedureError(
             FaultCode.ENGAGEMENT_FAILED,
-            f"feed force {i.feed_force_n:+.2f} N beyond ±{limit} N while hooking under the edge",
+            f"feed force {i.feed_force_n:+.2f} N beyond ±{limit} N while {doing}",
         )
     path = p._path()
     if path is None:
         return p._velocity(0.0, 0.0)
-    if math.isnan(p._hook_from_s_mm):
+    if not along_feed:
         if path.height_mm > p._raise_start_height_mm:
             return p._velocity(0.0, -e.raise_speed_mm_s)
         p._hook_from_s_mm = path.s_mm
-    if path.s_mm - p._hook_from_s_mm < HOOK_MM:
-        speed = min(e.raise_speed_mm_s, p.profile.limits.feed_velocity_limit_mm_s)
-        return p._velocity(speed, 0.0)
+    crawl = min(hook_crawl_speed_mm_s(feed_desired), p.profile.limits.feed_velocity_limit_mm_s)
+    hooked_mm = path.s_mm - p._hook_from_s_mm
+    speed = (
+        min(EDGE_SPEED_MM_S, p.profile.limits.feed_velocity_limit_mm_s)
+        if hooked_mm < HOOK_CLEAR_MM
+        else crawl
+    )
+    if p._stage == Stage.HOOKING:
+        if at_wall(i.feed_force_n):
+            p._hook_wall_s_mm = path.s_mm
+            p._emit("engagement_edge", p._t_s, {"s_mm": path.s_mm, "feed_n": i.feed_force_n})
+            p._set_stage(Stage.BACKING_OFF)
+        elif hooked_mm < HOOK_MM:
+            return p._velocity(speed, 0.0)
+    if p._stage == Stage.BACKING_OFF and path.s_mm > p._hook_wall_s_mm - BACK_OFF_MM:
+        return p._velocity(-crawl, 0.0)
     p._raise_start_height_mm = path.height_mm
     p._raise_on_dura = False
     p._set_stage(Stage.RAISING)
     return p._velocity(0.0, 0.0)
+
+
+def _hook_forward_s(p: ProcedureModel) -> float:
+    """The longest the hook's moves along the feed take: its first stretch fast, the rest and the
+    back-off at the crawl speed."""
+    feed_desired = p.profile.forces.feed_desired_n
+    fast = min(EDGE_SPEED_MM_S, p.profile.limits.feed_velocity_limit_mm_s)
+    crawl = min(hook_crawl_speed_mm_s(feed_desired), p.profile.limits.feed_velocity_limit_mm_s)
+    return HOOK_CLEAR_MM / fast + (HOOK_MM - HOOK_CLEAR_MM + BACK_OFF_MM) / crawl
+
+
+def _extend_deadline(p: ProcedureModel, move_s: float) -> None:
+    """A probe or a hook starts: engagement's deadline grows by its move and one more raise."""
+    e = p.profile.engagement
+    p._engagement_extension_s += move_s + e.max_raise_mm / e.raise_speed_mm_s
