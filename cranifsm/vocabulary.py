@@ -31,6 +31,8 @@ class Stage(StrEnum):
     MOVING = "moving"
     TARING = "taring"
     DESCENDING = "descending"
+    SLIDING = "sliding"
+    BACKING_OFF = "backing_off"
     AWAITING_CONFIRM = "awaiting_confirm"
     SPIN_UP = "spin_up"
     RAISING = "raising"

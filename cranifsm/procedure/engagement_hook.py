@@ -3,7 +3,8 @@ short of the burr hole's edge; move it forward under the edge and raise again.
 
 **What goes wrong.** The sheath's J-shaped foot hooks under the bone only within ``FOOT_REACH_MM`` of
 the burr hole's edge (the simulated world's edge zone, ``BURR_HOLE_EDGE_TOLERANCE_MM``, 0.5 mm: the
-foot reaches that far under the edge). The cutter is placed at the planned edge, but the real edge
+foot reaches that far under the edge). The cutter is placed at the planned edge (insertion's slide ends
+there, or short of it at the hole's wall: ``insertion_point``), but the real edge
 along the feed is off by the burr hole's registration (up to 0.3 mm per axis) plus the arm's calibrated
 error at the burr hole (up to 0.6 mm, as along its axis: ``engagement_probe.CALIBRATION_HEIGHT_MM``):
 ``EDGE_UNCERTAINTY_MM`` = 0.9 mm, more than the foot's reach. Short of the edge by more than the reach,

@@ -27,6 +27,7 @@ from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.bone_contact import BoneContact
 from cranifsm.procedure.engagement_hook import SpinUpMean
 from cranifsm.procedure.engagement_settle import SettleFilter
+from cranifsm.procedure.insertion_point import INSERTION_POINT_MM
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
 from cranifsm.profiles import AnimalProfile
@@ -205,6 +206,10 @@ class ProcedureModel:
         self.insertion_dura_height_mm = math.nan
         """The cutter height where insertion's descent met the dura (NaN: it has not; then it ends at
         the planned depth). ``cranifsm.procedure.insertion_dura``."""
+        self.insertion_slid = False
+        self._wall_s_mm = math.nan
+        """Where insertion's slide met the hole's wall (NaN: it has not)."""
+        """Insertion's slide at depth to the path's planned start has ended (``insertion_point``)."""
         self.contact_height_mm = math.nan
         """The cutter height at engagement's sheath contact (NaN before it): the safety layer's dura
         floor and the retraction's unload bound are measured from it."""
@@ -354,7 +359,7 @@ class ProcedureModel:
         )
 
     def at_approach_pose(self) -> bool:
-        return self._distance_to_mm(0.0, self.profile.positioning.approach_height_mm) <= (
+        return self._distance_to_mm(INSERTION_POINT_MM, self.profile.positioning.approach_height_mm) <= (
             self.profile.positioning.arrival_tolerance_mm
         )
 
@@ -375,6 +380,11 @@ class ProcedureModel:
         return not self.config.operator_confirms or self._operator_confirmed
 
     def at_insertion_depth(self) -> bool:
+        """The insertion is over: its descent (``descent_over``) and its slide under the edge at depth
+        (``insertion_point``)."""
+        return self.insertion_slid and self.descent_over()
+
+    def descent_over(self) -> bool:
         """The descent is over: it met the dura (``insertion_dura``), or it is at the planned depth."""
         if math.isfinite(self.insertion_dura_height_mm):
             return True

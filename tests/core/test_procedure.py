@@ -22,15 +22,25 @@ from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s
 from cranifsm.motion.reference import Motion
 from cranifsm.procedure import Procedure, ProcedureConfig
 from cranifsm.procedure.engagement_probe import (
+    CALIBRATION_HEIGHT_MM,
     FOOT_MARGIN_MM,
     PROBE_DURA_N,
     PROBE_LOWEST_MM,
+    REGISTRATION_HEIGHT_MM,
     SURFACE_UNCERTAINTY_MM,
     probe_bottom_mm,
+)
+from cranifsm.procedure.insertion_point import (
+    BACK_OFF_MM,
+    INSERTION_POINT_MM,
+    SLIDE_FEED_LIMIT_N,
+    SLIDE_SPEED_MM_S,
+    WALL_N,
 )
 from cranifsm.procedure.io import TickInputs
 from cranifsm.procedure.machine import BREAKTHROUGH_ZONE_MM
 from cranifsm.profiles import load_animal_profile, load_hardware_profile
+from drivers.sim.physics import BURR_HOLE_EDGE_TOLERANCE_MM
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
 from safety.codes import FaultCode
 from safety.plausibility import DURA_ALLOWANCE_MM
@@ -114,8 +124,9 @@ def proc(events: list[tuple[str, float, dict[str, Any]]]) -> Procedure:
     )
 
 
-AT_APPROACH = PathPosition(0.0, 0.0, APPROACH_MM)
+AT_APPROACH = PathPosition(INSERTION_POINT_MM, 0.0, APPROACH_MM)
 AT_DEPTH = PathPosition(0.0, 0.0, DEPTH_MM)
+"""At depth at the path's planned start: where insertion's slide ends."""
 
 
 def to_positioning(p: Procedure) -> None:
@@ -132,7 +143,7 @@ def to_insertion(p: Procedure) -> None:
 
 def to_engagement(p: Procedure) -> None:
     to_insertion(p)
-    assert p.fire("inserted", inputs(12.0, path=AT_DEPTH))
+    p.step(inputs(12.0, path=AT_DEPTH))  # the slide has arrived: the step offers ``inserted``
     assert p.state == "engagement"
 
 
@@ -248,11 +259,58 @@ def test_positioning_tares_at_rest_after_arrival(proc: Procedure) -> None:
 # ---------------------------------------------------------------- insertion
 
 
-def test_inserted_needs_depth(proc: Procedure) -> None:
+def test_inserted_needs_depth_and_the_slide(proc: Procedure) -> None:
     to_insertion(proc)
     assert not proc.fire("inserted", inputs(8.0, path=PathPosition(0.0, 0.0, DEPTH_MM + 0.5)))
+    assert not proc.fire("inserted", inputs(12.0, path=AT_DEPTH))  # at depth, not yet slid
     assert proc.state == "insertion"
-    assert proc.fire("inserted", inputs(12.0, path=AT_DEPTH))
+    proc.step(inputs(12.0, path=AT_DEPTH))
+    assert proc.state == "engagement"
+
+
+def test_the_insertion_point_clears_the_rim_at_the_worst_stated_error() -> None:
+    """Registration 0.3 mm and calibration 0.6 mm along the feed: the cutter inserted at the insertion
+    point stands at most 0.5 mm past the real edge, where the burr still passes down through the hole
+    (the simulated world's edge zone); at the planned edge it stood up to 0.9 mm past it (seed 1058)."""
+    worst_mm = REGISTRATION_HEIGHT_MM + CALIBRATION_HEIGHT_MM
+    assert worst_mm == pytest.approx(0.9)
+    assert INSERTION_POINT_MM + worst_mm <= BURR_HOLE_EDGE_TOLERANCE_MM + 1e-12
+    assert 0.0 + worst_mm > BURR_HOLE_EDGE_TOLERANCE_MM  # the planned edge did not
+
+
+def test_the_slide_at_depth_goes_forward_to_the_planned_start(proc: Procedure) -> None:
+    to_insertion(proc)
+    start = PathPosition(INSERTION_POINT_MM, 0.0, DEPTH_MM)
+    command = proc.step(inputs(11.0, path=start))
+    assert proc.stage == "sliding"
+    assert command.feed_velocity_mm_s == pytest.approx(SLIDE_SPEED_MM_S)
+    assert proc.state == "insertion"
+
+
+def test_the_slide_stops_at_the_wall_and_backs_off(
+    proc: Procedure, events: list[tuple[str, float, dict[str, Any]]]
+) -> None:
+    """The feed reading shows the hole's wall: back off by BACK_OFF_MM, then insertion is over there."""
+    to_insertion(proc)
+    wall = PathPosition(-0.2, 0.0, DEPTH_MM)
+    proc.step(inputs(11.0, path=PathPosition(INSERTION_POINT_MM, 0.0, DEPTH_MM)))
+    command = proc.step(inputs(11.005, path=wall, feed_n=-(WALL_N + 0.1)))
+    assert proc.stage == "backing_off"
+    assert command.feed_velocity_mm_s == pytest.approx(-SLIDE_SPEED_MM_S)
+    assert [v["s_mm"] for e, _, v in events if e == "insertion_wall"] == [pytest.approx(-0.2)]
+    proc.step(inputs(11.01, path=PathPosition(-0.2 - BACK_OFF_MM / 2, 0.0, DEPTH_MM), feed_n=-0.5))
+    assert proc.state == "insertion"
+    proc.step(inputs(11.015, path=PathPosition(-0.2 - BACK_OFF_MM - 0.001, 0.0, DEPTH_MM)))
+    assert proc.state == "engagement"
+
+
+def test_the_slide_pushing_beyond_its_feed_limit_is_insertion_contact(proc: Procedure) -> None:
+    to_insertion(proc)
+    proc.step(inputs(11.0, path=PathPosition(INSERTION_POINT_MM, 0.0, DEPTH_MM)))
+    proc.step(inputs(11.005, path=PathPosition(-0.3, 0.0, DEPTH_MM), feed_n=-(WALL_N + 0.1)))
+    with pytest.raises(ProcedureError) as info:
+        proc.step(inputs(11.01, path=PathPosition(-0.29, 0.0, DEPTH_MM), feed_n=-(SLIDE_FEED_LIMIT_N + 0.1)))
+    assert info.value.code == "insertion_contact"
 
 
 def test_insertion_descends(proc: Procedure) -> None:

@@ -24,6 +24,7 @@ import pytest
 from cranifsm.campaign.envelope import envelope_scenario
 from cranifsm.procedure.engagement_hook import HOOK_MM
 from cranifsm.procedure.insertion_dura import DURA_OVERSHOOT_N, INSERTION_DURA_N
+from cranifsm.procedure.insertion_point import INSERTION_POINT_MM, SLIDE_FEED_LIMIT_N
 from cranifsm.profiles import load_animal_profile
 from cranifsm.runtime.execute import RunResult, execute
 from cranifsm.runtime.request import RunRequest, prepare
@@ -97,6 +98,21 @@ def test_the_stop_on_the_stiffest_dura_under_the_highest_surface_stays_inside_th
     assert summary["true_min_vertical_n"] > -(INSERTION_DURA_N + DURA_OVERSHOOT_N + 0.25)
 
 
+def test_a_cutter_past_the_real_edge_clears_the_rim_and_slides_to_the_wall() -> None:
+    """Seed 1058: registration −0.20 mm and calibration +0.40 mm put the planned edge 0.60 mm past the
+    real one; inserted there the cutter landed on the skull's top beside the hole (``insertion_contact``,
+    10 N true). Inserted at the insertion point, 0.4 mm inside the hole, it passes down; its slide at
+    depth meets the hole's wall short of the planned start, stops and backs off, and the run is done."""
+    result = run_envelope("dog", 1058)
+    summary = result.summary
+    assert summary["final_state"] == "done", summary["faults"]
+    assert not summary["dura_breach"] and not summary["feed_breach"]
+    walls = events_named(result, "insertion_wall")
+    assert len(walls) == 1
+    assert INSERTION_POINT_MM < walls[0].values["s_mm"] < 0.0
+    assert walls[0].values["feed_n"] > -SLIDE_FEED_LIMIT_N
+
+
 def test_a_cutter_short_of_the_burr_holes_edge_hooks_under_it() -> None:
     """Seed 1048: 0.72-0.78 mm short of the real edge, the foot on the dura in the open hole. One hook
     forward, then the raise meets bone and the run is done."""
@@ -106,6 +122,7 @@ def test_a_cutter_short_of_the_burr_holes_edge_hooks_under_it() -> None:
     assert not summary["dura_breach"] and not summary["feed_breach"]
     assert len(events_named(result, "engagement_hook")) == 1
     assert not events_named(result, "engagement_probe")
+    assert not events_named(result, "insertion_wall")  # the slide went to the planned start
     assert summary["true_min_vertical_n"] > -contact_limit_n("dog")
 
 

@@ -1,8 +1,11 @@
 """Insertion: descend along the cutter's axis through the burr hole to just under the lower surface,
 slowing over the last stretch; any contact on the way is a fault. The descent ends at the planned depth
 or, sooner, where the reading shows the dura low enough in the burr hole for the real lower surface to
-be there (``cranifsm.procedure.insertion_dura``: the real surface may be higher than planned). With
-``operator_confirms`` wait at depth for the operator's confirm."""
+be there (``cranifsm.procedure.insertion_dura``: the real surface may be higher than planned). The
+descent is at the insertion point, inside the hole clear of its rim; at depth the cutter slides
+forward under the edge to the path's planned start, stopping at the hole's wall if it meets it
+(``cranifsm.procedure.insertion_point``). With ``operator_confirms`` wait there for the operator's
+confirm."""
 
 from __future__ import annotations
 
@@ -10,6 +13,14 @@ import math
 
 from cranifsm.errors import ProcedureError
 from cranifsm.procedure.insertion_dura import descent_speed_cap_mm_s, dura_stop
+from cranifsm.procedure.insertion_point import (
+    BACK_OFF_MM,
+    SLIDE_FEED_LIMIT_N,
+    SLIDE_SPEED_MM_S,
+    at_wall,
+    slide_arrived,
+    slide_velocity_mm_s,
+)
 from cranifsm.procedure.io import Command, TickInputs
 from cranifsm.procedure.machine import ProcedureModel
 from cranifsm.vocabulary import Stage
@@ -18,6 +29,8 @@ from safety.codes import FaultCode
 
 def enter(p: ProcedureModel) -> None:
     p.insertion_dura_height_mm = math.nan
+    p.insertion_slid = False
+    p._wall_s_mm = math.nan
     p._set_stage(Stage.DESCENDING)
 
 
@@ -26,11 +39,15 @@ def step(p: ProcedureModel) -> Command:
     assert i is not None
     path = p._path()
     limit = p.profile.insertion.contact_limit_n
-    if abs(i.vertical_force_n) > limit or abs(i.feed_force_n) > limit:
+    # While sliding at depth the burr may rest on the hole's wall up to the slide's own feed limit.
+    sliding = p._stage in (Stage.SLIDING, Stage.BACKING_OFF)
+    feed_limit = SLIDE_FEED_LIMIT_N if sliding else limit
+    if abs(i.vertical_force_n) > limit or abs(i.feed_force_n) > feed_limit:
+        doing = "sliding under the edge" if sliding else "descending"
         raise ProcedureError(
             FaultCode.INSERTION_CONTACT,
-            f"unexpected contact while descending: feed {i.feed_force_n:+.2f} N, "
-            f"vertical {i.vertical_force_n:+.2f} N beyond ±{limit} N",
+            f"unexpected contact while {doing}: feed {i.feed_force_n:+.2f} N beyond ±{feed_limit} N "
+            f"or vertical {i.vertical_force_n:+.2f} N beyond ±{limit} N",
         )
     if path is None:
         return Command.hold(p._spindle)
@@ -44,10 +61,11 @@ def step(p: ProcedureModel) -> Command:
             {"height_mm": path.height_mm, "vertical_n": i.vertical_force_n},
         )
         on_dura = True
+    vx = _slide(p, i, path.s_mm) if p.descent_over() else 0.0
     if p.config.operator_confirms:
         _await_confirmation(p, i)
     if on_dura:
-        return p._velocity(0.0, 0.0)
+        return p._velocity(vx, 0.0)
     target = -p.profile.insertion_below_surface_mm
     remaining = path.height_mm - target
     ins = p.profile.insertion
@@ -55,7 +73,30 @@ def step(p: ProcedureModel) -> Command:
     # the zone where the dura may be met so that the stop on it adds little load.
     cap = min(ins.speed_mm_s, descent_speed_cap_mm_s(path.height_mm, ins.slowdown_s))
     vz = -min(cap, max(0.0, remaining) / ins.slowdown_s) if remaining > 0 else 0.0
-    return p._velocity(0.0, vz)
+    return p._velocity(vx, vz)
+
+
+def _slide(p: ProcedureModel, i: TickInputs, s_mm: float) -> float:
+    """At depth: slide forward to the path's planned start, or back off the hole's wall once the feed
+    reading shows it (``insertion_point``); the feed velocity (mm/s), 0 once the slide is over."""
+    if p.insertion_slid:
+        return 0.0
+    if p._stage == Stage.DESCENDING:
+        p._set_stage(Stage.SLIDING)
+    if p._stage == Stage.SLIDING:
+        if at_wall(i.feed_force_n):
+            p._wall_s_mm = s_mm
+            p._emit("insertion_wall", p._t_s, {"s_mm": s_mm, "feed_n": i.feed_force_n})
+            p._set_stage(Stage.BACKING_OFF)
+        elif slide_arrived(s_mm):
+            p.insertion_slid = True
+            return 0.0
+        else:
+            return slide_velocity_mm_s(s_mm, p.profile.insertion.slowdown_s)
+    if s_mm > p._wall_s_mm - BACK_OFF_MM:
+        return -SLIDE_SPEED_MM_S
+    p.insertion_slid = True
+    return 0.0
 
 
 def _await_confirmation(p: ProcedureModel, i: TickInputs) -> None:

@@ -1,11 +1,13 @@
 """Positioning: move from wherever the arm is to the approach pose above the burr hole on a
-trapezoidal straight-line move, come to rest there, and tare the force sensor."""
+trapezoidal straight-line move, come to rest there, and tare the force sensor. The approach pose is
+above the insertion point, inside the hole clear of its rim (``cranifsm.procedure.insertion_point``)."""
 
 from __future__ import annotations
 
 from cranifsm.control.base import observe_arm
 from cranifsm.errors import ProcedureError
 from cranifsm.motion.trajectory import LinearMove
+from cranifsm.procedure.insertion_point import INSERTION_POINT_MM
 from cranifsm.procedure.io import Command
 from cranifsm.procedure.machine import ProcedureModel
 from cranifsm.vocabulary import Stage
@@ -17,7 +19,7 @@ def enter(p: ProcedureModel) -> None:
     assert i is not None and i.tool_pose is not None
     p.motion.reset(i.tool_pose)
     positioning = p.profile.positioning
-    goal = p.motion.frame.to_base(0.0, 0.0, positioning.approach_height_mm)
+    goal = p.motion.frame.to_base(INSERTION_POINT_MM, 0.0, positioning.approach_height_mm)
     p._move = LinearMove(
         start_m=i.tool_pose[:3, 3].copy(),
         goal_m=goal,
