@@ -38,12 +38,21 @@ def run_envelope(species: str, seed: int, controller: str, **registration: Any) 
 
 @pytest.mark.parametrize(
     ("species", "seed", "controller"),
-    [("dog", 1002, "hybrid"), ("goat", 1008, "pid")],
+    [("dog", 1002, "hybrid", None), ("goat", 1008, "pid", -0.5)],
 )
 def test_a_real_surface_below_the_plan_is_found_by_the_probe(
-    species: str, seed: int, controller: str
+    species: str, seed: int, controller: str, entry_z_mm: float | None
 ) -> None:
-    result = run_envelope(species, seed, controller)
+    """Goat seed 1008's own registration (−0.29 mm) with its calibration leaves the insertion's end
+    0.015 mm under the real surface where insertion's slide ends (so the foot hooks and no probe is
+    needed); 0.5 mm down (beyond a lab's 0.3 mm, inside the probe's 0.9 mm) puts it clearly above."""
+    registration: dict[str, Any] = {}
+    if entry_z_mm is not None:
+        x_mm, y_mm, _ = envelope_scenario(
+            load_animal_profile(REPO / "profiles" / f"{species}.toml").skull, species, seed
+        ).registration.entry_offset_mm
+        registration["entry_offset_mm"] = (x_mm, y_mm, entry_z_mm)
+    result = run_envelope(species, seed, controller, **registration)
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert not summary["dura_breach"] and not summary["feed_breach"]
