@@ -38,7 +38,6 @@ class Stage(StrEnum):
     RAISING = "raising"
     PROBING = "probing"
     HOOKING = "hooking"
-    BACKING_OFF = "backing_off"
     SETTLING = "settling"
     UNLOAD = "unload"
     BACKTRACK = "backtrack"

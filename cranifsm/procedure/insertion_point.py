@@ -28,23 +28,25 @@ milling start where they did. If the real edge is behind the plan by more than C
 hole's wall on the way: the slide stops when the feed reading shows it (``WALL_N``) and backs off by
 ``BACK_OFF_MM``; the cutter then stands at the wall, its foot under the edge.
 
-**The numbers.** ``WALL_N`` 0.9 N: the noisiest envelope sensor's 6 σ (0.48 N), its drift since the
-tare (0.05 N) and the foot's drag on the dura (μ ≤ 0.4 of at most 0.8 N, the insertion's stop on the
-stiffest dura: 0.32 N) are 0.85 N; a false stop only ends the slide early, short of the start (milling's
-approach then crosses the rest). ``SLIDE_SPEED_MM_S``: from the wall's threshold in the true force to the
-arm at rest takes ``insertion_dura.STOP_DELAY_S`` (0.07 s); on a wall of ``WALL_STIFFNESS_N_PER_MM``
-(bone against the stopped burr and the arm, the simulated world's stall spring, 200 N/mm) the slide adds
-k·v·0.07 s to the threshold. ``SLIDE_FEED_LIMIT_N`` = 5 N is the most the slide may push on the wall: a
-stopped burr resting on bone at a third of milling's smallest feed set-point (the dog's 5 N is cut at
-that force) harms neither, and it is a sixth of the monitor's 30 N feed limit; beyond it (the shaft
-against bone, the premise wrong) the slide is ``insertion_contact``. So v = (5 − 0.9)/(200 · 0.07) =
-0.29 mm/s; 0.25 mm/s leaves 0.6 N: 1.6 s for 0.4 mm. ``BACK_OFF_MM`` = v·0.07 + ``WALL_N``/k = 0.022 mm,
-0.03 mm: what the stop pressed into the stiffest wall, so no more than ``WALL_N`` is left on a softer one.
+**The numbers** are ``edge_stop``'s, shared with engagement's hook (the spindle is off here, so the
+wall is the stall spring's 200 N/mm): ``WALL_N`` 0.9 N (the noisiest envelope sensor's 6 σ, its drift
+since the tare and the foot's drag on the dura; a false stop only ends the slide early, short of the
+start, and milling's approach then crosses the rest), ``SLIDE_SPEED_MM_S`` = ``EDGE_SPEED_MM_S``
+0.25 mm/s, under (5 − 0.9)/(200 · 0.07) = 0.29 mm/s so that the stop's overshoot stays within
+``SLIDE_FEED_LIMIT_N`` = ``EDGE_FEED_LIMIT_N`` 5 N (beyond it, the shaft against bone, the premise wrong:
+``insertion_contact``): 1.6 s for 0.4 mm; ``BACK_OFF_MM`` 0.03 mm, over what the stop pressed into the
+stiffest wall (v·0.07 + ``WALL_N``/k = 0.022 mm).
 """
 
 from __future__ import annotations
 
+from cranifsm.procedure.edge_stop import EDGE_FEED_LIMIT_N, EDGE_SPEED_MM_S
 from cranifsm.procedure.engagement_hook import EDGE_UNCERTAINTY_MM, FOOT_REACH_MM
+
+SLIDE_SPEED_MM_S = EDGE_SPEED_MM_S
+"""The slide's speed along the feed: ``edge_stop.EDGE_SPEED_MM_S`` (the stall spring's bound)."""
+SLIDE_FEED_LIMIT_N = EDGE_FEED_LIMIT_N
+"""The most the slide may push on the wall; beyond it, ``insertion_contact`` (``edge_stop``)."""
 
 EDGE_CLEARANCE_MM = FOOT_REACH_MM
 """How far past the real edge the cutter's axis may stand and still pass down through the burr hole
@@ -53,16 +55,6 @@ INSERTION_POINT_MM = EDGE_CLEARANCE_MM - EDGE_UNCERTAINTY_MM
 """The insertion's path position: inside the hole, clear of the rim by the worst stated error (−0.4 mm)."""
 SLIDE_TO_MM = 0.0
 """The slide at depth ends at the planned start of the path, where the cutter was inserted before."""
-WALL_N = 0.9
-"""A feed reading this far below zero while sliding: the burr is against the hole's wall (see the module)."""
-WALL_STIFFNESS_N_PER_MM = 200.0
-"""The stiffest wall the slide is sized for: bone against the stopped burr and the arm."""
-SLIDE_FEED_LIMIT_N = 5.0
-"""The most the slide may push on the wall; beyond it, ``insertion_contact`` (see the module)."""
-SLIDE_SPEED_MM_S = 0.25
-"""Under (``SLIDE_FEED_LIMIT_N`` − ``WALL_N``) / (k · stop delay) = 0.29 mm/s (see the module)."""
-BACK_OFF_MM = 0.03
-"""After the wall's stop: over the stop's travel into the stiffest wall, v · delay + ``WALL_N`` / k."""
 
 SLIDE_ARRIVAL_MM = 0.01
 """The slide has arrived within this of its end (the arm's lag at the slowed speed is a micrometre)."""
@@ -80,8 +72,3 @@ def slide_velocity_mm_s(s_mm: float, slowdown_s: float) -> float:
 def slide_arrived(s_mm: float) -> bool:
     """The slide is at its end, the planned start of the path."""
     return s_mm >= SLIDE_TO_MM - SLIDE_ARRIVAL_MM
-
-
-def at_wall(feed_force_n: float) -> bool:
-    """The feed reading shows the burr against the hole's wall."""
-    return feed_force_n <= -WALL_N

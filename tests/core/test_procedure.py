@@ -21,6 +21,7 @@ from cranifsm.motion.frame import PathFrame, PathPosition
 from cranifsm.motion.kinematics import ResolvedRateController, diagonal_gain_1_s, geometric_jacobian
 from cranifsm.motion.reference import Motion
 from cranifsm.procedure import Procedure, ProcedureConfig
+from cranifsm.procedure.edge_stop import BACK_OFF_MM, WALL_N
 from cranifsm.procedure.engagement_probe import (
     CALIBRATION_HEIGHT_MM,
     FOOT_MARGIN_MM,
@@ -30,13 +31,7 @@ from cranifsm.procedure.engagement_probe import (
     SURFACE_UNCERTAINTY_MM,
     probe_bottom_mm,
 )
-from cranifsm.procedure.insertion_point import (
-    BACK_OFF_MM,
-    INSERTION_POINT_MM,
-    SLIDE_FEED_LIMIT_N,
-    SLIDE_SPEED_MM_S,
-    WALL_N,
-)
+from cranifsm.procedure.insertion_point import INSERTION_POINT_MM, SLIDE_FEED_LIMIT_N, SLIDE_SPEED_MM_S
 from cranifsm.procedure.io import TickInputs
 from cranifsm.procedure.machine import BREAKTHROUGH_ZONE_MM
 from cranifsm.profiles import load_animal_profile, load_hardware_profile

@@ -37,7 +37,7 @@ def run_envelope(species: str, seed: int, controller: str, **registration: Any) 
 
 
 @pytest.mark.parametrize(
-    ("species", "seed", "controller"),
+    ("species", "seed", "controller", "entry_z_mm"),
     [("dog", 1002, "hybrid", None), ("goat", 1008, "pid", -0.5)],
 )
 def test_a_real_surface_below_the_plan_is_found_by_the_probe(

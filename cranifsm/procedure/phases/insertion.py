@@ -12,12 +12,11 @@ from __future__ import annotations
 import math
 
 from cranifsm.errors import ProcedureError
+from cranifsm.procedure.edge_stop import BACK_OFF_MM, at_wall
 from cranifsm.procedure.insertion_dura import descent_speed_cap_mm_s, dura_stop
 from cranifsm.procedure.insertion_point import (
-    BACK_OFF_MM,
     SLIDE_FEED_LIMIT_N,
     SLIDE_SPEED_MM_S,
-    at_wall,
     slide_arrived,
     slide_velocity_mm_s,
 )
