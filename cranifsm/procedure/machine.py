@@ -41,9 +41,16 @@ ARM_AT_REST_RAD_S = 0.005
 SPINDLE_STOPPED_RPM = 100.0
 """The spindle counts as stopped below this speed."""
 
-UNLOAD_FLOOR_MARGIN_MM = 0.1
-"""The unload stops this far above the dura floor: the arm's lag carries it on by τ·v = 0.02 s ×
-2 mm/s = 0.04 mm after the stop, and the floor must not trip on an honest unload."""
+UNLOAD_FLOOR_MARGIN_MM = 0.15
+"""The unload stops this far above the dura floor (at the profiles' 2 mm/s; faster, ``unload_floor_mm``
+scales it): after the stop the arm's lag carries it on by v·(τ + 2T), the crossing seen up to a tick
+late and acted on in the next tick's write; with the slowest arm a lab meets (τ 0.05 s, the envelope's
+top, not the hardware profile's nominal 0.02 s) 2 mm/s × 0.06 s = 0.12 mm, and the floor must not trip
+on an honest unload. Envelope seed 1236 (dog, τ 0.048 s): the 0.1 mm margin sized for τ 0.02 s left
+the cutter 0.0005 mm below the floor, ``force_implausible`` in retraction."""
+UNLOAD_STOP_S = 0.07
+"""v·``UNLOAD_STOP_S`` is the unload's coast after its stop (``insertion_dura.STOP_DELAY_S``'s arm and
+loop terms with a margin), so the floor's margin grows with a faster retraction."""
 
 INSERTION_ARRIVAL_TOLERANCE_MM = 0.05
 CLEAR_POSE_TOLERANCE_MM = 0.3
@@ -307,7 +314,8 @@ class ProcedureModel:
         if not math.isfinite(self.contact_height_mm):
             return -math.inf
         rise = self.profile.skull.surface_range_mm[1]
-        return dura_floor_mm(self.contact_height_mm, max(0.0, rise)) + UNLOAD_FLOOR_MARGIN_MM
+        margin_mm = max(UNLOAD_FLOOR_MARGIN_MM, self.profile.retraction.speed_mm_s * UNLOAD_STOP_S)
+        return dura_floor_mm(self.contact_height_mm, max(0.0, rise)) + margin_mm
 
     @property
     def safe_retraction(self) -> bool:

@@ -33,7 +33,7 @@ from cranifsm.procedure.engagement_probe import (
 )
 from cranifsm.procedure.insertion_point import INSERTION_POINT_MM, SLIDE_FEED_LIMIT_N, SLIDE_SPEED_MM_S
 from cranifsm.procedure.io import TickInputs
-from cranifsm.procedure.machine import BREAKTHROUGH_ZONE_MM
+from cranifsm.procedure.machine import BREAKTHROUGH_ZONE_MM, UNLOAD_FLOOR_MARGIN_MM, UNLOAD_STOP_S
 from cranifsm.profiles import load_animal_profile, load_hardware_profile
 from drivers.sim.physics import BURR_HOLE_EDGE_TOLERANCE_MM
 from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
@@ -548,6 +548,29 @@ def test_unload_ends_at_its_depth_limit_when_the_force_does_not_fall(proc: Proce
     lowered = PathPosition(6.0, 0.0, 0.6 - r.max_unload_mm - 0.01)  # just past the limit
     proc.step(engaged_inputs(80.5, path=lowered, vertical_n=still_loaded))
     assert proc.stage == "exit"
+
+
+def test_unload_judges_the_sheath_on_the_reading_less_the_drift(proc: Procedure) -> None:
+    """Envelope seed 1236: a free sheath read +0.26 N, all of it the sensor's drift since the tare; the
+    unload holds the load the controllers hold (the reading less the observed drift)."""
+    to_retraction(proc)
+    r = PROFILE.retraction
+    drifted = r.unload_force_n + 0.06
+    at_end = PathPosition(6.0, 0.0, 0.6)
+    still = engaged_inputs(80.005, path=at_end, vertical_n=drifted)
+    proc.step(still)
+    assert proc.stage == "unload"  # no drift known: the reading is the load
+    free = engaged_inputs(80.010, path=at_end, vertical_n=drifted)
+    free.drift_vertical_n = drifted
+    proc.step(free)
+    assert proc.stage == "exit"
+
+
+def test_unload_stops_above_the_floor_by_the_slowest_arms_coast() -> None:
+    """After the stop the arm runs on by v·(τ + 2T): the envelope's slowest arm, 0.05 s, at 2 mm/s."""
+    coast_mm = PROFILE.retraction.speed_mm_s * (0.05 + 2 * 0.005)
+    assert coast_mm < UNLOAD_FLOOR_MARGIN_MM
+    assert coast_mm <= PROFILE.retraction.speed_mm_s * UNLOAD_STOP_S
 
 
 def test_retraction_after_fault_ends_aborted(proc: Procedure) -> None:

@@ -34,7 +34,12 @@ def step(p: ProcedureModel) -> Command:
         # Bounded by geometry, whatever the sensor reads: never below the dura floor (with a margin
         # for the arm's lag), so the unload cannot press the sheath onto the dura.
         above_floor = path.height_mm > p.unload_floor_mm
-        if i.vertical_force_n <= r.unload_force_n or lowered >= r.max_unload_mm or not above_floor:
+        # The sheath's load is the reading less the sensor's drift since the tare, as the controllers
+        # hold it: a tare a minute and a half old at 0.2 N/min reads +0.3 N on a free sheath (envelope
+        # seed 1236: +0.26 N observed, the foot free past the path's end, so the unload never saw its
+        # 0.2 N and lowered 0.67 mm into the hole, to the floor).
+        unloaded = i.held_vertical_n <= r.unload_force_n
+        if unloaded or lowered >= r.max_unload_mm or not above_floor:
             p._set_stage(Stage.EXIT if p._path_completed else Stage.BACKTRACK)
         else:
             return p._velocity(0.0, -r.speed_mm_s)
