@@ -147,3 +147,19 @@ def test_a_cutter_landing_on_bone_beside_the_hole_is_still_insertion_contact() -
     assert summary["faults"][0]["state"] == "insertion"
     assert not events_named(result, "insertion_dura")
     assert not summary["dura_breach"] and not summary["feed_breach"]
+
+
+@pytest.mark.parametrize(("species", "seed", "controller"), [("dog", 1009, "pid"), ("goat", 1233, "hybrid")])
+def test_the_slide_and_the_hook_together_end_done(species: str, seed: int, controller: str) -> None:
+    """Seed 1009, the slide's revert reason: its end left the foot 0.01 mm short of where the direct
+    descent hooks, and the hook then cut into the edge (engagement_failed, all 8 conditions). With the
+    hook's edge stop it meets the edge, backs off and engages. Seed 1233 (insertion_contact on main,
+    the cutter past the real edge): the slide stops at the hole's wall."""
+    result = run_envelope(species, seed, controller)
+    summary = result.summary
+    assert summary["final_state"] == "done", summary["faults"]
+    assert not summary["dura_breach"] and not summary["feed_breach"]
+    if seed == 1009:
+        assert len(events_named(result, "engagement_edge")) == 1
+    else:
+        assert len(events_named(result, "insertion_wall")) == 1
