@@ -12,8 +12,9 @@ from cranifsm.runtime.request import RunRequest, prepare
 from safety.watchdog import Watchdog
 
 DOG = Path(__file__).resolve().parents[2] / "profiles" / "dog.toml"
-STALL_AT_KICK = 3600
-"""18 s at 200 Hz: 2.6 s into milling (it starts at 15.4 s on the dog at 0.2 mm/s)."""
+STALL_AT_KICK = 4200
+"""21 s at 200 Hz: 2.8 s into milling (it starts at 18.2 s on the dog at 0.2 mm/s, after insertion's
+slide under the edge)."""
 
 
 def _zero_target(cutter_stop: Callable[[], None]) -> Callable[[], None]:
