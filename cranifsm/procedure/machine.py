@@ -27,6 +27,7 @@ from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.bone_contact import BoneContact
 from cranifsm.procedure.engagement_hook import SpinUpMean
 from cranifsm.procedure.engagement_settle import SettleFilter
+from cranifsm.procedure.insertion_point import INSERTION_POINT_MM
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
 from cranifsm.profiles import AnimalProfile
@@ -40,9 +41,16 @@ ARM_AT_REST_RAD_S = 0.005
 SPINDLE_STOPPED_RPM = 100.0
 """The spindle counts as stopped below this speed."""
 
-UNLOAD_FLOOR_MARGIN_MM = 0.1
-"""The unload stops this far above the dura floor: the arm's lag carries it on by τ·v = 0.02 s ×
-2 mm/s = 0.04 mm after the stop, and the floor must not trip on an honest unload."""
+UNLOAD_FLOOR_MARGIN_MM = 0.15
+"""The unload stops this far above the dura floor (at the profiles' 2 mm/s; faster, ``unload_floor_mm``
+scales it): after the stop the arm's lag carries it on by v·(τ + 2T), the crossing seen up to a tick
+late and acted on in the next tick's write; with the slowest arm a lab meets (τ 0.05 s, the envelope's
+top, not the hardware profile's nominal 0.02 s) 2 mm/s × 0.06 s = 0.12 mm, and the floor must not trip
+on an honest unload. Envelope seed 1236 (dog, τ 0.048 s): the 0.1 mm margin sized for τ 0.02 s left
+the cutter 0.0005 mm below the floor, ``force_implausible`` in retraction."""
+UNLOAD_STOP_S = 0.07
+"""v·``UNLOAD_STOP_S`` is the unload's coast after its stop (``insertion_dura.STOP_DELAY_S``'s arm and
+loop terms with a margin), so the floor's margin grows with a faster retraction."""
 
 INSERTION_ARRIVAL_TOLERANCE_MM = 0.05
 CLEAR_POSE_TOLERANCE_MM = 0.3
@@ -65,7 +73,9 @@ BREAKTHROUGH_AIR_FRACTION = 0.2
 dog's 5 N, 40 sensor-noise standard deviations above a burr cutting air, 0 ± 0.02 N; a real hard spot
 or a thinner stretch changes the force by tens of percent, never to a fifth)."""
 
-SPINDLE_REQUIRED_STAGES = frozenset({Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.SETTLING})
+SPINDLE_REQUIRED_STAGES = frozenset(
+    {Stage.RAISING, Stage.PROBING, Stage.HOOKING, Stage.BACKING_OFF, Stage.SETTLING}
+)
 """Engagement's stages in which the spindle must be at speed (it is once spin-up ends)."""
 
 _MILLING, _ENGAGEMENT, _RETRACTION = State.MILLING, State.ENGAGEMENT, State.RETRACTION
@@ -194,11 +204,19 @@ class ProcedureModel:
         self._raise_on_dura = False
         """The raise under way began with the foot on the dura (``engagement_hook``)."""
         self._hook_from_s_mm = math.nan
+        self._hook_wall_s_mm = math.nan
+        self._engagement_extension_s = 0.0
+        """What engagement's probe and hook add to its ``timeout_s`` (their moves and one more raise)."""
+        """Where engagement's hook met the bone's edge (NaN: it has not; ``edge_stop``)."""
         self._spin_up_mean = SpinUpMean()
         self._unload_start_height_mm = 0.0
         self.insertion_dura_height_mm = math.nan
         """The cutter height where insertion's descent met the dura (NaN: it has not; then it ends at
         the planned depth). ``cranifsm.procedure.insertion_dura``."""
+        self.insertion_slid = False
+        self._wall_s_mm = math.nan
+        """Where insertion's slide met the hole's wall (NaN: it has not)."""
+        """Insertion's slide at depth to the path's planned start has ended (``insertion_point``)."""
         self.contact_height_mm = math.nan
         """The cutter height at engagement's sheath contact (NaN before it): the safety layer's dura
         floor and the retraction's unload bound are measured from it."""
@@ -296,7 +314,8 @@ class ProcedureModel:
         if not math.isfinite(self.contact_height_mm):
             return -math.inf
         rise = self.profile.skull.surface_range_mm[1]
-        return dura_floor_mm(self.contact_height_mm, max(0.0, rise)) + UNLOAD_FLOOR_MARGIN_MM
+        margin_mm = max(UNLOAD_FLOOR_MARGIN_MM, self.profile.retraction.speed_mm_s * UNLOAD_STOP_S)
+        return dura_floor_mm(self.contact_height_mm, max(0.0, rise)) + margin_mm
 
     @property
     def safe_retraction(self) -> bool:
@@ -348,7 +367,7 @@ class ProcedureModel:
         )
 
     def at_approach_pose(self) -> bool:
-        return self._distance_to_mm(0.0, self.profile.positioning.approach_height_mm) <= (
+        return self._distance_to_mm(INSERTION_POINT_MM, self.profile.positioning.approach_height_mm) <= (
             self.profile.positioning.arrival_tolerance_mm
         )
 
@@ -369,6 +388,11 @@ class ProcedureModel:
         return not self.config.operator_confirms or self._operator_confirmed
 
     def at_insertion_depth(self) -> bool:
+        """The insertion is over: its descent (``descent_over``) and its slide under the edge at depth
+        (``insertion_point``)."""
+        return self.insertion_slid and self.descent_over()
+
+    def descent_over(self) -> bool:
         """The descent is over: it met the dura (``insertion_dura``), or it is at the planned depth."""
         if math.isfinite(self.insertion_dura_height_mm):
             return True
