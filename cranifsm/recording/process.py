@@ -5,18 +5,23 @@ that compresses and writes chunks still takes the GIL back from the loop between
 line written to a full terminal or pipe blocks the thread that writes it. So the loop's process only
 encodes each tick's message (``tick_message``, one ``orjson.dumps``) and hands it to a child process
 (``python -m cranifsm.recording.service``) in one non-blocking ``os.write``; the child runs the
-ordinary ``Recorder`` (chunking, zstd, the MCAP file) and writes the log lines to its standard error.
+ordinary ``Recorder`` (chunking, zstd, the MCAP file) and renders and writes the log lines to its
+standard error: the loop's process hands over each log event as it was logged (``ship_logs``: its
+method, its wall time and its values, pickled in one frame), never a rendered line.
 
 The pipe is the bounded queue (``PIPE_BYTES``, about 2 s of 200 Hz ticks). When it is full the tick's
 record is dropped and counted (``dropped_ticks``, in the recording's end message and the run's
-summary as ``recording_dropped``); the tick never waits. Frames never interleave: a frame is written
-whole, or its unwritten rest is kept and written before any later frame (``_pending``), and while a
-rest is pending new ticks are dropped.
+summary as ``recording_dropped``; a log event in ``dropped_log_lines``, the summary's ``log_dropped``
+and a ``log_dropped`` line once the run is over); the tick never waits. Frames never interleave: a
+frame is written whole, or its unwritten rest is kept and written before any later frame
+(``_pending``), and while a rest is pending new ticks are dropped.
 
 Crash safety is the recorder's: a chunk is closed at most 0.5 s of wall time after it opened. The
-child asks the kernel to kill it when the loop's process dies (``PR_SET_PDEATHSIG``), so a ``kill -9``
-of the run leaves what the child had written (closed chunks), as it did with the in-process writer;
-what was still in the pipe (milliseconds) is lost with the open chunk.
+child asks the kernel for a signal when the loop's process dies (``PR_SET_PDEATHSIG``); it then reads
+what the pipe still holds without waiting for more, writes those log lines and ends, so a ``kill -9``
+of the run loses no log line it had handed over (a frame is one ``os.write`` of at most ``PIPE_BUF``
+bytes for every log event but a huge one: in the pipe whole or not at all), and leaves the recording
+as the in-process writer would (closed chunks; the open chunk is lost).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import contextlib
 import fcntl
 import io
 import os
+import pickle
 import struct
 import subprocess
 import sys
@@ -33,8 +39,10 @@ from pathlib import Path
 from typing import Any, Final, TextIO, cast
 
 import orjson
+import structlog
+from structlog.typing import EventDict, WrappedLogger
 
-from cranifsm.logs import logger
+from cranifsm.logs import current_format, logger, render, ship
 from cranifsm.loop.tick import TickOutcome
 from cranifsm.recording.tick_message import tick_message
 from cranifsm.recording.writer import encode, event_messages
@@ -57,6 +65,9 @@ LOG: Final = 4
 FINISH: Final = 5
 STATUS: Final = 6
 """The operator's status view (``operator.status.encode_view``): the child draws it on its stderr."""
+LOG_EVENT: Final = 7
+"""A log event to render (``ship_logs``): pickled
+``(json_lines, colors, method_name, time_ns, event_dict)``."""
 READY: Final = b"R"
 """What the child writes on its standard output once it is ready for ticks."""
 
@@ -92,6 +103,7 @@ class RecorderProcess:
         self.dropped_ticks = 0
         self.dropped_events = 0
         self.dropped_status = 0
+        self.dropped_log_lines = 0
         self._pending = b""
         self._finished = False
         self._log = logger("cranifsm.recording")
@@ -145,6 +157,32 @@ class RecorderProcess:
             return True
         self.dropped_status += 1
         return False
+
+    def ship_logs(self) -> contextlib.AbstractContextManager[None]:
+        """Within the block, log events are handed to the child to render and write
+        (``logs.ship``); a full pipe drops the line and counts it in ``dropped_log_lines``."""
+        return ship(self._ship_log)
+
+    def _ship_log(self, _logger: WrappedLogger, method_name: str, event_dict: EventDict) -> EventDict:
+        """The one processor while logs are shipped: one pickle and one non-blocking write; the line
+        is rendered here only when the child could not render it the same (a traceback to format, a
+        value that does not pickle)."""
+        time_ns = time.time_ns()
+        fmt = current_format()
+        data: bytes | None = None
+        if "exc_info" not in event_dict and "stack_info" not in event_dict:
+            try:
+                payload = pickle.dumps(
+                    (fmt.json_lines, fmt.colors, method_name, time_ns, event_dict), pickle.HIGHEST_PROTOCOL
+                )
+                data = frame(LOG_EVENT, payload)
+            except (pickle.PicklingError, TypeError, AttributeError):
+                data = None
+        if data is None:
+            data = frame(LOG, (render(fmt, method_name, time_ns, event_dict) + "\n").encode())
+        if not self._send(data):
+            self.dropped_log_lines += 1
+        raise structlog.DropEvent
 
     def log_sink(self) -> TextIO:
         """A text stream for ``logs.redirect``: each flushed line goes to the child (dropped when full)."""
@@ -219,6 +257,8 @@ class RecorderProcess:
             self._log.warning(
                 "recording_dropped", ticks=self.dropped_ticks, events=self.dropped_events, path=str(self.path)
             )
+        if self.dropped_log_lines:
+            self._log.warning("log_dropped", lines=self.dropped_log_lines)
 
     def _blocking_write(self, data: bytes) -> None:
         if self.failed is not None:

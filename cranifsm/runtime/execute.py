@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 from cranifsm.errors import InputError
-from cranifsm.logs import redirect as redirect_logs
 from cranifsm.loop.loop import ControlLoop, LoopOptions
 from cranifsm.loop.realtime import restore as restore_realtime
 from cranifsm.loop.timing import TickTimer
@@ -96,7 +95,8 @@ class Run:
         service: RecorderProcess | None = None
         if prepared.request.realtime:
             # Under the wall clock the recording and the log lines are written by another process
-            # (``recording.process``), fed through a pipe that never blocks the tick.
+            # (``recording.process``), fed through a pipe that never blocks the tick; the log lines
+            # are rendered there too (``ship_logs``).
             service = RecorderProcess(self.record_path, period_s, self.status_view)
             self.status_sink = service.status
             recorder = service if self.record_path is not None else None
@@ -112,7 +112,7 @@ class Run:
             )
             self.hooks.recorder = recorder
         try:
-            with redirect_logs(service.log_sink()) if service is not None else contextlib.nullcontext():
+            with service.ship_logs() if service is not None else contextlib.nullcontext():
                 result = self._run(started)
         except BaseException as exc:
             self.status_sink = None
@@ -132,6 +132,8 @@ class Run:
         self.status_sink = None
         if service is not None:
             result.summary["recording_dropped"] = service.dropped_ticks
+            # Extension: log lines the full pipe did not take (a ``log_dropped`` line names them too).
+            result.summary["log_dropped"] = service.dropped_log_lines
             if recorder is None:
                 service.finish({})
         if recorder is not None:
