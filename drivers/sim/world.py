@@ -310,22 +310,35 @@ class SimWorld(SimulatedWorld):
         return SoftwareFaults(extra_compute_s=extra_s, controller_raises=raises)
 
     def truth(self) -> GroundTruth:
-        if self._truth is None:
-            self._truth = make_ground_truth(
-                t_s=self._t_s,
-                feed_force_n=self._feed_force_n,
-                vertical_force_n=self._vertical_force_n,
-                path_position_mm=self._s_mm,
-                lateral_offset_mm=self._lateral_mm,
-                deformation_mm=self._deformation_mm,
-                feed_velocity_mm_s=self._feed_velocity_mm_s,
-                milled_mm=min(max(self._cut_front_mm, 0.0), self.skull.path_mm),
-                spindle_speed_rpm=self.spindle.speed_rpm,
-                sheath_engaged=self._engaged,
-                dura_contact=self._deformation_mm < 0.0,
-                dura_force_n=self._dura_force_n,
+        """The ground truth now, built at the first call after a step and kept until the next step
+        (the loop reads it once a tick). Built positionally, in ``GroundTruth``'s field order (keywords
+        cost a third of the build), the milled length clamped by comparisons (``min``/``max``'s values)."""
+        truth = self._truth
+        if truth is None:
+            # min(max(front, 0.0), path) as comparisons: max keeps its first argument unless the
+            # second is greater, min unless the second is smaller (-0.0 and NaN kept as they were).
+            milled_mm = self._cut_front_mm
+            if milled_mm < 0.0:
+                milled_mm = 0.0
+            path_mm = self.skull.path_mm
+            if path_mm < milled_mm:
+                milled_mm = path_mm
+            deformation_mm = self._deformation_mm
+            truth = self._truth = make_ground_truth(
+                self._t_s,
+                self._feed_force_n,
+                self._vertical_force_n,
+                self._s_mm,
+                self._lateral_mm,
+                deformation_mm,
+                self._feed_velocity_mm_s,
+                milled_mm,
+                self.spindle.speed_rpm,
+                self._engaged,
+                deformation_mm < 0.0,
+                self._dura_force_n,
             )
-        return self._truth
+        return truth
 
     # ----------------------------------------------------------------------------------------------
     # What the device drivers ask
