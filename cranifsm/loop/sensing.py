@@ -14,7 +14,7 @@ import math
 
 from cranifsm.control.drift import DriftObserver
 from cranifsm.motion.frame import MM_PER_M, PathFrame
-from cranifsm.motion.kinematics import geometric_jacobian
+from cranifsm.motion.kinematics import jacobian_and_pose
 from cranifsm.motion.sensor_frame import SensorFrame
 from cranifsm.procedure.io import TickInputs
 from drivers.dh import ArmModel
@@ -178,12 +178,12 @@ class Sensing:
         except DriverError as exc:
             errors["console"] = str(exc)
 
-        tool = jacobian = None
+        tool = jacobian = tip_m = None
         sensor_frame = self.sensor_frame
         if joints is not None:
-            jacobian, tool = geometric_jacobian(self._model, joints.positions_rad)
-            r0, r1, r2 = tool[:3, :3].tolist()
-            sensor_frame.orient(((r0[0], r0[1], r0[2]), (r1[0], r1[1], r1[2]), (r2[0], r2[1], r2[2])))
+            # The pose's rotation and tip also as the floats it was built from: no array read back.
+            jacobian, tool, rotation, tip_m = jacobian_and_pose(self._model, joints.positions_rad)
+            sensor_frame.orient(rotation)
 
         new_sample = wrench is not None and wrench.sequence != self._last_sequence
         feed_n = vertical_n = math.nan
@@ -206,7 +206,7 @@ class Sensing:
                 feed_n, _, vertical_n = sensor_frame.force_to_path((raw[0] - ox, raw[1] - oy, raw[2] - oz))
                 self._last_forces = (wrench.sequence, offset, feed_n, vertical_n)
 
-        path = self._frame.to_path(tool[:3, 3]) if tool is not None else None
+        path = self._frame.point_to_path(tip_m) if tip_m is not None else None
         # Positional, in the fields' order: cheaper than keywords in every tick.
         inputs = TickInputs(
             t_s, wrench, new_sample, feed_n, vertical_n, joints, cutter, console, tool, jacobian, path, errors

@@ -38,7 +38,11 @@ class PathFrame:
     def to_path(self, position_m: FloatArray) -> PathPosition:
         """The base-frame point ``position_m`` as a path position in mm."""
         # On Python floats: for one 3-vector this is several times cheaper than numpy.
-        px, py, pz = position_m.tolist()
+        return self.point_to_path(position_m.tolist())
+
+    def point_to_path(self, position_m: tuple[float, float, float] | list[float]) -> PathPosition:
+        """``to_path`` of a point given as three Python floats (m)."""
+        px, py, pz = position_m
         ox, oy, oz = self._origin
         dx, dy, dz = (px - ox) * MM_PER_M, (py - oy) * MM_PER_M, (pz - oz) * MM_PER_M
         (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = self._rows

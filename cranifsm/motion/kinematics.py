@@ -98,8 +98,23 @@ def _links(model: ArmModel) -> _Links:
     return links, (tx, ty, tz)
 
 
+Rows3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+"""A 3×3 matrix as three rows of Python floats."""
+
+
 def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The tool tip's base-frame geometric Jacobian, shape (6, dof), and its pose, shape (4, 4).
+    """The tool tip's base-frame geometric Jacobian, shape (6, dof), and its pose, shape (4, 4)
+    (``jacobian_and_pose``'s arrays)."""
+    jacobian, pose, _, _ = jacobian_and_pose(model, q_rad)
+    return jacobian, pose
+
+
+def jacobian_and_pose(
+    model: ArmModel, q_rad: FloatArray
+) -> tuple[FloatArray, FloatArray, Rows3, tuple[float, float, float]]:
+    """The tool tip's base-frame geometric Jacobian, shape (6, dof), its pose, shape (4, 4), and the
+    same pose's rotation rows and tip position (m) as the Python floats the pose was built from (for a
+    caller that would otherwise convert them back: the loop's read, every tick).
 
     Column i is the twist of the tool tip per rad/s of joint i: revolute joint i turns about the z axis
     of frame i (``joint_frames(model, q)[i]``) through that frame's origin o_i, so the column is
@@ -128,7 +143,7 @@ def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, 
     rows += [f[1] for f in frames]
     rows += [f[2] for f in frames]
     jacobian = np.fromiter(rows, float, TWIST_SIZE * n).reshape(TWIST_SIZE, n)
-    return jacobian, pose
+    return jacobian, pose, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tip_x, tip_y, tip_z)
 
 
 def damping_sq(
