@@ -21,7 +21,7 @@ from drivers.dh import ArmModel
 from drivers.errors import DriverError
 from drivers.mount import SensorMount, Vector
 from drivers.registry import Hardware
-from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
+from drivers.types import ConsoleState, CutterStatus, FloatArray, JointState, WrenchSample
 
 TARE_SPREAD_LIMIT_N = 0.5
 """A tare is refused when, on either force axis, its samples span more than this (max − min, N). At rest
@@ -139,6 +139,9 @@ class Sensing:
         self._drift_settle_s = SETTLE_TIME_CONSTANTS * self.drift.settings.time_constant_s
         """3τ of the observer, a constant of the run (handed on in every tick's inputs)."""
         self._drift_tare: Vector | None = None
+        self._z_row_m: list[float] = []
+        self._z_row_of: FloatArray | None = None
+        """The Jacobian of the last read and its third row as floats (``vertical_row_mm_per_rad``)."""
         """The tare offset the drift observer was referenced at (a new tare restarts it)."""
 
     @property
@@ -153,7 +156,9 @@ class Sensing:
         jacobian = inputs.jacobian
         if jacobian is None:
             return None
-        return [MM_PER_M * x for x in jacobian[2].tolist()]
+        # This tick's row as the floats the Jacobian was built from (``read``), else read back out.
+        z_row = self._z_row_m if jacobian is self._z_row_of else jacobian[2].tolist()
+        return [MM_PER_M * x for x in z_row]
 
     def read(self, t_s: float) -> TickInputs:
         errors: dict[str, str] = {}
@@ -182,7 +187,10 @@ class Sensing:
         sensor_frame = self.sensor_frame
         if joints is not None:
             # The pose's rotation and tip also as the floats it was built from: no array read back.
-            jacobian, tool, rotation, tip_m = jacobian_and_pose(self._model, joints.positions_rad)
+            jacobian, tool, rotation, tip_m, self._z_row_m = jacobian_and_pose(
+                self._model, joints.positions_rad
+            )
+            self._z_row_of = jacobian
             sensor_frame.orient(rotation)
 
         new_sample = wrench is not None and wrench.sequence != self._last_sequence

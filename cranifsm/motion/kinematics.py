@@ -105,16 +105,17 @@ Rows3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[floa
 def geometric_jacobian(model: ArmModel, q_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
     """The tool tip's base-frame geometric Jacobian, shape (6, dof), and its pose, shape (4, 4)
     (``jacobian_and_pose``'s arrays)."""
-    jacobian, pose, _, _ = jacobian_and_pose(model, q_rad)
+    jacobian, pose, _, _, _ = jacobian_and_pose(model, q_rad)
     return jacobian, pose
 
 
 def jacobian_and_pose(
     model: ArmModel, q_rad: FloatArray
-) -> tuple[FloatArray, FloatArray, Rows3, tuple[float, float, float]]:
-    """The tool tip's base-frame geometric Jacobian, shape (6, dof), its pose, shape (4, 4), and the
-    same pose's rotation rows and tip position (m) as the Python floats the pose was built from (for a
-    caller that would otherwise convert them back: the loop's read, every tick).
+) -> tuple[FloatArray, FloatArray, Rows3, tuple[float, float, float], list[float]]:
+    """The tool tip's base-frame geometric Jacobian, shape (6, dof), its pose, shape (4, 4), and, as
+    the Python floats the arrays were built from, the pose's rotation rows, its tip position (m) and
+    the Jacobian's third row (the tip's base-frame z speed per rad/s of each joint, m): for a caller
+    that would otherwise convert them back (the loop's read and gate, every tick).
 
     Column i is the twist of the tool tip per rad/s of joint i: revolute joint i turns about the z axis
     of frame i (``joint_frames(model, q)[i]``) through that frame's origin o_i, so the column is
@@ -138,12 +139,14 @@ def jacobian_and_pose(
     n = len(frames)
     rows = [zy * (tip_z - oz) - zz * (tip_y - oy) for _, zy, zz, _, oy, oz in frames]
     rows += [zz * (tip_x - ox) - zx * (tip_z - oz) for zx, _, zz, ox, _, oz in frames]
-    rows += [zx * (tip_y - oy) - zy * (tip_x - ox) for zx, zy, _, ox, oy, _ in frames]
+    z_row = [zx * (tip_y - oy) - zy * (tip_x - ox) for zx, zy, _, ox, oy, _ in frames]
+    rows += z_row
     rows += [f[0] for f in frames]
     rows += [f[1] for f in frames]
     rows += [f[2] for f in frames]
     jacobian = np.fromiter(rows, float, TWIST_SIZE * n).reshape(TWIST_SIZE, n)
-    return jacobian, pose, ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tip_x, tip_y, tip_z)
+    rotation = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+    return jacobian, pose, rotation, (tip_x, tip_y, tip_z), z_row
 
 
 def damping_sq(
