@@ -13,6 +13,7 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -35,13 +36,12 @@ def _masked(text: str) -> str:
     return JSON_STAMP.sub('"timestamp": T', CONSOLE_STAMP.sub("T ", text))
 
 
-def _log_some(log: object) -> None:
+def _log_some(log: Any) -> None:
     """Events of every kind of value the loop logs (and some it does not): the child must render each
     as this process would (a str enum, floats, a tuple, a numpy scalar, text with spaces, None)."""
-    lg: object = log
-    lg.info("state_entered", t_s=1.235, state=State.MILLING, values=(1, 2.5), x=np.float64(0.1))  # type: ignore[attr-defined]
-    lg.warning("loop_overrun", t_s=3.0, gap_ms=41.25, note="a b", none=None)  # type: ignore[attr-defined]
-    lg.error("fault", code="force_limit", n=3)  # type: ignore[attr-defined]
+    log.info("state_entered", t_s=1.235, state=State.MILLING, values=(1, 2.5), x=np.float64(0.1))
+    log.warning("loop_overrun", t_s=3.0, gap_ms=41.25, note="a b", none=None)
+    log.error("fault", code="force_limit", n=3)
 
 
 @pytest.mark.parametrize("json_lines", [False, True])
