@@ -14,14 +14,14 @@ import math
 
 from cranifsm.control.drift import DriftObserver
 from cranifsm.motion.frame import MM_PER_M, PathFrame
-from cranifsm.motion.kinematics import geometric_jacobian
+from cranifsm.motion.kinematics import jacobian_and_pose
 from cranifsm.motion.sensor_frame import SensorFrame
 from cranifsm.procedure.io import TickInputs
 from drivers.dh import ArmModel
 from drivers.errors import DriverError
 from drivers.mount import SensorMount, Vector
 from drivers.registry import Hardware
-from drivers.types import ConsoleState, CutterStatus, JointState, WrenchSample
+from drivers.types import ConsoleState, CutterStatus, FloatArray, JointState, WrenchSample
 
 TARE_SPREAD_LIMIT_N = 0.5
 """A tare is refused when, on either force axis, its samples span more than this (max − min, N). At rest
@@ -139,6 +139,9 @@ class Sensing:
         self._drift_settle_s = SETTLE_TIME_CONSTANTS * self.drift.settings.time_constant_s
         """3τ of the observer, a constant of the run (handed on in every tick's inputs)."""
         self._drift_tare: Vector | None = None
+        self._z_row_m: list[float] = []
+        self._z_row_of: FloatArray | None = None
+        """The Jacobian of the last read and its third row as floats (``vertical_row_mm_per_rad``)."""
         """The tare offset the drift observer was referenced at (a new tare restarts it)."""
 
     @property
@@ -153,7 +156,9 @@ class Sensing:
         jacobian = inputs.jacobian
         if jacobian is None:
             return None
-        return [MM_PER_M * x for x in jacobian[2].tolist()]
+        # This tick's row as the floats the Jacobian was built from (``read``), else read back out.
+        z_row = self._z_row_m if jacobian is self._z_row_of else jacobian[2].tolist()
+        return [MM_PER_M * x for x in z_row]
 
     def read(self, t_s: float) -> TickInputs:
         errors: dict[str, str] = {}
@@ -178,12 +183,15 @@ class Sensing:
         except DriverError as exc:
             errors["console"] = str(exc)
 
-        tool = jacobian = None
+        tool = jacobian = tip_m = None
         sensor_frame = self.sensor_frame
         if joints is not None:
-            jacobian, tool = geometric_jacobian(self._model, joints.positions_rad)
-            r0, r1, r2 = tool[:3, :3].tolist()
-            sensor_frame.orient(((r0[0], r0[1], r0[2]), (r1[0], r1[1], r1[2]), (r2[0], r2[1], r2[2])))
+            # The pose's rotation and tip also as the floats it was built from: no array read back.
+            jacobian, tool, rotation, tip_m, self._z_row_m = jacobian_and_pose(
+                self._model, joints.positions_rad
+            )
+            self._z_row_of = jacobian
+            sensor_frame.orient(rotation)
 
         new_sample = wrench is not None and wrench.sequence != self._last_sequence
         feed_n = vertical_n = math.nan
@@ -206,7 +214,7 @@ class Sensing:
                 feed_n, _, vertical_n = sensor_frame.force_to_path((raw[0] - ox, raw[1] - oy, raw[2] - oz))
                 self._last_forces = (wrench.sequence, offset, feed_n, vertical_n)
 
-        path = self._frame.to_path(tool[:3, 3]) if tool is not None else None
+        path = self._frame.point_to_path(tip_m) if tip_m is not None else None
         # Positional, in the fields' order: cheaper than keywords in every tick.
         inputs = TickInputs(
             t_s, wrench, new_sample, feed_n, vertical_n, joints, cutter, console, tool, jacobian, path, errors
