@@ -109,15 +109,3 @@ def ship(processor: Processor) -> Iterator[None]:
         yield
     finally:
         structlog.configure(processors=saved)
-
-
-@contextlib.contextmanager
-def redirect(stream: TextIO) -> Iterator[None]:
-    """Within the block, log lines are written to ``stream`` instead (rendered as configured, on
-    this interpreter)."""
-    factory = structlog.get_config()["logger_factory"]
-    structlog.configure(logger_factory=structlog.PrintLoggerFactory(file=stream))
-    try:
-        yield
-    finally:
-        structlog.configure(logger_factory=factory)

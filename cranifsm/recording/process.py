@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import io
 import os
 import pickle
 import struct
@@ -36,7 +35,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Final, TextIO, cast
+from typing import Any, Final
 
 import orjson
 import structlog
@@ -91,7 +90,8 @@ def frame(kind: int, payload: bytes) -> bytes:
 class RecorderProcess:
     """The ``Recorder``'s interface (``start``, ``tick``, ``event``, ``finish``, ``failed``, ``ticks``),
     with the file written by a child process. ``dropped_ticks``/``dropped_events``: records the full
-    pipe did not take. ``log_sink()``: a stream whose lines the child writes to its standard error."""
+    pipe did not take. ``ship_logs``: structlog's processor that hands each log line to the child, which
+    renders and writes it to its standard error (``dropped_log_lines``: those the full pipe did not take)."""
 
     def __init__(self, path: Path | None, period_s: float, view: str | None = None) -> None:
         """``path`` None: no recording, the child only writes the log lines. ``view``: the status
@@ -184,10 +184,6 @@ class RecorderProcess:
             self.dropped_log_lines += 1
         raise structlog.DropEvent
 
-    def log_sink(self) -> TextIO:
-        """A text stream for ``logs.redirect``: each flushed line goes to the child (dropped when full)."""
-        return cast(TextIO, _LogSink(self))
-
     def _send(self, data: bytes) -> bool:
         """Write one whole frame now, or keep its unwritten rest; False: dropped (the pipe is full, a
         rest is still pending, or the child is gone)."""
@@ -277,27 +273,6 @@ class RecorderProcess:
         if self.failed is None:
             self.failed = f"{type(exc).__name__}: {exc}"
             self._log.error("recording_failed", path=str(self.path), error=self.failed)
-
-
-class _LogSink(io.TextIOBase):
-    """What ``structlog``'s ``PrintLogger`` writes to: text collected until ``flush``, then one frame."""
-
-    def __init__(self, recorder: RecorderProcess) -> None:
-        super().__init__()
-        self._recorder = recorder
-        self._parts: list[str] = []
-
-    def write(self, text: str) -> int:
-        self._parts.append(text)
-        return len(text)
-
-    def flush(self) -> None:
-        if self._parts:
-            text, self._parts = "".join(self._parts), []
-            self._recorder._send(frame(LOG, text.encode()))
-
-    def isatty(self) -> bool:
-        return False
 
 
 def _child_env() -> dict[str, str]:
