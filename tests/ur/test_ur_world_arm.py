@@ -116,7 +116,10 @@ def test_the_world_arms_joints_are_on_the_wire(served: tuple) -> None:
 def test_speedj_through_the_registers_commands_the_world_arm(served: tuple) -> None:
     w, emulator, client, outputs, inputs = served
     upload_script(emulator)
-    assert client.latest(outputs)["output_int_register_0"] == 1  # ready
+    # The script's thread sets "ready" after it starts running: wait for it as the driver does.
+    end = time.monotonic() + WAIT_S
+    while client.latest(outputs)["output_int_register_0"] != 1:  # ready
+        assert time.monotonic() < end, "the script never said ready"
     client.sock.sendall(rc.encode_data(inputs, [9, 0.1, 0.0, 0.0, 0.0, 0.0, -0.2, 10.0, 0.002]))
     end = time.monotonic() + WAIT_S
     while w.arm.command_rad_s[0] != pytest.approx(0.1):
