@@ -86,8 +86,7 @@ def hook_crawl_speed_mm_s(feed_desired_n: Sequence[tuple[float, float]]) -> floa
 def hook_stop_bound_n(feed_desired_n: Sequence[tuple[float, float]]) -> float:
     """What a hook's stop at the crawl speed reads at most on the 2× bone: ``WALL_N`` + delay/lag ·
     ``HARD_BONE_FACTOR`` · F_d at the profile's slowest reference velocity (see the module)."""
-    slowest_v, force_n = min(feed_desired_n)
-    del slowest_v
+    _, force_n = min(feed_desired_n)  # the set-point at the slowest reference velocity
     return WALL_N + STOP_DELAY_S / CUT_LAG_S * HARD_BONE_FACTOR * abs(force_n)
 
 
