@@ -342,6 +342,25 @@ def integral_gain_scale(
     return design / now
 
 
+AIR_FORCE_BOUND_N = 0.6
+"""The most feed force, above the sheath's drag, that a cutter which meets no bone yet can read (N): the
+envelope's noisiest sensor's 6 σ (6 · 0.08 = 0.48 N, about once in 10⁹ samples) and its largest drift,
+0.2 N/min, over the 30 s from the tare to the cut's start (0.10 N). A reading beyond it and beyond the
+drag is bone resisting the feed, whatever speed the start cap allows: the start is over
+(``start_released``)."""
+
+
+def start_released(measured_n: float, desired_n: float, drag_bound_n: float) -> bool:
+    """Whether the start's approach is over: the measured |F| has reached the set-point, or is more than
+    ``AIR_FORCE_BOUND_N`` above ``drag_bound_n``, the most the sheath's drag can be (the caller's: the
+    friction's bound times the contact, or the drag measured if that is larger), so bone resists.
+    Without the second test a hard bone that holds the force between the two at the approach's speed
+    kept the cut an approach for good: the cap from that force stays under the MFAC's next step while
+    the cut's lag delays the force's rise, and the cap check reset the MFAC to v_a each time (envelope
+    seed 1037, goat 0.1 mm/s: 2.5–5 N for 28 s, 45 % true feed RMSE)."""
+    return measured_n >= abs(desired_n) or measured_n - max(drag_bound_n, 0.0) > AIR_FORCE_BOUND_N
+
+
 def start_velocity_cap_mm_s(
     vref_mm_s: float, desired_n: float, measured_n: float, approach_mm_s: float, velocity_exponent: float
 ) -> float:

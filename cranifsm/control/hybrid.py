@@ -93,7 +93,7 @@ from cranifsm.control import feed_physics
 from cranifsm.control.admittance import admittance_velocity, threshold_exceeded
 from cranifsm.control.arm_lag import ArmLag, ArmLagEstimator
 from cranifsm.control.base import ForceSetpoints, MillingOutput
-from cranifsm.control.contact import CutComponentEstimator
+from cranifsm.control.contact import SHEATH_FRICTION_MAX, CutComponentEstimator
 from cranifsm.control.discrete import CHANGE_WINDOW_S, check_period
 from cranifsm.control.fuzzy_pid import FuzzyPid
 from cranifsm.control.hybrid_settings import (
@@ -336,7 +336,8 @@ class HybridController:
         if not self._start_capped:
             return False
         sp = self.setpoints
-        if force_magnitude_n >= sp.feed_magnitude_n:
+        drag_bound_n = max(self._contact.drag_n, SHEATH_FRICTION_MAX * sp.vertical_n)
+        if feed_physics.start_released(force_magnitude_n, sp.feed_magnitude_n, drag_bound_n):
             self._start_capped = False
             return False
         cap_mm_s = feed_physics.start_velocity_cap_mm_s(

@@ -213,3 +213,30 @@ def test_a_cut_started_at_contact_continues_the_approachs_feed() -> None:
     assert out.feed_velocity_mm_s == pytest.approx(0.036, rel=1e-12)
     later = controller.mill(4.0 + 0.5, -2.5, VERTICAL_N)  # the ramp has risen: feed faster
     assert later.feed_velocity_mm_s > 0.036
+
+
+@pytest.mark.parametrize("released_by_bone", [True, False])
+def test_bone_that_resists_below_the_set_point_ends_the_start(
+    released_by_bone: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The thinnest goat skull at 0.1 mm/s, its cut started at the first milling tick with no gap: the
+    # force at the approach's speed is bone's (well above the sheath's drag), below the set-point. The
+    # start is over then (``feed_physics.start_released``); with the set-point as the only way out the
+    # start cap reset the MFAC to v_a tick after tick while the cut's lag held the force back, and the
+    # feed stayed near half its set-point (envelope seed 1037: 2.5-5 N of 10 N for 28 s).
+    if not released_by_bone:
+        monkeypatch.setattr(feed_physics, "start_released", lambda m_n, d_n, _: m_n >= d_n)
+    settings, setpoints = setup("goat", 0.1)
+    p = plant(6.0, 1.0, 0.0, SensorParams())
+    controller = HybridController(settings, setpoints, TICK_S)
+    force = []
+    t = 0.0
+    while t < 20.0:
+        p.step(controller.mill(t, p.measure(), VERTICAL_N).feed_velocity_mm_s)
+        t += TICK_S
+        force.append(-p.force_n)
+    held = float(np.mean(force[-int(2.0 / TICK_S) :])) / setpoints.feed_magnitude_n
+    if released_by_bone:
+        assert abs(held - 1.0) < 0.05 and max(force) / setpoints.feed_magnitude_n <= PEAK_LIMIT
+    else:
+        assert held < 0.6
