@@ -111,6 +111,10 @@ def run_factory(tmp_path: Path) -> Iterator[Any]:
         run.proc.close()
 
 
+BREAKTHROUGH_FROM_MM = 5.9
+"""Status lines from this milled length on may show the breakthrough at the path's end (6.00 mm)."""
+
+
 def _terminal_restored(proc: PtyProcess) -> bool:
     lflag = termios.tcgetattr(proc.fd)[3]
     return bool(lflag & termios.ECHO) and bool(lflag & termios.ICANON)
@@ -140,7 +144,10 @@ def test_completed_run_reaches_done(run_factory: Any) -> None:
 
     # The live status line showed the milling forces near their set-points and the feed at V_ref.
     milling = [m for m in map(STATUS.match, p.frames) if m is not None and m["state"] == "milling"]
-    late = [m for m in milling if float(m["milled"]) >= 2.0]
+    # Up to the path's end: there the burr breaks through into the end's burr hole and the sheath leaves
+    # the bone by design (both forces fall to 0 N in the last milling ticks, ``results.summary``'s
+    # breakthrough), which a status line drawn at that moment shows (milled 6.00 mm, Fv +0.00).
+    late = [m for m in milling if 2.0 <= float(m["milled"]) < BREAKTHROUGH_FROM_MM]
     assert late, "no status line late in milling"
     assert all(abs(float(m["fv"]) - 2.0) < 0.5 for m in late)
     assert all(abs(float(m["ff"]) + 10.0) < 3.0 for m in late)
