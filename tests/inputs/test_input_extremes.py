@@ -210,7 +210,14 @@ def test_a_range_end_runs(tmp_path_factory: pytest.TempPathFactory, data: st.Dat
     inputs = write_inputs(tmp_path_factory.mktemp("end"), key, value)
     prepared = _prepare(inputs, key)
     if prepared is not None:
-        result = execute(prepared, options=LoopOptions(end_at_s=SHORT_RUN_S))  # type: ignore[arg-type]
+        try:
+            result = execute(prepared, options=LoopOptions(end_at_s=SHORT_RUN_S))  # type: ignore[arg-type]
+        except InputError as exc:
+            # A sensor rate is checked against the gap limit once its device is open, before anything
+            # moves (``runtime.pipeline.safety_monitor``: a 10 Hz sensor for the dog's 40 ms gap limit):
+            # still one line, naming the edited file.
+            assert "\n" not in str(exc) and exc.source == str(inputs.edited), str(exc)
+            return
         assert result.summary["ticks"] > 0
 
 
