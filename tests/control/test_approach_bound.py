@@ -166,6 +166,18 @@ def test_the_loop_catches_the_contact_within_the_budget_at_the_longest_dead_time
     assert peak <= 1.0 + feed_physics.START_OVERSHOOT_FRACTION
 
 
+def mill_from_the_first_tick(controller: HybridController, p: FeedPlant, duration_s: float) -> list[float]:
+    """Mill ``p`` for ``duration_s`` with no approach before (the cut starts at the first milling tick):
+    the true feed force magnitude (N) after each tick."""
+    force = []
+    t = 0.0
+    while t < duration_s:
+        p.step(controller.mill(t, p.measure(), VERTICAL_N).feed_velocity_mm_s)
+        t += TICK_S
+        force.append(-p.force_n)
+    return force
+
+
 @pytest.mark.parametrize("follows_force", [False, True])
 def test_a_ramp_timed_from_the_phase_start_overshoots_across_a_gap(follows_force: bool) -> None:
     # The start before the approach: the ramp and the MFAC run from the first milling tick and finish
@@ -175,13 +187,7 @@ def test_a_ramp_timed_from_the_phase_start_overshoots_across_a_gap(follows_force
     settings, setpoints = setup("goat", 0.2)
     settings = settings.model_copy(update={"start_follows_force": follows_force})
     p = plant(10.0, 1.0, GAP_MM, SensorParams())
-    controller = HybridController(settings, setpoints, TICK_S)
-    force = []
-    t = 0.0
-    while t < 8.0:
-        p.step(controller.mill(t, p.measure(), VERTICAL_N).feed_velocity_mm_s)
-        t += TICK_S
-        force.append(-p.force_n)
+    force = mill_from_the_first_tick(HybridController(settings, setpoints, TICK_S), p, 8.0)
     peak = max(force) / setpoints.feed_magnitude_n
     assert (peak <= PEAK_LIMIT) if follows_force else (peak > PEAK_LIMIT)
 
@@ -228,13 +234,7 @@ def test_bone_that_resists_below_the_set_point_ends_the_start(
         monkeypatch.setattr(feed_physics, "start_released", lambda m_n, d_n, _: m_n >= d_n)
     settings, setpoints = setup("goat", 0.1)
     p = plant(6.0, 1.0, 0.0, SensorParams())
-    controller = HybridController(settings, setpoints, TICK_S)
-    force = []
-    t = 0.0
-    while t < 20.0:
-        p.step(controller.mill(t, p.measure(), VERTICAL_N).feed_velocity_mm_s)
-        t += TICK_S
-        force.append(-p.force_n)
+    force = mill_from_the_first_tick(HybridController(settings, setpoints, TICK_S), p, 20.0)
     held = float(np.mean(force[-int(2.0 / TICK_S) :])) / setpoints.feed_magnitude_n
     if released_by_bone:
         assert abs(held - 1.0) < 0.05 and max(force) / setpoints.feed_magnitude_n <= PEAK_LIMIT
