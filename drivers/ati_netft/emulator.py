@@ -97,6 +97,9 @@ class NetFTEmulator:
         self._rdt_sequence = 0
         self._ft_sequence = 0
         self._last_record: RdtRecord | None = None
+        # Held while one request is applied, one record is sent, and by restart(): a restart never
+        # lands between a request being counted and its stream starting, nor inside a send.
+        self._state_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="netft-emulator", daemon=True)
         self.records_sent = 0
@@ -124,6 +127,13 @@ class NetFTEmulator:
 
     def __exit__(self, *_: object) -> None:
         self.close()
+
+    def restart(self) -> int:
+        """The box restarts: it stops streaming until asked again. Returns the request count at that
+        moment, so that a caller can tell a request sent after the restart from one sent before."""
+        with self._state_lock:
+            self._remaining = 0
+            return self.requests
 
     def _run(self) -> None:
         next_send_s = time.monotonic()
@@ -155,22 +165,26 @@ class NetFTEmulator:
                 return
             except OSError:
                 return  # closed under us
-            self.requests += 1
-            if not self._answer:
-                continue
-            try:
-                request = decode_request(data)
-            except RdtFrameError:
-                self.bad_requests += 1
-                continue
-            if request.command == CMD_START_STREAMING:
-                self._client = sender[:2]
-                self._remaining = -1 if request.sample_count == STREAM_FOREVER else request.sample_count
-            elif request.command == CMD_STOP:
-                self._remaining = 0
-            elif request.command == CMD_SET_SOFTWARE_BIAS and self._last_record is not None:
-                last = self._last_record.counts
-                self._bias = tuple(b + c for b, c in zip(self._bias, last, strict=True))  # type: ignore[assignment]
+            with self._state_lock:
+                self._apply_request(data, sender)
+
+    def _apply_request(self, data: bytes, sender: tuple[str, int]) -> None:
+        self.requests += 1
+        if not self._answer:
+            return
+        try:
+            request = decode_request(data)
+        except RdtFrameError:
+            self.bad_requests += 1
+            return
+        if request.command == CMD_START_STREAMING:
+            self._client = sender[:2]
+            self._remaining = -1 if request.sample_count == STREAM_FOREVER else request.sample_count
+        elif request.command == CMD_STOP:
+            self._remaining = 0
+        elif request.command == CMD_SET_SOFTWARE_BIAS and self._last_record is not None:
+            last = self._last_record.counts
+            self._bias = tuple(b + c for b, c in zip(self._bias, last, strict=True))  # type: ignore[assignment]
 
     def _record(self) -> RdtRecord | None:
         faults = self.faults
@@ -195,6 +209,13 @@ class NetFTEmulator:
         return RdtRecord(self._rdt_sequence, ft_sequence, status, counts)
 
     def _send_one(self) -> None:
+        # Under the lock and re-checked: the run loop decided to stream before a restart() may have
+        # stopped it, and a record sent after the restart would be one the box never sends.
+        with self._state_lock:
+            if self._remaining:
+                self._send_one_locked()
+
+    def _send_one_locked(self) -> None:
         faults = self.faults
         client = self._client
         if client is None or faults.silent:

@@ -133,9 +133,10 @@ class TestNetFTConformance:
         with pytest.raises(SensorTimeoutError, match=r"no RDT record for .* \(receive timeout 0\.1 s\)"):
             wait_for(lambda: sensor.read() and False, timeout_s=1.0)
         assert sensor.counters.timeouts == 1
-        requests = target.emulator.requests
+        # The box restarts (it streams only when asked again). The request count is read with the
+        # restart, atomically: the driver's own restart request may be in flight at this moment.
+        requests = target.emulator.restart()
         target.emulator.faults.silent = False
-        target.emulator._remaining = 0  # the box "restarted": it streams only when asked again
         wait_for(lambda: _reads_without_timeout(sensor))
         assert target.emulator.requests > requests
 
