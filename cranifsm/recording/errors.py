@@ -36,3 +36,8 @@ class UnsupportedRecordingError(RecordingError):
 class CorruptRecordingError(RecordingError):
     """The file's records are damaged before its end (a bad CRC, a record that does not parse): not a
     truncation, which the reader recovers from."""
+
+
+class RecordingWriteError(RecordingError):
+    """The recording cannot be written from its start (the file cannot be created or take its header:
+    a full disk, a read-only mount). Raised before the run's first tick, so nothing has moved."""

@@ -14,6 +14,7 @@ The worker holds the GIL only between its GIL-free calls (a queue get, a few ``s
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import struct
@@ -115,8 +116,13 @@ class McapFile:
             self._metadata_indexes.append(
                 MetadataIndex(offset=len(MCAP0_MAGIC) + before, length=b.count - before, name=name)
             )
-        self._file.write(MCAP0_MAGIC + b.end())
-        self._file.flush()
+        try:
+            self._file.write(MCAP0_MAGIC + b.end())
+            self._file.flush()
+        except OSError:
+            with contextlib.suppress(OSError):  # closing flushes again, into the same full disk
+                self._file.close()
+            raise
         if self._use_worker:
             self._thread.start()
         return ids

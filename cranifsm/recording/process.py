@@ -68,6 +68,10 @@ LOG_EVENT: Final = 7
 """A log event to render (``ship_logs``): pickled
 ``(json_lines, colors, method_name, time_ns, event_dict)``."""
 READY: Final = b"R"
+START_FAILED: Final = b"F"
+"""Sent instead of ``READY`` when the file cannot take its start, followed by the reason (one line)."""
+LOG_JSON_ENV: Final = "CRANIFSM_RECORDING_LOG_JSON"
+"""The child's own log lines (a failed write) as JSON lines ("1") or console lines ("0"), as the run's."""
 """What the child writes on its standard output once it is ready for ticks."""
 
 PIPE_BYTES: Final = 1 << 20
@@ -223,11 +227,18 @@ class RecorderProcess:
 
     def wait_ready(self) -> None:
         """Wait for the child's ready byte (sent once it has handled the start frame, or at once without
-        a recording); ``failed`` is set when it exited instead."""
+        a recording); ``failed`` is set when it exited instead. A start the file could not take
+        (``START_FAILED``) sets ``failed`` to the child's reason without a log line: the caller refuses
+        the run with it (``runtime.execute``)."""
         assert self._child.stdout is not None
-        if self._child.stdout.read(1) != READY and self.failed is None:
-            self.failed = f"the recording process ended before it was ready (status {self._child.wait()})"
-            self._log.error("recording_failed", path=str(self.path), error=self.failed)
+        answer = self._child.stdout.read(1)
+        if answer == READY or self.failed is not None:
+            return
+        if answer == START_FAILED:
+            self.failed = self._child.stdout.read().decode(errors="replace").strip()
+            return
+        self.failed = f"the recording process ended before it was ready (status {self._child.wait()})"
+        self._log.error("recording_failed", path=str(self.path), error=self.failed)
 
     def finish(self, run_end: dict[str, Any]) -> None:
         """Send the run's end (with the dropped counts), close the pipe and wait for the child to write
@@ -276,10 +287,12 @@ class RecorderProcess:
 
 
 def _child_env() -> dict[str, str]:
-    """The child imports the same ``cranifsm`` as this process: its source tree first on the path."""
+    """The child imports the same ``cranifsm`` as this process (its source tree first on the path) and
+    writes its own log lines in this process's format."""
     import cranifsm
 
     tree = str(Path(cranifsm.__file__).resolve().parent.parent)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, (tree, env.get("PYTHONPATH"))))
+    env[LOG_JSON_ENV] = "1" if current_format().json_lines else "0"
     return env

@@ -27,7 +27,7 @@ from typing import Any, BinaryIO, TextIO
 
 import orjson
 
-from cranifsm.logs import LogFormat, Renderer
+from cranifsm.logs import LogFormat, Renderer, configure
 from cranifsm.recording.process import (
     EVENT,
     EVENT_HEADER,
@@ -35,8 +35,10 @@ from cranifsm.recording.process import (
     FRAME_HEADER,
     LOG,
     LOG_EVENT,
+    LOG_JSON_ENV,
     READY,
     START,
+    START_FAILED,
     STATUS,
     TICK,
     TICK_HEADER,
@@ -151,7 +153,12 @@ def serve(path: Path | None, period_s: float, stream: BinaryIO, ready: BinaryIO,
             view.show(payload)
         elif kind == START:
             begin = orjson.loads(payload)
-            recorder.start(begin["run_start"], begin["metadata"])
+            try:
+                recorder.start(begin["run_start"], begin["metadata"])
+            except OSError as exc:  # the file cannot take its header (a full disk, a read-only mount)
+                ready.write(START_FAILED + f"{type(exc).__name__}: {exc}".encode())
+                ready.flush()
+                return 1  # the run logs the reason and refuses to start
             _ready(ready)
         elif kind == FINISH:
             view.end()
@@ -168,6 +175,9 @@ def main(argv: list[str]) -> int:
     if len(argv) not in (3, 4):
         print("usage: python -m cranifsm.recording.service PATH PERIOD_S PARENT_PID [VIEW]", file=sys.stderr)
         return 2
+    # structlog's default output is standard output, which is the ready pipe here: this process's own
+    # lines go to standard error, beside the run's.
+    configure(json_lines=os.environ.get(LOG_JSON_ENV) == "1", stream=sys.stderr)
     _drain_at_parents_death(sys.stdin.buffer, int(argv[2]))
     path = None if argv[0] == "-" else Path(argv[0])
     view = load_view(argv[3], sys.stderr) if len(argv) == 4 else None

@@ -20,6 +20,7 @@ from cranifsm.loop.loop import ControlLoop, LoopOptions
 from cranifsm.loop.realtime import restore as restore_realtime
 from cranifsm.loop.timing import TickTimer
 from cranifsm.procedure import Procedure
+from cranifsm.recording.errors import RecordingWriteError
 from cranifsm.recording.process import RecorderProcess
 from cranifsm.recording.writer import Recorder
 from cranifsm.results.summary import RunSummary, run_summary
@@ -105,11 +106,15 @@ class Run:
         elif self.record_path is not None:
             # Simulated: in this process (its worker thread compresses and writes), the faster form when
             # the loop runs on no deadline (README, "Real time").
-            recorder = Recorder(self.record_path, period_s)
+            try:
+                recorder = Recorder(self.record_path, period_s)
+            except OSError as exc:
+                raise RecordingWriteError(
+                    self.record_path, f"cannot create it: {type(exc).__name__}: {exc}"
+                ) from None
         if recorder is not None:
-            recorder.start(
-                run_start(prepared, period_s, prepared.hardware.arm.model().dof), run_metadata(prepared)
-            )
+            begin = run_start(prepared, period_s, prepared.hardware.arm.model().dof)
+            self._start_recording(recorder, begin, run_metadata(prepared))
             self.hooks.recorder = recorder
         try:
             with service.ship_logs() if service is not None else contextlib.nullcontext():
@@ -149,6 +154,23 @@ class Run:
                 }
             )
         return result
+
+    def _start_recording(
+        self, recorder: Recorder | RecorderProcess, begin: dict[str, Any], metadata: dict[str, dict[str, str]]
+    ) -> None:
+        """Write the recording's start, or refuse the run before its devices open
+        (``RecordingWriteError``): a run the operator asked to record never runs unrecorded."""
+        assert self.record_path is not None
+        try:
+            recorder.start(begin, metadata)
+        except OSError as exc:  # in this process: the header's own write
+            raise RecordingWriteError(
+                self.record_path, f"cannot write its start: {type(exc).__name__}: {exc}"
+            ) from None
+        if isinstance(recorder, RecorderProcess) and recorder.failed is not None:
+            self.status_sink = None
+            recorder.finish({})
+            raise RecordingWriteError(self.record_path, f"cannot write its start: {recorder.failed}")
 
     def _run(self, started: float) -> RunResult:
         """``execute`` between opening its recording and finishing it; ``started``: its perf_counter."""

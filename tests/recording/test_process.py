@@ -4,8 +4,11 @@ full pipe that drops ticks and counts them instead of blocking the tick."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
+import resource
 import signal
+import subprocess
 from pathlib import Path
 
 import orjson
@@ -15,6 +18,7 @@ from recrig import DOG
 from cranifsm.logs import configure
 from cranifsm.loop.loop import LoopOptions
 from cranifsm.loop.tick import TickOutcome
+from cranifsm.recording.errors import RecordingWriteError
 from cranifsm.recording.process import RecorderProcess
 from cranifsm.recording.reader import iter_messages, load
 from cranifsm.recording.schemas import TOPIC_EVENT
@@ -96,3 +100,51 @@ def test_a_full_pipe_drops_and_counts_ticks_and_never_blocks(tmp_path: Path) -> 
     recording = load(path)
     assert recording.end is not None and recording.end["dropped_ticks"] == recorder.dropped_ticks
     assert len(recording.record.columns["t_s"]) == recorder.ticks
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_a_recording_that_cannot_take_its_start_refuses_the_run_before_the_devices_open(
+    realtime: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``/dev/full`` opens but takes no byte (ENOSPC): a run asked to be recorded is refused in one
+    error naming the file and the reason, in the recording process (``--realtime``) as in this one,
+    and its devices are never opened."""
+    import cranifsm.runtime.execute as execute_module
+
+    def no_devices(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError("the devices were opened for a run that cannot be recorded")
+
+    monkeypatch.setattr(execute_module, "open_devices", no_devices)
+    prepared = prepare(RunRequest(DOG, 0.1))
+    prepared = dataclasses.replace(prepared, request=dataclasses.replace(prepared.request, realtime=realtime))
+    with pytest.raises(RecordingWriteError, match=r"^/dev/full: cannot write its start: OSError: .*No space"):
+        execute(prepared, options=LoopOptions(end_at_s=1.0), record_path=Path("/dev/full"))
+
+
+FILE_SIZE_LIMIT_BYTES = 64 * 1024
+"""The recording process's file-size limit below: above its start (a few kB) and below 2 s of ticks."""
+
+
+def _limit_file_size() -> None:  # in the child, between fork and exec
+    resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE_LIMIT_BYTES, FILE_SIZE_LIMIT_BYTES))
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past it fails with EFBIG instead
+
+
+def test_the_recording_processs_own_log_lines_go_to_stderr_in_the_runs_format(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """A write that fails mid-run is logged by the recording process itself: on its standard error as a
+    JSON line when the run logs JSON (its standard output is the ready pipe, where a line would be lost)."""
+    outcomes = _outcomes(2.0)
+    configure(json_lines=True)
+    monkeypatch.setattr(subprocess, "Popen", functools.partial(subprocess.Popen, preexec_fn=_limit_file_size))
+    recorder = RecorderProcess(tmp_path / "limited.mcap", PERIOD_S)
+    monkeypatch.undo()
+    recorder.start({"t_s": 0.0}, {})
+    for outcome in outcomes * 4:
+        recorder.tick(outcome)
+    recorder.finish({"t_s": 0.0, "final_state": "done"})
+    assert recorder.failed == "the recording process exited with status 1"
+    lines = [orjson.loads(line) for line in capfd.readouterr().err.splitlines()]
+    child = [line for line in lines if "File too large" in line.get("error", "")]
+    assert child and child[0]["event"] == "recording_failed" and child[0]["level"] == "error"

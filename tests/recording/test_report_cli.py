@@ -168,3 +168,15 @@ def test_bad_output_paths_are_refused_before_anything_runs(tmp_path: Path) -> No
     ]
     proc = cli("simulate", "--profile", "profiles/dog.toml", "--vref", "0.1", "--plot", str(tmp_path))
     assert proc.returncode == EXIT_BAD_INPUT and "is a directory" in proc.stderr
+
+
+@pytest.mark.parametrize("realtime", [[], ["--realtime"]])
+def test_a_recording_that_cannot_be_written_refuses_the_run_in_one_line(realtime: list[str]) -> None:
+    """A full disk (``/dev/full``): one line naming the file and the reason, exit 2, no summary."""
+    proc = cli(
+        "simulate", "--profile", "profiles/dog.toml", "--vref", "0.1", "--record", "/dev/full", *realtime
+    )
+    assert proc.returncode == EXIT_BAD_INPUT and proc.stdout == ""
+    assert proc.stderr.strip().splitlines() == [
+        "cranifsm: error: /dev/full: cannot write its start: OSError: [Errno 28] No space left on device"
+    ]
