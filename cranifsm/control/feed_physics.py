@@ -191,6 +191,24 @@ def sensitivity_ratio(
     return min(max(headroom * x, MIN_SENSITIVITY_RATIO), max(1.0, min(x, max_ratio)))
 
 
+def ceiling_ratio(step_mm: float, nominal_step_mm: float, headroom: float, max_ratio: float) -> float:
+    """headroom·V̂/V_ref within [``MIN_SENSITIVITY_RATIO``, ``max_ratio``]: the factor on K_f and on the
+    MFAC's error that puts the feed loop *at* its gain ceiling on the bone the MFAC has adapted to
+    (``HybridSettings.feed_gains_at_ceiling``), not only below it as :func:`sensitivity_ratio` does.
+
+    Why: the sensitivity there is S = S_0·V_ref/V̂ (the cutting law, module docstring), so the loop's
+    gains scaled by r are r·S·(K_f, K_I) = (S_max/S_0)·S_0·(K_f, K_I) = S_max·(K_f, K_I) on every bone:
+    the loop the phase-margin ceiling allows (:func:`sensitivity_ceiling`), the fastest one with
+    ``FEED_PHASE_MARGIN_DEG`` of margin. :func:`sensitivity_ratio` held it at S_0's gains wherever
+    S ≤ S_max (every default skull, thin ones raised back to S_0's), 1.3–2.7× below the ceiling with the
+    envelope's lags: a loop slower than its lags need, which left the thin 0.2 mm/s dog skulls' hard-spot
+    edges and cutting noise (its std grows with the feed, 1.7× on a 4 mm skull) at 3–4 % true feed RMSE.
+    ``max_ratio`` bounds the raise (``MAX_VELOCITY_RATIO``: bone thinner than the loop is made for is not
+    fed with gains beyond 3× the tuned ones)."""
+    x = step_mm / nominal_step_mm
+    return min(max(headroom * x, MIN_SENSITIVITY_RATIO), max_ratio)
+
+
 # --- The feed loop's lags: the gain ceiling a phase margin allows (issue 15 point 5) ---------------
 
 FEED_PHASE_MARGIN_DEG = 30.0

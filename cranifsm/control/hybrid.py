@@ -378,9 +378,14 @@ class HybridController:
             sp.feed_magnitude_n, t_s - self._milling_started_s, self.start_ramp_s, self._ramp_start_n
         )
         # V̂/V_ref: the set-point's sensitivity over this bone's (feed_physics: the sensitivity).
-        ratio = feed_physics.sensitivity_ratio(
-            self._step_mm, self._nominal_step_mm, self._headroom, self._max_ratio
-        )
+        if st.feed_gains_at_ceiling and st.feed_gains_follow_lags:  # feed_physics.ceiling_ratio
+            ratio = feed_physics.ceiling_ratio(
+                self._step_mm, self._nominal_step_mm, self._headroom, feed_physics.MAX_VELOCITY_RATIO
+            )
+        else:
+            ratio = feed_physics.sensitivity_ratio(
+                self._step_mm, self._nominal_step_mm, self._headroom, self._max_ratio
+            )
         feed_error_n = -desired_n - feed_n
         vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n, feed_error_n)
 

@@ -185,6 +185,14 @@ class HybridSettings(BaseModel):
     ceiling where it lies below the set-point's sensitivity. False: the fixed headroom of twice the
     set-point's sensitivity (``mfac_follows_sensitivity``, ``admittance_follows_sensitivity``), which
     rings on a slow arm (a 0.047 s arm on a 15–17 mm goat skull: 12 % true feed RMSE)."""
+    feed_gains_at_ceiling: bool = True
+    """Schedule the feed loop's gains onto its ceiling (``feed_physics.ceiling_ratio``): K_f and the
+    MFAC's error scaled by (S_max/S_0)·V̂/V_ref within [0.1, ``feed_physics.MAX_VELOCITY_RATIO``], so the
+    loop runs at the ceiling's gains S_max·(K_f, K_I) on every bone, the fastest with
+    ``FEED_PHASE_MARGIN_DEG`` of margin; False: the tuned gains wherever the bone's sensitivity is below
+    the ceiling (``feed_physics.sensitivity_ratio``), a loop 1.3–2.7× slower than its lags allow on the
+    envelope (dog at 0.2 mm/s, thin skulls with hard spots: 3–4 % true feed RMSE). Only with
+    ``feed_gains_follow_lags`` (a ceiling from the lags); without it the fixed headroom's law holds."""
     mfac_gain_held_to_design: bool = True
     """Scale the MFAC's error by min(1, K_I(φ̂_1(1))/K_I(φ̂_1)) (``feed_physics.integral_gain_scale``), so
     that the estimate's drift on a noisy, late sensor cannot raise the integral gain past the one the

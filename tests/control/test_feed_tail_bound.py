@@ -195,3 +195,37 @@ def test_the_edges_alone_leave_a_floor_at_0_2_mm_s() -> None:
     window_s = float(np.sum(np.diff(s) / velocity[1:])) - 3.0
     floor_pct = 100.0 * math.sqrt(area / window_s) / desired_n
     assert 1.3 < floor_pct < 2.0
+
+
+# --------------------------------------------------------------------------- the loop at its ceiling
+@pytest.mark.parametrize(("arm_s", "latency_s"), [(0.02, 0.015), (0.0337, 0.015), (0.049, 0.0)])
+def test_the_ceiling_schedule_puts_the_loop_at_its_margin(arm_s: float, latency_s: float) -> None:
+    """``feed_physics.ceiling_ratio``: on bone whose sensitivity is S = S_0·V_ref/V̂ (the cutting law),
+    the gains scaled by the ratio make the loop the ceiling's, ``FEED_PHASE_MARGIN_DEG`` of margin,
+    wherever the ratio is inside its bounds; the previous law (``sensitivity_ratio``) left thin and
+    nominal bone well above that margin, a slower loop than the lags allow."""
+    kf, ki = 0.02, integral_gain(PHI_0)
+    lags = FeedLoopLags(arm_time_constant_s=arm_s, sensor_latency_s=latency_s)
+    s0 = feed_physics.nominal_sensitivity_n_per_mm_s(10.0, 0.2, 0.8)
+    headroom = feed_physics.sensitivity_ceiling(kf, ki, lags) / s0
+    nominal = 0.001
+    inside = 0
+    for velocity_ratio in (0.35, 0.6, 1.0, 1.4, 1.75):
+        sensitivity = s0 / velocity_ratio
+        ratio = feed_physics.ceiling_ratio(
+            velocity_ratio * nominal, nominal, headroom, feed_physics.MAX_VELOCITY_RATIO
+        )
+        margin = feed_physics.feed_loop_phase_margin_deg(ratio * sensitivity, kf, ki, lags)
+        if feed_physics.MIN_SENSITIVITY_RATIO < ratio < feed_physics.MAX_VELOCITY_RATIO:
+            inside += 1
+            assert margin == pytest.approx(feed_physics.FEED_PHASE_MARGIN_DEG, abs=0.5)
+        else:  # held at a bound: never past the ceiling
+            assert ratio == feed_physics.MAX_VELOCITY_RATIO and margin > feed_physics.FEED_PHASE_MARGIN_DEG
+        old = feed_physics.sensitivity_ratio(
+            velocity_ratio * nominal, nominal, headroom, feed_physics.MAX_VELOCITY_RATIO
+        )
+        assert old <= ratio
+        if velocity_ratio >= 1.0 and headroom > 1.2:
+            old_margin = feed_physics.feed_loop_phase_margin_deg(old * sensitivity, kf, ki, lags)
+            assert old_margin > feed_physics.FEED_PHASE_MARGIN_DEG + 5.0
+    assert inside >= 3

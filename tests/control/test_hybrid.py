@@ -96,6 +96,7 @@ FIXED = HybridSettings(
     admittance_follows_sensitivity=False,
     mfac_gain_held_to_design=False,
     feed_gains_follow_thin_bone=False,
+    feed_gains_at_ceiling=False,
     start_follows_force=False,
 )
 """Explicit values (fuzzy increments off) so the hand calculations do not follow the defaults; the paper's
@@ -296,9 +297,12 @@ def test_closed_loop_stops_the_feed_above_the_threshold() -> None:
     """A 4× hard spot with F_th tightened to 15 N (|F_feed,d| = 10 N): the force overshoots the threshold
     before the loop can slow down; on every tick whose measured |F| exceeds 15 N the feed command is 0,
     and the feed resumes and finishes the path once the force is back below. The same run with the
-    default (27.3 N) threshold peaks higher: the stop is the threshold's doing, not the loop's."""
+    default (27.3 N) threshold peaks higher: the stop is the threshold's doing, not the loop's. On the
+    tuned gains (``feed_gains_at_ceiling`` off): at its gain ceiling the loop's own proportional action
+    holds the 4× spot to 14.8 N and stops the feed near 15 N in a 5× one, where the stop adds nothing
+    to see."""
     plant = MillPlant(thickness_mm=5.5, hard_spots=((2.0, 2.6, 4.0),), seed=5)
-    settings = HybridSettings(feed_force_threshold_n=15.0)
+    settings = HybridSettings(feed_force_threshold_n=15.0, feed_gains_at_ceiling=False)
     trace = run_closed_loop(plant, HybridController(settings, DOG_02, TICK_S))
     above = np.abs(trace.measured_feed_n) > 15.0
     assert above.sum() >= 5  # the threshold was reached: the test exercises the stop
@@ -309,7 +313,7 @@ def test_closed_loop_stops_the_feed_above_the_threshold() -> None:
 
     free = run_closed_loop(
         MillPlant(thickness_mm=5.5, hard_spots=((2.0, 2.6, 4.0),), seed=5),
-        HybridController(HybridSettings(), DOG_02, TICK_S),
+        HybridController(HybridSettings(feed_gains_at_ceiling=False), DOG_02, TICK_S),
     )
     peak_stopped = float(np.max(np.abs(trace.feed_n)))
     peak_free = float(np.max(np.abs(free.feed_n)))
