@@ -13,9 +13,15 @@ lags set, and the controller held to them (``cranifsm.control.feed_physics``, it
    not bone (envelope seed 1048: goat, 0.1 mm/s; the ramp ran in the air) wound the MFAC up to 2.7·V_ref
    and met the face at 184 % of |F_d|; the cap from the cutting law holds the feed at the approach's
    speed until the force rises.
-4. **What is left at 0.2 mm/s is mostly a floor.** A hard spot's edge is a force step no feedback can
+4. **What is left at 0.2 mm/s is partly a floor.** A hard spot's edge is a force step no feedback can
    see before it happens; with the world's lags the edges alone of seed 1119 (dog, 0.2 mm/s, 4.45 %
    measured) leave at least 1.3 % true feed RMSE, the cutting noise (its std grows with the feed) more.
+5. **The loop at its ceiling, not below it.** The ceiling was only an upper bound: on the set-point's
+   and on thinner bone the gains were the tuned ones, a loop 1.3–2.7× slower than the 30° margin allows
+   with the envelope's lags. ``feed_physics.ceiling_ratio`` puts the loop at the ceiling on every bone
+   (dog 0.2 mm/s seed 1095 4.11 → 3.29 %, 1012 4.04 → 3.09 %); a loop past it (1.33× the ceiling's
+   gain, measured with K_f = 0.045) rings on the latest sensors (seed 1070 2.94 → 3.58 %, 1095 3.24 →
+   3.33 %), so with this PI structure the 30° ceiling binds.
 """
 
 from __future__ import annotations
