@@ -62,6 +62,22 @@ intercept 2.0 %). ĉ's error is −x̄·δk (x̄ the window's mean |F_feed|), so
 becomes δk·(x̄ − |F_feed|) instead of −δk·|F_feed|: the intercept also halves k̂'s own error at the
 set-point. Below ``MIN_DRAG_FRACTION`` of |k̂| the drag cannot matter and D̂ stays 0.
 
+Which drag. What the loop's contact estimate needs is not D itself but the reading's offset at no cut:
+at the set-point the contact's error is −[(k − k̂)·|F_feed| − k̂·D̂ + (the reading's offset beyond
+F_contact + k·|F_feed|)], and the readings hold offsets the drag does not explain (the sensor's tilt
+against the cut's lateral and feed parts, the tool's weight turned with it): envelope dog 0.2 mm/s
+seed 1005 (drift removed) read 0.034 N under F_contact + k̂·(|F_feed| − D̂) with D̂ the 0.432 N the
+approach measured against a true drag of 0.447 N, and the loop held the contact 0.046 N high. The
+intercept takes them all, since ĉ is the reading at no cut: its error is F_0's (the contact when the
+window opened against the held readings' mean) and the fit's own, δĉ. So D̂ comes from the intercept
+whenever it lies strictly inside the physics (0, ``SHEATH_FRICTION_MAX``·F_0), with the approach's
+measured drag as the fallback: an intercept at a bound of the physics says F_0 was off, by more than
+what the drag can explain (the contact moved between the held readings and the window, as when the
+engagement loop was still moving at 0.56 mm/s when the approach began: envelope dog 0.2 seed 1053's
+intercept gave 0.44 N against 0.83 N; and dog 0.2 seed 1091's 0.81 N, at the bound, against a drag of
+0.44 N the approach measured as 0.46 N). Without either the clamped intercept stands. Measured on the
+envelope's fifteen worst vertical runs (seeds 1000–1099): worst true vertical RMSE 7.23 → 5.05 %.
+
 Bounds and fail-safe. |k| ≤ ``safety.limits.CUT_VERTICAL_FRACTION_MAX`` (0.3, the axial pull of a
 real spiral burr; derived there). The controllers then hold F_sensed − k̂·|F_feed| at the set-point,
 so the contact is F_d + (k̂ − k)·|F_feed|: an under-estimate pushes toward the dura, an over-estimate
@@ -346,25 +362,39 @@ class CutComponentEstimator:
         return abs(feed_n) >= END_FRACTION * d and self._max_abs_n - self._min_abs_n >= SPREAD_FRACTION * d
 
     def _close(self, t_s: float, fraction: float, state: ContactState) -> None:
-        if state is not ContactState.FALLBACK and not self._drag_n > 0.0:
-            self._drag_n = self._drag_from_intercept()
+        if state is not ContactState.FALLBACK:
+            self._drag_n = self._chosen_drag()
         self._fraction = fraction
         self._state = state
         self.closed_s = t_s
 
-    def _drag_from_intercept(self) -> float:
-        """D̂ from the window's intercept when the approach measured none (module docstring: the drag
-        unmeasured): (F_held − ĉ)/k̂ within [0, ``SHEATH_FRICTION_MAX``·F_held], F_held the contact the
-        vertical loop held when the window opened (``held_contact_n``); 0 without F_held, a fit or a
-        k̂ that tells it."""
+    def _chosen_drag(self) -> float:
+        """D̂ at the window's close (module docstring, *Which drag*): the intercept's when it lies
+        strictly inside the physics, else the approach's measured drag when there is one, else the
+        intercept's clamped to the physics."""
+        intercept = self._drag_from_intercept()
+        if intercept is None:
+            return self._drag_n
+        drag_n, inside = intercept
+        if inside or not self._drag_n > 0.0:
+            return drag_n
+        return self._drag_n
+
+    def _drag_from_intercept(self) -> tuple[float, bool] | None:
+        """D̂ from the window's intercept (module docstring: the drag from the intercept): (F_held −
+        ĉ)/k̂ within [0, ``SHEATH_FRICTION_MAX``·F_held], F_held the contact the vertical loop held
+        when the window opened (``held_contact_n``), and whether it lay strictly inside that range
+        before the clamp; None without F_held, a fit or a k̂ that tells it."""
         held_n = self.held_contact_n
         fitted = self._fit()
         if held_n is None or fitted is None:
-            return 0.0
+            return None
         slope, _, intercept = fitted
         if not (abs(slope) >= MIN_DRAG_FRACTION and math.isfinite(intercept)):
-            return 0.0
-        return min(max((held_n - intercept) / slope, 0.0), SHEATH_FRICTION_MAX * max(held_n, 0.0))
+            return None
+        bound_n = SHEATH_FRICTION_MAX * max(held_n, 0.0)
+        drag_n = (held_n - intercept) / slope
+        return min(max(drag_n, 0.0), bound_n), 0.0 < drag_n < bound_n
 
     def running_fraction(self) -> float:
         """The window's fit so far, within the bound (0 while undetermined): for a bumpless resume."""

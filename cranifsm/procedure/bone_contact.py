@@ -61,11 +61,27 @@ from that lower contact and its intercept reads the drop as drag (D̂ 0.74 N aga
 0.25 N), so the loop held the contact 0.14 N low for the rest of the run (true vertical RMSE 7.5 %).
 So ``rising`` says a cut may be building unseen: until the baseline window is over (the absolute test
 allows the whole drag's bound, 0.8 N, so a cutter that met bone at once builds ~1 N before it counts;
-the axis was just settled by engagement and stays still for 0.11 s), and afterwards whenever a sample
-exceeds the *onset* level, the threshold less (``CONTACT_NOISE_Z`` − ``ONSET_NOISE_Z``)·σ. The
-approach holds the vertical axis while it is True (``procedure.phases.milling``). A sample of noise
-exceeds 3σ with probability 1.3·10⁻³: a few single-sample (5 ms) holds over a long approach, nothing
-the vertical loop feels; a cut keeps rising and holds the axis until its contact is declared.
+the axis was just settled by engagement and stays still for 0.11 s), and afterwards from the first
+sample that exceeds the *onset* level, the threshold less (``CONTACT_NOISE_Z`` − ``ONSET_NOISE_Z``)·σ,
+until a sample falls back to the drag's own level, the threshold less (``CONTACT_NOISE_Z`` −
+``RELEASE_NOISE_Z``)·σ and one resolution step (the baseline + 1σ on the relative test). The approach
+holds the vertical axis while it is True (``procedure.phases.milling``). A sample of noise exceeds 3σ
+with probability 1.3·10⁻³, and the next one is back under 1σ with probability 0.84: a few holds of a
+sample or two (5–10 ms) over a long approach, nothing the vertical loop feels. A cut keeps rising and
+holds the axis until its contact is declared: its samples dip under the onset level by noise and a
+resolution step now and then, never back to the drag. (With the onset level alone as the release, a
+cut that read one quantisation step flat for two samples let the loop act on a reading carrying the
+cut's push, k·|F_feed| = 0.13 N: envelope dog 0.1 mm/s seed 1039 drove down at 0.47 mm/s and held the
+contact 0.06 N low, and the loop's held readings, the contact estimate's F_0, read 2.095 N against a
+contact of 1.99 N.)
+
+**The drag handed on** (``drag_n``). The baseline is a drag only while it is one: a flat slide below
+what the sheath can drag. A baseline that reaches ``SHEATH_FRICTION_MAX`` times the vertical force is
+a cut that began in the window (μ of metal on wet bone tops at 0.4, so the drag alone never gets
+there): envelope dog 0.1 mm/s seeds 1039, 1013, 1046 and 1062 measured 0.84–0.86 N against drags of
+0.32–0.47 N, which, clamped to the bound, held the contact 0.06–0.08 N low (true vertical RMSE
+4.6–7.2 %). Such a baseline hands on no drag (0), and the contact estimate takes it from its
+identification's intercept (``control.contact``).
 
 Pure logic with time passed in.
 """
@@ -92,6 +108,10 @@ that a cut which started at once (no gap) has built little of its force into it.
 ONSET_NOISE_Z = 3.0
 """The onset level's noise allowance (σ), below the contact's ``CONTACT_NOISE_Z`` (module docstring,
 *The onset*)."""
+
+RELEASE_NOISE_Z = 1.0
+"""The release level's noise allowance (σ, and one resolution step): a held axis is let go once a
+sample is back at the drag (module docstring, *The onset*)."""
 
 BASELINE_TRACK_S = 1.0
 """After the window the baseline follows the samples that show no contact with this time constant
@@ -144,8 +164,8 @@ class BoneContact:
         """The threshold the last sample was judged against (N)."""
         self.contact = False
         self.rising = True
-        """Whether the last sample exceeded the onset level (module docstring, *The onset*): a cut that
-        may be building; the approach holds the vertical axis for it."""
+        """Whether a cut may be building (module docstring, *The onset*): from a sample over the onset
+        level until one is back at the drag; the approach holds the vertical axis for it."""
 
     @property
     def drag_n(self) -> float:
@@ -161,14 +181,18 @@ class BoneContact:
         the window, D̂ 0.81 N against a drag near 0.5 N; and with 5σ·√2, envelope dog seed 1111:
         0.74 → 1.18 N, under its 0.53 N, D̂ 0.81 N against 0.33 N). When it fails, the estimate
         then takes the drag from its identification's intercept (``control.contact``), as good once
-        the approach holds the axis (module docstring, *The onset*)."""
+        the approach holds the axis (module docstring, *The onset*). And 0 when the baseline reaches
+        that bound: no drag gets there, a cut in the window does (module docstring, *The drag handed
+        on*)."""
         if self.baseline_n is None or not self._count:
             return 0.0
         sigma_n = max(self._noise_n, self._window_std_n())
         if self._last_n - self._first_n > ONSET_NOISE_Z * sigma_n * math.sqrt(2.0) + self._resolution_n:
             return 0.0
         bound_n = SHEATH_FRICTION_MAX * self._vertical_mean_n
-        return min(max(self.baseline_n, 0.0), bound_n)
+        if self.baseline_n >= bound_n:
+            return 0.0
+        return max(self.baseline_n, 0.0)
 
     def _window_std_n(self) -> float:
         """σ from the window's successive differences, √(Σ(Δ)²/(2(n−1))): the noise without the trend
@@ -205,7 +229,14 @@ class BoneContact:
             threshold_n = min(threshold_n, relative_n)
         self.threshold_n = threshold_n
         onset_n = threshold_n - (CONTACT_NOISE_Z - ONSET_NOISE_Z) * sigma_n
-        self.rising = self.baseline_n is None or feed_magnitude_n > onset_n
+        if self.baseline_n is None or feed_magnitude_n > onset_n:
+            self.rising = True
+        elif self.rising:
+            # Released only once the force is back at the drag: a building cut stays above it
+            # (module docstring, *The onset*), a sample of noise falls back within a few samples.
+            self.rising = (
+                feed_magnitude_n > threshold_n - (CONTACT_NOISE_Z - RELEASE_NOISE_Z) * sigma_n - step_n
+            )
         if feed_magnitude_n > threshold_n:
             self.contact = True
             return True

@@ -315,3 +315,49 @@ def test_the_intercept_drag_is_against_the_contact_the_loop_held_not_its_set_poi
     # Against the set-point the estimate is off by the offset (toward the set-point), or by k·D where
     # D̂ is clamped at 0: the loop would then hold the contact there.
     assert float(np.mean(assumed)) * np.sign(-offset_n) > 0.035
+
+
+def identified(
+    drag_n: float, told_n: float, held_n: float, seed: int, fraction: float = 0.1
+) -> CutComponentEstimator:
+    """An estimator told the approach's drag ``told_n`` and held readings at ``held_n`` before its
+    window, fed a cut building over a true drag ``drag_n`` with the sheath at 2 N (noise 0.03 N,
+    1/16 N steps)."""
+    rng = np.random.default_rng(seed)
+    estimator = CutComponentEstimator(FEED_N, CONTACT_N)
+    for n in range(40):  # the loop's last engage ticks, no cut
+        estimator.held(-0.2 + n * PERIOD_S, round((held_n + 0.03 * rng.standard_normal()) * 16) / 16)
+    estimator.sheath_drag(told_n)
+    estimator.start(0.0)
+    for n in range(round(4.0 / PERIOD_S)):
+        t = n * PERIOD_S
+        cut = feed_build_up(t)
+        feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
+        vertical_n = round((CONTACT_N + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
+        estimator.update(t, feed_n, vertical_n)
+    assert estimator.state is ContactState.IDENTIFIED
+    return estimator
+
+
+def test_an_intercept_inside_the_physics_overrules_a_measured_drag_with_a_cut_in_it() -> None:
+    """The approach measured 0.7 N (a cut that began in its baseline window, under the bound) against a
+    drag of 0.4 N: told that, the estimate held the contact k·0.3 N = 0.03 N low. The window's intercept,
+    against the contact the loop held (2 N), lies inside (0, 0.8 N) and is taken: the contact at the
+    set-point's feed within a third of that. Eight seeds."""
+    errors = []
+    for seed in range(8):
+        estimator = identified(0.4, 0.7, CONTACT_N, seed)
+        errors.append(estimator.contact_n(-(FEED_N + 0.4), CONTACT_N + 0.1 * FEED_N) - CONTACT_N)
+    assert float(np.sqrt(np.mean(np.square(errors)))) < 0.01
+
+
+def test_an_intercept_at_the_bound_keeps_the_measured_drag() -> None:
+    """The contact moved 0.1 N between the held readings and the window (the engagement loop still
+    moving): the intercept reads it as 1.0 N more drag, beyond the 0.8 N the sheath can drag, which
+    says F_0 is off; the approach's measured drag (0.4 N) is kept, and the contact estimate is right."""
+    for seed in range(4):
+        estimator = identified(0.4, 0.4, CONTACT_N + 0.1, seed)
+        assert estimator.drag_n == 0.4
+        assert estimator.contact_n(-(FEED_N + 0.4), CONTACT_N + 0.1 * FEED_N) == pytest.approx(
+            CONTACT_N, abs=0.02
+        )

@@ -13,6 +13,7 @@ from cranifsm.procedure.bone_contact import (
     BASELINE_WINDOW_S,
     CONTACT_NOISE_Z,
     ONSET_NOISE_Z,
+    RELEASE_NOISE_Z,
     SHEATH_FRICTION_MAX,
     BoneContact,
 )
@@ -113,15 +114,19 @@ def test_a_cut_that_starts_at_once_is_found_though_it_builds_during_the_window()
 
 def test_the_drag_handed_on_is_the_flat_baseline_bounded_by_the_most_the_sheath_can_drag() -> None:
     """``drag_n`` (the contact estimate's D̂, ``control.contact``): the baseline when it is a flat
-    slide; at most 0.4 × the window's vertical force; 0 before a baseline and 0 when the feed rose
-    through the window (a cut that began in it, which as drag would put the estimate toward the dura)."""
+    slide below 0.4 × the window's vertical force; 0 before a baseline, 0 when the baseline reaches
+    that bound (no drag does: a cut that began in the window, envelope dog seed 1039's 0.84 N against
+    0.40 N) and 0 when the feed rose through the window (a cut that began in it)."""
     c = fresh()
     assert c.drag_n == 0.0
     slide(c, 0.5, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)
     assert c.drag_n == pytest.approx(0.5)
     c = fresh()
-    slide(c, 0.9, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)  # above 0.4 × 2 N: bounded
-    assert c.drag_n == pytest.approx(SHEATH_FRICTION_MAX * VERTICAL_N)
+    slide(c, 0.79, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)  # just under 0.4 × 2 N: a drag
+    assert c.drag_n == pytest.approx(0.79)
+    c = fresh()
+    slide(c, 0.9, BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.5)  # at or above 0.4 × 2 N: a cut in it
+    assert c.baseline_n == pytest.approx(0.9) and c.drag_n == 0.0
     c = fresh()  # a feed rising 0.3 N across the window, each step within the threshold
     t = 0.0
     while t < BASELINE_DELAY_S + BASELINE_WINDOW_S + 0.02:
@@ -240,3 +245,20 @@ def test_a_flat_quantised_drag_one_step_up_at_the_window_end_is_still_drag() -> 
         assert not c.update(t, force, VERTICAL_N)
         t += TICK_S
     assert c.drag_n == pytest.approx(quantised(0.26), abs=STEP_N)
+
+
+def test_a_building_cut_that_reads_one_step_flat_under_the_onset_keeps_the_axis_held() -> None:
+    """Envelope dog 0.1 mm/s seed 1039: a cut building at once read one quantisation level for two
+    samples, under the onset level, and the loop, let go, drove down on its push. Held until a sample
+    is back at the drag (baseline + 1σ); a single sample of noise over the onset is let go at once."""
+    c = fresh()
+    t = slide(c, 0.4, BASELINE_DELAY_S + BASELINE_WINDOW_S + 1.0)
+    onset_n = 0.4 + ONSET_NOISE_Z * NOISE_N
+    release_n = 0.4 + RELEASE_NOISE_Z * NOISE_N
+    assert not c.update(t, onset_n + 0.01, VERTICAL_N)
+    assert c.rising
+    for i in range(1, 4):  # under the onset, above the drag: still a cut building
+        assert not c.update(t + i * TICK_S, onset_n - 0.03, VERTICAL_N)
+        assert c.rising, i
+    assert not c.update(t + 4 * TICK_S, release_n - 1e-3, VERTICAL_N)  # back at the drag
+    assert not c.rising

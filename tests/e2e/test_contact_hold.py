@@ -65,23 +65,11 @@ TRUE_MEAN_LIMIT_N_PER_N = 0.005
 feed set-point: 0.05 N on the dog's 10 N, 0.075 N on the goat's 15 N."""
 
 
-K_HAT_SPREAD = pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "open defect (issue 15): k̂ 0.1753 against the burr's 0.1685 (0.0068 per N, beyond the 0.005 "
-        "claimed below and not covered by the window's OLS standard error, <= 0.002: the cut's noise is "
-        "coloured), so the true contact sits 0.068 N high and true RMSE is 3.07 %. Before the insertion "
-        "slide moved the cut 2 s later the same seed drew k̂ 0.1716 and 0.73 %: k̂'s spread, not the hold"
-    ),
-)
-"""The dog's hybrid case on this seed: k̂'s window is less accurate than its standard error says."""
-
-
 @pytest.mark.parametrize(
     ("controller", "species"),
     [
         ("hybrid", "goat"),
-        pytest.param("hybrid", "dog", marks=K_HAT_SPREAD),
+        ("hybrid", "dog"),
         ("pid", "goat"),
         ("pid", "dog"),
     ],
@@ -112,9 +100,12 @@ def test_envelope_seed_1005_holds_the_contact_on_the_bone(species: str, controll
     contact = measured_contact_n(result.record)[late]
     assert abs(float(np.mean(contact)) - 2.0) < 0.05 and s["vertical"]["rmse_pct"] < 4.0
     assert float(np.mean(a["vertical_n"][late])) > 3.0  # the raw reading: 2 N + the cut's part
-    # And the true contact is held there too: the estimate takes the sheath's drag (0.42 N here) off
-    # the feed before the cut's part. Without it the true contact sat k·D ≈ 0.07 N high (measured
-    # 2.077–2.084 N for three of the four); what is left is k̂'s error, ≤ 0.005 per N of the feed.
+    # And the true contact is held there too: the estimate takes the reading's offset at no cut (the
+    # sheath's drag, 0.42 N here, and what else the reading holds) off before the cut's part. Without the
+    # drag the true contact sat k·D ≈ 0.07 N high (measured 2.077–2.084 N for three of the four); with
+    # the approach's measured drag alone the dog's hybrid sat 0.062 N high (the reading held 0.034 N
+    # more than F_contact + k̂·(|F_feed| − D̂): control.contact, *Which drag*); the window's intercept
+    # takes it. What is left is k̂'s error, ≤ 0.005 per N of the feed.
     feed_limit_n = TRUE_MEAN_LIMIT_N_PER_N * -s["feed"]["desired_n"]
     assert abs(float(np.mean(a["true_vertical_n"][late])) - 2.0) < feed_limit_n
 
