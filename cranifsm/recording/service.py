@@ -158,7 +158,7 @@ def serve(path: Path | None, period_s: float, stream: BinaryIO, ready: BinaryIO,
             except OSError as exc:  # the file cannot take its header (a full disk, a read-only mount)
                 ready.write(START_FAILED + f"{type(exc).__name__}: {exc}".encode())
                 ready.flush()
-                return 1  # the run logs the reason and refuses to start
+                return 1  # the run refuses to start with this reason (RecordingWriteError)
             _ready(ready)
         elif kind == FINISH:
             view.end()

@@ -248,6 +248,30 @@ def test_both_controllers_take_the_drag_they_are_told_off_the_feed(make: object)
     assert untold_drag_n == pytest.approx(DRAG_N, abs=0.01)
 
 
+def feed_cut_window(
+    estimators: tuple[CutComponentEstimator, ...],
+    rng: np.random.Generator,
+    drag_n: float,
+    contact_n: float,
+    fraction: float,
+) -> None:
+    """4 s of a cut building (``feed_build_up``) over a sheath drag ``drag_n``, the contact at
+    ``contact_n`` plus ``fraction`` of the cut, into every estimator (noise 0.03 N, 1/16 N steps)."""
+    for n in range(round(4.0 / PERIOD_S)):
+        t = n * PERIOD_S
+        cut = feed_build_up(t)
+        feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
+        vertical_n = round((contact_n + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
+        for estimator in estimators:
+            estimator.update(t, feed_n, vertical_n)
+
+
+def hold_before_window(estimator: CutComponentEstimator, rng: np.random.Generator, held_n: float) -> None:
+    """The loop's last 40 engage ticks: the sheath held at ``held_n``, no cut (``held``)."""
+    for n in range(40):
+        estimator.held(-0.2 + n * PERIOD_S, round((held_n + 0.03 * rng.standard_normal()) * 16) / 16)
+
+
 @pytest.mark.parametrize("fraction", [0.05, 0.1, 0.2])
 @pytest.mark.parametrize("drag_n", [0.2, 0.8])
 def test_an_unmeasured_drag_comes_from_the_windows_intercept(fraction: float, drag_n: float) -> None:
@@ -262,13 +286,7 @@ def test_an_unmeasured_drag_comes_from_the_windows_intercept(fraction: float, dr
         estimators = (CutComponentEstimator(FEED_N, CONTACT_N), CutComponentEstimator(FEED_N))
         for estimator in estimators:
             estimator.start(0.0)
-        for n in range(round(4.0 / PERIOD_S)):
-            t = n * PERIOD_S
-            cut = feed_build_up(t)
-            feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
-            vertical_n = round((CONTACT_N + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
-            for estimator in estimators:
-                estimator.update(t, feed_n, vertical_n)
+        feed_cut_window(estimators, rng, drag_n, CONTACT_N, fraction)
         told, blind = estimators
         assert told.state is blind.state is ContactState.IDENTIFIED
         assert 0.0 <= told.drag_n <= 0.4 * CONTACT_N and blind.drag_n == 0.0
@@ -293,18 +311,11 @@ def test_the_intercept_drag_is_against_the_contact_the_loop_held_not_its_set_poi
         rng = np.random.default_rng(seed)
         estimators = (CutComponentEstimator(FEED_N, CONTACT_N), CutComponentEstimator(FEED_N, CONTACT_N))
         told, _ = estimators
-        for n in range(40):  # the loop's last engage ticks: the sheath at held_n, no cut
-            told.held(-0.2 + n * PERIOD_S, round((held_n + 0.03 * rng.standard_normal()) * 16) / 16)
+        hold_before_window(told, rng, held_n)
         assert told.held_contact_n == pytest.approx(held_n, abs=0.03)
         for estimator in estimators:
             estimator.start(0.0)
-        for n in range(round(4.0 / PERIOD_S)):
-            t = n * PERIOD_S
-            cut = feed_build_up(t)
-            feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
-            vertical_n = round((held_n + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
-            for estimator in estimators:
-                estimator.update(t, feed_n, vertical_n)
+        feed_cut_window(estimators, rng, drag_n, held_n, fraction)
         told.held(10.0, 5.0)  # ignored once the window has opened
         assert told.held_contact_n == pytest.approx(held_n, abs=0.03)
         at_setpoint = (-(FEED_N + drag_n), held_n + fraction * FEED_N)  # the contact still held_n
@@ -325,16 +336,10 @@ def identified(
     1/16 N steps)."""
     rng = np.random.default_rng(seed)
     estimator = CutComponentEstimator(FEED_N, CONTACT_N)
-    for n in range(40):  # the loop's last engage ticks, no cut
-        estimator.held(-0.2 + n * PERIOD_S, round((held_n + 0.03 * rng.standard_normal()) * 16) / 16)
+    hold_before_window(estimator, rng, held_n)
     estimator.sheath_drag(told_n)
     estimator.start(0.0)
-    for n in range(round(4.0 / PERIOD_S)):
-        t = n * PERIOD_S
-        cut = feed_build_up(t)
-        feed_n = round((-(cut + drag_n) + 0.03 * rng.standard_normal()) * 16) / 16
-        vertical_n = round((CONTACT_N + fraction * cut + 0.03 * rng.standard_normal()) * 16) / 16
-        estimator.update(t, feed_n, vertical_n)
+    feed_cut_window((estimator,), rng, drag_n, CONTACT_N, fraction)
     assert estimator.state is ContactState.IDENTIFIED
     return estimator
 
