@@ -7,7 +7,8 @@ script. ``scripts/`` imports ``cranifsm.api`` only (an import-linter contract an
 - a run: ``RunRequest`` → ``prepare`` → ``PreparedRun`` → ``execute`` → ``RunResult``, with
   ``LoopOptions`` and the defaults ``DEFAULT_HARDWARE`` and ``DEFAULT_CONTROLLER``;
 - logs: ``configure`` and ``logger`` (structlog, text or JSON lines);
-- errors and exit statuses: ``InputError`` (one line, exit 2), ``EXIT_*``, ``OneLineParser``;
+- errors and exit statuses: ``InputError`` and ``RecordingError`` (one line, exit 2), ``EXIT_*``,
+  ``OneLineParser``;
 - the scripts' common options and main: ``add_device_options``, ``add_realtime_option``,
   ``device_request``, ``run_main``;
 - hardware outside a run: ``load_devices``, ``open_for``, ``open_run_hardware``, ``read_once``,
@@ -60,6 +61,7 @@ from cranifsm.operator.tare_check import (
     run_tare_check,
 )
 from cranifsm.operator.terminal import KEY_CTRL_C, KEY_ENTER, KEY_EOF, KEY_SPACE, Terminal
+from cranifsm.recording.errors import RecordingError
 from cranifsm.runtime.execute import Run, RunResult, execute
 from cranifsm.runtime.request import DEFAULT_HARDWARE, PreparedRun, RunRequest, prepare
 from cranifsm.vocabulary import State
@@ -90,6 +92,7 @@ __all__ = [
     "OneLineParser",
     "Plan",
     "PreparedRun",
+    "RecordingError",
     "Run",
     "RunRequest",
     "RunResult",

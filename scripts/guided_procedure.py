@@ -59,6 +59,7 @@ from cranifsm.api import (
     OneLineParser,
     Plan,
     PreparedRun,
+    RecordingError,
     Run,
     RunRequest,
     RunResult,
@@ -370,6 +371,12 @@ class Guide:
 
     # ------------------------------------------------------------------ the end
     def report(self) -> int:
+        if isinstance(self._error, RecordingError):
+            # The run was refused before its devices opened (a recording that cannot take its start):
+            # bad input, as the CLI says it, one line and exit 2.
+            self.log.error("procedure_refused", error=str(self._error))
+            self.term.message(f"{PROG}: error: {self._error}")
+            return EXIT_BAD_INPUT
         if self._error is not None:
             exc = self._error
             self.log.error("procedure_error", error=f"{type(exc).__name__}: {exc}")

@@ -255,6 +255,19 @@ def test_quit_before_start_moves_nothing(run_factory: Any) -> None:
     assert _terminal_restored(run.proc)
 
 
+def test_a_recording_that_cannot_take_its_start_is_refused_with_exit_2(run_factory: Any) -> None:
+    """``/dev/full`` opens but takes no byte: the run is refused before its devices open, in one line
+    naming the file, with the exit status of bad input, and nothing moved."""
+    run = run_factory("--record", "/dev/full")
+    run.proc.expect(r"Press Enter to start", STEP_S)
+    run.proc.send(b"\r")
+    assert run.proc.wait(STEP_S) == 2
+    assert "guided_procedure: error: /dev/full: cannot write its start" in run.proc.text
+    assert not run.named("state_entered")
+    assert run.one("procedure_refused")["error"].startswith("/dev/full: cannot write its start")
+    assert _terminal_restored(run.proc)
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
