@@ -127,19 +127,36 @@ def _procedures(args: argparse.Namespace) -> int:
     import os
     import tempfile
 
-    from cranifsm.bench import measure, procedures
+    from cranifsm.bench import host, measure, procedures
 
     json_path = check_output(args.json)
     configure(json_lines=args.log_json, level=logging.WARNING)
     machine = measure.machine_info()
+    # The host's own stalls before and after (bench.host), so that late ticks can be told from them.
+    measure.DEFAULT_PROGRESS(f"host probe: {host.PROBE_S:g} s")
+    before = host.probe_stalls()
     with tempfile.TemporaryDirectory(prefix="cranifsm-bench-") as tmp:
         figures = procedures.measure_procedures(args.procedures, Path(tmp), measure.DEFAULT_PROGRESS)
+    measure.DEFAULT_PROGRESS(f"host probe: {host.PROBE_S:g} s")
+    after = host.probe_stalls()
     machine["load_average_1min_at_end"] = round(os.getloadavg()[0], 2)
-    report = {"procedures": figures, "machine": machine}
+    report = {
+        "procedures": figures,
+        "host": {"before": before.as_dict(), "after": after.as_dict()},
+        "machine": machine,
+    }
     load = (
         f"load {machine['load_average_1min_at_start']} at start, {machine['load_average_1min_at_end']} at end"
     )
-    return _output(json_path, report, procedures.format_procedures(figures) + f"\n  ({load})")
+    text = "\n".join(
+        (
+            procedures.format_procedures(figures),
+            host.format_host("before", before),
+            host.format_host("after", after),
+            f"  ({load})",
+        )
+    )
+    return _output(json_path, report, text)
 
 
 def _procedure(args: argparse.Namespace) -> int:

@@ -61,6 +61,7 @@ from typing import Any, Literal, get_args
 
 from cranifsm.errors import InputError
 from cranifsm.logs import logger
+from cranifsm.loop.rt_throttle import rt_throttle
 
 RealtimePolicy = Literal["enforce", "try", "off"]
 POLICIES: tuple[str, ...] = get_args(RealtimePolicy)
@@ -245,9 +246,9 @@ def apply_realtime(policy: str, os_calls: OsCalls | None = None) -> RealtimeRepo
         if policy == "enforce":
             restore()
             raise RealtimeNotPermittedError(report)
-        log.warning("realtime_not_permitted", **report.as_dict())
+        log.warning("realtime_not_permitted", **report.as_dict(), rt_throttle=rt_throttle())
     else:
-        log.info("realtime_applied", **report.as_dict())
+        log.info("realtime_applied", **report.as_dict(), rt_throttle=rt_throttle())
     return report
 
 
