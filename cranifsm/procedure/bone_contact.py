@@ -13,8 +13,10 @@ cutting force then adds k·h·hard·v_a^a through the cut's lag.
 
 **The test.** A new sample shows contact when its feed magnitude exceeds the threshold:
 
-- *absolute*, always: ``SHEATH_FRICTION_MAX``·max(F_vertical, 0) + ``CONTACT_NOISE_Z``·σ + Δ/2: the
-  most the sliding sheath can drag, plus the noise, plus the half step a quantised reading may round up;
+- *absolute*, always: ``SHEATH_FRICTION_MAX``·(max(F_vertical, 0) + Δ/2 + d) + d + ``CONTACT_NOISE_Z``·σ
+  + Δ/2: the most the sliding sheath can drag, plus the noise, plus the half step a quantised reading
+  may round up, with d the most the bias can have drifted since the tare (below, *The absolute test and
+  the sensor's bias*);
 - *relative to the sliding drag measured*, once the baseline window is over: the sliding drag b
   (first the mean feed magnitude over ``BASELINE_WINDOW_S`` of sliding, which starts
   ``BASELINE_DELAY_S`` into the approach, when the feed has passed the drag's 0.01 mm/s saturation;
@@ -41,10 +43,44 @@ and absorbs of a cut's rise only the fraction t/T of what rose in the t it takes
 (the cut at the approach speed crosses Z·σ + Δ within a few of its 0.15 s lags: t/T ≤ 0.1). Without it a
 drift of one step over an 11 s approach read as contact (measured: envelope goat seed 1038, 184 %).
 
-σ is the larger of the sensor's noise measured over the tare at rest (``ForceTare.noise_fz_n``, the
-same sensor's noise, quantisation included) and the feed force's noise over the baseline window (the
-feed axis's own noise and the drag's ripple), taken from successive differences so that a force still
-building (a cutter that met bone at once) does not read as noise and lift the threshold above it.
+**The absolute test and the sensor's bias.** The sheath's bound holds for the true forces; the test
+reads them through a sensor whose bias has drifted since the tare (``DriftObserver.clamp_n``: at most
+0.2 N/min × the time since the tare, 0.13 N after the 38 s of a long insertion and engagement) and
+whose vertical reading is within Δ/2 of its force. Without them a drag read past the bound counted:
+envelope dog 0.1 mm/s seed 1192 (with the calibration-sized insertion) slid 14.5 s on a 0.78 N drag that
+the drift read 0.81–0.88 N, over 0.4 × 1.92 N; one reading a level up (0.939 N) while the vertical
+reading was a step down cleared 0.4 × 1.9234 + 5σ + Δ/2 = 0.933 N: contact 9 s before the cut, k̂
+identified on air (true vertical / feed RMSE 11.4 / 21.2 %, 1.43 / 1.45 % without the false contact).
+The drift adds to the threshold only what the bias can have moved (0.05 N 15 s after the tare); a cut
+in the window still counts by the relative test once the window is over.
+
+**The noise over the slide.** σ at the tare and over the 10-sample window can read 0 on a quiet sensor:
+a force whose noise is well under the step Δ reads one level flat. Envelope goat 0.1 mm/s seed 1048:
+σ 0 from both, so the relative threshold was b + Δ; the drag read 0.4406 N and, one sample in 35, the
+level below, so b, their mean, sat 0.0014 N under the level, and the first reading one level up
+(0.5031 N, a 3σ excursion of a sensor whose true noise was near 0.013 N) cleared it by that much:
+contact 2.9 s before the cut, k̂ on air (true feed RMSE 4.02 %, the worst of the 400-run envelope).
+The slide shows the noise the tare hid: the readings below the tracked drag. So σ also takes the slide's
+noise, √(2·mean(min(r, 0)²)) over the residuals r = reading − b of the samples that show no contact
+(the mean over the samples so far, seeded with the window's σ² for its samples, then over
+``NOISE_TRACK_S``): the noise is symmetric about the drag and a cut only adds, so the downward half
+carries half the variance and a slow rise never reads as noise. Seed 1048 then reads σ 0.014 N
+(threshold b + 0.13 N), rejects the level-up reading and counts the cut 4.66 s into the approach, at
+its second sample (0.44 → 0.57 → 0.69 N). The downward residual also covers what the tare cannot see:
+the drag's slow ripple and the vertical loop's motion, which pull the reading under b as often as over.
+A σ floor of Δ/√12 (0.018 N, tried) put the threshold at b + 0.153 N, over two steps, for every quiet
+sensor, so a slow two-step rise did not count; the slide's σ stays at the tare's where the readings
+seldom fall below the drag (a quiet sensor whose drag reads the level below once in 100 samples:
+√(2/100)·Δ = 0.0088 N), and two levels up still count. A persistence rule (the exceedance confirmed
+by a second sample) was not taken: a cut found at its first sample over the threshold is the contract
+the measured cases below encode (the absolute test's cut at once; the 0.7 N cut over a 0.2 N drag),
+and the slide's σ removes the single-sample false contacts measured.
+
+σ is the largest of the slide's noise (above), the sensor's noise measured over the tare at rest
+(``ForceTare.noise_fz_n``, the same sensor's noise, quantisation included) and the feed force's noise
+over the baseline window (the feed axis's own noise and the drag's ripple), taken from successive
+differences so that a force still building (a cutter that met bone at once) does not read as noise
+and lift the threshold above it.
 Z = 5: a single Gaussian sample exceeds 5σ with probability 3·10⁻⁷, so the longest approach (1 mm
 at 0.018 mm/s, 11,000 samples) reads noise as contact about once in 300 runs, and then only starts
 the ramp early, as the start did before the approach. If the cutter meets bone during the baseline
@@ -119,6 +155,12 @@ BASELINE_TRACK_S = 1.0
 1/16 N step, and moves by under a tenth of what a cut builds while it crosses the threshold."""
 
 
+NOISE_TRACK_S = 10.0
+"""The slide's noise is the mean of its downward residuals over the samples so far, then over this long
+(module docstring, *The noise over the slide*): long enough to keep the rare level a quiet, quantised
+sensor reads below the drag (envelope goat seed 1048: 10 in 350 samples), short beside a 55 s slide."""
+
+
 class BoneContact:
     """Contact test of the approach (module docstring). ``reset`` at the approach's start, then
     ``update`` with every new sample; ``contact`` latches True at the first sample over the threshold."""
@@ -128,6 +170,8 @@ class BoneContact:
         "_first_n",
         "_last_n",
         "_noise_n",
+        "_residual_count",
+        "_residual_sq_n2",
         "_resolution_n",
         "_started_s",
         "_sum_feed",
@@ -158,6 +202,8 @@ class BoneContact:
         self._last_n = math.nan
         self._first_n = math.nan
         self._sum_vertical = 0.0
+        self._residual_count = 0
+        self._residual_sq_n2 = 0.0
         self.baseline_n: float | None = None
         """The sliding drag (N) once the baseline window is over: the window's mean, then tracked."""
         self.threshold_n = math.inf
@@ -202,24 +248,46 @@ class BoneContact:
             return 0.0
         return math.sqrt(self._sum_sq_diff / (2.0 * (n - 1)))
 
-    def update(self, t_s: float, feed_magnitude_n: float, vertical_n: float) -> bool:
+    @property
+    def sigma_n(self) -> float:
+        """The noise σ (N) the threshold allows for: the largest of the tare's, the baseline window's and
+        the slide's (module docstring, *The noise over the slide*)."""
+        return max(self._noise_n, self._window_std_n(), math.sqrt(self._residual_sq_n2))
+
+    def update(
+        self, t_s: float, feed_magnitude_n: float, vertical_n: float, drift_allowance_n: float = 0.0
+    ) -> bool:
         """Judge one new sample: the feed force's magnitude (N, positive while the bone resists) and the
-        vertical force (N) measured with it. Returns ``contact``. Non-finite samples are ignored."""
+        vertical force (N) measured with it; ``drift_allowance_n``: the most the sensor's bias can have
+        drifted since the tare (N, ``DriftObserver.clamp_n``; the absolute test allows it on both axes).
+        Returns ``contact``. Non-finite samples are ignored."""
         if self.contact:
             return True
         if not (math.isfinite(feed_magnitude_n) and math.isfinite(vertical_n)):
             return False
         elapsed_s = t_s - self._started_s
         pressed_n = max(vertical_n, 0.0)
-        sigma_n = max(self._noise_n, self._window_std_n())
+        sigma_n = self.sigma_n
         step_n = self._resolution_n
-        threshold_n = SHEATH_FRICTION_MAX * pressed_n + CONTACT_NOISE_Z * sigma_n + 0.5 * step_n
+        drift_n = max(drift_allowance_n, 0.0) if math.isfinite(drift_allowance_n) else 0.0
+        # The absolute bound on the true forces, read through the sensor (module docstring, *The
+        # absolute test and the sensor's bias*): the vertical reading within Δ/2 and the drift of the
+        # true pressing force, the feed reading within the drift, the noise and Δ/2 of it.
+        threshold_n = (
+            SHEATH_FRICTION_MAX * (pressed_n + 0.5 * step_n + drift_n)
+            + drift_n
+            + CONTACT_NOISE_Z * sigma_n
+            + 0.5 * step_n
+        )
         window_end_s = BASELINE_DELAY_S + BASELINE_WINDOW_S
         if self._count and elapsed_s >= window_end_s:
             if self.baseline_n is None:
                 self.baseline_n = self._sum_feed / self._count
                 self._vertical_mean_n = self._sum_vertical / self._count
                 self._tracked_s = t_s
+                # The slide's noise starts from the window's, weighted by its samples.
+                self._residual_count = self._count
+                self._residual_sq_n2 = self._window_std_n() ** 2
             relative_n = (
                 self.baseline_n
                 + SHEATH_FRICTION_MAX * max(0.0, pressed_n - self._vertical_mean_n)
@@ -244,6 +312,12 @@ class BoneContact:
             # No contact in this sample: the drag (and the contact it rides on) follow it slowly.
             gain = min(max(t_s - self._tracked_s, 0.0) / BASELINE_TRACK_S, 1.0)
             self._tracked_s = t_s
+            # The slide's noise from the residuals below the drag only: the noise is symmetric about
+            # the drag, a cut only adds, so a slow rise never reads as noise (module docstring).
+            below_n = min(feed_magnitude_n - self.baseline_n, 0.0)
+            self._residual_count += 1
+            weight = max(1.0 / self._residual_count, min(gain * BASELINE_TRACK_S / NOISE_TRACK_S, 1.0))
+            self._residual_sq_n2 += weight * (2.0 * below_n * below_n - self._residual_sq_n2)
             self.baseline_n += gain * (feed_magnitude_n - self.baseline_n)
             self._vertical_mean_n += gain * (pressed_n - self._vertical_mean_n)
         elif BASELINE_DELAY_S <= elapsed_s < window_end_s:

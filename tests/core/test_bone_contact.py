@@ -262,3 +262,112 @@ def test_a_building_cut_that_reads_one_step_flat_under_the_onset_keeps_the_axis_
         assert c.rising, i
     assert not c.update(t + 4 * TICK_S, release_n - 1e-3, VERTICAL_N)  # back at the drag
     assert not c.rising
+
+
+def test_a_quiet_quantised_drag_hides_its_noise_from_the_tare_and_the_window_not_from_the_slide() -> None:
+    """Envelope goat 0.1 mm/s seed 1048: a quiet sensor read the tare flat (σ 0) and the window too, so
+    the threshold was the baseline plus one step. The drag read 0.4406 N and, one sample in 35, the level
+    below; the baseline, their mean, sat 0.0014 N under the level, and the first reading one level up
+    (0.5031 N) cleared it by that much: contact 2.9 s before the cut, the ramp then ran in air (true feed
+    RMSE 4.02 %, the envelope's worst). The slide's downward residuals show the noise the tare missed."""
+    level_n = 0.4406
+    c = BoneContact()
+    c.reset(0.0, 0.0, STEP_N)
+    t = 0.0
+    n = 0
+    while t < 1.75:
+        reading_n = level_n - (STEP_N if n % 35 == 17 else 0.0)
+        assert not c.update(t, reading_n, VERTICAL_N), t
+        t += TICK_S
+        n += 1
+    assert c.baseline_n is not None and c.baseline_n < level_n
+    assert c.sigma_n > 0.01  # two levels in 35 samples: the slide's noise, where the tare saw none
+    assert not c.update(t, level_n + STEP_N, VERTICAL_N)  # one level up: noise and rounding
+    assert not c.contact
+    # ... and the cut, when it comes, is found as it builds (a 4 mm skull at the approach speed: 0.9 N).
+    start_s = t = t + TICK_S
+    while not c.update(t, quantised(level_n + 0.9 * (1.0 - math.exp(-(t - start_s) / 0.15))), VERTICAL_N):
+        t += TICK_S
+        assert t - start_s < 0.1
+
+
+def drifting_drag(c: BoneContact, until_s: float, tared_s: float) -> float:
+    """Envelope dog 0.1 mm/s seed 1192 (with calibration-sized insertion): a 14.5 s slide on a 0.78 N
+    drag that the sensor's bias, drifting since the tare ``tared_s`` before, reads 0.81-0.88 N, the two
+    levels alternating (the upper one more and more often) and the vertical reading alternating between
+    1.9859 and 1.9234 N (one step). Returns the next sample's time."""
+    t = 0.0
+    n = 0
+    while t < until_s:
+        upper = n % 4 != 0 if t > 3.0 else n % 2 == 0
+        reading_n = 0.8766 if upper else 0.8141
+        vertical_n = 1.9234 if n % 7 == 0 else 1.9859
+        assert not c.update(t, reading_n, vertical_n, DRIFT_N_PER_S * (tared_s + t)), t
+        t += TICK_S
+        n += 1
+    return t
+
+
+DRIFT_N_PER_S = 0.2 / 60.0
+"""The envelope's most sensor drift (0.2 N/min, ``control.drift.RATED_DRIFT_N_PER_MIN``)."""
+
+
+def test_a_drag_read_through_a_drifted_bias_past_the_sheaths_bound_is_not_contact() -> None:
+    # Seed 1192: the drag read 0.88 N, over the 0.4 × 1.92 N the sheath can drag: the feed reading
+    # carries the bias drifted since the tare, 38 s before. One reading a level up (0.9391 N) with the
+    # vertical reading a step down cleared the absolute threshold, 0.4 × 1.9234 + 5σ + Δ/2 = 0.933 N:
+    # contact 9 s before the cut (true RMSE 11.4 % vertical, 21.2 % feed). The bound allows the drift.
+    tared_s = 23.5
+    c = BoneContact()
+    c.reset(0.0, 0.0264, STEP_N)
+    t = drifting_drag(c, 14.5, tared_s)
+    assert not c.update(t, 0.9391, 1.9234, DRIFT_N_PER_S * (tared_s + t))
+    assert c.threshold_n > 0.9391 + STEP_N
+    # ... and the cut it then meets is found as it builds.
+    start_s = t = t + TICK_S
+    while not c.update(
+        t,
+        quantised(0.8766 + 0.9 * (1.0 - math.exp(-(t - start_s) / 0.15))),
+        1.9859,
+        DRIFT_N_PER_S * (tared_s + t),
+    ):
+        t += TICK_S
+        assert t - start_s < 0.15
+
+
+def test_a_flat_drag_read_past_the_sheaths_bound_by_the_drift_is_not_contact_one_level_up() -> None:
+    """The same mechanism on a quiet sensor (σ 0.0098 N), where the slide's noise does not widen the
+    threshold: the drag reads 0.8766 N flat, over 0.4 × 1.9859 N by the bias drifted over the 38 s
+    since the tare. The relative test allows one level up (rounding); the absolute one allows it only
+    with the drift, 0.2 N/min × 38 s on both axes, 0.18 N; read as the true force it is contact."""
+    tared_s = 23.5
+    for allowance, contact in ((True, False), (False, True)):
+        c = BoneContact()
+        c.reset(0.0, 0.0098, STEP_N)
+        t = 0.0
+        while t < 14.5:
+            drift_n = DRIFT_N_PER_S * (tared_s + t) if allowance else 0.0
+            assert not c.update(t, 0.8766, 1.9859, drift_n), t
+            t += TICK_S
+        drift_n = DRIFT_N_PER_S * (tared_s + t) if allowance else 0.0
+        assert c.update(t, 0.8766 + STEP_N, 1.9859, drift_n) is contact
+
+
+def test_a_real_slow_two_step_rise_on_a_quiet_sensor_still_counts() -> None:
+    """A quiet sensor (σ 0.0098 N at rest, 1/16 N steps) whose drag reads the level below one sample
+    in 100; a cut builds slowly, reads one level up for 50 ms, then two: contact at the first sample two
+    levels up. (A σ floor of Δ/√12 = 0.018 N made the threshold the baseline + 0.153 N, over two steps,
+    and this cut counted only at its third.)"""
+    level_n = quantised(0.27)
+    c = BoneContact()
+    c.reset(0.0, 0.0098, STEP_N)
+    t = 0.0
+    n = 0
+    while t < 5.0:
+        assert not c.update(t, level_n - (STEP_N if n % 100 == 50 else 0.0), VERTICAL_N), t
+        t += TICK_S
+        n += 1
+    for _ in range(10):
+        assert not c.update(t, level_n + STEP_N, VERTICAL_N), t
+        t += TICK_S
+    assert c.update(t, level_n + 2 * STEP_N, VERTICAL_N)

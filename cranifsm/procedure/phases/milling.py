@@ -43,7 +43,7 @@ def _approach(p: ProcedureModel) -> Command | None:
     i = p._in
     assert i is not None
     contact = p._bone_contact
-    if i.new_sample and contact.update(p._t_s, -i.feed_force_n, i.vertical_force_n):
+    if i.new_sample and contact.update(p._t_s, -i.feed_force_n, i.vertical_force_n, i.drift_clamp_n):
         v_a = p.approach_velocity_mm_s
         p.bone_contact_s = p._t_s
         path = p._path()
