@@ -72,7 +72,7 @@ class HostStalls:
             "stalls_over_1ms": self.stalls,
             "stalls_per_min": round(self.stalls * 60.0 / self.probe_s, 1) if self.probe_s else None,
             "max_stall_ms": round(self.max_stall_ms, 2),
-            "stalled_ms": round(self.stalled_ms, 1),
+            "stalled_ms": round(self.stalled_ms, 2),
         }
 
 
