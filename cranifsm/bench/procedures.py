@@ -54,6 +54,7 @@ def run_procedure(rate_key: str, seed: int, directory: Path) -> dict[str, Any]:
         "late": result.overruns,
         "max_gap_ms": round(float(gaps_s.max()) * MS_PER_S, 2),
         "faults": [fault["code"] for fault in summary["faults"]],
+        "fault_details": [fault["detail"] for fault in summary["faults"]],
         "recording_dropped": summary.get("recording_dropped", 0),
         "wall_s": round(result.wall_s, 1),
     }
