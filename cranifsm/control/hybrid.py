@@ -95,6 +95,7 @@ from cranifsm.control.arm_lag import ArmLag, ArmLagEstimator
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.contact import SHEATH_FRICTION_MAX, CutComponentEstimator
 from cranifsm.control.discrete import CHANGE_WINDOW_S, check_period
+from cranifsm.control.feed_predictor import PREDICTOR_HEADROOM, FeedPredictor, cut_sensitivity_n_per_mm_s
 from cranifsm.control.fuzzy_pid import FuzzyPid
 from cranifsm.control.hybrid_settings import (
     MAX_LINEARISATION_LENGTH,
@@ -138,6 +139,11 @@ class HybridController:
         """The arm's lag as measured while positioning (``observe_arm``), None if not measured."""
         self._headroom = feed_physics.SENSITIVITY_HEADROOM
         self._kf_follows = settings.admittance_follows_sensitivity
+        self._s0_n_per_mm_s = feed_physics.nominal_sensitivity_n_per_mm_s(
+            setpoints.feed_magnitude_n, setpoints.vref_mm_s, settings.cutting_velocity_exponent
+        )
+        self._predictor: FeedPredictor | None = None
+        self._ceiling_max_ratio = feed_physics.MAX_VELOCITY_RATIO
         if settings.feed_gains_follow_lags:
             self._design_for_lags()
         # ΔF_feed_e's clamp is the error clamp per CHANGE_WINDOW_S; per tick × T/window (1.0 at 200 Hz).
@@ -243,17 +249,20 @@ class HybridController:
         s0 = feed_physics.nominal_sensitivity_n_per_mm_s(
             sp.feed_magnitude_n, sp.vref_mm_s, st.cutting_velocity_exponent
         )
+        lags = feed_physics.FeedLoopLags(
+            arm_time_constant_s=tau_s,
+            sensor_latency_s=self._sensor_latency_s,
+            pipeline_delay_s=delay_ticks * self.period_s,
+            position_gain_per_s=self._position_gain_per_s,
+        )
         ceiling = feed_physics.sensitivity_ceiling(
-            st.admittance_kf_mm_s_per_n / (1.0 + st.admittance_kd),
-            integral_gain,
-            feed_physics.FeedLoopLags(
-                arm_time_constant_s=tau_s,
-                sensor_latency_s=self._sensor_latency_s,
-                pipeline_delay_s=delay_ticks * self.period_s,
-                position_gain_per_s=self._position_gain_per_s,
-            ),
+            st.admittance_kf_mm_s_per_n / (1.0 + st.admittance_kd), integral_gain, lags
         )
         self._headroom = ceiling / s0
+        if st.feed_predictor and st.feed_gains_at_ceiling:  # control.feed_predictor: more gain allowed
+            self._predictor = FeedPredictor(self.period_s, tau_s, self._position_gain_per_s, lags.dead_time_s)
+            self._headroom *= PREDICTOR_HEADROOM
+            self._ceiling_max_ratio = feed_physics.MAX_VELOCITY_RATIO * PREDICTOR_HEADROOM
         self._kf_follows = True
         if st.start_ramp_s is None:
             self.start_ramp_s = self._derived_ramp_s / min(1.0, self._headroom)
@@ -302,6 +311,8 @@ class HybridController:
         self._cut_started = True
         if self.settings.feed_gains_follow_lags:
             self._design_for_lags()  # the arm has moved by now: its lag is measured
+        if self._predictor is not None:
+            self._predictor.reset(velocity)  # the approach fed at it
         self._milling_started_s = t_s
         self._approach_mm_s = velocity
         self._start_capped = self.settings.start_follows_force
@@ -371,6 +382,8 @@ class HybridController:
                 self._start_capped = st.start_follows_force
                 if st.feed_gains_follow_lags:
                     self._design_for_lags()
+                if self._predictor is not None:
+                    self._predictor.reset(0.0)  # the feed was stopped before milling
             self._cut_started = False
             self._contact.start(t_s)
         # The set-point the feed holds ramps up from the cut's start (feed_physics: the start).
@@ -380,14 +393,20 @@ class HybridController:
         # V̂/V_ref: the set-point's sensitivity over this bone's (feed_physics: the sensitivity).
         if st.feed_gains_at_ceiling and st.feed_gains_follow_lags:  # feed_physics.ceiling_ratio
             ratio = feed_physics.ceiling_ratio(
-                self._step_mm, self._nominal_step_mm, self._headroom, feed_physics.MAX_VELOCITY_RATIO
+                self._step_mm, self._nominal_step_mm, self._headroom, self._ceiling_max_ratio
             )
         else:
             ratio = feed_physics.sensitivity_ratio(
                 self._step_mm, self._nominal_step_mm, self._headroom, self._max_ratio
             )
-        feed_error_n = -desired_n - feed_n
-        vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n, feed_error_n)
+        measured_error_n = -desired_n - feed_n
+        vertical_mm_s = self._vertical_mm_s(t_s, feed_n, vertical_n, measured_error_n)
+        # The feed loop's force: the measured one, with the predictor's correction (control.feed_predictor).
+        loop_force_n = -feed_n
+        if self._predictor is not None:
+            s = cut_sensitivity_n_per_mm_s(self._s0_n_per_mm_s, self._step_mm, self._nominal_step_mm)
+            loop_force_n += self._predictor.correction_n(s)
+        feed_error_n = loop_force_n - desired_n
 
         previous = self._previous_feed_error_n
         feed_error_change_n = 0.0 if previous is None else feed_error_n - previous
@@ -426,10 +445,12 @@ class HybridController:
                 self._admittance,
                 new_step_mm / self.period_s,
                 desired_n,
-                force_magnitude_n,
+                loop_force_n,
                 kf_scale=ratio if self._kf_follows else 1.0,
             )
             feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
+        if self._predictor is not None:
+            self._predictor.step(feed_mm_s)
         self._previous_feed_error_n = feed_error_n
         self._last_feed_mm_s = feed_mm_s  # the contact estimator's travel (control.contact)
         return MillingOutput(
