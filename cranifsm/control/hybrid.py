@@ -63,6 +63,10 @@ Why this composition (the paper leaves the joins open):
   integrates is scaled by min(1, 2·V̂/V_ref), so that its integral rate stops growing with the bone's
   sensitivity beyond twice the set-point's, where the loop's lags would make it ring. Both can be
   switched off (``start_ramp_s = 0``, ``mfac_follows_sensitivity = false``) for the paper's law.
+* **A Smith predictor on the feed force** (``cranifsm.control.feed_predictor``, ``feed_predictor``): the
+  feed loop (the MFAC and (16)) acts on the measured |F| plus what its own commands have yet to do to it
+  through the arm's lag and the loop's dead time, with its gains 3× the plain loop's phase-margin ceiling;
+  the threshold stop and the vertical loop's F_total_e use the measured force.
 * **The contact, not the reading** (``cranifsm.control.contact``): the vertical PID acts on the sheath's
   contact, the vertical reading less the cut's vertical component k̂·|F_feed|, with k̂ identified at
   the start of milling while the vertical axis is held still (the feed force builds meanwhile); the

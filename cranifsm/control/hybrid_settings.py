@@ -203,13 +203,14 @@ class HybridSettings(BaseModel):
     at most ``feed_physics.MAX_VELOCITY_RATIO`` and never past the lags' ceiling
     (``feed_physics.sensitivity_ratio``), so that the loop's gain stays the set-point's instead of
     falling with the sensitivity; False: the tuned gains there (the loop slows on thin skulls)."""
-    feed_predictor: bool = False
+    feed_predictor: bool = True
     """The feed loop acts on the measured force plus what its own commands have yet to do to it
     (``cranifsm.control.feed_predictor``: a Smith predictor on the arm's lag, the resolved-rate tracking
-    and the loop's dead time), and its gains are scheduled ``feed_predictor.PREDICTOR_HEADROOM`` (4×)
-    above the plain loop's 30° ceiling, which the predicted loop keeps ≥ 29° of margin at (the cut's
-    sensitivity up to 1.4× off the model's, the slowest arm, the latest sensor). False: the plain loop
-    at its ceiling. Only with ``feed_gains_follow_lags`` and ``feed_gains_at_ceiling``."""
+    and the loop's dead time), and its gains are scheduled ``feed_predictor.PREDICTOR_HEADROOM`` (3×)
+    above the plain loop's 30° ceiling, where the predicted loop keeps ≥ 28° of margin (the cut's
+    sensitivity 1.4× the model's, the slowest arm, the latest sensor) and the plain one is unstable.
+    False: the plain loop at its ceiling. Only with ``feed_gains_follow_lags`` and
+    ``feed_gains_at_ceiling``."""
     start_follows_force: bool = True
     """Until the measured feed force first reaches the set-point, hold the feed within what that force
     says the least resistant bone allows (``feed_physics.start_velocity_cap_mm_s``), never below the

@@ -49,10 +49,10 @@ TARE_NOISE_N = 0.027
 """The nominal sensor's noise at rest as the tare measures it (0.02 N and the 1/16 N quantisation)."""
 
 
-def setup(species: str, vref_mm_s: float) -> tuple[HybridSettings, ForceSetpoints]:
+def setup(species: str, vref_mm_s: float, **override: object) -> tuple[HybridSettings, ForceSetpoints]:
     profile = load_animal_profile(REPO / "profiles" / f"{species}.toml")
     assert tuple(profile.skull.thickness_range_mm) == THICKNESS_RANGE_MM[species]
-    settings = HybridSettings.model_validate(profile.controller.hybrid)
+    settings = HybridSettings.model_validate(profile.controller.hybrid).model_copy(update=override)
     desired = profile.forces.feed_desired_for(vref_mm_s)
     return settings, ForceSetpoints(profile.forces.vertical_desired_n, desired, vref_mm_s)
 
@@ -105,10 +105,11 @@ def worst_start_peak(
     approach_mm_s: float,
     sensor: SensorParams = NOMINAL_SENSOR,
     catch_only: bool = False,
+    **override: object,
 ) -> float:
     """max over thickness ends × HARDNESS of the true |F_feed| from the milling start to 3 s after the
     contact (the summary's ``peak_initial_n``), or only to ``CATCH_S`` after it, over |F_d|."""
-    settings, setpoints = setup(species, vref_mm_s)
+    settings, setpoints = setup(species, vref_mm_s, **override)
     worst = 0.0
     for thickness in THICKNESS_RANGE_MM[species]:
         for hardness in HARDNESS:
@@ -195,9 +196,12 @@ def test_a_ramp_timed_from_the_phase_start_overshoots_across_a_gap(follows_force
 def test_an_approach_four_times_faster_overshoots() -> None:
     # The bound is conservative but not by much: at 4·v_a goat at 0.2 mm/s overshoots (its hardest skull
     # here, 20 mm twice as hard, is c = 4 against the bound's c_max = 6.3, and the loop does more than
-    # hold after D: it slows the feed as soon as the force passes the ramp).
+    # hold after D: it slows the feed as soon as the force passes the ramp). The bound is the plain
+    # loop's; the feed predictor's loop (control.feed_predictor, the default) answers the contact before
+    # the arm's lag and the sensor's latency show it, and holds even 4·v_a within the limit (1.04).
     v_a = feed_physics.approach_velocity_mm_s(0.2, 0.8)
-    assert worst_start_peak("goat", 0.2, GAP_MM, 4.0 * v_a) > PEAK_LIMIT
+    assert worst_start_peak("goat", 0.2, GAP_MM, 4.0 * v_a, feed_predictor=False) > PEAK_LIMIT
+    assert worst_start_peak("goat", 0.2, GAP_MM, 4.0 * v_a) <= PEAK_LIMIT
 
 
 def test_the_softest_skull_is_met_at_the_approach_speed() -> None:
@@ -232,7 +236,8 @@ def test_bone_that_resists_below_the_set_point_ends_the_start(
     # feed stayed near half its set-point (envelope seed 1037: 2.5-5 N of 10 N for 28 s).
     if not released_by_bone:
         monkeypatch.setattr(feed_physics, "start_released", lambda m_n, d_n, _: m_n >= d_n)
-    settings, setpoints = setup("goat", 0.1)
+    # The old rule's trap is the plain loop's (the feed predictor's loop, the default, climbs out of it).
+    settings, setpoints = setup("goat", 0.1, feed_predictor=released_by_bone)
     p = plant(6.0, 1.0, 0.0, SensorParams())
     force = mill_from_the_first_tick(HybridController(settings, setpoints, TICK_S), p, 20.0)
     held = float(np.mean(force[-int(2.0 / TICK_S) :])) / setpoints.feed_magnitude_n

@@ -36,6 +36,7 @@ from cranifsm.control.feed_physics import (
     feed_loop_phase_margin_deg,
     sensitivity_ceiling,
 )
+from cranifsm.control.feed_predictor import PREDICTOR_HEADROOM
 from cranifsm.control.hybrid import HybridController, HybridSettings
 from cranifsm.loop.loop import LoopOptions
 from cranifsm.profiles import load_animal_profile
@@ -327,6 +328,8 @@ def test_the_controller_designs_for_the_stated_latency() -> None:
     s0 = settings.cutting_velocity_exponent * setpoints.feed_magnitude_n / setpoints.vref_mm_s
     kf, ki = settings.admittance_kf_mm_s_per_n, integral_gain(settings)
     controller = HybridController(settings, setpoints, TICK_S)
+    # With the feed predictor (the default) the gains are scheduled PREDICTOR_HEADROOM × the ceiling.
+    s0 /= PREDICTOR_HEADROOM if settings.feed_predictor else 1.0
     design = controller.gain_headroom
     assert design == pytest.approx(sensitivity_ceiling(kf, ki, FeedLoopLags(0.02)) / s0, rel=1e-9)
     for stated_s in (0.0, 0.005, 0.030):

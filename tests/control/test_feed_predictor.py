@@ -1,5 +1,5 @@
 """The feed loop's Smith predictor (``cranifsm.control.feed_predictor``): the phase margin it leaves at
-``PREDICTOR_HEADROOM`` times the plain loop's ceiling, what it predicts, and the loop it makes on the
+``PREDICTOR_HEADROOM`` (3) times the plain loop's ceiling, what it predicts, and the loop it makes on the
 feed plant of the simulated world's laws (a slow arm, a late sensor, the resolved-rate tracking, a hard
 spot's two edges).
 
@@ -35,11 +35,11 @@ DOG_02 = ForceSetpoints(vertical_n=VERTICAL_N, feed_magnitude_n=10.0, vref_mm_s=
 
 @pytest.mark.parametrize("arm_s", [0.01, 0.02, 0.035, 0.05])
 @pytest.mark.parametrize("pipeline_ticks", [0, 2])
-def test_the_predicted_loop_keeps_its_margin_at_4x_the_ceiling(arm_s: float, pipeline_ticks: int) -> None:
-    """At 4× the plain ceiling (the envelope's arms, the latest sensor, the arm fit's pipeline delays):
-    the plain loop is unstable; the predicted loop with the exact model keeps > 35°, with the world's
-    sensitivity 1.4× the model's > 25°, with 0.7× more than exact, with a sensor 15 ms earlier than
-    designed for more than exact; and at 2× the model's sensitivity it is still stable."""
+def test_the_predicted_loop_keeps_its_margin_at_its_headroom(arm_s: float, pipeline_ticks: int) -> None:
+    """At ``PREDICTOR_HEADROOM`` (3×) the plain ceiling (the envelope's arms, the latest sensor, the
+    arm fit's pipeline delays): the plain loop is unstable; the predicted loop with the exact model
+    keeps > 35°, with the world's sensitivity 1.4× the model's > 25°, with 0.7× more than exact, with
+    a sensor 15 ms earlier than designed for more than exact; at 2× the model's it is still stable."""
     lags = FeedLoopLags(arm_time_constant_s=arm_s, pipeline_delay_s=pipeline_ticks * TICK_S)
     ceiling = feed_physics.sensitivity_ceiling(KF, KI, lags)
     gain = PREDICTOR_HEADROOM * ceiling
@@ -130,4 +130,4 @@ def test_the_predicted_loop_rejects_a_spots_edges_faster_and_settles() -> None:
     plain_pct, _ = spot_edges_rmse_pct(predictor=False)
     predicted_pct, tail_std_n = spot_edges_rmse_pct(predictor=True)
     assert predicted_pct < 0.8 * plain_pct
-    assert tail_std_n < 0.01  # settled after the spot (0.04 N plain), no ring at 4× its ceiling
+    assert tail_std_n < 0.01  # settled after the spot (0.04 N plain), no ring at 3× its ceiling

@@ -13,7 +13,10 @@ from cranifsm.control.hybrid import HybridController, HybridSettings
 
 EXACT = 1e-12
 DOG_01 = ForceSetpoints(vertical_n=2.0, feed_magnitude_n=5.0, vref_mm_s=0.1)
-PLAIN = HybridSettings(delta_kp_per_unit=0.0, delta_ki_per_s_per_unit=0.0, delta_kd_s_per_unit=0.0)
+PLAIN = HybridSettings(
+    delta_kp_per_unit=0.0, delta_ki_per_s_per_unit=0.0, delta_kd_s_per_unit=0.0, feed_predictor=False
+)
+"""The by-hand laws act on the measured force: no feed predictor (its correction: test_feed_predictor)."""
 
 
 def test_the_integral_gain_of_law_7() -> None:
