@@ -366,3 +366,34 @@ def test_an_intercept_at_the_bound_keeps_the_measured_drag() -> None:
         assert estimator.contact_n(-(FEED_N + 0.4), CONTACT_N + 0.1 * FEED_N) == pytest.approx(
             CONTACT_N, abs=0.02
         )
+
+
+def test_a_still_window_on_a_sloping_surface_raises_the_contact_past_110_percent() -> None:
+    """The bound behind the envelope's vertical start peaks (docs/controller.md, *The vertical tail*):
+    a window that holds the axis still over a travel s_w on a lower surface of slope σ under a sheath
+    of tangent stiffness K_s raises the contact by K_s·|σ|·s_w. Envelope dog 0.2 mm/s seed 1055's start
+    (σ = −0.40, K_s = 4.8 N/mm, the feed building to 10 N over 1.5 s while the cutter accelerates to
+    0.25 mm/s): the window, which must wait for the feed to build up, travels past the 0.2/(K_s·|σ|)
+    = 0.10 mm that 110 % of 2 N allows (here ~0.3 mm), and the contact ends above 110 %: a still
+    window cannot keep the start within 110 % on such a slope, whatever k̂ is."""
+    stiffness_n_per_mm, slope, fraction = 4.8, 0.4, 0.12
+    rng = np.random.default_rng(3)
+    estimator = CutComponentEstimator(10.0)
+    estimator.start(0.0)
+    travel_mm = feed_mm_s = 0.0
+    contact = CONTACT_N
+    for n in range(round(MAX_WINDOW_S / PERIOD_S)):
+        t = n * PERIOD_S
+        contact = CONTACT_N + stiffness_n_per_mm * slope * travel_mm
+        magnitude = 10.0 * min(t / 1.5, 1.0)
+        feed_n = round((-magnitude + 0.04 * rng.standard_normal()) * 16) / 16
+        vertical_n = round((contact + fraction * magnitude + 0.04 * rng.standard_normal()) * 16) / 16
+        if not estimator.update(t, feed_n, vertical_n, feed_mm_s):
+            break
+        feed_mm_s = 0.036 + 0.214 * min(t / 1.5, 1.0)
+        travel_mm += feed_mm_s * PERIOD_S
+    assert estimator.state is ContactState.IDENTIFIED
+    assert estimator.fraction == pytest.approx(fraction, abs=0.01)  # the travel term keeps k̂ right
+    allowed_mm = 0.1 * CONTACT_N / (stiffness_n_per_mm * slope)
+    assert travel_mm > 2.0 * allowed_mm
+    assert contact > 1.1 * CONTACT_N
