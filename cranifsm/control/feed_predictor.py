@@ -116,15 +116,14 @@ class FeedPredictor:
     with the feed commanded (mm/s) and the cut's sensitivity (N per mm/s)."""
 
     __slots__ = (
-        "_arm_mm",
         "_arm_mm_s",
         "_arm_step",
         "_commands",
         "_correction_mm_s",
         "_cut_step",
+        "_lag_mm",
         "_period_s",
         "_position_gain_per_s",
-        "_reference_mm",
     )
 
     def __init__(
@@ -150,15 +149,16 @@ class FeedPredictor:
         self._position_gain_per_s = position_gain_per_s
         delay_ticks = max(round(dead_time_s / period_s), 0)
         self._commands: deque[float] = deque([0.0] * delay_ticks)
-        self._reference_mm = 0.0
-        self._arm_mm = 0.0
+        self._lag_mm = 0.0
+        """How far the model's arm is behind the reference the commands integrate (mm): only the
+        difference of the two positions matters, so only it is kept."""
         self._arm_mm_s = 0.0
         self._correction_mm_s = 0.0
 
     def reset(self, feed_mm_s: float) -> None:
         """Settled at ``feed_mm_s``: the model's arm moves at it and the correction is 0."""
         self._commands = deque([feed_mm_s] * len(self._commands))
-        self._reference_mm = self._arm_mm = 0.0
+        self._lag_mm = 0.0
         self._arm_mm_s = feed_mm_s
         self._correction_mm_s = 0.0
 
@@ -171,11 +171,8 @@ class FeedPredictor:
         self._commands.append(feed_mm_s)
         applied = self._commands.popleft()
         # The resolved rate: the reference integrates the command, K_p pulls the arm onto it.
-        command = applied + self._position_gain_per_s * (self._reference_mm - self._arm_mm)
-        self._reference_mm += applied * self._period_s
+        command = applied + self._position_gain_per_s * self._lag_mm
+        self._lag_mm += applied * self._period_s
         self._arm_mm_s += (command - self._arm_mm_s) * self._arm_step
-        self._arm_mm += self._arm_mm_s * self._period_s
-        # Keep the positions small: only their difference matters.
-        self._reference_mm -= self._arm_mm
-        self._arm_mm = 0.0
+        self._lag_mm -= self._arm_mm_s * self._period_s
         self._correction_mm_s += (feed_mm_s - self._arm_mm_s - self._correction_mm_s) * self._cut_step

@@ -241,7 +241,7 @@ class HybridController:
         (measured, else the nominal) and the sensor's latency (stated, else the latest:
         ``use_sensor_latency``); a derived start ramp stretched by 1/min(1, headroom) so that its steady
         lag, the start's overshoot, stays as designed."""
-        st, sp = self.settings, self.setpoints
+        st = self.settings
         lag = self._arm.estimate()
         self.arm_lag = lag
         tau_s = lag.time_constant_s if lag is not None else feed_physics.NOMINAL_ARM_TIME_CONSTANT_S
@@ -249,9 +249,6 @@ class HybridController:
         p = st.pfdl_parameters(self.period_s)
         integral_gain = feed_physics.integral_gain_mm_s_per_n_s(
             p.lambda_n2_per_mm2, p.initial_pseudo_gradient_n_per_mm[0], p.rho[0], self.period_s
-        )
-        s0 = feed_physics.nominal_sensitivity_n_per_mm_s(
-            sp.feed_magnitude_n, sp.vref_mm_s, st.cutting_velocity_exponent
         )
         lags = feed_physics.FeedLoopLags(
             arm_time_constant_s=tau_s,
@@ -262,7 +259,7 @@ class HybridController:
         ceiling = feed_physics.sensitivity_ceiling(
             st.admittance_kf_mm_s_per_n / (1.0 + st.admittance_kd), integral_gain, lags
         )
-        self._headroom = ceiling / s0
+        self._headroom = ceiling / self._s0_n_per_mm_s
         if st.feed_predictor and st.feed_gains_at_ceiling:  # control.feed_predictor: more gain allowed
             self._predictor = FeedPredictor(self.period_s, tau_s, self._position_gain_per_s, lags.dead_time_s)
             self._headroom *= PREDICTOR_HEADROOM
