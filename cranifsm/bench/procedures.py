@@ -5,7 +5,10 @@ Each run is the default procedure (the dog profile at 0.1 mm/s, hybrid controlle
 process), on the default hardware (200 Hz) and on ``profiles/hardware/sim-1khz.toml`` (1 kHz). What is
 judged per rate: how many reached ``done``, the share of late ticks (``overruns`` over ticks, every
 period that started late counted once), the longest time between two tick starts (``max_gap_ms``) and
-the faults met. A fault ends a run as it would any real one.
+the faults met. A fault ends a run as it would any real one. ``cpu_duty_max_pct`` (per run, and the
+largest of a rate's runs) is the largest share of one CPU the loop's thread used over a whole second
+(``WallClock.duty_max``): the time the kernel's real-time throttle counts, which stops the thread for
+the rest of a second past 95 % (``loop.rt_throttle``).
 """
 
 from __future__ import annotations
@@ -56,8 +59,14 @@ def run_procedure(rate_key: str, seed: int, directory: Path) -> dict[str, Any]:
         "faults": [fault["code"] for fault in summary["faults"]],
         "fault_details": [fault["detail"] for fault in summary["faults"]],
         "recording_dropped": summary.get("recording_dropped", 0),
+        "cpu_duty_max_pct": _pct(result.extras.get("cpu_duty_max")),
         "wall_s": round(result.wall_s, 1),
     }
+
+
+def _pct(fraction: float | None) -> float | None:
+    """A CPU share (0–1) as a percentage with one decimal, None kept."""
+    return None if fraction is None else round(100.0 * fraction, 1)
 
 
 def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -70,6 +79,9 @@ def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "late_pct": round(100.0 * late / ticks, 4) if ticks else None,
         "max_gap_ms": max((run["max_gap_ms"] for run in runs), default=None),
         "loop_overruns": sum("loop_overrun" in run["faults"] for run in runs),
+        "cpu_duty_max_pct": max(
+            (run["cpu_duty_max_pct"] for run in runs if run.get("cpu_duty_max_pct") is not None), default=None
+        ),
         "each": runs,
     }
 
@@ -87,6 +99,7 @@ def measure_procedures(
             progress(
                 f"procedures {rate_key} Hz: {seed + 1}/{n}: {r['final_state']}, {r['late']} late of "
                 f"{r['ticks']}, longest gap {r['max_gap_ms']} ms"
+                + (f", CPU {r['cpu_duty_max_pct']} %" if r.get("cpu_duty_max_pct") is not None else "")
                 + (f", faults {', '.join(r['faults'])}" if r["faults"] else "")
             )
         report[rate_key] = aggregate(runs)
@@ -99,5 +112,10 @@ def format_procedures(report: dict[str, Any]) -> str:
         lines.append(
             f"  {rate_key:>4} Hz: {r['done']}/{r['runs']} done, {r['late_pct']} % late ticks, longest gap "
             f"{r['max_gap_ms']} ms, {r['loop_overruns']} with loop_overrun"
+            + (
+                f", the loop's thread at most {r['cpu_duty_max_pct']} % of a CPU over a second"
+                if r.get("cpu_duty_max_pct") is not None
+                else ""
+            )
         )
     return "\n".join(lines)

@@ -21,8 +21,27 @@ host's longest stall it must ride through, not physics: a campaign worker on a 2
 was seen silent for 1.2–2 s, which the former 1 s turned into ``loop_overrun`` faults of honest
 worlds. A real-time run's watchdog is the gap limit's (tens of ms)."""
 
-SPIN_BEFORE_DEADLINE_S = 0.0005
-"""The wall clock sleeps until this close to a deadline and then spins, for sub-millisecond jitter."""
+SPIN_BEFORE_DEADLINE_S = 0.0001
+"""The wall clock sleeps until this close to a deadline and then spins, for sub-millisecond jitter:
+the SCHED_FIFO thread's wake-up from its sleep came 17 µs (p50), 35 µs (p99) and 124 µs (p99.9) after
+the time asked for (5,000 sleeps, pinned, on this 2-vCPU VM at load 6.6), so 0.1 ms absorbs all but the
+rarest wake-up. The spin is CPU time the thread holds under SCHED_FIFO, which the kernel's real-time
+throttle counts (``rt_throttle``: 950,000 of every 1,000,000 µs by default): the former 0.5 ms held the
+thread at 75–95 % of a CPU per second at 1 kHz, the throttle stopped it for the rest of each second that
+passed 95 % ("sched: RT throttling activated"), and 5 of 10 whole 1 kHz procedures on a quiet host
+(load 0.8) had a gap of 17–41 ms, one of them a ``loop_overrun``; with 0.1 ms the thread used 35–46 %."""
+SPIN_FRACTION_MAX = 0.1
+"""The spin never takes more than this fraction of a period (``spin_margin_s``), so that at any rate
+the thread's share of its CPU is its compute plus at most 10 %, well below the throttle's 95 %."""
+DUTY_WINDOW_S = 1.0
+"""The window of the loop thread's CPU share (``WallClock.duty_max``): the real-time throttle's own
+period (``kernel.sched_rt_period_us``, 1 s by default)."""
+
+
+def spin_margin_s(period_s: float) -> float:
+    """How long before each deadline the wall clock stops sleeping and spins (s):
+    ``SPIN_BEFORE_DEADLINE_S``, at most ``SPIN_FRACTION_MAX`` of the period."""
+    return min(SPIN_BEFORE_DEADLINE_S, SPIN_FRACTION_MAX * period_s)
 
 
 class Clock(ABC):
@@ -74,11 +93,20 @@ class WallClock(Clock):
         self.realtime = realtime
         self.realtime_report: RealtimeReport | None = None
         """What ``start()`` applied (None before it)."""
+        self.duty_max: float | None = None
+        """The largest share of one CPU (0–1) the loop's thread used over a whole ``DUTY_WINDOW_S``
+        (its compute, its spin and the world's step on a simulated world: the time the real-time
+        throttle counts); None before the first window ends."""
+        self._spin_s = spin_margin_s(period_s)
+        self._window_end_s = 0.0
+        self._window_cpu_s = 0.0
         lock_memory(realtime)
 
     def start(self) -> None:
         self.realtime_report = apply_realtime(self.realtime)
         self._deadline = time.perf_counter() + self.period_s
+        self._window_end_s = self._deadline - self.period_s + DUTY_WINDOW_S
+        self._window_cpu_s = time.thread_time()
         self._first_tick = True
         if self.tick_starts_s is not None:
             self.tick_starts_s.append(self._deadline - self.period_s)
@@ -89,6 +117,8 @@ class WallClock(Clock):
             while time.perf_counter() < busy_until:  # a real overrun: burn the time
                 pass
         now = time.perf_counter()
+        if now >= self._window_end_s:
+            self._close_duty_window(now)
         if self._first_tick:
             self._first_tick = False
             if extra_compute_s <= 0.0 and now > self._deadline:
@@ -106,11 +136,21 @@ class WallClock(Clock):
                 self.tick_starts_s.append(now)
             return periods, late_s
         remaining = self._deadline - now
-        if remaining > SPIN_BEFORE_DEADLINE_S:
-            time.sleep(remaining - SPIN_BEFORE_DEADLINE_S)
+        if remaining > self._spin_s:
+            time.sleep(remaining - self._spin_s)
         while (woke := time.perf_counter()) < self._deadline:
             pass
         if self.tick_starts_s is not None:
             self.tick_starts_s.append(woke)
         self._deadline += self.period_s
         return 1, 0.0
+
+    def _close_duty_window(self, now_s: float) -> None:
+        """End the CPU-share window that ended by ``now_s`` (one ``thread_time`` read a second)."""
+        cpu_s = time.thread_time()
+        span_s = now_s - (self._window_end_s - DUTY_WINDOW_S)
+        if span_s > 0.0:
+            duty = (cpu_s - self._window_cpu_s) / span_s
+            self.duty_max = duty if self.duty_max is None else max(self.duty_max, duty)
+        self._window_cpu_s = cpu_s
+        self._window_end_s = now_s + DUTY_WINDOW_S

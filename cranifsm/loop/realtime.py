@@ -70,7 +70,7 @@ DEFAULT_POLICY: RealtimePolicy = "try"
 LOOP_PRIORITY = 49
 """SCHED_FIFO priority of the loop's thread: just below PREEMPT_RT's threaded interrupt handlers (50 by
 default), so the network, CAN and USB interrupts that carry the loop's own sensor samples and arm
-commands are never starved by the loop (it spins the last 0.5 ms before each deadline), and above
+commands are never starved by the loop (it spins at most the last 0.1 ms before each deadline), and above
 every ordinary (SCHED_OTHER) process. ros2_control's controller manager uses 50 on the same reasoning."""
 
 MCL_CURRENT = 1

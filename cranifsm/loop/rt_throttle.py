@@ -4,8 +4,9 @@ Linux lets SCHED_FIFO threads run at most ``kernel.sched_rt_runtime_us`` of ever
 ``kernel.sched_rt_period_us`` (by default 950,000 of 1,000,000 µs); a real-time thread that has used
 that much in a period is stopped until the period ends, so that a runaway real-time thread cannot lock
 the machine. For a control loop it is a stall of up to the period's rest: measured here, a thread
-busy all the time lost 50 ms every second. The loop's CPU share (its compute and its spin before each
-deadline, ~80 % at 1 kHz) stays below 95 %, but stolen time counts against it on a virtual machine. A
+busy all the time lost 50 ms every second, and a 1 kHz loop that spun 0.5 ms before each deadline
+(74–95 % of its CPU a second) was stopped for up to 41 ms; the clock's spin is now bounded
+(``loop.clock.spin_margin_s``: 35–46 % at 1 kHz), and stolen time still counts against it. A
 dedicated controller usually sets ``sched_rt_runtime_us = -1`` (no throttle) with the loop on an
 isolated CPU; cranifsm only reports the setting and never changes it (docs/benchmark.md).
 """

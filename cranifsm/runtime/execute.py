@@ -202,8 +202,19 @@ class Run:
         # Extension: what each latched fault's reaction did (safety.reaction; README, safety section).
         summary["reactions"] = [asdict(r) for r in loop.relief.summary()]
         wall_s = time.perf_counter() - started
+        extras: dict[str, Any] = {}
+        duty = getattr(loop.clock, "duty_max", None)
+        if duty is not None:
+            # The wall clock's largest CPU share of the loop's thread over a second (loop.clock).
+            extras["cpu_duty_max"] = duty
         return RunResult(
-            summary, record, loop.procedure, overruns=loop.clock.overruns, wall_s=wall_s, typed_summary=typed
+            summary,
+            record,
+            loop.procedure,
+            overruns=loop.clock.overruns,
+            extras=extras,
+            wall_s=wall_s,
+            typed_summary=typed,
         )
 
 

@@ -10,7 +10,14 @@ import time
 
 import pytest
 
-from cranifsm.loop.clock import SimClock, WallClock
+from cranifsm.loop.clock import (
+    DUTY_WINDOW_S,
+    SPIN_BEFORE_DEADLINE_S,
+    SPIN_FRACTION_MAX,
+    SimClock,
+    WallClock,
+    spin_margin_s,
+)
 
 PERIOD_S = 0.005
 
@@ -88,3 +95,54 @@ def test_an_injected_overrun_in_the_first_tick_is_counted() -> None:
     clock.start()
     periods, late_s = clock.end_tick(extra_compute_s=0.012)
     assert clock.overruns == 1 and periods >= 2 and late_s >= 0.012 - PERIOD_S
+
+
+@pytest.mark.parametrize("rate_hz", [100, 200, 500, 1000, 2000, 4000, 8000])
+def test_the_spin_before_a_deadline_is_a_bounded_share_of_any_period(rate_hz: int) -> None:
+    """The spin is CPU the thread holds under SCHED_FIFO, which the kernel's real-time throttle counts:
+    at most ``SPIN_FRACTION_MAX`` of a period at any rate (the former 0.5 ms was half of a 1 kHz
+    period), and never longer than the wake-up it absorbs."""
+    period_s = 1.0 / rate_hz
+    margin_s = spin_margin_s(period_s)
+    assert 0.0 < margin_s <= SPIN_FRACTION_MAX * period_s + 1e-15
+    assert margin_s <= SPIN_BEFORE_DEADLINE_S
+
+
+def test_the_wall_clock_sleeps_all_of_an_idle_period_but_its_spin(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What the clock asks to sleep is the period's rest less the spin margin: at 1 kHz, with no
+    compute, at least 0.9 ms of every 1 ms."""
+    period_s = 0.001
+    asked: list[float] = []
+    real_sleep = time.sleep
+
+    def recording_sleep(seconds: float) -> None:
+        asked.append(seconds)
+        real_sleep(seconds)
+
+    clock = WallClock(period_s)
+    monkeypatch.setattr("cranifsm.loop.clock.time.sleep", recording_sleep)
+    clock.start()
+    clock.end_tick()  # the first tick: the schedule starts at its end
+    for _ in range(50):
+        clock.end_tick()
+    # A tick that a loaded machine made late does not sleep; one on time is enough. The former 0.5 ms
+    # spin asked for at most 0.5 ms.
+    assert asked
+    assert max(asked) >= period_s - spin_margin_s(period_s) - 0.0002
+
+
+def test_the_wall_clock_measures_its_threads_cpu_share_per_second() -> None:
+    """``duty_max`` is the loop thread's largest CPU share over a whole window: None until one ends,
+    then a share of one CPU. An idle 1 kHz loop holds the CPU only for its spin and its own few
+    microseconds of bookkeeping a tick (a thread cannot be charged more CPU than it ran, so a loaded
+    machine only lowers the figure: this bounds the measurement, not the spin, which the tests above
+    bound)."""
+    clock = WallClock(0.001)
+    clock.start()
+    clock.end_tick()
+    assert clock.duty_max is None
+    end_s = time.perf_counter() + 1.3 * DUTY_WINDOW_S
+    while time.perf_counter() < end_s:
+        clock.end_tick()
+    assert clock.duty_max is not None
+    assert 0.0 <= clock.duty_max < 0.4
