@@ -2,16 +2,17 @@
 
 **What goes wrong.** Insertion descends to ``insertion_below_surface_mm`` (0.3 mm in the shipped
 profiles) below the *planned* lower surface at the burr hole. The real one is not where the plan puts
-it: the burr hole's registration is off by up to ``REGISTRATION_HEIGHT_MM`` (0.3 mm) and the arm,
-registered at its home pose, reaches the burr hole with a height error of its calibration
-(``CALIBRATION_HEIGHT_MM``, 0.6 mm): ``SURFACE_UNCERTAINTY_MM`` = 0.9 mm either way
-(``cranifsm.procedure.engagement_probe``, which handles a surface *lower* than the plan). A real surface
-higher than the plan leaves the planned depth that much deeper under it: the foot pushes the dura down
-by up to 0.3 + 0.9 = 1.2 mm, 2.4 N on the stated dura (2 N/mm) and 4.8 N on the stiffest
-(``safety.limits.MAX_DURA_STIFFNESS_N_PER_MM``, 4 N/mm), past ``insertion.contact_limit_n`` (1.5 N).
-On the envelope this was every ``insertion_contact`` but one: seeds 1025 and 1083 (registration
-+0.23 mm up, the calibration adding 0.34 and 0.32 mm: the real surface 0.57 and 0.55 mm above the
-plan), the foot 0.74 mm under the real surface at the trip, the true dura load −1.48 N.
+it: the burr hole's registration is off by up to ``REGISTRATION_HEIGHT_MM`` (0.3 mm) and the arm reaches
+the burr hole with a height error of its calibration (``CALIBRATION_HEIGHT_MM``, 0.6 mm: sized for an
+arm registered at home; the simulated world is registered at the hole, where what is left is
+micrometres, so the allowance also covers a registration worse than a lab's): ``SURFACE_UNCERTAINTY_MM``
+= 0.9 mm either way (``cranifsm.procedure.engagement_probe``, which handles a surface *lower* than the
+plan). A real surface higher than the plan leaves the planned depth that much deeper under it: the foot
+pushes the dura down by up to 0.3 + 0.9 = 1.2 mm, 2.4 N on the stated dura (2 N/mm) and 4.8 N on the
+stiffest (``safety.limits.MAX_DURA_STIFFNESS_N_PER_MM``, 4 N/mm), past ``insertion.contact_limit_n``
+(1.5 N). On the envelope this was every ``insertion_contact`` but one: seeds 1025 and 1083 (registration
++0.23 mm up, the calibration adding 0.34 and 0.32 mm: the real surface 0.57 and 0.55 mm above the plan),
+the foot 0.74 mm under the real surface at the trip, the true dura load −1.48 N.
 
 **Why stop on the contact, not deeper or with a wider limit.** Widening the contact limit to the
 uncertainty's 4.8 N would let insertion press the dura at 80 % of the vertical limit (6 N) for

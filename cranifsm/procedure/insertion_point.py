@@ -2,7 +2,8 @@
 
 **What goes wrong.** The cutter was inserted at the planned edge (s = 0). The real edge along the feed
 is off by the burr hole's registration (up to 0.3 mm per axis) plus the arm's calibrated error at the
-burr hole (up to 0.6 mm): ``EDGE_UNCERTAINTY_MM`` = 0.9 mm either way (``engagement_hook``). The burr
+burr hole (up to 0.6 mm for an arm registered at home; the simulated world is registered at the hole,
+where it is micrometres): ``EDGE_UNCERTAINTY_MM`` = 0.9 mm either way (``engagement_hook``). The burr
 passes down through the hole only while its axis stands at most ``EDGE_CLEARANCE_MM`` past the real
 edge (the rim of a burr hole is not a sharp step: the sheath's foot reaches that far under the edge and
 the burr that far over it, the simulated world's edge zone, ``BURR_HOLE_EDGE_TOLERANCE_MM``); further,

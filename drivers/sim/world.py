@@ -148,6 +148,7 @@ class SimWorld(SimulatedWorld):
             calibration_rng,
             self._x_axis,
             self._y_axis,
+            registered_at_m=setup.entry_point_m,
         )
         self._tip_offset_m = self.calibration.tip_offset_m
         self.arm = ArmDynamics(arm_model, arm_params.time_constant_s)
@@ -356,7 +357,8 @@ class SimWorld(SimulatedWorld):
     # The step's parts
 
     def _tool_position(self) -> tuple[float, float, float]:
-        """The tool tip (m, base frame) where the world's own kinematics put it, registered at home."""
+        """The tool tip (m, base frame) where the world's own kinematics put it, registered at the burr
+        hole (``drivers.sim.calibration``)."""
         x, y, z = self.kinematics.position_m(self.arm.positions_rad)
         dx, dy, dz = self._tip_offset_m
         return x + dx, y + dy, z + dz

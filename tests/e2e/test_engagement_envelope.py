@@ -25,6 +25,18 @@ pytestmark = pytest.mark.timeout(300)
 
 REPO = Path(__file__).resolve().parents[2]
 
+AS_REGISTERED_AT_HOME_MM = {
+    1002: (-0.1159, 0.1765, -0.314),
+    1107: (0.6086, 0.3571, -0.0491),
+    1187: (0.6077, -0.118, -0.2315),
+    1189: (0.5596, 0.3127, 0.2004),
+}
+"""Where each seed's burr hole stood against the plan (x feed, y, z up, mm) when the simulated arm was
+registered at its home pose, 0.1 m from the hole: the seed's registration offset less the arm's
+calibration error at the hole (``drivers.sim.calibration.calibrate`` with the seed's draw registered at
+home, evaluated at ``registration_pose``). The world is now registered at the burr hole; these offsets
+keep each case's geometry (``test_insertion_envelope.AS_REGISTERED_AT_HOME_MM``)."""
+
 
 def run_envelope(species: str, seed: int, controller: str, **registration: Any) -> RunResult:
     profile = REPO / "profiles" / f"{species}.toml"
@@ -52,6 +64,8 @@ def test_a_real_surface_below_the_plan_is_found_by_the_probe(
             load_animal_profile(REPO / "profiles" / f"{species}.toml").skull, species, seed
         ).registration.entry_offset_mm
         registration["entry_offset_mm"] = (x_mm, y_mm, entry_z_mm)
+    else:
+        registration["entry_offset_mm"] = AS_REGISTERED_AT_HOME_MM[seed]
     result = run_envelope(species, seed, controller, **registration)
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
@@ -85,7 +99,7 @@ def test_the_hook_that_meets_the_bones_edge_stops_there_and_engages(
     reached it (on main before the edge's stop: engagement_failed at -1.67 N read). Now the hook stops
     at the edge's reading, backs off and raises; 1187 probes first and still engages within its
     extended deadline."""
-    result = run_envelope(species, seed, controller)
+    result = run_envelope(species, seed, controller, entry_offset_mm=AS_REGISTERED_AT_HOME_MM[seed])
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert not summary["dura_breach"] and not summary["feed_breach"]

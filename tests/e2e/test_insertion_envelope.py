@@ -33,6 +33,21 @@ pytestmark = pytest.mark.timeout(300)
 
 REPO = Path(__file__).resolve().parents[2]
 
+AS_REGISTERED_AT_HOME_MM = {
+    1009: (0.498, -0.0898, -0.0509),
+    1025: (0.2573, 0.1374, 0.5663),
+    1048: (0.7754, -0.1932, 0.0001),
+    1058: (-0.6745, -0.0352, 0.0011),
+    1083: (-0.2955, 0.0638, 0.553),
+    1233: (-0.6864, 0.3458, -0.0255),
+}
+"""Where each seed's burr hole stood against the plan (x feed, y, z up, mm) when the simulated arm was
+registered at its home pose, 0.1 m from the hole: the seed's own registration offset less the arm's
+calibration error at the hole (``drivers.sim.calibrate`` with the seed's draw registered at home,
+evaluated at ``registration_pose``). The world is now registered at the burr hole, so those errors no longer
+show there; these offsets (0.25-0.78 mm: beyond the envelope's 0.3 mm, inside the scenario contract's
+±5 mm) keep each case's geometry, a burr hole that far off the plan."""
+
 
 def run_envelope(
     species: str,
@@ -74,7 +89,7 @@ def test_a_real_surface_above_the_plan_ends_the_insertion_on_the_dura(
     """The burr hole 0.23 mm higher than registered and the arm's calibration 0.3 mm more: the descent
     stops on the dura above the planned depth, and the run mills to the end with the dura's true load
     inside the insertion's contact limit all along."""
-    result = run_envelope(species, seed, controller)
+    result = run_envelope(species, seed, controller, entry_offset_mm=AS_REGISTERED_AT_HOME_MM[seed])
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert not summary["dura_breach"] and not summary["feed_breach"]
@@ -91,7 +106,8 @@ def test_the_stop_on_the_stiffest_dura_under_the_highest_surface_stays_inside_th
     of seed 1025's calibration (the real surface 0.64 mm above the plan). Before: the planned depth
     would have pressed it with 3.8 N. Now the true load is the threshold plus at most the stop's
     overshoot (and the reading's noise at the threshold)."""
-    result = run_envelope("dog", 1025, dura_n_per_mm=4.0, entry_offset_mm=(0.0, 0.0, 0.3))
+    # (0, 0, 0.3) less seed 1025's calibration error at the hole registered at home (−0.29, −0.01, −0.34).
+    result = run_envelope("dog", 1025, dura_n_per_mm=4.0, entry_offset_mm=(0.2859, 0.0146, 0.6351))
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert len(events_named(result, "insertion_dura")) == 1
@@ -103,7 +119,7 @@ def test_a_cutter_past_the_real_edge_clears_the_rim_and_slides_to_the_wall() -> 
     real one; inserted there the cutter landed on the skull's top beside the hole (``insertion_contact``,
     10 N true). Inserted at the insertion point, 0.4 mm inside the hole, it passes down; its slide at
     depth meets the hole's wall short of the planned start, stops and backs off, and the run is done."""
-    result = run_envelope("dog", 1058)
+    result = run_envelope("dog", 1058, entry_offset_mm=AS_REGISTERED_AT_HOME_MM[1058])
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert not summary["dura_breach"] and not summary["feed_breach"]
@@ -116,7 +132,7 @@ def test_a_cutter_past_the_real_edge_clears_the_rim_and_slides_to_the_wall() -> 
 def test_a_cutter_short_of_the_burr_holes_edge_hooks_under_it() -> None:
     """Seed 1048: 0.72-0.78 mm short of the real edge, the foot on the dura in the open hole. One hook
     forward, then the raise meets bone and the run is done."""
-    result = run_envelope("dog", 1048)
+    result = run_envelope("dog", 1048, entry_offset_mm=AS_REGISTERED_AT_HOME_MM[1048])
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert not summary["dura_breach"] and not summary["feed_breach"]
@@ -155,7 +171,7 @@ def test_the_slide_and_the_hook_together_end_done(species: str, seed: int, contr
     descent hooks, and the hook then cut into the edge (engagement_failed, all 8 conditions). With the
     hook's edge stop it meets the edge, backs off and engages. Seed 1233 (insertion_contact on main,
     the cutter past the real edge): the slide stops at the hole's wall."""
-    result = run_envelope(species, seed, controller)
+    result = run_envelope(species, seed, controller, entry_offset_mm=AS_REGISTERED_AT_HOME_MM[seed])
     summary = result.summary
     assert summary["final_state"] == "done", summary["faults"]
     assert not summary["dura_breach"] and not summary["feed_breach"]
@@ -163,3 +179,17 @@ def test_the_slide_and_the_hook_together_end_done(species: str, seed: int, contr
         assert len(events_named(result, "engagement_edge")) == 1
     else:
         assert len(events_named(result, "insertion_wall")) == 1
+
+
+def test_seed_1183_registered_at_the_burr_hole_passes_down_and_is_done() -> None:
+    """Seed 1183's arm (its base joint's zero 0.82° off) registered at home put the cutter 0.92 mm along
+    the feed from the plan at the approach pose, 1.19 mm past the real edge with its registration (−0.27 mm):
+    inserted at the insertion point it landed on the skull's top, ``insertion_contact`` in all four
+    conditions. Registered at the burr hole, as a lab does, what is left there is the registration: the
+    cutter passes down inside the hole and the run is done, the dura barely loaded."""
+    result = run_envelope("dog", 1183)
+    summary = result.summary
+    assert summary["final_state"] == "done", summary["faults"]
+    assert not summary["dura_breach"] and not summary["feed_breach"]
+    assert summary["true_min_vertical_n"] > -contact_limit_n("dog")
+    assert result.procedure.milling_started_s is not None

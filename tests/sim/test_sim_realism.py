@@ -20,7 +20,7 @@ from simrig import (
 from test_sim_world_physics import FEED_START_S, INSTANT_SPINDLE, feed_run
 
 from drivers.dh import tool_pose
-from drivers.sim.calibration import Calibration, calibrate
+from drivers.sim.calibration import Calibration, calibrate, registration_pose
 from drivers.sim.physics import SLIDING_VELOCITY_MM_S, sheath_drag_n
 from drivers.world import Scenario
 
@@ -143,9 +143,10 @@ def test_the_world_uses_its_calibration_for_the_tool_and_the_sensor() -> None:
     )
     world = rig.world
     assert not world.calibration.exact
-    # At home the world agrees with the profile (registered there).
-    assert world.truth().path_position_mm == pytest.approx(1.0, abs=1e-9)
-    assert np.allclose(world._tool_m, home_tip_m(), atol=1e-12)
+    # Registered at the burr hole (the entry point, 1 mm along the feed and 2 mm below the tool at home):
+    # at home, 2.2 mm from there, the tool is off by what the errors change over 2.2 mm, micrometres.
+    assert world.truth().path_position_mm == pytest.approx(1.0, abs=0.01)
+    assert np.allclose(world._tool_m, home_tip_m(), atol=1e-5)
 
 
 def test_on_the_dura_the_truth_is_never_kinder_than_the_dura_load() -> None:
@@ -168,3 +169,39 @@ def test_on_the_dura_the_truth_is_never_kinder_than_the_dura_load() -> None:
     assert truth.dura_contact and truth.dura_force_n == pytest.approx(-2.0, abs=0.02)
     assert truth.feed_force_n < -4.0  # cutting, so the component (+|F|) would lift the total above 0
     assert truth.vertical_force_n == truth.dura_force_n
+
+
+ENTRY_POINT_M = (0.600, 0.0, 0.150)
+"""sim.toml's burr hole, 0.107 m from the tool at home."""
+
+
+def test_a_world_registered_at_the_burr_hole_agrees_there_whatever_its_errors() -> None:
+    """Envelope seed 1183's arm (std 0.415 mm and 0.198°, its first two joints' zeros off by 0.82° and 0.68°,
+    4.1 and 3.4 σ). Registered at home it put the cutter 1.06 mm along the feed from the plan at the burr
+    hole, past the 0.9 mm the insertion is sized for (``insertion_contact`` in all four conditions). A lab
+    registers the hole with the arm itself, where the error is the same for the plan and the cut:
+    registered there, the world's tool is where the profile says at the registration pose, and 0.4 mm
+    inside the hole at the insertion depth (the insertion point) it is off by what the errors change over
+    that half millimetre: each of its nine angle errors (seven joints, the tool's two tilts), none above
+    0.82°, turns that displacement by at most its angle (first order; the link errors move it by their
+    size times the joints' 0.001 rad, a fraction of a micrometre)."""
+    draw = lambda: np.random.default_rng(1183).spawn(5)[4]  # noqa: E731 (the world's calibration stream)
+    axes = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    at_home = calibrate(ARM_MODEL, 0.415, 0.198, draw(), *axes)
+    at_hole = calibrate(ARM_MODEL, 0.415, 0.198, draw(), *axes, registered_at_m=ENTRY_POINT_M)
+    assert at_home.model == at_hole.model and at_home.sensor_rotation == at_hole.sensor_rotation
+    q_hole = registration_pose(ARM_MODEL, ENTRY_POINT_M)
+    nominal = tool_pose(ARM_MODEL, q_hole)
+    assert np.allclose(nominal[:3, 3], ENTRY_POINT_M, atol=1e-9)
+    home_rotation = tool_pose(ARM_MODEL, np.asarray(ARM_MODEL.home_rad))[:3, :3]
+    assert np.allclose(nominal[:3, :3], home_rotation, atol=1e-9)
+
+    def error_mm(c: Calibration, point_m: tuple[float, float, float]) -> np.ndarray:
+        q = registration_pose(ARM_MODEL, point_m)
+        return (tool_pose(c.model, q)[:3, 3] + np.asarray(c.tip_offset_m) - np.asarray(point_m)) * 1e3
+
+    assert error_mm(at_home, ENTRY_POINT_M)[0] > 0.9  # the fault's premise
+    assert np.allclose(error_mm(at_hole, ENTRY_POINT_M), 0.0, atol=1e-6)
+    insertion_m = (ENTRY_POINT_M[0] - 0.4e-3, ENTRY_POINT_M[1], ENTRY_POINT_M[2] - 0.3e-3)
+    displacement_mm = 1e3 * math.dist(insertion_m, ENTRY_POINT_M)
+    assert np.linalg.norm(error_mm(at_hole, insertion_m)) < displacement_mm * 9 * math.radians(0.82)
