@@ -60,6 +60,25 @@ drift-free goat seed 1005 (a burr with 0.17 of the feed force upward) the vertic
 spread rather than a trend; over 120 envelope runs at 4× the vertical p50/p95 were unchanged)."""
 
 
+def proportional_gain_at_cut_pole(
+    kf_mm_s_per_n: float, integral_gain: float, cut_lag_s: float = CUT_LAG_S
+) -> float:
+    """K_f of the predicted loop (mm/s per N): max(K_f, τ_cut·K_I), the PI's zero K_I/K_f at the cut's
+    pole 1/τ_cut, never below the admittance's own K_f. ``integral_gain`` K_I in (mm/s)/(N·s).
+
+    Why. With the model exact the predicted loop is the delay-free one, K(s)·S·C(s) with
+    K = K_f + K_I/s and C = 1/(1 + s·τ_cut) (module docstring). With K's zero at C's pole,
+    K·S·C = S·K_I/s: a pure integrator, so the delay-free closed loop T_0 = 1/(1 + s/(S·K_I)) is
+    first order, with no overshoot and the least phase lag a loop of that bandwidth can have. The
+    paper's K_f = 0.02 puts the zero at K_I/K_f = 15 rad/s, 2.2× above the cut's pole (6.7 rad/s): T_0
+    is then second order and lags more where the arm and the dead time lag too, and the cutting noise
+    (an output disturbance, the whole of the 0.2 mm/s feed tail) leaves the loop as
+    |1 − T_0·A·e^(−s·T_d)|: 1.9× amplified at 25 rad/s on envelope seed 1201's 0.037 s arm, 3 samples
+    late (``tests/control/test_feed_noise_bound.py``). Only with the predictor: the plain loop's lags
+    make the same zero ring (``feed_physics``, the ceiling)."""
+    return max(kf_mm_s_per_n, cut_lag_s * integral_gain)
+
+
 def cut_sensitivity_n_per_mm_s(nominal_n_per_mm_s: float, step_mm: float, nominal_step_mm: float) -> float:
     """S = S_0·V_ref/V̂ (the cutting law at the set-point on the bone the MFAC has adapted to,
     ``feed_physics``: the sensitivity), V̂/V_ref = ``step_mm``/``nominal_step_mm`` within

@@ -65,8 +65,10 @@ Why this composition (the paper leaves the joins open):
   switched off (``start_ramp_s = 0``, ``mfac_follows_sensitivity = false``) for the paper's law.
 * **A Smith predictor on the feed force** (``cranifsm.control.feed_predictor``, ``feed_predictor``): the
   feed loop (the MFAC and (16)) acts on the measured |F| plus what its own commands have yet to do to it
-  through the arm's lag and the loop's dead time, with its gains 3× the plain loop's phase-margin ceiling;
-  the threshold stop and the vertical loop's F_total_e use the measured force.
+  through the arm's lag and the loop's dead time, with its gains 3× the plain loop's phase-margin ceiling
+  and K_f raised to τ_cut·K_I, the PI's zero at the cut's pole (``proportional_gain_at_cut_pole``: the
+  delay-free loop an integrator, less of the cutting noise left); the threshold stop and the vertical
+  loop's F_total_e use the measured force.
 * **The contact, not the reading** (``cranifsm.control.contact``): the vertical PID acts on the sheath's
   contact, the vertical reading less the cut's vertical component k̂·|F_feed|, with k̂ identified at
   the start of milling while the vertical axis is held still (the feed force builds meanwhile); the
@@ -99,7 +101,12 @@ from cranifsm.control.arm_lag import ArmLag, ArmLagEstimator
 from cranifsm.control.base import ForceSetpoints, MillingOutput
 from cranifsm.control.contact import SHEATH_FRICTION_MAX, CutComponentEstimator
 from cranifsm.control.discrete import CHANGE_WINDOW_S, check_period
-from cranifsm.control.feed_predictor import PREDICTOR_HEADROOM, FeedPredictor, cut_sensitivity_n_per_mm_s
+from cranifsm.control.feed_predictor import (
+    PREDICTOR_HEADROOM,
+    FeedPredictor,
+    cut_sensitivity_n_per_mm_s,
+    proportional_gain_at_cut_pole,
+)
 from cranifsm.control.fuzzy_pid import FuzzyPid
 from cranifsm.control.hybrid_settings import (
     MAX_LINEARISATION_LENGTH,
@@ -147,6 +154,9 @@ class HybridController:
             setpoints.feed_magnitude_n, setpoints.vref_mm_s, settings.cutting_velocity_exponent
         )
         self._predictor: FeedPredictor | None = None
+        self._kf_factor = 1.0
+        """K_f's factor on top of the schedule's: the predicted loop's K_f at the cut's pole over the
+        admittance's (``feed_predictor.proportional_gain_at_cut_pole``); 1 without the predictor."""
         self._ceiling_max_ratio = feed_physics.MAX_VELOCITY_RATIO
         if settings.feed_gains_follow_lags:
             self._design_for_lags()
@@ -263,6 +273,8 @@ class HybridController:
         if st.feed_predictor and st.feed_gains_at_ceiling:  # control.feed_predictor: more gain allowed
             self._predictor = FeedPredictor(self.period_s, tau_s, self._position_gain_per_s, lags.dead_time_s)
             self._headroom *= PREDICTOR_HEADROOM
+            kf = st.admittance_kf_mm_s_per_n
+            self._kf_factor = proportional_gain_at_cut_pole(kf, integral_gain, lags.cut_lag_s) / kf
             self._ceiling_max_ratio = feed_physics.MAX_VELOCITY_RATIO * PREDICTOR_HEADROOM
         self._kf_follows = True
         if st.start_ramp_s is None:
@@ -447,7 +459,7 @@ class HybridController:
                 new_step_mm / self.period_s,
                 desired_n,
                 loop_force_n,
-                kf_scale=ratio if self._kf_follows else 1.0,
+                kf_scale=(ratio if self._kf_follows else 1.0) * self._kf_factor,
             )
             feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
         if self._predictor is not None:

@@ -3,7 +3,8 @@ defaults in ``drivers.world``), for the bound tests of the feed loop: the cuttin
 F* = −k·h(s)·hard(s)·v^a through the cut's exact first-order lag, the arm's velocity lag, the sensor's
 latency and 1/16 N quantisation, optionally a gap of air before the cut face and the sheath's sliding
 drag, and the control loop's order (a command computed from this tick's
-sample moves the arm from the next tick on). No noise: each bound is about the loop's dynamics. The
+sample moves the arm from the next tick on). No noise unless ``noise_fraction`` is given (most bounds are
+about the loop's dynamics; the noise bound is about the cutting noise, as the world draws it). The
 vertical force is held at its set-point (the feed loop does not depend on it).
 """
 
@@ -16,7 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cranifsm.control.base import MillingController
-from drivers.sim.physics import SLIDING_VELOCITY_MM_S, cutting_force_target_n, lag_fraction
+from drivers.sim.noise import NormalStream, OrnsteinUhlenbeck
+from drivers.sim.physics import (
+    SLIDING_VELOCITY_MM_S,
+    cutting_force_target_n,
+    cutting_noise_std_n,
+    lag_fraction,
+)
 from drivers.world import ArmParams, CuttingParams, SensorParams
 
 TICK_S = 0.005
@@ -44,8 +51,15 @@ class FeedPlant:
     position_gain_per_s: float | None = None
     """K_p of eq. (17)'s resolved-rate tracking (the reference pose integrates the command and K_p
     pulls the arm onto it, ``cranifsm.motion.reference``), None: the arm follows the command alone."""
+    noise_fraction: float = 0.0
+    """The cutting noise as the world draws it (``drivers.sim.physics.cutting_noise_std_n``: this fraction
+    of |F_cut| at 0.2 mm/s, growing with the feed; band-limited with ``cutting.noise_correlation_s``),
+    added to the true force; 0: none."""
+    noise_seed: int = 0
     s_mm: float = 0.0
     velocity_mm_s: float = 0.0
+    noise_n: float = 0.0
+    """The cutting noise in the true force this tick (N, the sensor's sign)."""
     force_n: float = 0.0
     cut_n: float = 0.0
 
@@ -55,6 +69,9 @@ class FeedPlant:
         self._arm_step = lag_fraction(TICK_S, self.arm.time_constant_s)
         self._cut_step = lag_fraction(TICK_S, self.cutting.time_constant_s)
         self._reference_mm = 0.0
+        self._noise = OrnsteinUhlenbeck(
+            self.cutting.noise_correlation_s, NormalStream(np.random.default_rng(self.noise_seed))
+        )
 
     def hardness(self) -> float:
         factor = 1.0
@@ -86,8 +103,12 @@ class FeedPlant:
         if self.s_mm < self.face_mm:
             target = 0.0
         self.cut_n += (target - self.cut_n) * self._cut_step
-        self.force_n = self.cut_n - self.drag_n * min(
-            max(self.velocity_mm_s / SLIDING_VELOCITY_MM_S, -1.0), 1.0
+        sigma_n = cutting_noise_std_n(self.noise_fraction, self.cut_n, self.velocity_mm_s)
+        self.noise_n = sigma_n * self._noise.step(TICK_S) if self.s_mm >= self.face_mm else 0.0
+        self.force_n = (
+            self.cut_n
+            + self.noise_n
+            - self.drag_n * min(max(self.velocity_mm_s / SLIDING_VELOCITY_MM_S, -1.0), 1.0)
         )
         self._samples.append(self.force_n)
         self._samples.popleft()
