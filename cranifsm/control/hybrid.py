@@ -66,9 +66,9 @@ Why this composition (the paper leaves the joins open):
 * **A Smith predictor on the feed force** (``cranifsm.control.feed_predictor``, ``feed_predictor``): the
   feed loop (the MFAC and (16)) acts on the measured |F| plus what its own commands have yet to do to it
   through the arm's lag and the loop's dead time, with its gains 3× the plain loop's phase-margin ceiling
-  and K_f raised to τ_cut·K_I, the PI's zero at the cut's pole (``proportional_gain_at_cut_pole``: the
-  delay-free loop an integrator, less of the cutting noise left); the threshold stop and the vertical
-  loop's F_total_e use the measured force.
+  and, once the contact estimate's window has closed, K_f raised to τ_cut·K_I, the PI's zero at the
+  cut's pole (``proportional_gain_at_cut_pole``: the delay-free loop an integrator, less of the cutting
+  noise left); the threshold stop and the vertical loop's F_total_e use the measured force.
 * **The contact, not the reading** (``cranifsm.control.contact``): the vertical PID acts on the sheath's
   contact, the vertical reading less the cut's vertical component k̂·|F_feed|, with k̂ identified at
   the start of milling while the vertical axis is held still (the feed force builds meanwhile); the
@@ -347,6 +347,15 @@ class HybridController:
         sp_n = self.setpoints.vertical_n
         return self._vertical.update(t_s, sp_n, contact_n, feed_error_n + (sp_n - contact_n))
 
+    def _kf_factor_now(self) -> float:
+        """K_f's factor this tick: the cut's pole's (``_kf_factor``) once the contact estimate's window
+        has closed, 1 while it is open. The window fits the vertical reading's slope over the feed
+        force's build-up (``control.contact``), and k̂ there is fixed for the rest of the run; a faster
+        proportional action changes that build-up, and with it k̂ by ±0.002 (envelope seed 1005, goat
+        0.2 mm/s, drift-free: 0.1714 → 0.1691, a 0.03 N bias of the held contact for the rest of the
+        run). The noise the cut's pole is for is the steady cut's, after the window."""
+        return 1.0 if self._contact.holding else self._kf_factor
+
     def _step_for_mm_s(self, velocity_mm_s: float) -> float:
         """The MFAC step (mm per tick) for which (16) gives ``velocity_mm_s`` at zero error."""
         return (1.0 + self.settings.admittance_kd) * velocity_mm_s * self.period_s
@@ -459,7 +468,7 @@ class HybridController:
                 new_step_mm / self.period_s,
                 desired_n,
                 loop_force_n,
-                kf_scale=(ratio if self._kf_follows else 1.0) * self._kf_factor,
+                kf_scale=(ratio if self._kf_follows else 1.0) * self._kf_factor_now(),
             )
             feed_mm_s = min(max(out.velocity_mm_s, 0.0), FEED_VELOCITY_LIMIT_MM_S)
         if self._predictor is not None:
