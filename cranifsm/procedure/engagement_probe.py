@@ -3,8 +3,8 @@
 **What goes wrong.** Insertion stops the sheath's foot ``insertion_below_surface_mm`` (0.3 mm in the
 shipped profiles) below the *planned* lower surface at the burr hole. The real one is not where the
 plan puts it: the burr hole's registration is off by up to ``REGISTRATION_HEIGHT_MM`` (0.3 mm, a lab's
-set-up: DESIGN.md section 4's ``[registration] entry_offset_mm``, the envelope's range), and the arm,
-registered at its home pose, reaches the burr hole with a height error of its calibration
+set-up: DESIGN.md section 4's ``[registration] entry_offset_mm``, the envelope's range), and an arm
+registered away from the burr hole reaches it with a height error of its calibration
 (``CALIBRATION_HEIGHT_MM``). A real surface lower than the plan by more than the insertion depth leaves
 the foot above it, beside the bone's edge instead of under it: the raise then lifts it out of the hole
 and never meets bone. On the envelope's worlds this is every ``engagement_failed`` (seeds 1002 and
@@ -35,11 +35,13 @@ below the contact fraction of a loaded sheath, i.e. negative, and so stops the p
 monitor's descent limit (1.5 mm below engagement's start, the insertion depth) and its force limits
 act throughout. A profile inserting as deep as ``PROBE_LOWEST_MM`` gets no probe.
 
-**The numbers.** ``CALIBRATION_HEIGHT_MM`` 0.6: the calibration's height error at the burr hole, 0.1 m
-from home (``drivers.sim.calibration``: registered at home), measured over ten envelope worlds with
-errors of 0.05-0.48 mm and 0.0003-0.19° at −0.09 to +0.49 mm (seed 1001: 0.45 mm, 0.19°); 0.6 mm is
-that largest with a fifth to spare, not a tail bound (a world at the envelope's corner can exceed it,
-and then fails with ``engagement_failed``, as before). ``PROBE_DURA_N`` 0.6 N: the reading's noise, up to
+**The numbers.** ``CALIBRATION_HEIGHT_MM`` 0.6: the calibration's height error at the burr hole of an
+arm registered at its home pose, 0.1 m away, measured over ten envelope worlds with errors of
+0.05-0.48 mm and 0.0003-0.19° at −0.09 to +0.49 mm (seed 1001: 0.45 mm, 0.19°); 0.6 mm is that largest
+with a fifth to spare, not a tail bound. The simulated world is now registered at the burr hole
+(``drivers.sim.calibration``: at most 0.005 mm there over envelope seeds 1000-1249), as a lab registers
+it; the allowance stays, for a set-up registered elsewhere, since a deeper probe costs only dura
+pressure within the bound below. ``PROBE_DURA_N`` 0.6 N: the reading's noise, up to
 0.08 N std on the envelope's sensors, goes below −0.48 N (6 σ) about once in 10⁹ samples, and the drift
 since the tare (up to 0.2 N/min, under half a minute before the probe) adds at most 0.1 N; a false stop
 only ends the probe early. On the stated dura (2 N/mm) it stops 0.3 mm under the real surface.
@@ -52,7 +54,8 @@ from safety.plausibility import DURA_ALLOWANCE_MM
 REGISTRATION_HEIGHT_MM = 0.3
 """The burr hole's registration error along the cutter's axis a lab's set-up allows (see the module)."""
 CALIBRATION_HEIGHT_MM = 0.6
-"""The arm's calibrated height error at the burr hole, registered at home (see the module)."""
+"""The arm's calibrated height error at the burr hole when registered at home, 0.1 m away (see the
+module)."""
 SURFACE_UNCERTAINTY_MM = REGISTRATION_HEIGHT_MM + CALIBRATION_HEIGHT_MM
 """How far the real lower surface at the burr hole may be from the planned one, either way."""
 FOOT_MARGIN_MM = 0.3
