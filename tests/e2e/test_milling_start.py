@@ -33,11 +33,31 @@ FALSE_CONTACT_CASES = [("goat", 0.1, 1092), ("goat", 0.2, 1092), ("goat", 0.1, 1
 a quiet sensor (σ 0.011–0.016 N) whose 1/16 N quantised drag read one step up now and then (1092: 204 %
 and 144 %; 1021: 163 %), and one drifting 0.19 N/min over an 11 s approach (1038: 184 %). The ramp then
 ran in air and the wound-up feed met the face at up to the 0.5 mm/s cap."""
+AS_REGISTERED_AT_HOME_MM = {
+    1092: (0.2489, -0.2229, 0.0987),
+    1038: (0.2749, 0.0732, -0.0467),
+    1021: (0.2008, 0.1256, 0.0435),
+}
+"""Where each seed's burr hole stood against the plan (x feed, y, z up, mm) when these cases were found:
+the world's arm was then registered at its home pose, 0.1 m from the hole, so the hole carried the arm's
+calibration error there besides the seed's registration offset (computed as
+``test_insertion_envelope.AS_REGISTERED_AT_HOME_MM``). The world is now registered at the burr hole;
+these offsets keep each case's gap of air before the face (0.20–0.27 mm along the feed), the long
+approach over which the quiet or drifting sensor was mistaken for bone."""
 
 
-def run(species: str, vref_mm_s: float, world: str = "default", seed: int = 0) -> dict[str, Any]:
+def run(
+    species: str,
+    vref_mm_s: float,
+    world: str = "default",
+    seed: int = 0,
+    entry_offset_mm: tuple[float, float, float] | None = None,
+) -> dict[str, Any]:
     profile = REPO / "profiles" / f"{species}.toml"
     scenario = world_scenario(world, profile, seed)  # type: ignore[arg-type]
+    if entry_offset_mm is not None:
+        registration = scenario.registration.model_copy(update={"entry_offset_mm": entry_offset_mm})
+        scenario = scenario.model_copy(update={"registration": registration})
     summary: dict[str, Any] = execute(
         prepare(RunRequest(profile, vref_mm_s, seed=seed, scenario=scenario))
     ).summary
@@ -84,7 +104,7 @@ def test_envelope_worlds_that_overshot_start_within_110_percent(
 def test_a_quiet_or_drifting_sensor_is_not_taken_for_bone_and_the_start_stays_within_110_percent(
     species: str, vref_mm_s: float, seed: int
 ) -> None:
-    summary = run(species, vref_mm_s, "envelope", seed)
+    summary = run(species, vref_mm_s, "envelope", seed, AS_REGISTERED_AT_HOME_MM[seed])
     expect_a_clean_start(summary)
     # The contact was the face, not the drag: the approach crossed the registration's gap (≥ 0.2 mm
     # of air in each of these worlds) before it, at the approach speed.
