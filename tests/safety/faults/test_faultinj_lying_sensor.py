@@ -335,13 +335,18 @@ def test_a_lie_below_the_tolerance_never_hurts(tmp_path: Path, case: str) -> Non
 # 3. The second channel fails: it masks nothing, and trips no honest run
 
 
-UNLOAD_OVERSHOOT_MM = load_animal_profile(DOG).retraction.speed_mm_s * (
-    load_hardware_profile(DEFAULT_HARDWARE).arm.time_constant_s + 2 * PERIOD_S
-)
+ARM_TIME_CONSTANT_S = load_hardware_profile(DEFAULT_HARDWARE).arm.time_constant_s
+UNLOAD_OVERSHOOT_MM = load_animal_profile(DOG).retraction.speed_mm_s * (ARM_TIME_CONSTANT_S + 2 * PERIOD_S)
 """How far the unload may run on past the height it stops at: the arm's lag carries it v·τ after the
 command goes to zero, and the crossing is seen up to a tick late (the height comes from the measured
-joints) and acted on in the next tick's write: v·(τ + 2T) = 2 mm/s × 0.03 s = 0.06 mm, still 0.04 mm
-above the floor with its 0.1 mm margin."""
+joints) and acted on in the next tick's write: v·(τ + 2T) = 2 mm/s × 0.03 s = 0.06 mm, still 0.09 mm
+above the floor with its 0.15 mm margin."""
+UNLOAD_COAST_S = 5 * ARM_TIME_CONSTANT_S
+"""The unload's coast is over this long after its last downward command: a first-order lag has then
+covered all but e⁻⁵ (0.7 %, 0.3 µm) of its v·τ. After it the exit moves the cutter along the path with
+no vertical command, and what the height does then is the arm's tracking of a horizontal line (its
+joints' lag on a curved joint path: 14 µm down over the exit's first 0.5 s here), not the unload's
+stop, so the floor alone bounds it."""
 
 
 @pytest.mark.parametrize("case", list(WITHOUT_CROSS_CHECK))
@@ -354,11 +359,15 @@ def test_a_lie_without_the_cross_check_is_bounded_by_the_dura_floor(tmp_path: Pa
         floor_mm = dura_floor_mm(contact_mm, 0.5)
         a = result.arrays
         retracting = a["state"] == STATES.index("retraction")
-        lowest_mm = float(np.min(a["height_mm"][retracting]))
-        assert lowest_mm >= floor_mm + UNLOAD_FLOOR_MARGIN_MM - UNLOAD_OVERSHOOT_MM, (floor_mm, lowest_mm)
-        assert lowest_mm > floor_mm  # the floor itself is never reached
+        unloading = retracting & (a["vertical_velocity_mm_s"] < 0.0)
+        assert unloading.any()
+        coasting = retracting & (a["t_s"] <= a["t_s"][unloading][-1] + UNLOAD_COAST_S)
+        unload_lowest_mm = float(np.min(a["height_mm"][coasting]))
+        stop_mm = floor_mm + UNLOAD_FLOOR_MARGIN_MM
+        assert unload_lowest_mm >= stop_mm - UNLOAD_OVERSHOOT_MM, (floor_mm, unload_lowest_mm)
+        assert float(np.min(a["height_mm"][retracting])) > floor_mm  # the floor itself is never reached
         if "low-surface" in case:
-            assert lowest_mm <= floor_mm + UNLOAD_FLOOR_MARGIN_MM + UNLOAD_OVERSHOOT_MM, (floor_mm, lowest_mm)
+            assert unload_lowest_mm <= stop_mm + UNLOAD_OVERSHOOT_MM, (floor_mm, unload_lowest_mm)
         return
     assert result.summary["final_state"] == "fault"
     first = result.summary["faults"][0]
