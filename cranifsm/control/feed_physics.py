@@ -288,13 +288,28 @@ def feed_loop_phase_margin_deg(
     (S the cut's sensitivity at the set-point, K_f the admittance gain, K_I the MFAC's integral gain in
     (mm/s)/(N·s), T_d, τ_cut and A's τ_arm, K_p from ``lags``); 180 when |L| never reaches 1, negative
     when unstable."""
-    s = 1j * _FREQUENCIES_RAD_S
-    loop = (
-        sensitivity_n_per_mm_s
-        * (kf_mm_s_per_n + integral_gain / s)
-        * arm_feed_response(s, lags.arm_time_constant_s, lags.position_gain_per_s)  # type: ignore[arg-type]
-        / (1.0 + s * lags.cut_lag_s)
-    )
+    return _phase_margin_deg(sensitivity_n_per_mm_s, _LoopShape(kf_mm_s_per_n, integral_gain, lags))
+
+
+class _LoopShape:
+    """The parts of :func:`feed_loop_phase_margin_deg`'s L(s) that do not depend on S, over the
+    frequency grid, computed once for the many S of :func:`sensitivity_ceiling`'s bisection (3.4 ms for
+    its 50 steps otherwise, one late tick at 1 kHz where the cut starts). L is evaluated in the same
+    order as before, ((S·PI)·A)/C, so every S gives the same bits."""
+
+    __slots__ = ("arm", "controller", "cut", "dead_time_s")
+
+    def __init__(self, kf_mm_s_per_n: float, integral_gain: float, lags: FeedLoopLags) -> None:
+        s = 1j * _FREQUENCIES_RAD_S
+        self.controller = kf_mm_s_per_n + integral_gain / s
+        self.arm = arm_feed_response(s, lags.arm_time_constant_s, lags.position_gain_per_s)  # type: ignore[arg-type]
+        self.cut = 1.0 + s * lags.cut_lag_s
+        self.dead_time_s = lags.dead_time_s
+
+
+def _phase_margin_deg(sensitivity_n_per_mm_s: float, shape: _LoopShape) -> float:
+    """:func:`feed_loop_phase_margin_deg` on a precomputed :class:`_LoopShape`."""
+    loop = sensitivity_n_per_mm_s * shape.controller * shape.arm / shape.cut
     above = np.abs(loop) >= 1.0
     crossings = np.flatnonzero(above[:-1] & ~above[1:])
     if crossings.size == 0:
@@ -304,7 +319,7 @@ def feed_loop_phase_margin_deg(
     rational_deg = math.degrees(math.atan2(loop[i].imag, loop[i].real))
     if rational_deg > 0.0:
         rational_deg -= 360.0
-    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * lags.dead_time_s)
+    return 180.0 + rational_deg - math.degrees(float(_FREQUENCIES_RAD_S[i]) * shape.dead_time_s)
 
 
 def sensitivity_ceiling(
@@ -317,10 +332,11 @@ def sensitivity_ceiling(
     ``lags`` keeps ``margin_deg`` of phase margin (bisection on :func:`feed_loop_phase_margin_deg`,
     which falls as S rises). Above it the controller scales K_f and the MFAC's integral by S_max/S, so
     the loop is the one at S_max whatever the skull (``sensitivity_ratio``)."""
+    shape = _LoopShape(kf_mm_s_per_n, integral_gain, lags)
     low, high = 1.0e-3, 1.0e4
     for _ in range(50):
         middle = math.sqrt(low * high)
-        margin = feed_loop_phase_margin_deg(middle, kf_mm_s_per_n, integral_gain, lags)
+        margin = _phase_margin_deg(middle, shape)
         if margin >= margin_deg:
             low = middle
         else:
