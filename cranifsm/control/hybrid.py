@@ -274,7 +274,11 @@ class HybridController:
             self._predictor = FeedPredictor(self.period_s, tau_s, self._position_gain_per_s, lags.dead_time_s)
             self._headroom *= PREDICTOR_HEADROOM
             kf = st.admittance_kf_mm_s_per_n
-            self._kf_factor = proportional_gain_at_cut_pole(kf, integral_gain, lags.cut_lag_s) / kf
+            # A factor on K_f cannot raise a K_f of 0, the range's closed low end: a profile that turns
+            # the proportional action off keeps it off (a setting that is accepted takes effect).
+            self._kf_factor = (
+                proportional_gain_at_cut_pole(kf, integral_gain, lags.cut_lag_s) / kf if kf > 0.0 else 1.0
+            )
             self._ceiling_max_ratio = feed_physics.MAX_VELOCITY_RATIO * PREDICTOR_HEADROOM
         self._kf_follows = True
         if st.start_ramp_s is None:

@@ -198,3 +198,12 @@ def test_the_loop_leaves_less_of_the_cutting_noise_than_the_papers_gain_can() ->
     paper, _ = noise_residual(KF, 1.0, lags, unmodelled_delay_s=TICK_S)
     assert ratio > dead_time_floor(plant_dead_time_s)
     assert ratio < paper
+
+
+def test_a_proportional_gain_of_zero_stays_zero() -> None:
+    """K_f = 0 is the closed low end of its profile range: the cut's pole's factor cannot raise it (a
+    factor on 0), so the controller keeps the proportional action off and builds (it divided by zero)."""
+    controller = HybridController(HybridSettings(admittance_kf_mm_s_per_n=0.0), GOAT_02, TICK_S)
+    controller.use_sensor_latency(None)
+    assert controller._kf_factor == 1.0
+    assert controller._kf_factor_now() == 1.0
