@@ -109,7 +109,16 @@ resolution step now and then, never back to the drag. (With the onset level alon
 cut that read one quantisation step flat for two samples let the loop act on a reading carrying the
 cut's push, k·|F_feed| = 0.13 N: envelope dog 0.1 mm/s seed 1039 drove down at 0.47 mm/s and held the
 contact 0.06 N low, and the loop's held readings, the contact estimate's F_0, read 2.095 N against a
-contact of 1.99 N.)
+contact of 1.99 N.) The drag's level is the baseline less what a cut that began in the baseline window
+lifted it by: the window's least-squares line from its first sample to its mean, if it rises. Such a cut
+makes the mean a level between the drag and the cut, which a sample of the building cut falls under now
+and then. On a flat drag the lift is its noise alone, within about σ/2 over the window's 10 samples, and
+costs at most a sample or two more of a held axis after a sample of noise over the onset. (Released at
+the mean + 1σ, seed 1039 again: its cut rose 0.63 → 0.94 N across the window, a sample under the 0.85 N
+mean + 1σ let the axis go, and the cut then levelled off near 1 N, between that level and the onset's,
+so the axis stayed free for 80 ms and the loop drove down on the cut's push: the contact held 0.13 N
+low, true vertical RMSE 6.90 %; held, 3.52 %.) The level still follows the tracked drag, and so a
+drifting bias, since the window's lift is a constant.
 
 **The drag handed on** (``drag_n``). The baseline is a drag only while it is one: a flat slide below
 what the sheath can drag. A baseline that reaches ``SHEATH_FRICTION_MAX`` times the vertical force is
@@ -176,9 +185,14 @@ class BoneContact:
         "_started_s",
         "_sum_feed",
         "_sum_sq_diff",
+        "_sum_t",
+        "_sum_tf",
+        "_sum_tt",
         "_sum_vertical",
         "_tracked_s",
         "_vertical_mean_n",
+        "_window_rise_n",
+        "_window_start_s",
         "baseline_n",
         "contact",
         "rising",
@@ -201,6 +215,11 @@ class BoneContact:
         self._sum_sq_diff = 0.0
         self._last_n = math.nan
         self._first_n = math.nan
+        self._window_rise_n = 0.0
+        self._window_start_s = 0.0
+        self._sum_t = 0.0
+        self._sum_tt = 0.0
+        self._sum_tf = 0.0
         self._sum_vertical = 0.0
         self._residual_count = 0
         self._residual_sq_n2 = 0.0
@@ -248,6 +267,17 @@ class BoneContact:
             return 0.0
         return math.sqrt(self._sum_sq_diff / (2.0 * (n - 1)))
 
+    def _window_lift_n(self) -> float:
+        """How far the window's least-squares line rises from its first sample to its mean (N, ≥ 0): what a
+        cut that began in the window lifted the baseline by (module docstring, *The onset*); about 0 on a
+        flat drag, within half a σ of its noise over the window's 10 samples."""
+        n = self._count
+        spread_s2 = self._sum_tt - self._sum_t * self._sum_t / n if n > 1 else 0.0
+        if not spread_s2 > 0.0:
+            return 0.0
+        slope_n_per_s = (self._sum_tf - self._sum_t * self._sum_feed / n) / spread_s2
+        return max(slope_n_per_s * self._sum_t / n, 0.0)
+
     @property
     def sigma_n(self) -> float:
         """The noise σ (N) the threshold allows for: the largest of the tare's, the baseline window's and
@@ -284,6 +314,7 @@ class BoneContact:
             if self.baseline_n is None:
                 self.baseline_n = self._sum_feed / self._count
                 self._vertical_mean_n = self._sum_vertical / self._count
+                self._window_rise_n = self._window_lift_n()
                 self._tracked_s = t_s
                 # The slide's noise starts from the window's, weighted by its samples.
                 self._residual_count = self._count
@@ -302,9 +333,10 @@ class BoneContact:
         elif self.rising:
             # Released only once the force is back at the drag: a building cut stays above it
             # (module docstring, *The onset*), a sample of noise falls back within a few samples.
-            self.rising = (
-                feed_magnitude_n > threshold_n - (CONTACT_NOISE_Z - RELEASE_NOISE_Z) * sigma_n - step_n
-            )
+            # ... less what a cut that began in the baseline window lifted the baseline by (its line's
+            # rise to its mean): the drag is under the window's start, not its mean.
+            release_n = threshold_n - (CONTACT_NOISE_Z - RELEASE_NOISE_Z) * sigma_n - step_n
+            self.rising = feed_magnitude_n > release_n - self._window_rise_n
         if feed_magnitude_n > threshold_n:
             self.contact = True
             return True
@@ -326,6 +358,11 @@ class BoneContact:
                 self._sum_sq_diff += diff * diff
             else:
                 self._first_n = feed_magnitude_n
+                self._window_start_s = elapsed_s
+            since_s = elapsed_s - self._window_start_s
+            self._sum_t += since_s
+            self._sum_tt += since_s * since_s
+            self._sum_tf += since_s * feed_magnitude_n
             self._count += 1
             self._last_n = feed_magnitude_n
             self._sum_feed += feed_magnitude_n

@@ -371,3 +371,52 @@ def test_a_real_slow_two_step_rise_on_a_quiet_sensor_still_counts() -> None:
         assert not c.update(t, level_n + STEP_N, VERTICAL_N), t
         t += TICK_S
     assert c.update(t, level_n + 2 * STEP_N, VERTICAL_N)
+
+
+def test_a_cut_that_began_in_the_window_and_levels_off_under_the_threshold_keeps_the_axis_held() -> None:
+    """Envelope dog 0.1 mm/s seed 1039: the cutter met bone at once, the cut rose 0.63 → 0.94 N across
+    the baseline window and levelled off near 1 N, between the release and the onset levels. The
+    baseline, the window's mean (0.85 N), carried half the rise, so a sample a little under it read
+    "back at the drag" and the axis was let go: the loop drove the sheath down on the cut's push for
+    80 ms before the contact counted (true vertical RMSE 6.90 %; 3.52 % held). The release level lies
+    under the window's start (the baseline less its least-squares lift), where the drag was."""
+    c = fresh()
+    rise_n = 0.3
+    t = 0.0
+    window_end_s = BASELINE_DELAY_S + BASELINE_WINDOW_S
+    while t < window_end_s - TICK_S / 2:
+        force = 0.6 + rise_n * min(max(t - BASELINE_DELAY_S, 0.0) / BASELINE_WINDOW_S, 1.0)
+        assert not c.update(t, force, VERTICAL_N)
+        t += TICK_S
+    dip_n = 0.6 + rise_n / 2 + 0.5 * NOISE_N  # the window's mean plus half a σ: noise on the cut
+    assert not c.update(t, dip_n, VERTICAL_N)
+    baseline_n = c.baseline_n
+    assert baseline_n is not None and dip_n < baseline_n + RELEASE_NOISE_Z * NOISE_N
+    assert c.rising  # the dip is not the drag: that lies under the window's start
+    onset_n = c.threshold_n - (CONTACT_NOISE_Z - ONSET_NOISE_Z) * NOISE_N
+    levelled_n = onset_n - 0.01  # levelled off under the onset level, above the baseline + 1σ
+    for _ in range(40):
+        t += TICK_S
+        assert not c.update(t, levelled_n, VERTICAL_N)
+        assert c.rising, t
+    assert not c.update(t + TICK_S, 0.6, VERTICAL_N)  # back at the window's start: the drag, let go
+    assert not c.rising
+
+
+def test_a_single_sample_over_the_onset_is_let_go_after_the_bias_drifted_up() -> None:
+    """The release level follows the tracked drag (less the window's rise, a constant): a bias that drifted
+    up by several noise σ over a long approach does not keep the axis held after a sample of noise."""
+    c = fresh()
+    t = slide(c, 0.4, BASELINE_DELAY_S + BASELINE_WINDOW_S)
+    drift_n = 0.15  # 5σ in 45 s (0.2 N/min)
+    end_s = t + 45.0
+    while t < end_s:
+        assert not c.update(t, 0.4 + drift_n * (t / end_s), VERTICAL_N)
+        t += TICK_S
+    assert not c.rising
+    baseline_n = c.baseline_n
+    assert baseline_n is not None and baseline_n > 0.4 + 4 * NOISE_N
+    assert not c.update(t, baseline_n + ONSET_NOISE_Z * NOISE_N + 0.01, VERTICAL_N)
+    assert c.rising and not c.contact
+    assert not c.update(t + TICK_S, baseline_n, VERTICAL_N)
+    assert not c.rising
