@@ -61,6 +61,9 @@ class ForceTare:
     def __init__(self) -> None:
         self.offset_n: Vector = (0.0, 0.0, 0.0)
         """The sensor's zero offset in its own axes (N), weight removed; subtracted from every sample."""
+        self.tares = 0
+        """How many tares have held: it changes exactly when ``offset_n`` does (a number, not the
+        offset tuple's identity, which compiled code does not keep)."""
         self.done = False
         self.active = False
         self.rejected: str | None = None
@@ -107,6 +110,7 @@ class ForceTare:
                 return
             n = self._count
             self.offset_n = (sums[0] / n, sums[1] / n, sums[2] / n)
+            self.tares += 1
             self.noise_fz_n = _sample_std(self._sum_fz, self._sum_sq_fz, n)
             self.done = True
 
@@ -134,11 +138,11 @@ class Sensing:
         self._last_sequence = -1
         # The last sample's path-frame forces and the tare offset they were computed with: a sample read
         # again (no new one this tick) keeps the forces it had, turned with the orientation at its arrival.
-        self._last_forces: tuple[int, Vector, float, float] | None = None
+        self._last_forces: tuple[int, int, float, float] | None = None
         self.drift = drift or DriftObserver()
         self._drift_settle_s = SETTLE_TIME_CONSTANTS * self.drift.settings.time_constant_s
         """3τ of the observer, a constant of the run (handed on in every tick's inputs)."""
-        self._drift_tare: Vector | None = None
+        self._drift_tare = 0
         self._z_row_m: list[float] = []
         self._z_row_of: FloatArray | None = None
         """The Jacobian of the last read and its third row as floats (``vertical_row_mm_per_rad``)."""
@@ -201,7 +205,7 @@ class Sensing:
             tare = self.tare
             last = self._last_forces
             repeated = not new_sample and last is not None and last[0] == wrench.sequence
-            if repeated and last is not None and last[1] is tare.offset_n:
+            if repeated and last is not None and last[1] == tare.tares:
                 feed_n, vertical_n = last[2], last[3]
             elif sensor_frame.oriented:
                 raw = (wrench.fx_n, wrench.fy_n, wrench.fz_n)
@@ -212,7 +216,7 @@ class Sensing:
                 offset = tare.offset_n
                 ox, oy, oz = offset
                 feed_n, _, vertical_n = sensor_frame.force_to_path((raw[0] - ox, raw[1] - oy, raw[2] - oz))
-                self._last_forces = (wrench.sequence, offset, feed_n, vertical_n)
+                self._last_forces = (wrench.sequence, tare.tares, feed_n, vertical_n)
 
         path = self._frame.point_to_path(tip_m) if tip_m is not None else None
         # Positional, in the fields' order: cheaper than keywords in every tick.
@@ -234,8 +238,8 @@ class Sensing:
         t_s = inputs.t_s
         if not tare.done:
             return
-        if self._drift_tare is not tare.offset_n:
-            self._drift_tare = tare.offset_n
+        if self._drift_tare != tare.tares:
+            self._drift_tare = tare.tares
             drift.tared(t_s)
         if inputs.new_sample and self.sensor_frame.oriented:
             drift.update(

@@ -62,3 +62,22 @@ def test_a_non_finite_sample_is_skipped_not_averaged(axis: str, bad: float) -> N
     add(tare, 0.2, 2.2)
     assert tare.done and tare.rejected is None
     assert tare.offset_n == pytest.approx((0.15, 0.0, 2.1))
+
+
+def test_the_tare_count_changes_exactly_when_the_offset_does() -> None:
+    """``tares`` tells the sensing stage a new offset holds (it re-computes a sample read again and re-tares
+    the drift observer on it); a refused tare leaves the offset and the count alone."""
+    tare = ForceTare()
+    assert tare.tares == 0
+    tare.begin(2)
+    add(tare, 0.1, 2.0)
+    add(tare, 0.1, 2.0)
+    assert tare.tares == 1
+    tare.begin(2)
+    add(tare, 0.0, 0.0)
+    add(tare, 10.0, 0.0)  # refused
+    assert tare.tares == 1 and tare.offset_n == pytest.approx((0.1, 0.0, 2.0))
+    tare.begin(2)
+    add(tare, 0.3, 1.0)
+    add(tare, 0.3, 1.0)
+    assert tare.tares == 2 and tare.offset_n == pytest.approx((0.3, 0.0, 1.0))

@@ -13,6 +13,7 @@ from typing import Any, cast
 import numpy as np
 import pytest
 
+from cranifsm.control.drift import DriftObserver
 from cranifsm.loop.sensing import ForceTare, Sensing
 from cranifsm.motion.frame import PathFrame
 from cranifsm.motion.sensor_frame import NotOrientedError, SensorFrame
@@ -222,3 +223,31 @@ def test_a_sample_read_again_keeps_the_forces_of_its_arrival() -> None:
     assert (again.feed_force_n, again.vertical_force_n) == (first.feed_force_n, first.vertical_force_n)
     fresh = s.read(0.0)  # a new sample at the new orientation: turned with it
     assert fresh.new_sample and abs(fresh.feed_force_n - first.feed_force_n) > 0.05
+
+
+def test_the_drift_observer_is_tared_once_per_tare_not_every_tick() -> None:
+    """The sensing stage re-tares the drift observer when a new tare holds (``ForceTare.tares``), once:
+    re-tared every tick, it would never correct anything, and nothing would fail loudly."""
+
+    class Counting(DriftObserver):
+        __slots__ = ("calls",)
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls = 0
+
+        def tared(self, t_s: float) -> None:
+            self.calls += 1
+            super().tared(t_s)
+
+    s, _ = sensing(MOUNT.tool_mass_kg)
+    drift = Counting()
+    s = Sensing(s._hw, ARM, FRAME, ForceTare(), MOUNT, drift)
+    s.tare.begin(5)
+    for i in range(50):
+        s.read(0.005 * i)
+    assert s.tare.tares == 1 and drift.calls == 1
+    s.tare.begin(5)
+    for i in range(50, 100):
+        s.read(0.005 * i)
+    assert s.tare.tares == 2 and drift.calls == 2
