@@ -178,6 +178,7 @@ class BoneContact:
         "_count",
         "_first_n",
         "_last_n",
+        "_lift_n",
         "_noise_n",
         "_residual_count",
         "_residual_sq_n2",
@@ -191,7 +192,6 @@ class BoneContact:
         "_sum_vertical",
         "_tracked_s",
         "_vertical_mean_n",
-        "_window_rise_n",
         "_window_start_s",
         "baseline_n",
         "contact",
@@ -215,7 +215,7 @@ class BoneContact:
         self._sum_sq_diff = 0.0
         self._last_n = math.nan
         self._first_n = math.nan
-        self._window_rise_n = 0.0
+        self._lift_n = 0.0
         self._window_start_s = 0.0
         self._sum_t = 0.0
         self._sum_tt = 0.0
@@ -314,7 +314,7 @@ class BoneContact:
             if self.baseline_n is None:
                 self.baseline_n = self._sum_feed / self._count
                 self._vertical_mean_n = self._sum_vertical / self._count
-                self._window_rise_n = self._window_lift_n()
+                self._lift_n = self._window_lift_n()
                 self._tracked_s = t_s
                 # The slide's noise starts from the window's, weighted by its samples.
                 self._residual_count = self._count
@@ -336,7 +336,7 @@ class BoneContact:
             # ... less what a cut that began in the baseline window lifted the baseline by (its line's
             # rise to its mean): the drag is under the window's start, not its mean.
             release_n = threshold_n - (CONTACT_NOISE_Z - RELEASE_NOISE_Z) * sigma_n - step_n
-            self.rising = feed_magnitude_n > release_n - self._window_rise_n
+            self.rising = feed_magnitude_n > release_n - self._lift_n
         if feed_magnitude_n > threshold_n:
             self.contact = True
             return True
