@@ -45,6 +45,13 @@ identification added a third and a fourth such term (true vertical RMSE 5.3 % on
 the correction is 0 (the drift is then at most ρ·T = 0.016 N), and the milling phase releases the
 correction 3τ after k̂ is known (at 1 kHz, ``sim-1khz``: τ = 1.41 s).
 
+**Free air.** Where the procedure says the sensor touches nothing (``Procedure.in_free_air``: the
+insertion's descent above where the dura can be), each new tared sample is also a reading of the drift
+itself (``free_air``; ``control.drift_fit`` eq. 3), with the F/T's noise instead of the arm's: the
+descent pins the line before milling, where the arm's pairs alone still shrink it toward 0. The
+correction is then ê + ρ̂·(t − t_tare), the tare's own error ê included, and the clamp allows that
+error (``DriftSettings.tare_error_n``) on top of the rate's share.
+
 **Timing.** The F/T's sample is older than the arm's estimate by the channels' stated latency
 difference; the arm's estimate is delayed by it (whole samples) so that both see the same force. An
 unstated latency (the envelope's 0–3 samples against the stated 1) leaves d a transient −Ḟ·L while the
@@ -84,7 +91,7 @@ from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
 
-from cranifsm.control.drift_fit import DriftLine, line_error_n
+from cranifsm.control.drift_fit import DriftLine, line_error_n, quantiser_bias_n
 
 SECONDS_PER_MINUTE = 60.0
 
@@ -96,6 +103,11 @@ observer is made to follow it (eq. 3) and its correction is clamped to it (the p
 
 DRIFT_OFF_EVENT = "ft_drift_observer_off"
 """The event the loop logs once when the observer is off, ``{"reason": note}``."""
+
+FREE_AIR_SIGMAS = 4.0
+"""A free-air sample is taken only within what the drift since the tare, the tare's error and this many
+σ_a of noise can read (``DriftObserver.free_air``): beyond, the sensor touches something (the burr
+hole's rim) and the sample is no reading of the drift."""
 
 DEFAULT_PAIR_RATE_HZ = 200.0
 """Pairs per second when nothing else is said: the default loop's rate."""
@@ -139,6 +151,25 @@ class DriftSettings:
         """σ_d: one pair's difference noise, √(σ_arm² + σ_ft² + q²) (N)."""
         q = self.ft_resolution_n / math.sqrt(12.0)
         return math.sqrt(self.arm_noise_n**2 + self.ft_noise_n**2 + q**2)
+
+    @property
+    def air_noise_n(self) -> float:
+        """σ_a: one free-air reading's stated noise, √(σ_ft² + q²), q = resolution/√12 (N;
+        ``drift_fit`` eq. 3)."""
+        q = self.ft_resolution_n / math.sqrt(12.0)
+        return math.sqrt(self.ft_noise_n**2 + q**2)
+
+    @property
+    def air_bias_n(self) -> float:
+        """b_q: the quantiser's bias bound on a mean of free-air readings (N; ``drift_fit``)."""
+        return quantiser_bias_n(self.ft_noise_n, self.ft_resolution_n)
+
+    @property
+    def tare_error_n(self) -> float:
+        """The most the tare's own error can be (N): 3σ_a and the quantiser's bias, what one sample at
+        rest is off by. The clamp allows it on top of the rate's share once
+        free-air readings estimate it (``DriftObserver.clamp_n``)."""
+        return 3.0 * self.air_noise_n + self.air_bias_n
 
     @property
     def drift_rate_n_s(self) -> float:
@@ -192,6 +223,7 @@ class DriftObserver:
         "_line_feed",
         "_line_vertical",
         "_tared_s",
+        "free_air_rejected",
         "note",
         "settings",
         "state",
@@ -200,14 +232,17 @@ class DriftObserver:
     def __init__(self, settings: DriftSettings | None = None) -> None:
         self.settings = settings or DriftSettings()
         noise_n, prior_n_s = self.settings.difference_noise_n, self.settings.prior_rate_n_s
-        self._line_feed = DriftLine(noise_n, prior_n_s)
-        self._line_vertical = DriftLine(noise_n, prior_n_s)
+        air = (self.settings.air_noise_n, self.settings.ft_resolution_n, self.settings.ft_noise_n)
+        self._line_feed = DriftLine(noise_n, prior_n_s, *air)
+        self._line_vertical = DriftLine(noise_n, prior_n_s, *air)
         self._arm_delay_n = self.settings.arm_delay_samples + 1
         self._arm_delay: deque[tuple[float, float]] = deque(maxlen=self._arm_delay_n)
         self.state = DriftState.WAITING
         self.note = ""
         """Why the observer is off ("" while it is not)."""
         self._tared_s = math.nan
+        self.free_air_rejected = 0
+        """Free-air samples set aside as a touch (``FREE_AIR_SIGMAS``)."""
         self._frozen: tuple[float, float] | None = None
         self._restart()
 
@@ -267,16 +302,46 @@ class DriftObserver:
         if state is DriftState.REFERENCING and u_s >= self.settings.reference_s:
             self.state = DriftState.TRACKING
 
+    def free_air(self, t_s: float, ft_feed_n: float, ft_vertical_n: float) -> None:
+        """One new F/T sample (tared, path frame) taken where the sensor touches nothing (the
+        procedure says where: ``Procedure.in_free_air``): a reading of the drift itself, eq. (3) of
+        ``control.drift_fit``. Ignored untared, off, or not finite."""
+        state = self.state
+        if state is DriftState.WAITING or state is DriftState.OFF:
+            return
+        if not (math.isfinite(ft_feed_n) and math.isfinite(ft_vertical_n)):
+            return
+        u_s = t_s - self._tared_s
+        settings = self.settings
+        limit = settings.drift_rate_n_s * u_s + settings.tare_error_n + FREE_AIR_SIGMAS * settings.air_noise_n
+        if abs(ft_feed_n) > limit or abs(ft_vertical_n) > limit:
+            self.free_air_rejected += 1  # more than drift, tare and noise make: a touch, not free air
+            return
+        self._line_feed.add_free_air(u_s, ft_feed_n)
+        self._line_vertical.add_free_air(u_s, ft_vertical_n)
+
+    @property
+    def free_air_count(self) -> int:
+        """The free-air samples taken since the tare."""
+        return self._line_vertical.air_count
+
     def clamp_n(self, t_s: float) -> float:
-        """The most the sensor can have drifted since the tare (N): ρ_max·(t − t_tare), 0 untared."""
+        """The most the correction may be (N): ρ_max·(t − t_tare), what the sensor can have drifted
+        since the tare, and the tare's own error (``DriftSettings.tare_error_n``) once free-air
+        samples estimate it; 0 untared."""
         elapsed_s = t_s - self._tared_s
-        return self.settings.drift_rate_n_s * elapsed_s if elapsed_s > 0.0 else 0.0
+        if not elapsed_s > 0.0:
+            return 0.0
+        limit = self.settings.drift_rate_n_s * elapsed_s
+        if self._line_vertical.air_count >= 2:
+            limit += self.settings.tare_error_n
+        return limit
 
     def _tracked(self, t_s: float) -> tuple[float, float]:
         limit = self.clamp_n(t_s)
         elapsed_s = t_s - self._tared_s
-        feed = self._line_feed.rate_n_s() * elapsed_s
-        vertical = self._line_vertical.rate_n_s() * elapsed_s
+        feed = self._line_feed.offset_n(elapsed_s)
+        vertical = self._line_vertical.offset_n(elapsed_s)
         return min(max(feed, -limit), limit), min(max(vertical, -limit), limit)
 
     def correction(self, t_s: float) -> tuple[float, float]:

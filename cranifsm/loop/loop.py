@@ -255,6 +255,7 @@ class ControlLoop:
         if timer is not None:
             timer.mark()
         command = self._step(inputs)  # 3 procedure step
+        sensing.free_air = proc.in_free_air()  # for the next tick's sample (control.drift)
         # The watchdog may have fired during this very tick (a hang inside the step): check it again
         # here, right before the gate, so a command computed before the hang can never undo its stop.
         if self._check_watchdog(t):

@@ -143,6 +143,10 @@ class Sensing:
         self._drift_settle_s = SETTLE_TIME_CONSTANTS * self.drift.settings.time_constant_s
         """3τ of the observer, a constant of the run (handed on in every tick's inputs)."""
         self._drift_tare = 0
+        self.free_air = False
+        """Whether the sensor touches nothing now (the loop sets it from ``Procedure.in_free_air`` after
+        each step, for the next tick's sample): its new samples then also go to the drift observer as
+        readings of the drift itself."""
         self._z_row_m: list[float] = []
         self._z_row_of: FloatArray | None = None
         """The Jacobian of the last read and its third row as floats (``vertical_row_mm_per_rad``)."""
@@ -249,6 +253,8 @@ class Sensing:
                 inputs.arm_feed_force_n,
                 inputs.arm_vertical_force_n,
             )
+            if self.free_air:
+                drift.free_air(t_s, inputs.feed_force_n, inputs.vertical_force_n)
         inputs.drift_feed_n, inputs.drift_vertical_n = drift.correction(t_s)
         inputs.drift_clamp_n = drift.clamp_n(t_s)
         inputs.drift_settle_s = self._drift_settle_s

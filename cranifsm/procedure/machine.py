@@ -27,6 +27,7 @@ from cranifsm.motion.trajectory import LinearMove
 from cranifsm.procedure.bone_contact import BoneContact
 from cranifsm.procedure.engagement_hook import SpinUpMean
 from cranifsm.procedure.engagement_settle import SettleFilter
+from cranifsm.procedure.insertion_dura import DURA_ZONE_TOP_MM
 from cranifsm.procedure.insertion_point import INSERTION_POINT_MM
 from cranifsm.procedure.io import SPINDLE_OFF, Command, TickInputs
 from cranifsm.procedure.states import COMPLETION_EVENT, FINAL_STATES, STATES, TRANSITIONS, guards_of
@@ -100,6 +101,15 @@ class Tare(Protocol):
 
 PhaseStep = Callable[["ProcedureModel"], Command]
 PhaseEntry = Callable[["ProcedureModel"], None]
+
+
+FREE_AIR_SETTLE_S = 0.25
+"""``in_free_air`` begins this long into the descent: five time constants of the slowest arm (0.05 s,
+the envelope's), after which the tool's own inertia from the descent's start (a 0.5 kg tool brought to
+2 mm/s within 0.05 s: 0.02 N) has decayed below 1e-4 N and reads as no drift."""
+FREE_AIR_MARGIN_MM = 0.1
+"""``in_free_air`` ends this far above the highest the dura can be: the next tick's sample, read with
+the flag of this one, is at most one period's descent lower (0.01 mm at 2 mm/s and 200 Hz)."""
 
 
 @dataclass(frozen=True)
@@ -391,6 +401,20 @@ class ProcedureModel:
         """The insertion is over: its descent (``descent_over``) and its slide under the edge at depth
         (``insertion_point``)."""
         return self.insertion_slid and self.descent_over()
+
+    def in_free_air(self) -> bool:
+        """The F/T sensor touches nothing, as of the last step: the insertion's descent in the burr
+        hole, from ``FREE_AIR_SETTLE_S`` after it began while the foot is more than
+        ``FREE_AIR_MARGIN_MM`` above where the dura can be (``insertion_dura.DURA_ZONE_TOP_MM``). Its
+        readings are then the sensor's drift since the tare (``control.drift``'s free-air rows)."""
+        if self.state != State.INSERTION or self._stage != Stage.DESCENDING:
+            return False
+        if math.isfinite(self.insertion_dura_height_mm):
+            return False
+        if self._t_s - self._stage_entered_s < FREE_AIR_SETTLE_S:
+            return False
+        path = self._path()
+        return path is not None and path.height_mm > DURA_ZONE_TOP_MM + FREE_AIR_MARGIN_MM
 
     def descent_over(self) -> bool:
         """The descent is over: it met the dura (``insertion_dura``), or it is at the planned depth."""
